@@ -1,0 +1,41 @@
+# sasa: build the FMUs, run the paper's scenarios, run the tests.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+SASA   := $(VENV)/bin/sasa
+export OPENBLAS_NUM_THREADS ?= 1
+export MPLBACKEND ?= Agg
+
+.PHONY: all setup build paper test bench clean
+
+## all: set up, build the FMUs and run every paper scenario into results/ (the main job)
+all: paper
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --upgrade pip >/dev/null
+	$(PY) -m pip install -e '.[test]'
+	touch $@
+
+## setup: create .venv and install sasa with its dependencies
+setup: $(VENV)/.installed
+
+## build: write SasaPlant.fmu, SasaController.fmu, SasaReference.fmu into build/
+build: setup
+	$(SASA) build
+
+## paper: run the paper's scenarios into results/ and print the report table
+paper: build
+	$(SASA) run scenarios/paper/*.toml --out results
+	$(SASA) report results
+
+## test: set up and run the test suite
+test: setup
+	$(PY) -m pytest -q
+
+## bench: print the performance figures quoted in the README
+bench: build
+	$(PY) benchmarks/bench_physics.py
+
+clean:
+	rm -rf build results
