@@ -2,7 +2,7 @@
 import pytest
 
 from sasa.params import ControlGains, ParameterError, Patch, PointMass, table1, validate_n_functions
-from sasa.params import testbed as testbed_preset
+from sasa import params as sasa_params
 
 
 @pytest.mark.parametrize("name", ["l", "w", "t_b", "t_p", "E_b", "E_p", "rho_b", "rho_p", "J_theta"])
@@ -64,7 +64,7 @@ def test_unknown_actuator_reading_is_refused():
 
 
 def test_testbed_preset_matches_the_authors_code():
-    p = testbed_preset()
+    p = sasa_params.testbed()
     assert p.E_b == 70e9 and p.E_p == 52e9 and p.m_b_override == 0.040426488
     assert p.patches[1].start == pytest.approx(0.011 + 0.0724 + 0.0047)
     assert len(p.point_masses) == 6 and p.point_masses[-1].position == p.l
