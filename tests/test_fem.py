@@ -277,3 +277,47 @@ def test_assembly_is_fast():
         fem.fem_model(p, 60)
     dt = (time.perf_counter() - t0) / 5
     assert dt < 0.05, f"fem_model(n_elements=60) took {dt * 1e3:.1f} ms"
+
+
+def _transfer_matrix_det(omega, p):
+    """Exact clamped-free piecewise-uniform Euler-Bernoulli beam: det of the free-end moment/shear block.
+
+    State (w, w', EI w'', EI w''') carried across each uniform piece by the exact solution
+    cos/sin/cosh/sinh(beta x), beta^4 = omega^2 m / EI; a point mass m_v adds m_v omega^2 w to the shear.
+    """
+    lay = beam.beam_layout(p)
+    cuts = sorted(set(lay.edges.tolist()) | {x for x, _ in lay.masses})
+    T = np.eye(4)
+    for a, b in zip(cuts[:-1], cuts[1:]):
+        k = min(np.searchsorted(lay.edges, 0.5 * (a + b)) - 1, lay.mass.size - 1)
+        EI, be = lay.EI[k], (omega**2 * lay.mass[k] / lay.EI[k]) ** 0.25
+
+        def Y(x):
+            c, s, ch, sh = np.cos(be * x), np.sin(be * x), np.cosh(be * x), np.sinh(be * x)
+            return np.array([[c, s, ch, sh], [-be * s, be * c, be * sh, be * ch],
+                             [-EI * be**2 * c, -EI * be**2 * s, EI * be**2 * ch, EI * be**2 * sh],
+                             [EI * be**3 * s, -EI * be**3 * c, EI * be**3 * sh, EI * be**3 * ch]])
+
+        T = Y(b - a) @ np.linalg.inv(Y(0.0)) @ T
+        for x, mv in lay.masses:
+            if abs(x - b) < 1e-12:
+                J = np.eye(4)
+                J[3, 0] = mv * omega**2
+                T = J @ T
+    return np.linalg.det(T[2:, 2:])
+
+
+@PRESETS
+def test_clamped_frequencies_match_exact_transfer_matrix_solution(preset):
+    """Independent check of the patched (and marker-loaded) cantilever: exact piecewise solution."""
+    from scipy.optimize import brentq
+
+    p = preset()
+    f_fem = fem.clamped_frequencies(fem.fem_model(p, 120), 4)
+    w = 2 * np.pi * f_fem
+    f_exact = np.array([brentq(_transfer_matrix_det, 0.99 * wk, 1.01 * wk, args=(p,), xtol=1e-12)
+                        for wk in w]) / (2 * np.pi)
+    rel = f_fem / f_exact - 1
+    msg = _table("  mode    FE [Hz]   exact [Hz]   rel. error", [(k + 1, f_fem[k], f_exact[k], rel[k]) for k in range(4)])
+    print(msg)
+    assert np.all(np.abs(rel) < 1e-6), msg
