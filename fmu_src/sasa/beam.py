@@ -121,3 +121,13 @@ def beam_layout(p: SasaParams) -> BeamLayout:
     return BeamLayout(edges=edges, mass=mass, EI=EI,
                       patch_spans=tuple((q.start, q.end) for q in p.patches),
                       masses=tuple((m.position, m.mass) for m in p.point_masses), r=p.r)
+
+
+def outer_fibre_distance(p: SasaParams, x: float) -> float:
+    """Distance from the neutral axis to the outer aluminium fibre at x [m] (bending strain = distance * curvature).
+
+    On a bare segment the neutral axis is mid-thickness (t_b / 2); on a patch it is h_n from the PZT's
+    outer surface (Eq. 5), so the aluminium's free surface is t_b + t_p - h_n away.
+    """
+    on_patch = any(q.start <= x <= q.end for q in p.patches)
+    return (p.t_b + p.t_p - neutral_axis(p)) if on_patch else 0.5 * p.t_b

@@ -1,0 +1,207 @@
+"""The SASA tracking controller (paper Eqs. 34-37, 63-67; MODEL.md section 5).
+
+Reference attitude motion (Eqs. 34-35), reference beam motion from the unactuated bus equation
+(Eq. 66, minimum-norm solution), the control signal tau (Eq. 67) and its least-squares allocation to
+the driven patches' voltages with clipping to +-V_max (Eqs. 63-65). The controller's states are
+(eta_r, eta_r_dot); :meth:`SasaController.advance` integrates them exactly over a step with the
+inputs held (zero-order hold), which is what the controller FMU does.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .model import StructuralModel
+from .params import ControlGains, ParameterError
+
+
+@dataclass(frozen=True)
+class ControlInputs:
+    """Measured state and desired attitude: theta [rad], theta_dot [rad/s], eta [m], eta_dot [m/s],
+    theta_d [rad], theta_d_dot [rad/s], theta_d_ddot [rad/s^2]."""
+
+    theta: float
+    theta_dot: float
+    eta: np.ndarray
+    eta_dot: np.ndarray
+    theta_d: float
+    theta_d_dot: float
+    theta_d_ddot: float
+
+
+@dataclass(frozen=True)
+class ControlOutput:
+    """One evaluation of the control law.
+
+    V: patch voltages after clipping [V]; V_ls: least-squares voltages before clipping [V];
+    tau: control signal on eta (Eq. 67) [N m per coordinate]; tau_applied: the realisable part
+    2 Phi diag(c) V; theta_r_dot [rad/s], theta_r_ddot [rad/s^2] (Eqs. 34-35); s_theta [rad/s];
+    s_eta [m/s]; eta_r_ddot [m/s^2] (Eq. 66); saturated: any |V| clipped; lyapunov: (1/2) q_s^T M q_s [J].
+    """
+
+    V: np.ndarray
+    V_ls: np.ndarray
+    tau: np.ndarray
+    tau_applied: np.ndarray
+    theta_r_dot: float
+    theta_r_ddot: float
+    s_theta: float
+    s_eta: np.ndarray
+    eta_r_ddot: np.ndarray
+    saturated: bool
+    lyapunov: float
+
+
+def reference_attitude_rate(gains: ControlGains, theta: float, theta_dot: float, theta_d: float,
+                            theta_d_dot: float, theta_d_ddot: float) -> tuple[float, float]:
+    """theta_r_dot = theta_d_dot - lambda (theta - theta_d); theta_r_ddot likewise (Eqs. 34-35)."""
+    lam = gains.lambda_theta
+    return theta_d_dot - lam * (theta - theta_d), theta_d_ddot - lam * (theta_dot - theta_d_dot)
+
+
+def allocate_voltages(model: StructuralModel, tau: np.ndarray, drive: np.ndarray,
+                      V_max: float) -> tuple[np.ndarray, np.ndarray, bool]:
+    """Least-squares voltages of the driven patches for tau, clipped to +-V_max (Eqs. 63-65).
+
+    Returns (V clipped, V before clipping, saturated) [V]; undriven patches get 0 V.
+    """
+    V_ls = np.zeros(model.n_patches)
+    if drive.any():
+        H = model.input_matrix()[:, drive]
+        V_ls[drive] = np.linalg.lstsq(H, tau, rcond=None)[0]
+    V = np.clip(V_ls, -V_max, V_max)
+    return V, V_ls, bool(np.any(np.abs(V_ls) > V_max))
+
+
+class SasaController:
+    """Stateful SASA controller over a structural model (its OWN model: it may differ from the plant's).
+
+    State: eta_r [m], eta_r_dot [m/s] (reference beam motion), starting at 0.
+    """
+
+    def __init__(self, model: StructuralModel, gains: ControlGains, drive: Sequence[bool],
+                 V_max: float):
+        if not (V_max > 0 and math.isfinite(V_max)):
+            raise ParameterError("V_max", V_max, "a finite value > 0")
+        drive = np.asarray(drive, dtype=bool)
+        if drive.shape != (model.n_patches,):
+            raise ParameterError("drive", drive.tolist(), f"{model.n_patches} booleans, one per patch")
+        self.model, self.gains, self.drive, self.V_max = model, gains, drive, float(V_max)
+        self.S = model.A - model.B
+        self.twoC = 2.0 * model.C
+        self.C_pinv = self.twoC / (self.twoC @ self.twoC)   # Moore-Penrose inverse of the row 2C
+        n = model.n
+        self.eta_r = np.zeros(n)
+        self.eta_r_dot = np.zeros(n)
+        self._last: ControlInputs | None = None
+
+    # -- the law --------------------------------------------------------------------------
+    def _bus_terms(self, u: ControlInputs) -> tuple[float, float, np.ndarray, np.ndarray]:
+        """m11, c11, c12 (row) and S eta of M and C_g at the measured state (Eqs. 56-57)."""
+        Se = self.S @ u.eta
+        m11 = self.model.J0 + 2.0 * u.eta @ Se
+        return m11, 2.0 * u.eta_dot @ Se, 2.0 * u.theta_dot * Se, Se
+
+    def reference_beam_acceleration(self, u: ControlInputs, eta_r_dot: np.ndarray) -> np.ndarray:
+        """Minimum-norm eta_r_ddot of 2C eta_r_ddot + c12 eta_r_dot = K_theta l s_theta - m11 theta_r_ddot
+        - c11 theta_r_dot (Eq. 66) [m/s^2]."""
+        g = self.gains
+        thr_d, thr_dd = reference_attitude_rate(g, u.theta, u.theta_dot, u.theta_d, u.theta_d_dot,
+                                                u.theta_d_ddot)
+        m11, c11, c12, _ = self._bus_terms(u)
+        s_theta = u.theta_dot - thr_d
+        rhs = g.K_theta * self.model.l * s_theta - m11 * thr_dd - c11 * thr_d
+        return self.C_pinv * (rhs - c12 @ eta_r_dot)
+
+    def law(self, u: ControlInputs, eta_r_dot: np.ndarray) -> ControlOutput:
+        """The control law at controller state eta_r_dot (Eqs. 34-35, 66-67, 63-65)."""
+        g, m = self.gains, self.model
+        thr_d, thr_dd = reference_attitude_rate(g, u.theta, u.theta_dot, u.theta_d, u.theta_d_dot,
+                                                u.theta_d_ddot)
+        m11, _, _, Se = self._bus_terms(u)
+        s_theta = u.theta_dot - thr_d
+        s_eta = u.eta_dot - eta_r_dot
+        eta_r_ddot = self.reference_beam_acceleration(u, eta_r_dot)
+        c21 = -2.0 * Se * u.theta_dot
+        tau = (self.twoC * thr_dd + 2.0 * m.A @ eta_r_ddot + c21 * thr_d        # Eq. 67
+               + 2.0 * g.delta * m.E @ (u.eta + m.mu * u.eta_dot) - g.K_xi * m.D_f @ s_eta)
+        V, V_ls, saturated = allocate_voltages(m, tau, self.drive, self.V_max)
+        qs = np.concatenate([[s_theta], s_eta])
+        M = np.empty((m.n + 1, m.n + 1))
+        M[0, 0], M[0, 1:], M[1:, 0], M[1:, 1:] = m11, self.twoC, self.twoC, 2.0 * m.A
+        return ControlOutput(V=V, V_ls=V_ls, tau=tau, tau_applied=m.input_matrix() @ V,
+                             theta_r_dot=thr_d, theta_r_ddot=thr_dd, s_theta=s_theta, s_eta=s_eta,
+                             eta_r_ddot=eta_r_ddot, saturated=saturated,
+                             lyapunov=float(0.5 * qs @ M @ qs))
+
+    # -- stateful use (FMU) ------------------------------------------------------------------
+    def compute(self, theta: float, theta_dot: float, eta: np.ndarray, eta_dot: np.ndarray,
+                theta_d: float, theta_d_dot: float, theta_d_ddot: float) -> ControlOutput:
+        """Evaluate the law at the current controller state; remember the inputs for :meth:`advance`."""
+        self._last = ControlInputs(float(theta), float(theta_dot), np.array(eta, dtype=float),
+                                   np.array(eta_dot, dtype=float), float(theta_d),
+                                   float(theta_d_dot), float(theta_d_ddot))
+        return self.law(self._last, self.eta_r_dot)
+
+    def advance(self, h: float) -> None:
+        """Integrate (eta_r, eta_r_dot) over h [s] with the last inputs held, exactly.
+
+        With inputs held, Eq. 66 reads x' = a + u v^T x (x = eta_r_dot, u = (2C)^+, v = -c12^T,
+        a = u * rhs): a rank-one linear ODE with the closed form below (lambda = v . u).
+        """
+        if self._last is None or h <= 0:
+            return
+        u_in = self._last
+        x0 = self.eta_r_dot
+        a = self.reference_beam_acceleration(u_in, np.zeros_like(x0))   # u * rhs
+        _, _, c12, _ = self._bus_terms(u_in)
+        uvec, v = self.C_pinv, -c12
+        z = float(v @ uvec) * h
+        p1, p2, p3 = _phi123(z)
+        vx, va = float(v @ x0), float(v @ a)
+        x1 = x0 + h * a + uvec * (h * p1 * vx + h * h * p2 * va)
+        dx = h * x0 + 0.5 * h * h * a + uvec * (h * h * p2 * vx + h**3 * p3 * va)
+        self.eta_r = self.eta_r + dx
+        self.eta_r_dot = x1
+
+    def reset(self) -> None:
+        """Controller states back to 0, no remembered inputs."""
+        self.eta_r = np.zeros(self.model.n)
+        self.eta_r_dot = np.zeros(self.model.n)
+        self._last = None
+
+    def get_state(self) -> np.ndarray:
+        """[eta_r, eta_r_dot, has_last, last inputs...] as one float array (for FMU state)."""
+        n = self.model.n
+        last = np.full(2 * n + 6, np.nan)
+        has = 0.0
+        if self._last is not None:
+            u = self._last
+            has = 1.0
+            last = np.concatenate([[u.theta, u.theta_dot], u.eta, u.eta_dot,
+                                   [u.theta_d, u.theta_d_dot, u.theta_d_ddot, 0.0]])
+        return np.concatenate([self.eta_r, self.eta_r_dot, [has], last])
+
+    def set_state(self, s: np.ndarray) -> None:
+        n = self.model.n
+        s = np.asarray(s, dtype=float)
+        self.eta_r, self.eta_r_dot = s[:n].copy(), s[n:2 * n].copy()
+        if s[2 * n] == 1.0:
+            L = s[2 * n + 1:]
+            self._last = ControlInputs(L[0], L[1], L[2:2 + n].copy(), L[2 + n:2 + 2 * n].copy(),
+                                       L[2 + 2 * n], L[3 + 2 * n], L[4 + 2 * n])
+        else:
+            self._last = None
+
+
+def _phi123(z: float) -> tuple[float, float, float]:
+    """phi_1, phi_2, phi_3 of a scalar: (e^z - 1)/z, (e^z - 1 - z)/z^2, (e^z - 1 - z - z^2/2)/z^3."""
+    if abs(z) < 1e-3:
+        return (1 + z / 2 + z * z / 6 + z**3 / 24,
+                0.5 + z / 6 + z * z / 24 + z**3 / 120,
+                1 / 6 + z / 24 + z * z / 120 + z**3 / 720)
+    e = math.exp(z)
+    return (e - 1) / z, (e - 1 - z) / z**2, (e - 1 - z - z * z / 2) / z**3

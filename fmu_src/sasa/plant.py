@@ -1,0 +1,132 @@
+"""The spacecraft-beam plant as a steppable object: model, internal integrator and outputs.
+
+The plant's state is y = [theta, eta, theta_dot, eta_dot] in its own model coordinates (Galerkin
+amplitudes, or finite-element modal coordinates). Its outputs are always given in the Galerkin
+coordinates of N comparison functions (for a finite-element plant, the least-squares projection of
+its deflection field), so a Galerkin controller can be fed from either.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from .beam import outer_fibre_distance
+from .dynamics import angular_momentum, split_state
+from .galerkin import comparison_functions, galerkin_model, piecewise_gauss
+from .model import StructuralModel
+from .params import ParameterError, SasaParams, validate_n_functions
+from .stepper import PlantStepper
+
+DISCRETISATIONS = ("galerkin", "fem")
+
+
+def default_marker_positions(l: float, M: int = 6) -> np.ndarray:
+    """Marker positions 0.05, 0.10, ... m, the last at the tip l [m] (the testbed's layout)."""
+    pos = np.minimum(0.05 * np.arange(1, M + 1), l)
+    pos[-1] = l
+    return pos
+
+
+def plant_model(p: SasaParams, N: int = 4, discretisation: str = "galerkin", fem_modes: int = 8,
+                fem_elements: int = 60, clamped: bool = False) -> StructuralModel:
+    """The structural model a plant integrates: Galerkin with N functions, or FE truncated to K modes."""
+    if discretisation == "galerkin":
+        return galerkin_model(p, N, clamped=clamped)
+    if discretisation == "fem":
+        from .fem import fem_model, modal_truncation
+        return modal_truncation(fem_model(p, fem_elements, clamped=clamped), fem_modes)
+    raise ParameterError("discretisation", discretisation, f"one of {DISCRETISATIONS}")
+
+
+def basis_change(src: StructuralModel, dst_basis, edges: np.ndarray, n_points: int = 24) -> np.ndarray:
+    """Matrix P with dst coordinates = P @ src coordinates, the L2 least-squares fit of the deflection."""
+    x, w, _ = piecewise_gauss(edges, n_points)
+    phi = dst_basis(x)
+    psi = src.deflection_basis(x)
+    G = (phi * w[:, None]).T @ phi
+    return np.linalg.solve(G, (phi * w[:, None]).T @ psi)
+
+
+class Plant:
+    """Bus + two beams under patch voltages, stepped with V held constant (zero-order hold).
+
+    Args:
+        params: the physical parameters
+        N: number of Galerkin functions of the outputs (and of the model, for "galerkin")
+        discretisation: "galerkin" or "fem"; fem_modes K and fem_elements for "fem"
+        marker_positions: positions [m] of the deflection outputs (default: 0.05 m apart, last at tip)
+        max_substep: internal integrator step bound [s]
+    """
+
+    def __init__(self, params: SasaParams, N: int = 4, discretisation: str = "galerkin",
+                 fem_modes: int = 8, fem_elements: int = 60,
+                 marker_positions: Sequence[float] | None = None, max_substep: float = 1e-3,
+                 clamped: bool = False):
+        self.params = params
+        self.N = validate_n_functions(N)
+        self.model = plant_model(params, N, discretisation, fem_modes, fem_elements, clamped)
+        self.stepper = PlantStepper(self.model, max_substep)
+        l = params.l
+        pos = (default_marker_positions(l) if marker_positions is None
+               else np.asarray(marker_positions, dtype=float))
+        for k, x in enumerate(pos, start=1):
+            if not (0.0 <= x <= l):
+                raise ParameterError(f"marker_position[{k}]", float(x), f"0 <= position <= l = {l} m")
+        self.marker_positions = pos
+        n = self.model.n
+        if discretisation == "galerkin":
+            self.to_galerkin = np.eye(n)
+        else:
+            gal = lambda x: comparison_functions(x, self.N, l)  # noqa: E731
+            edges = self.model.info.get("edges", np.linspace(0.0, l, 41))
+            self.to_galerkin = basis_change(self.model, gal, edges)
+            self.from_galerkin = np.linalg.pinv(self.to_galerkin)
+        self.marker_map = self.model.deflection_basis(pos) if len(pos) else np.zeros((0, n))
+        self.tip_map = self.model.tip_map()
+        self.root_strain_map = outer_fibre_distance(params, 0.0) * self.model.curvature_basis(np.array([0.0]))[0]
+        self.y = np.zeros(2 * n + 2)
+        self.t = 0.0
+
+    @property
+    def n_state(self) -> int:
+        return self.y.size
+
+    def reset(self, theta: float = 0.0, theta_dot: float = 0.0,
+              eta: Sequence[float] | None = None, eta_dot: Sequence[float] | None = None) -> None:
+        """Initial state; eta, eta_dot [m, m/s] are Galerkin amplitudes (mapped for a FE plant)."""
+        n = self.model.n
+        eta = np.zeros(self.N) if eta is None else np.asarray(eta, dtype=float)
+        eta_dot = np.zeros(self.N) if eta_dot is None else np.asarray(eta_dot, dtype=float)
+        if n == self.N and self.model.kind == "galerkin":
+            e, ed = eta, eta_dot
+        else:
+            e, ed = self.from_galerkin @ eta, self.from_galerkin @ eta_dot
+        self.y = np.concatenate([[theta], e, [theta_dot], ed])
+        self.t = 0.0
+
+    def do_step(self, V: np.ndarray, h: float) -> None:
+        """Advance h [s] with voltages V [V] held."""
+        self.y = self.stepper.step(self.y, V, h)
+        self.t += h
+
+    def outputs(self) -> dict:
+        """theta [rad], theta_dot [rad/s], eta, eta_dot [m, m/s] (Galerkin), tip_deflection [m],
+        marker_deflection [m], root_strain [1], angular_momentum [kg m^2/s]."""
+        th, q, thd, qd = split_state(self.y, self.model.n)
+        return {
+            "theta": float(th), "theta_dot": float(thd),
+            "eta": self.to_galerkin @ q, "eta_dot": self.to_galerkin @ qd,
+            "tip_deflection": float(self.tip_map @ q),
+            "marker_deflection": self.marker_map @ q,
+            "root_strain": float(self.root_strain_map @ q),
+            "angular_momentum": angular_momentum(self.model, self.y),
+        }
+
+    def get_state(self) -> np.ndarray:
+        """Everything needed to resume: [t, y]."""
+        return np.concatenate([[self.t], self.y])
+
+    def set_state(self, s: np.ndarray) -> None:
+        s = np.asarray(s, dtype=float)
+        self.t, self.y = float(s[0]), s[1:].copy()

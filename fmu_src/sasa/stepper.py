@@ -1,0 +1,106 @@
+"""The plant's internal integrator: exponential Runge-Kutta (ETDRK4) with the linear part exact.
+
+The equations of motion split as y' = L y + g(y, V): L is the linearisation about rest (bus
+inertia coupling, beam stiffness, Kelvin-Voigt damping, bearing friction), known in closed form
+through matrix exponentials; g holds the voltage forcing (constant over a step) and the small
+nonlinear terms (centrifugal stiffening and softening, gyroscopic coupling, the eta-dependent
+inertia). The stiff, fast Kelvin-Voigt modes are then integrated exactly, and only the tiny
+nonlinear remainder carries a (fourth-order) truncation error.
+
+Cox & Matthews (2002) ETDRK4 in the phi-function form of Hochbruck & Ostermann (2005); the
+phi-functions phi_k(hL) come from one augmented matrix exponential (Sidje 1998), cached per h.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.linalg import expm
+
+from .dynamics import EquationsOfMotion, linearised
+from .model import StructuralModel
+
+
+def phi_functions(Z: np.ndarray, k_max: int = 3) -> list[np.ndarray]:
+    """[exp(Z), phi_1(Z), ..., phi_kmax(Z)], phi_k(Z) = sum_j Z^j / (j + k)!, from one expm."""
+    m = Z.shape[0]
+    big = np.zeros(((k_max + 1) * m, (k_max + 1) * m))
+    big[:m, :m] = Z
+    for k in range(k_max):
+        big[k * m:(k + 1) * m, (k + 1) * m:(k + 2) * m] = np.eye(m)
+    ex = expm(big)
+    return [ex[:m, k * m:(k + 1) * m] for k in range(k_max + 1)]
+
+
+class _StepCoefficients:
+    """Matrices of one ETDRK4 step of size h."""
+
+    def __init__(self, L: np.ndarray, h: float):
+        e2, p1h, _, _ = phi_functions(0.5 * h * L)
+        e, p1, p2, p3 = phi_functions(h * L)
+        self.E2 = e2
+        self.Q2 = 0.5 * h * p1h
+        self.E = e
+        self.F1 = h * (p1 - 3 * p2 + 4 * p3)
+        self.F2 = h * 2 * (p2 - 2 * p3)
+        self.F3 = h * (4 * p3 - p2)
+
+
+class PlantStepper:
+    """Advances the plant state y = [theta, eta, theta_dot, eta_dot] with voltages V held over a step.
+
+    ``max_substep`` [s] bounds the internal step: a communication step h is split into
+    ceil(h / max_substep) equal substeps, so results do not depend on h beyond round-off and the
+    (tiny) ETDRK4 error of the nonlinear remainder.
+    """
+
+    def __init__(self, model: StructuralModel, max_substep: float = 2e-3):
+        if not (max_substep > 0 and math.isfinite(max_substep)):
+            raise ValueError(f"max_substep = {max_substep!r}: allowed a finite value > 0")
+        self.model = model
+        self.eom = EquationsOfMotion(model)
+        self.max_substep = max_substep
+        n = model.n
+        lin = linearised(model)
+        A_ss, _ = lin.state_space()
+        if model.clamped:  # theta is held: drop its rows and columns from the dynamics
+            A_ss[0, :] = A_ss[:, 0] = A_ss[n + 1, :] = A_ss[:, n + 1] = 0.0
+        self.L = A_ss
+        self._coef: dict[float, _StepCoefficients] = {}
+        self._n = n
+
+    def _nonlinear(self, y: np.ndarray, V: np.ndarray) -> np.ndarray:
+        """g(y, V) = f(y, V) - L y: forcing and nonlinear remainder."""
+        g = self.eom.rhs(0.0, y, V) - self.L @ y
+        if self.model.clamped:
+            g[0] = g[self._n + 1] = 0.0
+        return g
+
+    def coefficients(self, h: float) -> _StepCoefficients:
+        c = self._coef.get(h)
+        if c is None:
+            if len(self._coef) > 64:
+                self._coef.clear()
+            c = self._coef[h] = _StepCoefficients(self.L, h)
+        return c
+
+    def step(self, y: np.ndarray, V: np.ndarray, h: float) -> np.ndarray:
+        """State after h [s] with V [V] held constant (h > 0)."""
+        if h <= 0:
+            return np.array(y, dtype=float)
+        k = max(1, math.ceil(h / self.max_substep - 1e-9))
+        c = self.coefficients(h / k)
+        V = np.asarray(V, dtype=float)
+        u = np.array(y, dtype=float)
+        g = self._nonlinear
+        for _ in range(k):
+            Nu = g(u, V)
+            Eu = c.E2 @ u
+            a = Eu + c.Q2 @ Nu
+            Na = g(a, V)
+            b = Eu + c.Q2 @ Na
+            Nb = g(b, V)
+            cc = c.E2 @ a + c.Q2 @ (2.0 * Nb - Nu)
+            Nc = g(cc, V)
+            u = c.E @ u + c.F1 @ Nu + c.F2 @ (Na + Nb) + c.F3 @ Nc
+        return u
