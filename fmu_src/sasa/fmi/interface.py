@@ -1,0 +1,410 @@
+"""Interface descriptions of the three SASA FMUs: one list of variable specs per component.
+
+A :class:`VarSpec` says everything the FMU exposes about one scalar variable: name, causality,
+variability, type, unit, description, start value and, for parameters, the allowed range. The
+same list drives
+
+* the FMI 2.0 shells (:mod:`sasa.fmi.shells`): registration of the variables with pythonfmu,
+  parameter validation, NaN checks, the value references (= position in the list);
+* the build (:mod:`sasa.fmi.build`): ``unit`` attributes, <UnitDefinitions>, ``min``/``max``
+  and ModelStructure (Outputs with their direct input dependencies, InitialUnknowns) written into
+  modelDescription.xml, which pythonfmu leaves out.
+
+The variable lists depend on the build-time sizes N (Galerkin functions), n (patches) and
+M (markers). Names are part of the product (issue 3) and must not change.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+from ..params import SasaParams, ControlGains, table1
+
+# --------------------------------------------------------------------------------------------
+# Units: name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes kg, m, s, A, K, mol, cd, rad)
+UNITS: dict[str, dict[str, int]] = {
+    "1": {},
+    "rad": {"rad": 1},
+    "rad/s": {"rad": 1, "s": -1},
+    "rad/s2": {"rad": 1, "s": -2},
+    "m": {"m": 1},
+    "m/s": {"m": 1, "s": -1},
+    "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
+    "N": {"kg": 1, "m": 1, "s": -2},
+    "J": {"kg": 1, "m": 2, "s": -2},
+    "kg": {"kg": 1},
+    "kg/m": {"kg": 1, "m": -1},
+    "kg/m3": {"kg": 1, "m": -3},
+    "kg.m2": {"kg": 1, "m": 2},
+    "kg.m2/s": {"kg": 1, "m": 2, "s": -1},
+    "Pa": {"kg": 1, "m": -1, "s": -2},
+    "m/V": {"kg": -1, "m": -1, "s": 3, "A": 1},
+    "s": {"s": 1},
+    "1/s": {"s": -1},
+    "Hz": {"s": -1},
+    "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "N.s/rad": {"kg": 1, "m": 1, "s": -1, "rad": -1},
+    "N.s/m2": {"kg": 1, "m": -1, "s": -1},
+}
+
+
+@dataclass(frozen=True)
+class Range:
+    """Allowed values of a parameter: lo/hi bounds (None: unbounded), open or closed."""
+
+    lo: float | None = None
+    hi: float | None = None
+    lo_open: bool = False
+    hi_open: bool = False
+    choices: tuple | None = None  # for enumerations: the allowed values with their meaning
+    labels: tuple | None = None
+
+    def contains(self, v) -> bool:
+        if self.choices is not None:
+            return v in self.choices
+        if isinstance(v, float) and not math.isfinite(v):
+            return False
+        if self.lo is not None and (v < self.lo or (self.lo_open and v == self.lo)):
+            return False
+        if self.hi is not None and (v > self.hi or (self.hi_open and v == self.hi)):
+            return False
+        return True
+
+    def text(self, unit: str | None = None) -> str:
+        if self.choices is not None:
+            return "one of " + ", ".join(
+                f"{c} ({lab})" if self.labels else str(c)
+                for c, lab in zip(self.choices, self.labels or self.choices))
+        u = f" {unit}" if unit and unit != "1" else ""
+        if self.lo is not None and self.hi is not None:
+            return (f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}"
+                    f"{')' if self.hi_open else ']'}{u}")
+        if self.lo is not None:
+            return f"finite, {'>' if self.lo_open else '>='} {self.lo:g}{u}"
+        if self.hi is not None:
+            return f"finite, {'<' if self.hi_open else '<='} {self.hi:g}{u}"
+        return "a finite number"
+
+    def xml_min_max(self) -> dict[str, str]:
+        """min/max attributes for modelDescription.xml (only closed bounds are exact in FMI)."""
+        attrs = {}
+        if self.choices is not None and all(isinstance(c, int) and not isinstance(c, bool)
+                                            for c in self.choices):
+            attrs["min"], attrs["max"] = str(min(self.choices)), str(max(self.choices))
+        else:
+            if self.lo is not None and not self.lo_open:
+                attrs["min"] = repr(float(self.lo)) if isinstance(self.lo, float) else str(self.lo)
+            if self.hi is not None and not self.hi_open:
+                attrs["max"] = repr(float(self.hi)) if isinstance(self.hi, float) else str(self.hi)
+        return attrs
+
+
+POSITIVE = Range(0.0, None, lo_open=True)
+NON_NEGATIVE = Range(0.0, None)
+FINITE = Range()
+
+
+@dataclass(frozen=True)
+class VarSpec:
+    """One scalar FMI variable.
+
+    Attributes:
+        name: FMI name (structured naming: ``eta[1]``)
+        causality: "parameter", "input" or "output"
+        variability: "fixed", "tunable", "discrete" or "continuous"
+        type: "Real", "Integer" or "Boolean"
+        unit: unit name from :data:`UNITS` (Real only; Integer/Boolean carry none in FMI 2.0)
+        description: one line, ends with the unit in brackets for a human reader
+        start: start value (parameters, inputs)
+        range: allowed values of a parameter (checked at fmi2ExitInitializationMode)
+        depends_on: for outputs, the names of the inputs they depend on directly (feedthrough)
+        key: group name (``eta`` for ``eta[1]``...) and index (0-based) for array members
+    """
+
+    name: str
+    causality: str
+    variability: str
+    type: str = "Real"
+    unit: str | None = None
+    description: str = ""
+    start: float | int | bool | None = None
+    range: Range | None = None
+    depends_on: tuple[str, ...] = ()
+    key: tuple[str, int | None] = (None, None)
+
+    def __post_init__(self):
+        if self.type == "Real" and self.unit not in UNITS:
+            raise ValueError(f"{self.name}: unknown unit {self.unit!r}")
+        if self.type != "Real" and self.unit is not None:
+            raise ValueError(f"{self.name}: only Real variables carry a unit in FMI 2.0")
+        if self.key == (None, None):
+            base, _, rest = self.name.partition("[")
+            idx = int(rest[:-1]) - 1 if rest else None
+            object.__setattr__(self, "key", (base, idx))
+
+    @property
+    def group(self) -> str:
+        return self.key[0]
+
+    @property
+    def index(self) -> int | None:
+        return self.key[1]
+
+    @property
+    def initial(self) -> str | None:
+        """FMI initial attribute: outputs are "calculated" (listed in InitialUnknowns)."""
+        return "calculated" if self.causality == "output" else None
+
+
+@dataclass
+class Interface:
+    """The variable list of one FMU, with lookups by name and by group."""
+
+    model_name: str
+    description: str
+    variables: list[VarSpec]
+    dims: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        names = [v.name for v in self.variables]
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            raise ValueError(f"{self.model_name}: duplicate variable names {dup}")
+        self.by_name = {v.name: vr for vr, v in enumerate(self.variables)}
+
+    def vrs(self, causality: str | None = None, group: str | None = None) -> list[int]:
+        """Value references (positions) of the variables with the given causality / group."""
+        return [vr for vr, v in enumerate(self.variables)
+                if (causality is None or v.causality == causality)
+                and (group is None or v.group == group)]
+
+    def group_slice(self, group: str) -> slice:
+        """The contiguous range of value references of an array group (``eta`` -> eta[1..N])."""
+        vrs = self.vrs(group=group)
+        if not vrs or vrs != list(range(vrs[0], vrs[-1] + 1)):
+            raise KeyError(f"{self.model_name}: group {group!r} is not a contiguous array")
+        return slice(vrs[0], vrs[-1] + 1)
+
+    def __iter__(self):
+        return iter(self.variables)
+
+    def __len__(self):
+        return len(self.variables)
+
+
+# --------------------------------------------------------------------------------------------
+# Builders for variable groups
+
+def _par(name, start, unit, desc, rng=FINITE, type_="Real", variability="fixed"):
+    if type_ == "Real":
+        start = float(start)
+        desc = f"{desc} [{unit}]"
+    return VarSpec(name, "parameter", variability, type_, unit if type_ == "Real" else None,
+                   desc, start, rng)
+
+
+def _enum(name, start, labels, desc):
+    choices = tuple(range(len(labels)))
+    return VarSpec(name, "parameter", "fixed", "Integer", None,
+                   f"{desc}: " + ", ".join(f"{i} {lab}" for i, lab in enumerate(labels)),
+                   int(start), Range(choices=choices, labels=tuple(labels)))
+
+
+def default_marker_positions(M: int, l: float) -> list[float]:
+    """Default marker positions [m]: 0.05, 0.10, ... and the last at the tip (paper, Sec. V.B).
+
+    For M = 6 and l = 0.297 m: 0.05, 0.10, 0.15, 0.20, 0.25, 0.297. If 0.05 (M - 1) does not fit
+    in the beam, the markers are spread evenly instead: l k / M.
+    """
+    if M <= 0:
+        return []
+    if 0.05 * (M - 1) < l:
+        return [round(0.05 * k, 12) for k in range(1, M)] + [l]
+    return [l * k / M for k in range(1, M + 1)]
+
+
+def default_patches(n: int, l: float) -> list[tuple[float, float]]:
+    """Default patch spans [m]: Table 1 for the first two; more patches share the rest evenly."""
+    base = [(p.start, p.end) for p in table1().patches]
+    if n <= len(base):
+        return base[:n]
+    out = list(base)
+    start = base[-1][1] + 0.0047
+    width = (l - start) / (n - len(base))
+    for k in range(n - len(base)):
+        a = start + k * width
+        out.append((a, a + 0.9 * width))
+    return out
+
+
+def model_parameters(n: int, M: int) -> list[VarSpec]:
+    """The model quantities of MODEL.md section 1 (SasaParams field names), Table 1 defaults."""
+    p = table1()
+    v = [
+        _par("l", p.l, "m", "beam length", POSITIVE),
+        _par("w", p.w, "m", "beam and PZT width", POSITIVE),
+        _par("t_b", p.t_b, "m", "beam thickness", POSITIVE),
+        _par("t_p", p.t_p, "m", "PZT thickness", POSITIVE),
+        _par("E_b", p.E_b, "Pa", "Young's modulus of the beam", POSITIVE),
+        _par("E_p", p.E_p, "Pa", "Young's modulus of the PZT", POSITIVE),
+        _par("rho_b", p.rho_b, "kg/m3", "density of the beam", POSITIVE),
+        _par("rho_p", p.rho_p, "kg/m3", "density of the PZT", POSITIVE),
+        _par("d31", p.d31, "m/V", "piezoelectric coefficient (its sign sets the voltage polarity; "
+             "non-zero)", FINITE),
+        _par("r", p.r, "m", "bus radius (beam root radius)", NON_NEGATIVE),
+        _par("J_theta", p.J_theta, "kg.m2", "bus inertia", POSITIVE),
+        _par("mu", p.mu, "s", "Kelvin-Voigt damping constant", NON_NEGATIVE),
+        _par("V_max", p.V_max, "V", "actuator saturation: voltages are clipped to +-V_max", POSITIVE),
+    ]
+    for i, (a, b) in enumerate(default_patches(n, p.l)):
+        v.append(_par(f"patch_start[{i + 1}]", a, "m", f"start of PZT patch {i + 1} from the beam root "
+                      "(0 <= start < end <= l, no overlap)", NON_NEGATIVE))
+        v.append(_par(f"patch_end[{i + 1}]", b, "m", f"end of PZT patch {i + 1} from the beam root",
+                      POSITIVE))
+    # reorder so that each array is contiguous: patch_start[1..n], then patch_end[1..n]
+    v = v[:13] + [x for x in v[13:] if x.group == "patch_start"] + \
+        [x for x in v[13:] if x.group == "patch_end"]
+    for k, pos in enumerate(default_marker_positions(M, p.l)):
+        v.append(_par(f"marker_position[{k + 1}]", pos, "m",
+                      f"position of marker {k + 1} from the beam root (0 < position <= l): "
+                      "point mass and deflection output", POSITIVE))
+    for k in range(M):
+        v.append(_par(f"marker_mass[{k + 1}]", 0.0, "kg",
+                      f"point mass of marker {k + 1} on each beam (testbed: 0.8e-3)", NON_NEGATIVE))
+    v += [
+        _par("m_b", 0.0, "kg/m", "beam mass per length override; 0 means rho_b w t_b "
+             "(testbed: 0.040426488)", NON_NEGATIVE),
+        _enum("actuator_reading", 0, ("composite", "literal"),
+              "reading of the actuator constant c (MODEL.md section 3)"),
+        _par("bearing_friction", p.bearing_friction, "N.m.s/rad",
+             "viscous friction of the bus bearing", NON_NEGATIVE),
+    ]
+    return v
+
+
+# --------------------------------------------------------------------------------------------
+# The three interfaces
+
+REFERENCE_OUTPUTS = ("theta_d", "theta_d_dot", "theta_d_ddot")
+
+
+def reference_interface() -> Interface:
+    """SasaReference.fmu: the desired trajectory (see :mod:`sasa.trajectory`)."""
+    v = [
+        VarSpec("theta_d", "output", "continuous", unit="rad", description="desired attitude [rad]"),
+        VarSpec("theta_d_dot", "output", "continuous", unit="rad/s",
+                description="desired attitude rate [rad/s]"),
+        VarSpec("theta_d_ddot", "output", "continuous", unit="rad/s2",
+                description="desired attitude acceleration [rad/s2]"),
+        _enum("profile", 0, ("sine", "step", "smooth rest-to-rest (septic)"), "reference profile"),
+        _par("amplitude", 1e-3, "rad", "amplitude: sine amplitude or final slew angle", FINITE),
+        _par("frequency", 0.02, "Hz", "sine frequency", NON_NEGATIVE),
+        _par("start_time", 0.0, "s", "time the profile starts (0 before)", FINITE),
+        _par("duration", 10.0, "s", "duration of the smooth slew", POSITIVE),
+    ]
+    return Interface("SasaReference", "SASA desired attitude profile (sine, step, smooth slew)", v)
+
+
+def plant_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
+    """SasaPlant.fmu: bus + two flexible composite beams with PZT patches."""
+    v: list[VarSpec] = []
+    for i in range(n):
+        v.append(VarSpec(f"V[{i + 1}]", "input", "continuous", unit="V", start=0.0,
+                         description=f"voltage on PZT patch {i + 1} of both beams "
+                                     "(held over each communication step) [V]"))
+    out = [("theta", "rad", "bus attitude"), ("theta_dot", "rad/s", "bus angular rate")]
+    for name, unit, desc in out:
+        v.append(VarSpec(name, "output", "continuous", unit=unit, description=f"{desc} [{unit}]"))
+    for j in range(N):
+        v.append(VarSpec(f"eta[{j + 1}]", "output", "continuous", unit="m",
+                         description=f"Galerkin coordinate {j + 1} of the beam deflection [m]"))
+    for j in range(N):
+        v.append(VarSpec(f"eta_dot[{j + 1}]", "output", "continuous", unit="m/s",
+                         description=f"rate of Galerkin coordinate {j + 1} [m/s]"))
+    v.append(VarSpec("tip_deflection", "output", "continuous", unit="m",
+                     description="beam tip deflection xi(l) [m]"))
+    for k in range(M):
+        v.append(VarSpec(f"marker_deflection[{k + 1}]", "output", "continuous", unit="m",
+                         description=f"beam deflection at marker {k + 1} (marker_position[{k + 1}]) [m]"))
+    v.append(VarSpec("root_strain", "output", "continuous", unit="1",
+                     description="bending strain at the beam root surface [1]"))
+    v.append(VarSpec("angular_momentum", "output", "continuous", unit="kg.m2/s",
+                     description="total angular momentum z1 = m11 theta_dot + 2 C eta_dot (Eq. 30) "
+                                 "[kg.m2/s]"))
+    v += model_parameters(n, M)
+    v += [
+        _enum("discretisation", 0, ("galerkin", "fem"),
+              "beam discretisation: N comparison functions or fem_modes finite-element modes"),
+        VarSpec("fem_modes", "parameter", "fixed", "Integer", None,
+                "number K of clamped finite-element modes kept (discretisation = 1) [1]", 8,
+                Range(1, None)),
+        VarSpec("fem_elements", "parameter", "fixed", "Integer", None,
+                "number of Hermite finite elements per beam (discretisation = 1) [1]", 60,
+                Range(2, None)),
+        _par("theta_0", 0.0, "rad", "initial bus attitude"),
+        _par("theta_dot_0", 0.0, "rad/s", "initial bus rate"),
+    ]
+    for j in range(N):
+        v.append(_par(f"eta_0[{j + 1}]", 0.0, "m",
+                      f"initial Galerkin coordinate {j + 1} (projected for fem)"))
+    for j in range(N):
+        v.append(_par(f"eta_dot_0[{j + 1}]", 0.0, "m/s", f"initial rate of Galerkin coordinate {j + 1}"))
+    return Interface("SasaPlant", "Spacecraft bus with two flexible composite beams with PZT patches "
+                     "(Nakka et al.), integrated internally (communication-step independent)",
+                     v, dict(N=N, n=n, M=M))
+
+
+def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
+    """SasaController.fmu: the SASA control law with voltage allocation and saturation."""
+    g = ControlGains()
+    inputs = [("theta", "rad", "measured bus attitude"), ("theta_dot", "rad/s", "measured bus rate")]
+    inputs += [(f"eta[{j + 1}]", "m", f"measured Galerkin coordinate {j + 1}") for j in range(N)]
+    inputs += [(f"eta_dot[{j + 1}]", "m/s", f"measured rate of Galerkin coordinate {j + 1}")
+               for j in range(N)]
+    inputs += [("theta_d", "rad", "desired attitude"), ("theta_d_dot", "rad/s", "desired rate"),
+               ("theta_d_ddot", "rad/s2", "desired acceleration")]
+    v = [VarSpec(name, "input", "continuous", unit=u, start=0.0, description=f"{d} [{u}]")
+         for name, u, d in inputs]
+    all_in = tuple(name for name, _, _ in inputs)
+    eta_in = tuple(name for name in all_in if name.startswith("eta"))
+    for i in range(n):
+        v.append(VarSpec(f"V[{i + 1}]", "output", "continuous", unit="V", depends_on=all_in,
+                         description=f"voltage for PZT patch {i + 1} (least squares over the driven "
+                                     "patches, clipped to +-V_max) [V]"))
+    for j in range(N):
+        v.append(VarSpec(f"tau[{j + 1}]", "output", "continuous", unit="N", depends_on=all_in,
+                         description=f"desired generalised force on eta[{j + 1}] (Eq. 67) [N]"))
+    v.append(VarSpec("theta_r_dot", "output", "continuous", unit="rad/s",
+                     depends_on=("theta", "theta_d", "theta_d_dot"),
+                     description="reference rate theta_d_dot - lambda_theta (theta - theta_d) [rad/s]"))
+    v.append(VarSpec("s_theta", "output", "continuous", unit="rad/s",
+                     depends_on=("theta", "theta_dot", "theta_d", "theta_d_dot"),
+                     description="sliding variable theta_dot - theta_r_dot [rad/s]"))
+    v.append(VarSpec("saturated", "output", "discrete", "Boolean", None,
+                     "true when a voltage is clipped at +-V_max", depends_on=all_in))
+    v.append(VarSpec("lyapunov", "output", "continuous", unit="J",
+                     depends_on=("theta", "theta_dot") + eta_in + ("theta_d", "theta_d_dot"),
+                     description="Lyapunov function V_L = 1/2 q_s^T M q_s [J]"))
+    v += [
+        _par("lambda_theta", g.lambda_theta, "1/s", "attitude error gain", POSITIVE),
+        _par("K_theta", g.K_theta, "N.s/rad", "sliding gain on s_theta (scaled by l in Eq. 66)",
+             POSITIVE),
+        _par("K_xi", g.K_xi, "N.s/m2", "beam damping gain (Eq. 67)", POSITIVE),
+        _par("delta", g.delta, "1", "fraction of the beam stiffness cancelled", Range(0.0, 1.0)),
+    ]
+    for i in range(n):
+        v.append(VarSpec(f"drive[{i + 1}]", "parameter", "fixed", "Boolean", None,
+                         f"patch {i + 1} is driven by the controller (default: patch 1 only, "
+                         "paper configuration 1)", i == 0, Range(choices=(False, True))))
+    # the controller's own copy of the model (V_max is shared with the control parameters)
+    v += model_parameters(n, M)
+    return Interface("SasaController", "SASA nonlinear attitude controller (Nakka et al., Eqs. 34-37, "
+                     "66-67) with voltage allocation and saturation", v, dict(N=N, n=n, M=M))
+
+
+INTERFACES: dict[str, Callable[..., Interface]] = {
+    "SasaPlant": plant_interface,
+    "SasaController": controller_interface,
+    "SasaReference": reference_interface,
+}

@@ -1,0 +1,503 @@
+"""FMI 2.0 co-simulation shells (pythonfmu 0.7.0) over the physics objects.
+
+A shell only moves values between FMI variables and a physics object (:class:`sasa.plant.Plant`,
+:class:`sasa.control.SasaController`, :class:`sasa.trajectory.Trajectory`), validates the
+parameters and rejects bad inputs. Its variables come from one interface description
+(:mod:`sasa.fmi.interface`); the value reference of a variable is its position in that list.
+
+The FMU scripts that :mod:`sasa.fmi.build` generates subclass these shells and fix the sizes
+(class attributes ``N``, ``n``, ``M``).
+
+Timing semantics (measured by ``tests/test_fmus.py``)
+-----------------------------------------------------
+* **SasaReference** -- outputs are the profile at the current time: after
+  fmi2ExitInitializationMode at the experiment start time, after ``doStep(t, h)`` at ``t + h``.
+  No inputs.
+* **SasaPlant** -- ``doStep(t, h)`` integrates from t to t + h with the inputs ``V[i]`` held
+  (zero-order hold), then the outputs are the state at t + h. The outputs never depend directly
+  on the inputs (ModelStructure: ``dependencies=""``), so setting ``V`` does not change them.
+* **SasaController** -- direct feedthrough: its outputs are a function of its *current* inputs
+  and its states (eta_r, eta_r_dot). They are recomputed lazily: setting an input marks them
+  stale, and the next fmi2Get* (or doStep) evaluates the control law first. ``doStep(t, h)``
+  advances eta_r, eta_r_dot over [t, t + h] with the inputs held at their values at t (exact
+  integration, :meth:`sasa.control.SasaController.advance`); after it, the outputs are again
+  the law at the new states and the (unchanged) inputs until new inputs are set. ModelStructure
+  lists, for each output, the inputs it depends on.
+
+  So a master that, at each communication point t_k, reads the plant outputs, sets them as the
+  controller inputs, reads ``V`` and sets it on the plant, then steps both FMUs over [t_k, t_k+1],
+  runs an exact zero-order-hold sampled controller with no extra delay. A Gauss-Seidel master that
+  steps the plant first, then sets the controller inputs to the plant outputs at t_k+1 *before*
+  ``controller.doStep(t_k, h)``, gets voltages without delay too, but the controller states are
+  then advanced with the inputs at the end of the interval instead of its start.
+
+Errors (what pythonfmu 0.7.0 allows, measured)
+----------------------------------------------
+pythonfmu turns any exception raised in a shell method into **fmi2Fatal** (its C++ layer throws
+its ``fatal_error``; no Python path leads to fmi2Error), logs "Fatal py exception encountered",
+and delivers the messages the shell queued with :meth:`log` first. The Python instance survives
+and ``fmi2Reset`` re-creates it, so the instance can be used again after a reset. A ``do_step``
+that returns False becomes **fmi2Discard**. Hence:
+
+* an invalid parameter: fmi2ExitInitializationMode logs (status fmi2Error, category
+  logStatusError) "invalid parameter <name> = <value>: allowed <range>" and returns fmi2Fatal;
+  fmi2Reset and a new initialisation work;
+* a NaN or infinite input: doStep logs the input name and value (fmi2Error) and returns
+  fmi2Discard without advancing the state: set finite inputs and step again, or reset;
+* an exception in the physics during a step: logged, fmi2Discard, state unchanged.
+
+FMU state
+---------
+``fmi2GetFMUstate`` captures every variable value and every hidden state (plant state vector
+and time, controller states and remembered inputs, stale flags) as a Python object;
+``fmi2SerializeFMUstate`` writes it as JSON (floats round-trip bit-exactly through ``repr``).
+Restoring a state on an instance whose parameters differ rebuilds the physics first.
+"""
+from __future__ import annotations
+
+import json
+import math
+import sys
+import traceback
+from typing import Any, ClassVar
+
+import numpy as np
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
+from pythonfmu.fmi2slave import Fmi2Slave
+from pythonfmu.variables import Boolean, Integer, Real
+
+from ..params import ControlGains, ParameterError, Patch, PointMass, SasaParams
+from .interface import INTERFACES, Interface
+
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_CAUSALITY = {c.name: c for c in Fmi2Causality}
+_VARIABILITY = {v.name: v for v in Fmi2Variability}
+_INITIAL = {i.name: i for i in Fmi2Initial}
+_INTERFACE_CACHE: dict[tuple, Interface] = {}
+
+# SasaParams field names -> FMI variable names (for ParameterError messages)
+_FIELD_TO_FMI = {"m_b_override": "m_b", "actuator": "actuator_reading", "K": "fem_modes",
+                 "n_elements": "fem_elements"}
+
+
+_MODULE_DICT_REFS: list = []
+"""References to the FMU script modules' globals (see SasaShell.__init__)."""
+
+
+class ShellError(RuntimeError):
+    """Raised (after logging) to make pythonfmu return an error status."""
+
+
+def _fmi_name(field: str) -> str:
+    """Translate a SasaParams field name (``patches[2]``, ``point_masses[1].mass``) to the FMI one."""
+    if field.startswith("patches["):
+        idx = field[len("patches["):field.index("]")]
+        return f"patch_end[{idx}]" if field.endswith(".end") else f"patch_start[{idx}]"
+    if field.startswith("point_masses["):
+        idx = field[len("point_masses["):field.index("]")]
+        return f"marker_mass[{idx}]" if field.endswith(".mass") else f"marker_position[{idx}]"
+    return _FIELD_TO_FMI.get(field, field)
+
+
+class SasaShell(Fmi2Slave):
+    """Common machinery: variables from the interface, validation, state, logging.
+
+    Subclasses set ``COMPONENT`` and implement ``_build`` (create the physics object from the
+    parameter values, compute the initial outputs), ``_step(t, h)``, ``_hidden_get`` and
+    ``_hidden_set``.
+    """
+
+    COMPONENT: ClassVar[str] = ""
+    N: ClassVar[int] = 4
+    n: ClassVar[int] = 2
+    M: ClassVar[int] = 6
+    FEEDTHROUGH: ClassVar[bool] = False
+
+    def __init__(self, **kwargs):
+        # pythonfmu 0.7.0's loader (findClass) releases one reference to the slave module's
+        # globals dict that it never took, at every fmi2Instantiate: the second instance of an
+        # FMU whose script defines no functions then fails ("module has no attribute ...").
+        # Give that reference back here (also on fmi2Reset: a harmless extra reference).
+        module = sys.modules.get(type(self).__module__)
+        if module is not None:
+            _MODULE_DICT_REFS.append(vars(module))
+        super().__init__(**kwargs)
+        iface = self.interface()
+        self.iface = iface
+        self.description = iface.description
+        self.author = "sasa"
+        self.license = "MIT"
+        self._values: list = [v.start if v.start is not None else
+                              (False if v.type == "Boolean" else 0 if v.type == "Integer" else 0.0)
+                              for v in iface]
+        self._input_vrs = iface.vrs("input")
+        self._param_vrs = iface.vrs("parameter")
+        self._settable_before = frozenset(self._input_vrs + self._param_vrs)
+        self._settable_after = frozenset(self._input_vrs)
+        self._ready = False          # physics built (after a successful exit_initialization_mode)
+        self._dirty = False          # feedthrough outputs stale
+        self._time = 0.0
+        self._built_params: tuple | None = None
+        values = self._values
+        for vr, spec in enumerate(iface):
+            var = _TYPES[spec.type](
+                spec.name,
+                causality=_CAUSALITY[spec.causality],
+                variability=_VARIABILITY[spec.variability],
+                initial=_INITIAL[spec.initial] if spec.initial else None,
+                description=spec.description,
+                getter=(lambda i=vr: values[i]),
+                setter=(lambda x, i=vr: values.__setitem__(i, x)),
+            )
+            self.register_variable(var, nested=False)
+
+    # -- interface ---------------------------------------------------------------------------
+    @classmethod
+    def interface(cls) -> Interface:
+        key = (cls.COMPONENT, cls.N, cls.n, cls.M)
+        iface = _INTERFACE_CACHE.get(key)
+        if iface is None:
+            make = INTERFACES[cls.COMPONENT]
+            iface = make() if cls.COMPONENT == "SasaReference" else make(cls.N, cls.n, cls.M)
+            _INTERFACE_CACHE[key] = iface
+        return iface
+
+    def value(self, name: str):
+        return self._values[self.iface.by_name[name]]
+
+    def group(self, name: str) -> np.ndarray:
+        sl = self.iface.group_slice(name)
+        return np.array(self._values[sl], dtype=float)
+
+    # -- logging -----------------------------------------------------------------------------
+    def _error(self, msg: str) -> None:
+        # the FMI logger takes the message as a printf format: escape '%'
+        text = f"{self.COMPONENT} '{self.instance_name}': {msg}".replace("%", "%%")
+        self.log(text, Fmi2Status.error)
+
+    def _fail(self, msg: str):
+        """Log msg at fmi2Error and raise: pythonfmu 0.7.0 then returns fmi2Fatal (see module doc)."""
+        self._error(msg)
+        raise ShellError(msg)
+
+    # -- lifecycle ---------------------------------------------------------------------------
+    def setup_experiment(self, start_time: float, stop_time=None, tolerance=None):
+        self._time = float(start_time)
+
+    def exit_initialization_mode(self):
+        try:
+            self._check_ranges()
+            self._build()
+        except ParameterError as e:
+            name = _fmi_name(e.field)
+            self._fail(f"invalid parameter {name} = {e.value!r}: allowed {e.allowed}")
+        except ShellError:
+            raise
+        except Exception as e:  # noqa: BLE001 -- report anything the physics raises
+            self._fail(f"initialisation failed: {type(e).__name__}: {e}")
+        self._ready = True
+        self._built_params = self._param_tuple()
+
+    def _check_ranges(self) -> None:
+        """Per-variable ranges of the interface (cross-field checks live in _build)."""
+        for vr in self._param_vrs:
+            spec = self.iface.variables[vr]
+            v = self._values[vr]
+            if spec.type == "Real" and not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise ParameterError(spec.name, v, spec.range.text(spec.unit) if spec.range
+                                     else "a finite number")
+            if spec.range is not None and not spec.range.contains(v):
+                raise ParameterError(spec.name, v, spec.range.text(spec.unit))
+
+    def _param_tuple(self) -> tuple:
+        v = self._values
+        return tuple(v[i] for i in self._param_vrs)
+
+    def do_step(self, current_time: float, step_size: float) -> bool:
+        if not self._ready:
+            self._error("doStep before a successful initialisation: call fmi2Reset and "
+                        "initialise with valid parameters")
+            return False
+        if not (step_size > 0 and math.isfinite(step_size)):
+            self._error(f"communication step size {step_size!r}: allowed a finite value > 0 s")
+            return False
+        values = self._values
+        for vr in self._input_vrs:
+            x = values[vr]
+            if not math.isfinite(x):
+                self._error(f"non-finite input {self.iface.variables[vr].name} = {x!r} at "
+                            f"t = {current_time!r} s: step rejected, state unchanged")
+                return False
+        try:
+            self._step(current_time, step_size)
+        except Exception as e:  # noqa: BLE001
+            self._error(f"doStep(t = {current_time!r}, h = {step_size!r}) failed: "
+                        f"{type(e).__name__}: {e}; state unchanged\n{traceback.format_exc(limit=3)}")
+            return False
+        self._time = current_time + step_size
+        return True
+
+    # -- fast getters/setters (value reference = index) --------------------------------------
+    def _refresh(self) -> None:
+        """Recompute stale feedthrough outputs (controller)."""
+
+    def get_real(self, vrs):
+        if self._dirty:
+            self._refresh()
+        v = self._values
+        return [v[i] for i in vrs]
+
+    def get_integer(self, vrs):
+        v = self._values
+        return [int(v[i]) for i in vrs]
+
+    def get_boolean(self, vrs):
+        if self._dirty:
+            self._refresh()
+        v = self._values
+        return [bool(v[i]) for i in vrs]
+
+    def _set(self, vrs, values, kind):
+        allowed = self._settable_after if self._ready else self._settable_before
+        store = self._values
+        for i, x in zip(vrs, values):
+            if i in allowed:
+                store[i] = kind(x)
+            else:
+                spec = self.iface.variables[i]
+                self.log(f"{self.COMPONENT} '{self.instance_name}': {spec.name} ({spec.causality}) "
+                         "cannot be set now; value ignored".replace("%", "%%"), Fmi2Status.warning)
+        if self.FEEDTHROUGH:
+            self._dirty = True
+
+    def set_real(self, vrs, values):
+        self._set(vrs, values, float)
+
+    def set_integer(self, vrs, values):
+        self._set(vrs, values, int)
+
+    def set_boolean(self, vrs, values):
+        self._set(vrs, values, bool)
+
+    # -- FMU state -----------------------------------------------------------------------------
+    def _get_fmu_state(self) -> dict[str, Any]:
+        return {"values": list(self._values), "ready": self._ready, "dirty": self._dirty,
+                "time": self._time, "hidden": self._hidden_get() if self._ready else None}
+
+    def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        self._values[:] = list(state["values"])
+        ready = bool(state["ready"])
+        if ready and (not self._ready or self._built_params != self._param_tuple()):
+            self._build()
+            self._built_params = self._param_tuple()
+        self._ready = ready
+        self._time = float(state["time"])
+        if ready:
+            self._hidden_set(state["hidden"])
+        self._dirty = bool(state["dirty"])
+
+    @staticmethod
+    def _fmu_state_to_bytes(state: dict[str, Any]) -> bytes:
+        return json.dumps(state, default=_encode_array, allow_nan=True).encode("utf-8")
+
+    @staticmethod
+    def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
+        return json.loads(data.decode("utf-8"), object_hook=_decode_array)
+
+    # -- to implement ----------------------------------------------------------------------
+    def _build(self) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _step(self, t: float, h: float) -> None:  # pragma: no cover - abstract
+        raise NotImplementedError
+
+    def _hidden_get(self) -> dict:
+        return {}
+
+    def _hidden_set(self, hidden: dict) -> None:
+        pass
+
+    def _write(self, group: str, values) -> None:
+        """Write an output (scalar name or array group) into the value table."""
+        vr = self.iface.by_name.get(group)
+        if vr is not None:
+            self._values[vr] = values if isinstance(values, bool) else float(values)
+        else:
+            sl = self.iface.group_slice(group)
+            self._values[sl] = [float(x) for x in values]
+
+
+def _encode_array(obj):
+    if isinstance(obj, np.ndarray):
+        return {"__ndarray__": obj.tolist(), "dtype": str(obj.dtype), "shape": list(obj.shape)}
+    if isinstance(obj, (np.floating, np.integer, np.bool_)):
+        return obj.item()
+    raise TypeError(f"cannot serialise {type(obj).__name__} in an FMU state")
+
+
+def _decode_array(d):
+    if "__ndarray__" in d:
+        return np.array(d["__ndarray__"], dtype=d["dtype"]).reshape(d["shape"])
+    return d
+
+
+# ============================================================================================
+class ReferenceShell(SasaShell):
+    """SasaReference: theta_d, theta_d_dot, theta_d_ddot of a :class:`sasa.trajectory.Trajectory`."""
+
+    COMPONENT = "SasaReference"
+
+    def _build(self) -> None:
+        from ..trajectory import Trajectory
+        self.trajectory = Trajectory(profile=int(self.value("profile")),
+                                     amplitude=self.value("amplitude"),
+                                     frequency=self.value("frequency"),
+                                     start_time=self.value("start_time"),
+                                     duration=self.value("duration"))
+        self._evaluate(self._time)
+
+    def _evaluate(self, t: float) -> None:
+        th, thd, thdd = self.trajectory(t)
+        v, names = self._values, self.iface.by_name
+        v[names["theta_d"]], v[names["theta_d_dot"]], v[names["theta_d_ddot"]] = th, thd, thdd
+
+    def _step(self, t: float, h: float) -> None:
+        self._evaluate(t + h)
+
+
+# ============================================================================================
+def model_params_from(shell: SasaShell) -> tuple[SasaParams, np.ndarray]:
+    """SasaParams from the model-parameter variables of a shell, and the marker positions [m]."""
+    val, grp = shell.value, shell.group
+    l = val("l")
+    starts, ends = grp("patch_start"), grp("patch_end")
+    for i, (a, b) in enumerate(zip(starts, ends), start=1):
+        if not a < b:
+            raise ParameterError(f"patch_end[{i}]", float(b), f"> patch_start[{i}] = {a:g} m")
+        if not b <= l:
+            raise ParameterError(f"patch_end[{i}]", float(b), f"<= l = {l:g} m")
+    pos, mass = grp("marker_position"), grp("marker_mass")
+    for k, x in enumerate(pos, start=1):
+        if not 0.0 < x <= l:
+            raise ParameterError(f"marker_position[{k}]", float(x), f"(0, l = {l:g}] m")
+    m_b = val("m_b")
+    params = SasaParams(
+        l=l, w=val("w"), t_b=val("t_b"), t_p=val("t_p"), E_b=val("E_b"), E_p=val("E_p"),
+        rho_b=val("rho_b"), rho_p=val("rho_p"), d31=val("d31"), r=val("r"),
+        J_theta=val("J_theta"), mu=val("mu"), V_max=val("V_max"),
+        patches=tuple(Patch(float(a), float(b)) for a, b in zip(starts, ends)),
+        point_masses=tuple(PointMass(float(x), float(m)) for x, m in zip(pos, mass) if m > 0),
+        m_b_override=(m_b if m_b > 0 else None),
+        actuator=("composite", "literal")[int(val("actuator_reading"))],
+        bearing_friction=val("bearing_friction"),
+    )
+    return params, pos
+
+
+class PlantShell(SasaShell):
+    """SasaPlant: :class:`sasa.plant.Plant` stepped with V held over each communication step."""
+
+    COMPONENT = "SasaPlant"
+
+    def _build(self) -> None:
+        from ..plant import Plant
+        params, pos = model_params_from(self)
+        disc = ("galerkin", "fem")[int(self.value("discretisation"))]
+        self.plant = Plant(params, N=self.N, discretisation=disc,
+                           fem_modes=int(self.value("fem_modes")),
+                           fem_elements=int(self.value("fem_elements")),
+                           marker_positions=pos)
+        self.plant.reset(self.value("theta_0"), self.value("theta_dot_0"),
+                         self.group("eta_0"), self.group("eta_dot_0"))
+        iface = self.iface
+        self._V_slice = iface.group_slice("V")
+        self._out_vr = {k: iface.by_name[k] for k in
+                        ("theta", "theta_dot", "tip_deflection", "root_strain", "angular_momentum")}
+        self._out_sl = {k: iface.group_slice(k) for k in ("eta", "eta_dot", "marker_deflection")}
+        self._publish()
+
+    def _publish(self) -> None:
+        o = self.plant.outputs()
+        v = self._values
+        for k, vr in self._out_vr.items():
+            v[vr] = float(o[k])
+        for k, sl in self._out_sl.items():
+            v[sl] = np.asarray(o[k], dtype=float).tolist()
+
+    def _step(self, t: float, h: float) -> None:
+        V = np.array(self._values[self._V_slice], dtype=float)
+        self.plant.do_step(V, h)
+        self._publish()
+
+    def _hidden_get(self) -> dict:
+        return {"plant": self.plant.get_state()}
+
+    def _hidden_set(self, hidden: dict) -> None:
+        self.plant.set_state(np.asarray(hidden["plant"], dtype=float))
+
+
+class ControllerShell(SasaShell):
+    """SasaController: :class:`sasa.control.SasaController`, direct feedthrough, lazy evaluation."""
+
+    COMPONENT = "SasaController"
+    FEEDTHROUGH = True
+
+    def _build(self) -> None:
+        from ..control import SasaController
+        from ..galerkin import galerkin_model
+        params, _ = model_params_from(self)
+        gains = ControlGains(lambda_theta=self.value("lambda_theta"), K_theta=self.value("K_theta"),
+                             K_xi=self.value("K_xi"), delta=self.value("delta"))
+        drive = [bool(x) for x in self._values[self.iface.group_slice("drive")]]
+        model = galerkin_model(params, self.N)
+        self.controller = SasaController(model, gains, drive, params.V_max)
+        iface = self.iface
+        self._in = {k: iface.by_name[k] for k in
+                    ("theta", "theta_dot", "theta_d", "theta_d_dot", "theta_d_ddot")}
+        self._eta_sl, self._eta_dot_sl = iface.group_slice("eta"), iface.group_slice("eta_dot")
+        self._V_sl, self._tau_sl = iface.group_slice("V"), iface.group_slice("tau")
+        self._scal = {k: iface.by_name[k] for k in ("theta_r_dot", "s_theta", "lyapunov")}
+        self._sat = iface.by_name["saturated"]
+        self._ready = True  # _refresh needs it; exit_initialization_mode sets it anyway
+        self._refresh()
+
+    def _inputs_finite(self) -> bool:
+        v = self._values
+        return all(math.isfinite(v[i]) for i in self._input_vrs)
+
+    def _refresh(self) -> None:
+        """Evaluate the law at the current inputs and states (direct feedthrough)."""
+        self._dirty = False
+        if not self._ready:
+            return
+        v = self._values
+        if not self._inputs_finite():
+            bad = [self.iface.variables[i].name for i in self._input_vrs if not math.isfinite(v[i])]
+            self._error(f"non-finite inputs {', '.join(bad)}: outputs set to NaN")
+            v[self._V_sl] = [math.nan] * (self._V_sl.stop - self._V_sl.start)
+            v[self._tau_sl] = [math.nan] * (self._tau_sl.stop - self._tau_sl.start)
+            for vr in self._scal.values():
+                v[vr] = math.nan
+            return
+        i = self._in
+        out = self.controller.compute(v[i["theta"]], v[i["theta_dot"]],
+                                      np.array(v[self._eta_sl]), np.array(v[self._eta_dot_sl]),
+                                      v[i["theta_d"]], v[i["theta_d_dot"]], v[i["theta_d_ddot"]])
+        v[self._V_sl] = out.V.tolist()
+        v[self._tau_sl] = out.tau.tolist()
+        v[self._scal["theta_r_dot"]] = float(out.theta_r_dot)
+        v[self._scal["s_theta"]] = float(out.s_theta)
+        v[self._scal["lyapunov"]] = float(out.lyapunov)
+        v[self._sat] = bool(out.saturated)
+
+    def _step(self, t: float, h: float) -> None:
+        if self._dirty:
+            self._refresh()    # inputs at t -> the law, and the inputs advance() holds
+        self.controller.advance(h)
+        self._dirty = True     # states moved: outputs are recomputed at the next get
+
+    def _hidden_get(self) -> dict:
+        return {"controller": self.controller.get_state()}
+
+    def _hidden_set(self, hidden: dict) -> None:
+        self.controller.set_state(np.asarray(hidden["controller"], dtype=float))
