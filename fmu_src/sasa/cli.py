@@ -1,0 +1,194 @@
+"""The ``sasa`` command.
+
+::
+
+    sasa build [--out build] [-N 4] [-n 2] [-M 6]     build SasaPlant/SasaController/SasaReference.fmu
+    sasa run SCENARIO... [--out results]              co-simulate; DIR/<stem>/results.csv, summary.json, plot.png
+    sasa validate SCENARIO...                         check scenario files only
+    sasa plot RESULT                                  (re)draw plot.png from a results.csv (or its directory)
+    sasa report DIR                                   DIR/report.md: all summaries beside the paper's claims
+
+Exit status: 0 success, 2 invalid scenario or usage, 1 a failed run (or a failed build).
+``run`` and ``validate`` build the standard FMUs first when a scenario names one that is missing
+(``--no-build`` turns that off). Every scenario given to ``run`` is validated before any runs.
+"""
+
+from __future__ import annotations
+
+import os
+
+# Seen on these machines: a process that stepped pythonfmu FMUs aborted at exit unless OpenBLAS
+# ran single-threaded (FMI-NOTES). Must be set before numpy loads.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import argparse  # noqa: E402
+import sys  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+__all__ = ["main"]
+
+
+class BuildError(Exception):
+    pass
+
+
+def _build(out_dir: Path, quiet: bool = False, **kw) -> list[Path]:
+    try:
+        from sasa.fmi.build import build_fmus
+    except ImportError as e:
+        raise BuildError(f"cannot build the standard FMUs: sasa.fmi.build is not available ({e})")
+    try:
+        return build_fmus(out_dir=Path(out_dir), quiet=quiet, **kw)
+    except Exception as e:
+        raise BuildError(f"building the FMUs into {out_dir} failed: {type(e).__name__}: {e}")
+
+
+def _auto_build(build_dir: Path) -> None:
+    print(f"sasa: building missing FMUs into {build_dir} ...", file=sys.stderr)
+    _build(build_dir, quiet=True)
+
+
+def _load(paths: list[str], args) -> list:
+    from sasa.cosim.scenario import load_scenario
+
+    build = None if args.no_build else _auto_build
+    bd = Path(args.build_dir) if args.build_dir else None
+    return [load_scenario(p, build_dir=bd, build_missing=build) for p in paths]
+
+
+def cmd_build(args) -> int:
+    paths = _build(Path(args.out), quiet=args.quiet, N=args.N, n=args.n, M=args.M)
+    for p in paths:
+        print(p)
+    return 0
+
+
+def cmd_validate(args) -> int:
+    scenarios = _load(args.scenarios, args)
+    for sc in scenarios:
+        print(f"ok: {sc.path}: {len(sc.instances)} instances, {len(sc.connections)} connections, "
+              f"{sc.n_steps} steps of {sc.step:g} s ({sc.algorithm})")
+    return 0
+
+
+def cmd_run(args) -> int:
+    from sasa.cosim.master import run_scenario
+    from sasa.cosim.results import write_run
+
+    scenarios = _load(args.scenarios, args)
+    stems = [sc.stem for sc in scenarios]
+    if len(set(stems)) != len(stems):
+        dup = sorted({s for s in stems if stems.count(s) > 1})
+        print(f"error: scenarios with the same file name would share an output directory: {', '.join(dup)}",
+              file=sys.stderr)
+        return 2
+    failed = 0
+    out = Path(args.out)
+    for sc in scenarios:
+        progress = False if args.no_progress else None
+        result = run_scenario(sc, progress=progress)
+        paths = write_run(result, out, plot=not args.no_plot)
+        where = paths["csv"].parent
+        if result.ok:
+            rtf = (sc.stop - sc.start) / result.wall_time if result.wall_time > 0 else float("inf")
+            print(f"{sc.stem}: completed, {result.steps} steps in {result.wall_time:.2f} s "
+                  f"(real-time factor {rtf:.3g}) -> {where}")
+        else:
+            failed += 1
+            print(f"{sc.stem}: FAILED: {result.error}", file=sys.stderr)
+            print(f"{sc.stem}: partial result ({len(result.data)} rows) in {paths['csv']}", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def cmd_plot(args) -> int:
+    import json
+
+    from sasa.cosim.plots import plot_run
+    from sasa.cosim.results import read_csv
+
+    p = Path(args.result)
+    if p.is_dir():
+        p = p / "results.csv" if (p / "results.csv").is_file() else p / "results.partial.csv"
+    if not p.is_file():
+        print(f"error: {args.result}: no results.csv or results.partial.csv", file=sys.stderr)
+        return 2
+    partial = p.name.endswith(".partial.csv")
+    summary_p = p.with_name("summary.partial.json" if partial else "summary.json")
+    summary = json.loads(summary_p.read_text()) if summary_p.is_file() else {"scenario": p.parent.name}
+    columns, data = read_csv(p)
+    out = Path(args.out) if args.out else p.with_name("plot.partial.png" if partial else "plot.png")
+    plot_run(columns, data, summary, out)
+    print(out)
+    return 0
+
+
+def cmd_report(args) -> int:
+    from sasa.cosim.report import write_report
+
+    d = Path(args.dir)
+    if not d.is_dir():
+        print(f"error: {d}: not a directory", file=sys.stderr)
+        return 2
+    path, text = write_report(d)
+    print(text, end="")
+    print(f"(written to {path})", file=sys.stderr)
+    return 0
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="sasa", description="FMI co-simulation of SASA spacecraft attitude control")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    b = sub.add_parser("build", help="build the plant, controller and reference FMUs")
+    b.add_argument("--out", default="build", help="output directory (default: build)")
+    b.add_argument("-N", type=int, default=4, help="Galerkin functions (default 4)")
+    b.add_argument("-n", type=int, default=2, help="patches (default 2)")
+    b.add_argument("-M", type=int, default=6, help="markers (default 6)")
+    b.add_argument("--quiet", action="store_true")
+    b.set_defaults(func=cmd_build)
+
+    def scenario_opts(q):
+        q.add_argument("--build-dir", help="where bare FMU names are looked up (default: <project>/build)")
+        q.add_argument("--no-build", action="store_true", help="do not build missing standard FMUs")
+
+    r = sub.add_parser("run", help="co-simulate scenarios")
+    r.add_argument("scenarios", nargs="+", metavar="SCENARIO")
+    r.add_argument("--out", default="results", help="output directory (default: results)")
+    r.add_argument("--no-plot", action="store_true", help="do not write plot.png")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    scenario_opts(r)
+    r.set_defaults(func=cmd_run)
+
+    v = sub.add_parser("validate", help="check scenario files without running them")
+    v.add_argument("scenarios", nargs="+", metavar="SCENARIO")
+    scenario_opts(v)
+    v.set_defaults(func=cmd_validate)
+
+    pl = sub.add_parser("plot", help="draw plot.png from a results.csv")
+    pl.add_argument("result", metavar="RESULT", help="a results.csv (or results.partial.csv) or its directory")
+    pl.add_argument("--out", help="output PNG (default: plot.png beside the CSV)")
+    pl.set_defaults(func=cmd_plot)
+
+    rp = sub.add_parser("report", help="markdown table of all summaries in DIR with the paper's claims")
+    rp.add_argument("dir", metavar="DIR")
+    rp.set_defaults(func=cmd_report)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    from sasa.cosim.scenario import ScenarioError
+
+    args = _parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except ScenarioError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except BuildError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

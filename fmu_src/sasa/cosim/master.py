@@ -1,0 +1,634 @@
+"""Fixed-step co-simulation master over FMPy's FMI 2.0 ``FMU2Slave`` API.
+
+The master knows FMUs only through FMI: any FMI 2.0 co-simulation FMU can take a component's place.
+
+Time grid
+    Macro step ``h = simulation.step``; communication points ``t_k = start + k h``, k = 0..K
+    (computed by multiplication, no accumulated drift). An instance with step ``m h`` steps only at
+    macro points ``k`` with ``k % m == 0`` (``doStep(t_k, m h)``; the last step is shortened to end
+    at ``stop``); between its steps its inputs and outputs are held (zero-order hold).
+
+Initialisation
+    For each instance: extract (once per FMU file), instantiate, setupExperiment(start, stop),
+    set parameters, enterInitializationMode, set the ``[inputs]`` values, then outputs are
+    propagated through the connections in Gauss-Seidel order (inputs set from the sources' current
+    outputs), exitInitializationMode, and the propagation is repeated (FMUs may compute outputs on
+    exit). The first row of the results holds these values at ``t = start``.
+
+Algorithms (:data:`ALGORITHMS`, selected by ``simulation.algorithm``)
+    ``gauss-seidel``: instances step one after the other in the Gauss-Seidel order; before its
+        doStep an instance's inputs are set from the freshest outputs (those of instances already
+        stepped in this macro step are already at ``t_{k+1}``). Outputs are read right after each
+        doStep, so a slower instance's new outputs are visible at once (they belong to the end of
+        its longer step).
+    ``jacobi``: every due instance sets its inputs from the values exchanged at ``t_k``, then all
+        step; outputs of an instance are read and exchanged when its own step ends (as libcosim's
+        fixed-step algorithm does).
+
+Gauss-Seidel order
+    ``simulation.order`` if given; else a topological order of the instance graph (an edge a -> b
+    for each connection a.x -> b.y): repeatedly take the first instance, in the order the scenario
+    lists them, whose sources are all placed; when a cycle leaves none, take the first listed
+    remaining instance (its inputs from the rest of the cycle then lag one step). Self-connections
+    are ignored for ordering.
+
+Failure
+    An FMI call that returns fmi2Discard, fmi2Error or fmi2Fatal (FMPy raises FMICallException), a
+    non-finite Real value read from an instance, or a ``[bounds]`` violation stops the run. The
+    result then has ``status = "failed"`` and an error naming the instance, the time and the cause
+    (with the FMU's last log messages); the rows recorded so far are kept, plus for a non-finite
+    value or a bound violation the row at the failing time (holding the offending value).
+
+Another algorithm (issue 5's "implicit") plugs in by subclassing :class:`Algorithm` and adding
+it to :data:`ALGORITHMS` (``register_algorithm``); it gets the runtime instances, whose ``slave``
+attribute is the FMPy ``FMU2Slave`` (for getFMUstate/setFMUstate), and the helpers below.
+"""
+
+from __future__ import annotations
+
+import collections
+import ctypes
+import math
+import os
+import shutil
+import sys
+import tempfile
+import time
+from ctypes import byref
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, ClassVar
+
+import numpy as np
+
+from .scenario import Instance, Scenario
+
+__all__ = [
+    "Algorithm",
+    "GaussSeidel",
+    "Jacobi",
+    "ALGORITHMS",
+    "register_algorithm",
+    "gauss_seidel_order",
+    "RunResult",
+    "Cosimulation",
+    "run_scenario",
+]
+
+_CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c_int}
+_TYPES = ("Real", "Integer", "Boolean")
+
+
+class RunFailure(Exception):
+    """A run stopped: instance, time, cause."""
+
+    def __init__(self, instance: str | None, t: float, cause: str, add_row: bool = False):
+        self.instance = instance
+        self.t = t
+        self.cause = cause
+        self.add_row = add_row
+        where = f"instance {instance!r}" if instance else "the master"
+        super().__init__(f"{where} failed at t = {t:.9g} s: {cause}")
+
+
+# ----------------------------------------------------------------------------------------------
+# ordering
+
+
+def gauss_seidel_order(names: list[str], edges: list[tuple[str, str]]) -> list[str]:
+    """Topological order of instances (edges src -> dst); cycles broken by listing order."""
+    preds = {n: set() for n in names}
+    for s, d in edges:
+        if s != d:
+            preds[d].add(s)
+    placed: list[str] = []
+    remaining = list(names)
+    while remaining:
+        ready = [n for n in remaining if preds[n] <= set(placed)]
+        pick = ready[0] if ready else remaining[0]
+        placed.append(pick)
+        remaining.remove(pick)
+    return placed
+
+
+# ----------------------------------------------------------------------------------------------
+# runtime instance
+
+
+class RuntimeInstance:
+    """One instantiated FMU: vectorised get/set over prepared value-reference arrays."""
+
+    def __init__(self, spec: Instance, slave, logs: collections.deque):
+        self.spec = spec
+        self.name = spec.name
+        self.slave = slave
+        self.mult = spec.mult
+        self.logs = logs
+        self.time_spent = 0.0  # s inside this FMU's set/doStep/get calls
+        self.n_steps = 0
+        # fetch groups: type -> [names], filled by Cosimulation.prepare()
+        self.fetch_names: dict[str, list[str]] = {t: [] for t in _TYPES}
+        self.fetch_index: dict[str, tuple[str, int]] = {}
+        self.fetch_vrs: dict[str, Any] = {}
+        self.fetch_vals: dict[str, Any] = {}
+        self.fetch_plan: list[tuple[Callable, Any, Any, int]] = []
+        self.input_plan: list[tuple[Callable, Any, Any, int, list[tuple[Any, int]]]] = []
+        self.bounds: list[tuple[Any, int, float, float, str]] = []
+        self.peaks: list[tuple[Any, int, str]] = []
+        self.real_vals = None
+
+    def add_fetch(self, var_name: str) -> tuple[str, int]:
+        if var_name in self.fetch_index:
+            return self.fetch_index[var_name]
+        t = self.spec.variables[var_name].value_type
+        self.fetch_names[t].append(var_name)
+        self.fetch_index[var_name] = (t, len(self.fetch_names[t]) - 1)
+        return self.fetch_index[var_name]
+
+    def finish_fetch(self) -> None:
+        getters = {"Real": self.slave.fmi2GetReal, "Integer": self.slave.fmi2GetInteger,
+                   "Boolean": self.slave.fmi2GetBoolean}
+        for t in _TYPES:
+            names = self.fetch_names[t]
+            n = len(names)
+            vrs = (ctypes.c_uint * n)(*[self.spec.variables[v].vr for v in names])
+            vals = (_CTYPES[t] * n)()
+            self.fetch_vrs[t], self.fetch_vals[t] = vrs, vals
+            if n:
+                self.fetch_plan.append((getters[t], vrs, vals, n))
+        self.real_vals = self.fetch_vals["Real"] if self.fetch_names["Real"] else None
+
+    def set_values(self, values: dict[str, Any]) -> None:
+        """Set variables by name (parameters, start values), one call per type."""
+        by_type: dict[str, list[tuple[int, Any]]] = {t: [] for t in ("Real", "Integer", "Boolean", "String")}
+        for name, v in values.items():
+            var = self.spec.variables[name]
+            by_type[var.value_type].append((var.vr, v))
+        s = self.slave
+        for t, setter in (("Real", s.setReal), ("Integer", s.setInteger), ("Boolean", s.setBoolean),
+                          ("String", s.setString)):
+            if by_type[t]:
+                vrs, vals = zip(*by_type[t])
+                setter(list(vrs), list(vals))
+
+    # hot path --------------------------------------------------------------------------------
+
+    def set_inputs(self) -> None:
+        c = self.slave.component
+        for setter, vrs, vals, n, gather in self.input_plan:
+            for i, (src, j) in enumerate(gather):
+                vals[i] = src[j]
+            setter(c, vrs, n, vals)
+
+    def fetch(self) -> None:
+        c = self.slave.component
+        for getter, vrs, vals, n in self.fetch_plan:
+            getter(c, vrs, n, vals)
+
+
+# ----------------------------------------------------------------------------------------------
+# algorithms
+
+
+class Algorithm:
+    """A fixed-step coupling algorithm: ``step(k)`` advances every instance from t_k to t_{k+1}.
+
+    ``option_types`` declares the keys allowed under ``[simulation.options]`` (name -> type).
+    """
+
+    name: ClassVar[str] = ""
+    option_types: ClassVar[dict[str, type]] = {}
+
+    def __init__(self, cosim: "Cosimulation", **options):
+        self.cosim = cosim
+        self.options = options
+
+    def step(self, k: int) -> None:  # pragma: no cover - interface
+        raise NotImplementedError
+
+
+class GaussSeidel(Algorithm):
+    name = "gauss-seidel"
+
+    def step(self, k: int) -> None:
+        cs = self.cosim
+        t = cs.time(k)
+        for rt in cs.order:
+            if k % rt.mult == 0:
+                cs.current = rt
+                t0 = time.perf_counter()
+                rt.set_inputs()
+                rt.slave.fmi2DoStep(rt.slave.component, t, cs.step_size(rt, k), 1)
+                rt.fetch()
+                rt.time_spent += time.perf_counter() - t0
+                rt.n_steps += 1
+                cs.check(rt, cs.time(k + 1))
+        cs.current = None
+
+
+class Jacobi(Algorithm):
+    name = "jacobi"
+
+    def step(self, k: int) -> None:
+        cs = self.cosim
+        t = cs.time(k)
+        due = [rt for rt in cs.instances if k % rt.mult == 0]
+        for rt in due:
+            cs.current = rt
+            t0 = time.perf_counter()
+            rt.set_inputs()
+            rt.time_spent += time.perf_counter() - t0
+        for rt in due:
+            cs.current = rt
+            t0 = time.perf_counter()
+            rt.slave.fmi2DoStep(rt.slave.component, t, cs.step_size(rt, k), 1)
+            rt.time_spent += time.perf_counter() - t0
+            rt.n_steps += 1
+        k1 = k + 1
+        last = k1 == cs.n_steps
+        for rt in cs.instances:
+            if k1 % rt.mult == 0 or last:
+                cs.current = rt
+                t0 = time.perf_counter()
+                rt.fetch()
+                rt.time_spent += time.perf_counter() - t0
+                cs.check(rt, cs.time(k1))
+        cs.current = None
+
+
+ALGORITHMS: dict[str, type[Algorithm]] = {GaussSeidel.name: GaussSeidel, Jacobi.name: Jacobi}
+
+
+def register_algorithm(cls: type[Algorithm]) -> type[Algorithm]:
+    """Make an Algorithm subclass selectable as ``simulation.algorithm = cls.name``."""
+    ALGORITHMS[cls.name] = cls
+    return cls
+
+
+# ----------------------------------------------------------------------------------------------
+# result
+
+
+@dataclass
+class RunResult:
+    scenario: Scenario
+    columns: list[str]  # "time", then "instance.variable"
+    data: np.ndarray  # rows x columns
+    status: str  # "completed" | "failed"
+    error: str | None = None
+    failed_instance: str | None = None
+    failed_time: float | None = None
+    steps: int = 0  # macro steps completed
+    instance_steps: dict[str, int] = field(default_factory=dict)
+    wall_time: float = 0.0  # s, the stepping loop (initialisation excluded)
+    init_time: float = 0.0  # s, extraction, instantiation and initialisation
+    fmu_time: dict[str, float] = field(default_factory=dict)  # s inside each instance's FMI calls
+    peaks: dict[str, float] = field(default_factory=dict)  # max |value| over every step
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "completed"
+
+    def column(self, name: str) -> np.ndarray:
+        return self.data[:, self.columns.index(name)]
+
+    @property
+    def master_time(self) -> float:
+        return max(self.wall_time - sum(self.fmu_time.values()), 0.0)
+
+
+# ----------------------------------------------------------------------------------------------
+# progress bar
+
+
+class _Progress:
+    """A one-line progress bar on stderr, drawn only when stderr is a terminal."""
+
+    def __init__(self, total: int, label: str, enabled: bool | None = None, stream=None):
+        self.stream = stream or sys.stderr
+        if enabled is None:
+            enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
+        self.enabled = enabled
+        self.total = total
+        self.label = label
+        self.t0 = time.perf_counter()
+        self.last = 0.0
+        self.shown = False
+
+    def update(self, k: int) -> None:
+        now = time.perf_counter()
+        if now - self.last < 0.5 or not self.enabled:
+            return
+        self.last = now
+        frac = k / self.total
+        rate = k / max(now - self.t0, 1e-9)
+        eta = (self.total - k) / rate if rate > 0 else float("inf")
+        bar = "#" * int(30 * frac)
+        self.stream.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}%  {rate:8.0f} steps/s  ETA {eta:6.0f} s ")
+        self.stream.flush()
+        self.shown = True
+
+    def close(self) -> None:
+        if self.shown:
+            self.stream.write("\r" + " " * 100 + "\r")
+            self.stream.flush()
+
+
+# ----------------------------------------------------------------------------------------------
+# the co-simulation
+
+
+class Cosimulation:
+    """Instantiate a validated scenario's FMUs and run one fixed-step co-simulation."""
+
+    def __init__(self, scenario: Scenario, progress: bool | None = None):
+        self.sc = scenario
+        self.progress_enabled = progress
+        self.h = scenario.step
+        self.start = scenario.start
+        self.stop = scenario.stop
+        self.n_steps = scenario.n_steps
+        self.instances: list[RuntimeInstance] = []
+        self.by_name: dict[str, RuntimeInstance] = {}
+        self.order: list[RuntimeInstance] = []
+        self.current: RuntimeInstance | None = None
+        self._tmpdirs: list[str] = []
+        self._logs: dict[str, collections.deque] = {}
+        self._callbacks = None
+        self._record_plan: list[tuple[Any, int]] = []
+        self._peak_values: dict[str, float] = {}
+        self._inf = float("inf")
+
+    # time grid -------------------------------------------------------------------------------
+
+    def time(self, k: int) -> float:
+        return self.start + k * self.h if k < self.n_steps else self.stop
+
+    def step_size(self, rt: RuntimeInstance, k: int) -> float:
+        return self.time(min(k + rt.mult, self.n_steps)) - self.time(k)
+
+    # checks ----------------------------------------------------------------------------------
+
+    def check(self, rt: RuntimeInstance, t: float) -> None:
+        """Non-finite values, bounds, peaks of the values just read from ``rt``."""
+        vals = rt.real_vals
+        if vals is not None:
+            s = sum(vals)
+            if s - s != 0.0:  # NaN or inf somewhere (or an overflow of the sum: look closer)
+                for name, v in zip(rt.fetch_names["Real"], vals):
+                    if not math.isfinite(v):
+                        raise RunFailure(rt.name, t, f"non-finite value {rt.name}.{name} = {v}", add_row=True)
+        for arr, j, lo, hi, label in rt.bounds:
+            v = arr[j]
+            if v < lo or v > hi:
+                raise RunFailure(rt.name, t, f"bound exceeded: {label} = {v:.9g} outside [{lo:.9g}, {hi:.9g}]",
+                                 add_row=True)
+        pv = self._peak_values
+        for arr, j, label in rt.peaks:
+            v = abs(arr[j])
+            if v > pv[label]:
+                pv[label] = v
+
+    # setup -----------------------------------------------------------------------------------
+
+    def _make_callbacks(self):
+        from fmpy.fmi1 import calloc, free
+        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+        logs = self._logs
+
+        def logger(env, instance_name, status, category, message):
+            if status >= 1:  # warning and worse
+                name = instance_name.decode("utf-8", "replace") if instance_name else "?"
+                text = message.decode("utf-8", "replace") if message else ""
+                logs.setdefault(name, collections.deque(maxlen=20)).append(
+                    f"[{['OK', 'WARNING', 'DISCARD', 'ERROR', 'FATAL', 'PENDING'][min(status, 5)]}] {text}")
+
+        cb = fmi2CallbackFunctions()
+        cb.logger = fmi2CallbackLoggerTYPE(logger)
+        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        try:
+            from fmpy.logging import addLoggerProxy
+
+            addLoggerProxy(byref(cb))
+        except Exception:  # pragma: no cover - FMPy without the proxy: messages unformatted
+            pass
+        self._logger = logger  # keep the ctypes callbacks alive
+        self._callbacks = cb
+        return cb
+
+    def _instantiate(self) -> None:
+        from fmpy import extract
+        from fmpy.fmi2 import FMU2Slave
+
+        cb = self._make_callbacks()
+        unzipped: dict[Path, str] = {}
+        for spec in self.sc.instances.values():
+            self.current = None
+            if spec.fmu not in unzipped:
+                d = tempfile.mkdtemp(prefix=f"sasa-{spec.fmu.stem}-")
+                self._tmpdirs.append(d)
+                unzipped[spec.fmu] = str(extract(str(spec.fmu), d))
+            self._logs.setdefault(spec.name, collections.deque(maxlen=20))
+            slave = FMU2Slave(guid=spec.guid, unzipDirectory=unzipped[spec.fmu],
+                              modelIdentifier=spec.model_identifier, instanceName=spec.name)
+            rt = RuntimeInstance(spec, slave, self._logs[spec.name])
+            self.current = rt
+            try:
+                slave.instantiate(callbacks=cb, loggingOn=True)
+            except Exception as e:
+                raise RunFailure(spec.name, self.start, f"fmi2Instantiate failed: {e}")
+            self.instances.append(rt)
+            self.by_name[spec.name] = rt
+            cats = [c.name for c in (getattr(spec.model_description, "logCategories", None) or [])]
+            quiet = [c for c in cats if any(w in c for w in ("Warning", "Discard", "Error", "Fatal"))]
+            if quiet:  # only warnings and errors: keeps chatty FMUs cheap
+                try:
+                    slave.setDebugLogging(True, quiet)
+                except Exception:
+                    pass
+        self.current = None
+
+    def _prepare(self) -> None:
+        sc = self.sc
+        names = list(sc.instances)
+        edges = [(c.src, c.dst) for c in sc.connections]
+        order = list(sc.order) if sc.order else gauss_seidel_order(names, edges)
+        self.order = [self.by_name[n] for n in order]
+        # what each instance must read every time it steps
+        for c in sc.connections:
+            self.by_name[c.src].add_fetch(c.src_var)
+        for q in sc.record:
+            i, v = q.split(".", 1)
+            self.by_name[i].add_fetch(v)
+        for q in sc.bounds:
+            i, v = q.split(".", 1)
+            self.by_name[i].add_fetch(v)
+        peak_signals = list(sc.metrics.voltages) + [s for s in (sc.metrics.tip, sc.metrics.saturated) if s]
+        for q in peak_signals:
+            i, v = q.split(".", 1)
+            self.by_name[i].add_fetch(v)
+        for rt in self.instances:
+            rt.finish_fetch()
+        # inputs: per target instance and type, one set call gathering from the sources' arrays
+        per_target: dict[str, dict[str, list]] = {n: {t: [] for t in _TYPES} for n in names}
+        for c in sc.connections:
+            src = self.by_name[c.src]
+            t, j = src.fetch_index[c.src_var]
+            per_target[c.dst][c.type].append((sc.instances[c.dst].variables[c.dst_var].vr, src.fetch_vals[t], j))
+        for rt in self.instances:
+            setters = {"Real": rt.slave.fmi2SetReal, "Integer": rt.slave.fmi2SetInteger,
+                       "Boolean": rt.slave.fmi2SetBoolean}
+            for t in _TYPES:
+                items = per_target[rt.name][t]
+                if items:
+                    n = len(items)
+                    vrs = (ctypes.c_uint * n)(*[vr for vr, _, _ in items])
+                    vals = (_CTYPES[t] * n)()
+                    rt.input_plan.append((setters[t], vrs, vals, n, [(a, j) for _, a, j in items]))
+        for q, (lo, hi) in sc.bounds.items():
+            i, v = q.split(".", 1)
+            rt = self.by_name[i]
+            t, j = rt.fetch_index[v]
+            rt.bounds.append((rt.fetch_vals[t], j, lo, hi, q))
+        for q in peak_signals:
+            i, v = q.split(".", 1)
+            rt = self.by_name[i]
+            t, j = rt.fetch_index[v]
+            rt.peaks.append((rt.fetch_vals[t], j, q))
+            self._peak_values[q] = 0.0
+        self._record_plan = []
+        for q in sc.record:
+            i, v = q.split(".", 1)
+            rt = self.by_name[i]
+            t, j = rt.fetch_index[v]
+            self._record_plan.append((rt.fetch_vals[t], j))
+
+    def _propagate(self, t: float) -> None:
+        for rt in self.instances:
+            self.current = rt
+            rt.fetch()
+        for rt in self.order:
+            self.current = rt
+            rt.set_inputs()
+            rt.fetch()
+        for rt in self.instances:
+            self.check(rt, t)
+        self.current = None
+
+    def _initialize(self) -> None:
+        sc = self.sc
+        for rt in self.instances:
+            self.current = rt
+            rt.slave.setupExperiment(startTime=sc.start, stopTime=sc.stop)
+            rt.set_values(rt.spec.parameters)
+        for rt in self.instances:
+            self.current = rt
+            rt.slave.enterInitializationMode()
+            rt.set_values({v: val for (i, v), val in sc.inputs.items() if i == rt.name})
+        self._propagate(sc.start)
+        for rt in self.instances:
+            self.current = rt
+            rt.slave.exitInitializationMode()
+        self._propagate(sc.start)
+
+    def _teardown(self) -> None:
+        for rt in self.instances:
+            try:
+                rt.slave.terminate()
+            except Exception:
+                pass
+            try:
+                rt.slave.freeInstance()
+            except Exception:
+                pass
+        self.instances = []
+        for d in self._tmpdirs:
+            shutil.rmtree(d, ignore_errors=True)
+        self._tmpdirs = []
+
+    def _row(self, t: float) -> list[float]:
+        return [t] + [arr[j] for arr, j in self._record_plan]
+
+    def _fmi_failure(self, e: Exception, t: float, phase: str = "") -> RunFailure:
+        rt = self.current
+        name = rt.name if rt else None
+        log = list(self._logs.get(name, ())) if name else []
+        cause = f"{phase}{e}"
+        if log:
+            cause += "; FMU log: " + " | ".join(log[-5:])
+        return RunFailure(name, t, cause)
+
+    # run -------------------------------------------------------------------------------------
+
+    def run(self) -> RunResult:
+        from fmpy.fmi1 import FMICallException
+
+        sc = self.sc
+        columns = ["time"] + list(sc.record)
+        rows: list[list[float]] = []
+        status, error, failure = "completed", None, None
+        k = 0
+        t_init0 = time.perf_counter()
+        wall0 = None
+        progress = _Progress(self.n_steps, sc.stem, self.progress_enabled)
+        try:
+            try:
+                self._instantiate()
+                self._prepare()
+                self._initialize()
+            except FMICallException as e:
+                raise self._fmi_failure(e, sc.start, "during initialisation: ")
+            except RunFailure:
+                raise
+            rows.append(self._row(sc.start))
+            init_time = time.perf_counter() - t_init0
+            alg = ALGORITHMS[sc.algorithm](self, **sc.options)
+            step = alg.step
+            every = sc.record_every
+            n = self.n_steps
+            row = self._row
+            wall0 = time.perf_counter()
+            try:
+                for k in range(n):
+                    step(k)
+                    k1 = k + 1
+                    if k1 % every == 0 or k1 == n:
+                        rows.append(row(self.time(k1)))
+                    if k1 & 1023 == 0:
+                        progress.update(k1)
+                k = n
+            except FMICallException as e:
+                raise self._fmi_failure(e, self.time(k))
+            except KeyboardInterrupt:
+                raise RunFailure(self.current.name if self.current else None, self.time(k), "interrupted by the user")
+        except RunFailure as f:
+            failure = f
+            status, error = "failed", str(f)
+            if f.add_row:
+                rows.append(self._row(f.t))
+        finally:
+            wall = time.perf_counter() - wall0 if wall0 is not None else 0.0
+            if wall0 is None:
+                init_time = time.perf_counter() - t_init0
+            progress.close()
+            result = RunResult(
+                scenario=sc, columns=columns,
+                data=np.array(rows, dtype=float).reshape(len(rows), len(columns)),
+                status=status, error=error,
+                failed_instance=failure.instance if failure else None,
+                failed_time=failure.t if failure else None,
+                steps=k, instance_steps={rt.name: rt.n_steps for rt in self.instances},
+                wall_time=wall, init_time=init_time,
+                fmu_time={rt.name: rt.time_spent for rt in self.instances},
+                peaks=dict(self._peak_values),
+            )
+            self._teardown()
+        return result
+
+
+def run_scenario(scenario: Scenario, progress: bool | None = None) -> RunResult:
+    """Run a validated scenario; never raises for a failing FMU (see RunResult.status)."""
+    return Cosimulation(scenario, progress=progress).run()

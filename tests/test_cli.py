@@ -1,0 +1,87 @@
+"""The `sasa` command in a fresh process: exit statuses 0 / 1 / 2, files written, no traceback.
+
+The process must exit with status 0 after a full run: a crash at interpreter exit (seen once with
+pythonfmu FMUs, FMI-NOTES) must not hide behind results that were already written."""
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from cosim_helpers import failing_text, loop_text, write
+from fmus.toyfmus import build_toy_fmus
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory):
+    return build_toy_fmus(tmp_path_factory)
+
+
+def sasa(*args, cwd=None):
+    exe = Path(sys.executable).with_name("sasa")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "sasa.cli"]
+    return subprocess.run(cmd + [str(a) for a in args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_run_writes_results_and_exits_0(fmus, tmp_path):
+    sc = write(tmp_path / "loop.toml", loop_text(fmus))
+    other = write(tmp_path / "ok2.toml", failing_text(fmus))
+    out = tmp_path / "res"
+    p = sasa("run", sc, other, "--out", out, "--no-build")
+    assert p.returncode == 0, p.stderr
+    assert "Traceback" not in p.stderr
+    for stem in ("loop", "ok2"):
+        d = out / stem
+        assert {f.name for f in d.iterdir()} == {"results.csv", "summary.json", "plot.png"}
+        s = json.loads((d / "summary.json").read_text())
+        assert s["status"] == "completed" and s["steps"] > 0
+    header = (out / "loop" / "results.csv").read_text().splitlines()[0]
+    assert header == "time,ctrl.u,plant.x,plant.steps"
+
+
+def test_failed_run_exits_1_with_message_and_keeps_earlier_result(fmus, tmp_path):
+    path = tmp_path / "s.toml"
+    out = tmp_path / "res"
+    write(path, failing_text(fmus))
+    assert sasa("run", path, "--out", out, "--no-build").returncode == 0
+    good = (out / "s" / "results.csv").read_bytes()
+
+    write(path, failing_text(fmus, fail_at=0.5))
+    p = sasa("run", path, "--out", out, "--no-build")
+    assert p.returncode == 1, p.stderr
+    assert "Traceback" not in p.stderr and "Traceback" not in p.stdout
+    assert "instance 'f' failed at t = 0.4 s" in p.stderr and "deliberate failure" in p.stderr, p.stderr
+    assert "partial result" in p.stderr
+    assert (out / "s" / "results.csv").read_bytes() == good
+    assert (out / "s" / "results.partial.csv").is_file()
+    assert json.loads((out / "s" / "summary.partial.json").read_text())["status"] == "failed"
+
+
+def test_invalid_scenario_exits_2_without_traceback_or_output(fmus, tmp_path):
+    path = write(tmp_path / "bad.toml", loop_text(fmus).replace("stop = 1.0", "stop = -2.0"))
+    out = tmp_path / "res"
+    p = sasa("run", path, "--out", out, "--no-build")
+    assert p.returncode == 2
+    assert p.stderr.startswith("error: ") and "simulation.stop" in p.stderr and "Traceback" not in p.stderr
+    assert not out.exists()
+    p = sasa("validate", path, "--no-build")
+    assert p.returncode == 2 and "simulation.stop" in p.stderr
+
+
+def test_validate_plot_and_report(fmus, tmp_path):
+    sc = write(tmp_path / "loop.toml", loop_text(fmus))
+    p = sasa("validate", sc, "--no-build")
+    assert p.returncode == 0 and "ok:" in p.stdout
+    out = tmp_path / "res"
+    assert sasa("run", sc, "--out", out, "--no-build", "--no-plot").returncode == 0
+    assert not (out / "loop" / "plot.png").exists()
+    p = sasa("plot", out / "loop" / "results.csv")
+    assert p.returncode == 0, p.stderr
+    assert (out / "loop" / "plot.png").stat().st_size > 1000
+    p = sasa("report", out)
+    assert p.returncode == 0, p.stderr
+    assert "| loop | completed |" in p.stdout
+    assert (out / "report.md").read_text() == p.stdout
