@@ -85,3 +85,38 @@ def test_validate_plot_and_report(fmus, tmp_path):
     assert p.returncode == 0, p.stderr
     assert "| loop | completed |" in p.stdout
     assert (out / "report.md").read_text() == p.stdout
+
+
+def test_run_builds_missing_standard_fmus_then_runs_the_real_loop_and_exits_0(tmp_path):
+    """A fresh project (no build/): `sasa run` builds SasaPlant/SasaController/SasaReference into
+    <project>/build, co-simulates 10 ms of a paper slew with them and exits 0 (no crash at exit)."""
+    root = Path(__file__).resolve().parents[1]
+    proj = tmp_path / "proj"
+    (proj / "scenarios").mkdir(parents=True)
+    (proj / "pyproject.toml").write_text("")
+    text = (root / "scenarios" / "paper" / "slewing_cfg1_delta1.toml").read_text()
+    sc = write(proj / "scenarios" / "short_slew.toml", text.replace("stop = 10.0", "stop = 0.01"))
+    p = sasa("run", sc, "--out", proj / "results", cwd=tmp_path)
+    assert p.returncode == 0, p.stderr
+    assert "building missing FMUs" in p.stderr and "Traceback" not in p.stderr
+    assert {f.name for f in (proj / "build").iterdir()} >= {"SasaPlant.fmu", "SasaController.fmu", "SasaReference.fmu"}
+    s = json.loads((proj / "results" / "short_slew" / "summary.json").read_text())
+    assert s["status"] == "completed" and s["steps"] == 200
+    assert s["metrics"]["peak_abs_voltage"]["controller.V[1]"] > 0
+
+
+def test_progress_bar_draws_only_on_a_terminal():
+    import io
+
+    from sasa.cosim.master import _Progress
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    for stream, drawn in ((Tty(), True), (io.StringIO(), False)):
+        bar = _Progress(100, "x", stream=stream)
+        bar.last = -1e9
+        bar.update(50)
+        bar.close()
+        assert ("50.0%" in stream.getvalue()) == drawn

@@ -211,3 +211,21 @@ def test_claim_verdicts_follow_the_numbers():
     bad = [_summary("t1", "tracking", 1, 1.0, err=1e-5), _summary("t0", "tracking", 1, 0.0, err=1e-6, vmax=250.0)]
     verdicts = [v for _, v, _ in claims(bad)]
     assert verdicts == ["fails", "fails", "not evaluated"]
+
+
+def test_report_lists_failed_runs_and_keeps_markdown_table_valid(fmus, tmp_path):
+    from sasa.cosim.report import write_report
+
+    out = tmp_path / "out"
+    write_run(run_scenario(load_scenario(write(tmp_path / "good.toml", failing_text(fmus))), progress=False), out)
+    write_run(run_scenario(load_scenario(write(tmp_path / "bad.toml", failing_text(fmus, fail_at=0.5))),
+                           progress=False), out)
+    path, text = write_report(out)
+    assert path == out / "report.md" and path.read_text() == text
+    rows = [line for line in text.splitlines() if line.startswith("| ")]
+    assert any(r.startswith("| good | completed |") for r in rows)
+    assert any(r.startswith("| bad | failed |") for r in rows)
+    assert "Failed runs:" in text and "deliberate failure" in text
+    ncols = rows[0].count(" | ")
+    table = rows[:3]
+    assert all(r.replace("\\|", "").count(" | ") == ncols for r in table)

@@ -55,6 +55,11 @@ def _fmt(x: Any, spec: str = ".3g") -> str:
     return str(x)
 
 
+def _cell(text: str) -> str:
+    """Markdown table cell: a literal | must be escaped."""
+    return str(text).replace("|", "\\|").replace("\n", " ")
+
+
 def _tag(s: dict, key: str) -> Any:
     return (s.get("tags") or {}).get(key)
 
@@ -137,12 +142,12 @@ def render_report(summaries: list[dict[str, Any]]) -> str:
                _fmt(m.get("settling_time_2pct")) if s.get("kind") == "slew" else "-",
                " / ".join(_fmt(v, ".1f") for v in pv.values()) or "-",
                _fmt(m.get("max_abs_tip_deflection")), _fmt(m.get("saturated"))]
-        lines.append("| " + " | ".join(row) + " |")
+        lines.append("| " + " | ".join(_cell(c) for c in row) + " |")
     if notes:
         lines += ["", "Failed runs:", *notes]
     lines += ["", "## The paper's claims (MODEL.md section 7)", "", "| claim | verdict | evidence |", "|---|---|---|"]
     for claim, verdict, ev in claims(summaries):
-        lines.append(f"| {claim} | **{verdict}** | {ev} |")
+        lines.append(f"| {_cell(claim)} | **{verdict}** | {_cell(ev)} |")
     return "\n".join(lines) + "\n"
 
 
