@@ -55,6 +55,7 @@ Restoring a state on an instance whose parameters differ rebuilds the physics fi
 """
 from __future__ import annotations
 
+import ctypes
 import json
 import math
 import sys
@@ -176,8 +177,18 @@ class SasaShell(Fmi2Slave):
         self.log(text, Fmi2Status.error)
 
     def _fail(self, msg: str):
-        """Log msg at fmi2Error and raise: pythonfmu 0.7.0 then returns fmi2Fatal (see module doc)."""
+        """Log msg at fmi2Error and raise: pythonfmu 0.7.0 then returns fmi2Fatal (see module doc).
+
+        pythonfmu 0.7.0's exception handler (``handle_py_exception`` -> ``cleanPyObject``)
+        releases its references to the slave class, the slave instance and its log queue without
+        forgetting them; fmi2Reset or fmi2FreeInstance releases them a second time, which frees
+        live objects and crashes the host. Before raising, take one extra (never released)
+        reference to each, so that the spurious release is balanced.
+        """
         self._error(msg)
+        _ghost_ref(self)
+        _ghost_ref(type(self))
+        _ghost_ref(self.log_queue)
         raise ShellError(msg)
 
     # -- lifecycle ---------------------------------------------------------------------------
@@ -241,9 +252,16 @@ class SasaShell(Fmi2Slave):
     def _refresh(self) -> None:
         """Recompute stale feedthrough outputs (controller)."""
 
+    def _safe_refresh(self) -> None:
+        try:
+            self._refresh()
+        except Exception as e:  # noqa: BLE001 -- never raise from a getter (see _fail)
+            self._dirty = False
+            self._error(f"evaluating the outputs failed: {type(e).__name__}: {e}")
+
     def get_real(self, vrs):
         if self._dirty:
-            self._refresh()
+            self._safe_refresh()
         v = self._values
         return [v[i] for i in vrs]
 
@@ -253,7 +271,7 @@ class SasaShell(Fmi2Slave):
 
     def get_boolean(self, vrs):
         if self._dirty:
-            self._refresh()
+            self._safe_refresh()
         v = self._values
         return [bool(v[i]) for i in vrs]
 
@@ -281,10 +299,27 @@ class SasaShell(Fmi2Slave):
 
     # -- FMU state -----------------------------------------------------------------------------
     def _get_fmu_state(self) -> dict[str, Any]:
-        return {"values": list(self._values), "ready": self._ready, "dirty": self._dirty,
-                "time": self._time, "hidden": self._hidden_get() if self._ready else None}
+        try:
+            return {"component": self.COMPONENT, "values": list(self._values), "ready": self._ready,
+                    "dirty": self._dirty, "time": self._time,
+                    "hidden": self._hidden_get() if self._ready else None}
+        except Exception as e:  # noqa: BLE001
+            self._fail(f"fmi2GetFMUstate failed: {type(e).__name__}: {e}")
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
+        try:
+            if not isinstance(state, dict) or "error" in state:
+                raise ValueError(state.get("error") if isinstance(state, dict) else "not a state")
+            if state.get("component") != self.COMPONENT or len(state["values"]) != len(self._values):
+                raise ValueError(f"the state belongs to {state.get('component')!r} with "
+                                 f"{len(state['values'])} variables")
+            self._restore(state)
+        except ShellError:
+            raise
+        except Exception as e:  # noqa: BLE001
+            self._fail(f"fmi2SetFMUstate failed: {type(e).__name__}: {e}")
+
+    def _restore(self, state: dict[str, Any]) -> None:
         self._values[:] = list(state["values"])
         ready = bool(state["ready"])
         if ready and (not self._ready or self._built_params != self._param_tuple()):
@@ -302,7 +337,11 @@ class SasaShell(Fmi2Slave):
 
     @staticmethod
     def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
-        return json.loads(data.decode("utf-8"), object_hook=_decode_array)
+        # never raise here (no instance to report with): a bad state fails in _set_fmu_state
+        try:
+            return json.loads(data.decode("utf-8"), object_hook=_decode_array)
+        except Exception as e:  # noqa: BLE001
+            return {"error": f"cannot deserialise the FMU state: {type(e).__name__}: {e}"}
 
     # -- to implement ----------------------------------------------------------------------
     def _build(self) -> None:  # pragma: no cover - abstract
@@ -325,6 +364,11 @@ class SasaShell(Fmi2Slave):
         else:
             sl = self.iface.group_slice(group)
             self._values[sl] = [float(x) for x in values]
+
+
+def _ghost_ref(obj) -> None:
+    """Increment obj's reference count without an owner (see SasaShell._fail)."""
+    ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
 
 
 def _encode_array(obj):

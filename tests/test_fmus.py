@@ -1,0 +1,480 @@
+"""The built FMUs, loaded with FMPy's low-level FMU2Slave API (issue 3).
+
+The FMUs are built once per session (conftest.fmu_dir). Each test names the property it checks
+and prints the numbers it compares when it fails.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import zipfile
+from ctypes import byref
+from pathlib import Path
+
+import numpy as np
+import pytest
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+from fmpy.validation import validate_fmu
+
+from sasa.control import SasaController
+from sasa.fmi.build import build_fmus
+from sasa.fmi.interface import controller_interface, plant_interface, reference_interface
+from sasa.galerkin import galerkin_model
+from sasa.params import ControlGains, table1
+from sasa.plant import Plant
+from sasa.trajectory import Trajectory
+
+NAMES = ("SasaPlant", "SasaController", "SasaReference")
+_UNZIPPED: dict[Path, str] = {}
+
+
+class Fmu:
+    """One instance of a built FMU, with its log messages captured (loggingOn = true)."""
+
+    def __init__(self, path: Path, instance_name: str = "inst"):
+        path = Path(path)
+        self.md = read_model_description(str(path))
+        if path not in _UNZIPPED:
+            _UNZIPPED[path] = extract(str(path))
+        self.vr = {v.name: v.valueReference for v in self.md.modelVariables}
+        self.type = {v.name: v.type for v in self.md.modelVariables}
+        self.messages: list[tuple[int, str, str]] = []
+
+        def logger(env, name, status, category, message):
+            self.messages.append((status, (category or b"").decode(), message.decode()))
+
+        self._cb = fmi2CallbackFunctions()
+        self._cb.logger = fmi2CallbackLoggerTYPE(logger)
+        self._cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=_UNZIPPED[path],
+                               modelIdentifier=self.md.coSimulation.modelIdentifier,
+                               instanceName=instance_name)
+        self.slave.instantiate(callbacks=self._cb, loggingOn=True)
+
+    def set(self, **values) -> None:
+        for name, value in values.items():
+            self.set_by_name(name, value)
+
+    def set_by_name(self, name: str, value) -> None:
+        t, vr = self.type[name], [self.vr[name]]
+        if t == "Real":
+            self.slave.setReal(vr, [float(value)])
+        elif t == "Integer":
+            self.slave.setInteger(vr, [int(value)])
+        else:
+            self.slave.setBoolean(vr, [bool(value)])
+
+    def init(self, start: float = 0.0, **params) -> "Fmu":
+        self.slave.setupExperiment(startTime=start)
+        self.slave.enterInitializationMode()
+        for name, value in params.items():
+            self.set_by_name(name, value)
+        self.slave.exitInitializationMode()
+        return self
+
+    def get(self, *names) -> list[float]:
+        return self.slave.getReal([self.vr[n] for n in names])
+
+    def step(self, t: float, h: float) -> None:
+        self.slave.doStep(currentCommunicationPoint=t, communicationStepSize=h)
+
+    def errors(self) -> list[str]:
+        return [m for s, _, m in self.messages if s >= 3]
+
+    def close(self) -> None:
+        self.slave.terminate()
+        self.slave.fmi2FreeInstance(self.slave.component)  # keep the library loaded for others
+
+
+def fmu(fmu_dir, name, instance="inst") -> Fmu:
+    return Fmu(fmu_dir / f"{name}.fmu", instance)
+
+
+PLANT_OUT = ["theta", "theta_dot", "eta[1]", "eta[2]", "eta[3]", "eta[4]", "eta_dot[1]",
+             "eta_dot[2]", "eta_dot[3]", "eta_dot[4]", "tip_deflection", "root_strain",
+             "angular_momentum"] + [f"marker_deflection[{k}]" for k in range(1, 7)]
+CTRL_OUT = ["V[1]", "V[2]", "tau[1]", "tau[2]", "tau[3]", "tau[4]", "theta_r_dot", "s_theta",
+            "lyapunov"]
+
+
+# ---------------------------------------------------------------------------------------------
+# modelDescription.xml
+
+@pytest.mark.parametrize("name", NAMES)
+def test_validation_report_is_empty(fmu_dir, name):
+    problems = validate_fmu(str(fmu_dir / f"{name}.fmu"))
+    assert problems == [], problems
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_every_variable_has_a_description_and_every_real_a_defined_unit(fmu_dir, name):
+    md = read_model_description(str(fmu_dir / f"{name}.fmu"))
+    defined = {u.name for u in md.unitDefinitions}
+    no_desc = [v.name for v in md.modelVariables if not v.description]
+    no_unit = [v.name for v in md.modelVariables if v.type == "Real" and v.unit not in defined]
+    assert not no_desc, f"variables without a description: {no_desc}"
+    assert not no_unit, f"Real variables without a defined unit: {no_unit}"
+    assert all(v.type in ("Real", "Integer", "Boolean") for v in md.modelVariables)
+
+
+def test_variable_names_follow_the_interface_contract(fmu_dir):
+    names = {n: [v.name for v in read_model_description(str(fmu_dir / f"{n}.fmu")).modelVariables]
+             for n in NAMES}
+    plant = set(names["SasaPlant"])
+    contract = (["V[1]", "V[2]"] + PLANT_OUT +
+                ["l", "w", "t_b", "t_p", "E_b", "E_p", "rho_b", "rho_p", "d31", "r", "J_theta", "mu",
+                 "V_max", "patch_start[1]", "patch_end[2]", "marker_position[6]", "marker_mass[6]",
+                 "m_b", "actuator_reading", "discretisation", "fem_modes", "fem_elements",
+                 "bearing_friction", "theta_0", "theta_dot_0", "eta_0[4]", "eta_dot_0[4]"])
+    assert set(contract) <= plant, sorted(set(contract) - plant)
+    ctrl = set(names["SasaController"])
+    contract = (["theta", "theta_dot", "eta[4]", "eta_dot[4]", "theta_d", "theta_d_dot",
+                 "theta_d_ddot", "saturated", "lambda_theta", "K_theta", "K_xi", "delta", "V_max",
+                 "drive[1]", "drive[2]", "E_b", "patch_end[2]", "marker_mass[6]"] + CTRL_OUT)
+    assert set(contract) <= ctrl, sorted(set(contract) - ctrl)
+    assert names["SasaReference"][:3] == ["theta_d", "theta_d_dot", "theta_d_ddot"]
+    assert {"profile", "amplitude", "frequency", "start_time", "duration"} <= set(names["SasaReference"])
+    # the value references are the positions in the interface descriptions
+    assert names["SasaPlant"] == [v.name for v in plant_interface()]
+    assert names["SasaController"] == [v.name for v in controller_interface()]
+    assert names["SasaReference"] == [v.name for v in reference_interface()]
+
+
+def test_model_structure_declares_controller_feedthrough_and_no_plant_feedthrough(fmu_dir):
+    plant = read_model_description(str(fmu_dir / "SasaPlant.fmu"))
+    assert all(u.dependencies == [] for u in plant.outputs)
+    assert {u.variable.name for u in plant.initialUnknowns} == {
+        v.name for v in plant.modelVariables if v.causality == "output"}
+    ctrl = read_model_description(str(fmu_dir / "SasaController.fmu"))
+    deps = {u.variable.name: {d.name for d in u.dependencies} for u in ctrl.outputs}
+    inputs = {v.name for v in ctrl.modelVariables if v.causality == "input"}
+    assert deps["V[1]"] == inputs
+    assert deps["theta_r_dot"] == {"theta", "theta_d", "theta_d_dot"}
+    cs = ctrl.coSimulation
+    assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
+
+
+def test_rebuild_is_byte_identical(fmu_dir, tmp_path):
+    paths = build_fmus(tmp_path, quiet=True)
+    assert [p.name for p in paths] == ["SasaPlant.fmu", "SasaController.fmu", "SasaReference.fmu"]
+    for p in paths:
+        assert p.read_bytes() == (fmu_dir / p.name).read_bytes(), p.name
+    with zipfile.ZipFile(paths[0]) as z:
+        names = z.namelist()
+    assert any(n.startswith("resources/sasa_fmu_") and n.endswith("/plant.py") for n in names)
+
+
+def test_build_time_sizes_shape_the_variable_lists_and_coexist_with_the_default(fmu_dir, tmp_path):
+    build_fmus(tmp_path, N=2, n=1, M=3, quiet=True)
+    md = read_model_description(str(tmp_path / "SasaPlant.fmu"))
+    names = [v.name for v in md.modelVariables]
+    assert "eta[2]" in names and "eta[3]" not in names and "V[2]" not in names
+    assert "marker_deflection[3]" in names and "marker_deflection[4]" not in names
+    assert validate_fmu(str(tmp_path / "SasaPlant.fmu")) == []
+    small = Fmu(tmp_path / "SasaPlant.fmu", "small").init()
+    big = fmu(fmu_dir, "SasaPlant", "big").init()
+    small.set(**{"V[1]": 100.0})
+    big.set(**{"V[1]": 100.0})
+    for k in range(10):
+        small.step(k * 1e-3, 1e-3)
+        big.step(k * 1e-3, 1e-3)
+    ref = Plant(table1(patches=[table1().patches[0]]), N=2, marker_positions=[0.05, 0.10, 0.297])
+    ref.reset()
+    for k in range(10):
+        ref.do_step(np.array([100.0]), 1e-3)
+    assert small.get("theta")[0] == ref.outputs()["theta"]
+    assert big.get("eta[4]")[0] != 0.0
+    ctrl = Fmu(tmp_path / "SasaController.fmu", "small-ctrl").init()
+    assert len(ctrl.get("V[1]", "tau[1]", "tau[2]")) == 3
+    for f in (small, big, ctrl):
+        f.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Reference
+
+@pytest.mark.parametrize("profile,params", [
+    (0, dict(amplitude=1e-3, frequency=0.02, start_time=0.0)),
+    (0, dict(amplitude=2e-3, frequency=0.5, start_time=1.0)),
+    (1, dict(amplitude=1e-3, start_time=0.5)),
+    (2, dict(amplitude=1e-3, start_time=0.5, duration=2.0)),
+])
+def test_reference_outputs_are_the_trajectory_profile(fmu_dir, profile, params):
+    ref = fmu(fmu_dir, "SasaReference").init(profile=profile, **params)
+    traj = Trajectory(profile=profile, **params)
+    h, got, want = 0.05, [], []
+    got.append(ref.get("theta_d", "theta_d_dot", "theta_d_ddot"))
+    want.append(traj(0.0))
+    for k in range(80):
+        ref.step(k * h, h)
+        got.append(ref.get("theta_d", "theta_d_dot", "theta_d_ddot"))
+        want.append(traj(k * h + h))
+    np.testing.assert_array_equal(np.array(got), np.array(want))
+    ref.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Plant
+
+def test_plant_fmu_reproduces_the_physics_core_bit_for_bit(fmu_dir):
+    p = fmu(fmu_dir, "SasaPlant").init(theta_dot_0=1e-4, **{"eta_0[1]": 1e-4})
+    markers = [v.start for v in plant_interface() if v.group == "marker_position"]
+    ref = Plant(table1(), N=4, marker_positions=markers)
+    ref.reset(0.0, 1e-4, [1e-4, 0, 0, 0], [0, 0, 0, 0])
+    for k in range(20):
+        V = np.array([100.0 * math.sin(k), -50.0])
+        p.set(**{"V[1]": V[0], "V[2]": V[1]})
+        p.step(k * 2e-3, 2e-3)
+        ref.do_step(V, 2e-3)
+    o = ref.outputs()
+    want = [o["theta"], o["theta_dot"], *o["eta"], *o["eta_dot"], o["tip_deflection"],
+            o["root_strain"], o["angular_momentum"], *o["marker_deflection"]]
+    assert p.get(*PLANT_OUT) == [float(x) for x in want]
+    p.close()
+
+
+def _voltage(t_k: float) -> float:
+    return 50.0 * math.sin(2.0 * math.pi * 3.0 * t_k)
+
+
+def _run_plant_piecewise(p: Fmu, h: float, t_end: float = 1.0, interval: float = 0.01) -> float:
+    """Step the plant at h with V = 50 sin(2 pi 3 t_k) held over each 10 ms interval [t_k, t_k+1)."""
+    per = round(interval / h)
+    n_int = round(t_end / interval)
+    vr = [p.vr["V[1]"]]
+    s = p.slave
+    for k in range(n_int):
+        s.setReal(vr, [_voltage(k * interval)])
+        for j in range(per):
+            s.doStep(k * interval + j * h, h)
+    return p.get("theta")[0]
+
+
+def test_plant_result_does_not_depend_on_the_communication_step(fmu_dir):
+    """Issue 3: V constant over each 10 ms interval; theta(1 s) agrees within 1e-9 rad whether the
+    plant is stepped at 1e-5, 1e-3 or 1e-2 s, and agrees with a tight monolithic integration."""
+    from scipy.integrate import solve_ivp
+    from sasa.dynamics import EquationsOfMotion
+
+    thetas = {}
+    for h in (1e-2, 1e-3, 1e-5):
+        p = fmu(fmu_dir, "SasaPlant", f"h{h}").init()
+        thetas[h] = _run_plant_piecewise(p, h)
+        p.close()
+    eom = EquationsOfMotion(galerkin_model(table1(), 4))
+    y = np.zeros(10)
+    for k in range(100):
+        V = np.array([_voltage(k * 0.01), 0.0])
+        sol = solve_ivp(lambda t, yy: eom.rhs(t, yy, V), (k * 0.01, (k + 1) * 0.01), y,
+                        method="LSODA", rtol=1e-11, atol=1e-15)
+        y = sol.y[:, -1]
+    mono = float(y[0])
+    print({h: f"{th:.15e}" for h, th in thetas.items()}, "monolithic", f"{mono:.15e}")
+    spread = max(thetas.values()) - min(thetas.values())
+    assert abs(thetas[1e-2]) > 1e-5  # the test is not trivially satisfied
+    assert spread < 1e-9, f"theta(1 s) spread over communication steps {spread:.3e} rad"
+    for h, th in thetas.items():
+        assert abs(th - mono) < 1e-9, f"h = {h}: |theta - monolithic| = {abs(th - mono):.3e} rad"
+
+
+def test_two_plant_instances_step_independently(fmu_dir):
+    a = fmu(fmu_dir, "SasaPlant", "a").init()
+    b = fmu(fmu_dir, "SasaPlant", "b").init(theta_0=0.1, J_theta=2e-6)
+    alone = fmu(fmu_dir, "SasaPlant", "alone").init()
+    for k in range(50):
+        a.set(**{"V[1]": 100.0})
+        b.set(**{"V[1]": -100.0, "V[2]": 30.0})
+        alone.set(**{"V[1]": 100.0})
+        a.step(k * 1e-3, 1e-3)
+        b.step(k * 1e-3, 1e-3)
+    for k in range(50):
+        alone.step(k * 1e-3, 1e-3)
+    assert a.get(*PLANT_OUT) == alone.get(*PLANT_OUT)
+    assert b.get("theta")[0] != a.get("theta")[0]
+    assert abs(b.get("theta")[0] - 0.1) < 0.01
+    for f in (a, b, alone):
+        f.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# FMU state: rollback
+
+def _record(f: Fmu, names, t0: float, n: int, h: float, inputs=None):
+    out = []
+    for k in range(n):
+        if inputs:
+            f.set(**inputs(k))
+        f.step(t0 + k * h, h)
+        out.append(f.get(*names))
+    return out
+
+
+@pytest.mark.parametrize("name,outputs,inputs", [
+    ("SasaPlant", PLANT_OUT, lambda k: {"V[1]": 80.0 * math.cos(k), "V[2]": 10.0 * k}),
+    ("SasaController", CTRL_OUT, lambda k: {"theta": 1e-4 * k, "theta_dot": 1e-5, "eta[1]": 1e-6 * k,
+                                            "eta_dot[2]": -1e-6, "theta_d": 1e-3}),
+    ("SasaReference", ["theta_d", "theta_d_dot", "theta_d_ddot"], None),
+])
+def test_rollback_gives_bit_identical_outputs(fmu_dir, name, outputs, inputs):
+    f = fmu(fmu_dir, name, "rollback").init()
+    _record(f, outputs, 0.0, 10, 1e-3, inputs)
+    state = f.slave.getFMUstate()
+    first = _record(f, outputs, 0.01, 10, 1e-3, inputs)
+    f.slave.setFMUstate(state)
+    again = _record(f, outputs, 0.01, 10, 1e-3, inputs)
+    assert again == first
+    # serialised: into another, freshly initialised instance
+    data = f.slave.serializeFMUstate(state)
+    g = fmu(fmu_dir, name, "restored").init()
+    g.slave.setFMUstate(g.slave.deSerializeFMUstate(data))
+    third = _record(g, outputs, 0.01, 10, 1e-3, inputs)
+    assert third == first
+    f.slave.freeFMUstate(state)
+    f.close()
+    g.close()
+
+
+def test_rollback_restores_a_non_default_parameter_set(fmu_dir):
+    f = fmu(fmu_dir, "SasaPlant", "src").init(J_theta=3e-6, theta_dot_0=1e-3)
+    f.set(**{"V[1]": 100.0})
+    _record(f, PLANT_OUT, 0.0, 5, 1e-3)
+    data = f.slave.serializeFMUstate(f.slave.getFMUstate())
+    first = _record(f, PLANT_OUT, 5e-3, 5, 1e-3)
+    g = fmu(fmu_dir, "SasaPlant", "dst").init()          # default parameters
+    g.slave.setFMUstate(g.slave.deSerializeFMUstate(data))
+    assert _record(g, PLANT_OUT, 5e-3, 5, 1e-3) == first
+    f.close()
+    g.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Bad input
+
+@pytest.mark.parametrize("name,param,value,words", [
+    ("SasaPlant", "E_b", -1.0, ["E_b", "-1.0", "> 0"]),
+    ("SasaPlant", "mu", float("nan"), ["mu", ">= 0"]),
+    ("SasaPlant", "patch_end[1]", 0.5, ["patch_end[1]", "0.5", "l = 0.297"]),
+    ("SasaPlant", "marker_position[3]", 0.4, ["marker_position[3]", "0.4", "l = 0.297"]),
+    ("SasaPlant", "discretisation", 7, ["discretisation", "7", "0 (galerkin), 1 (fem)"]),
+    ("SasaPlant", "patch_start[2]", 0.05, ["patch", "overlap"]),
+    ("SasaController", "delta", 1.5, ["delta", "1.5", "[0, 1]"]),
+    ("SasaController", "K_theta", 0.0, ["K_theta", "> 0"]),
+    ("SasaReference", "duration", 0.0, ["duration", "> 0"]),
+    ("SasaReference", "profile", 3, ["profile", "0 (sine)"]),
+])
+def test_invalid_parameter_is_an_error_naming_parameter_and_range_and_reset_recovers(
+        fmu_dir, name, param, value, words):
+    f = fmu(fmu_dir, name, "bad")
+    with pytest.raises(FMICallException) as exc:
+        f.init(**{param: value})
+    # pythonfmu 0.7.0 maps a Python exception to fmi2Fatal (status 4), never fmi2Error (3)
+    assert exc.value.status in (3, 4), exc.value
+    errors = [m for m in f.errors() if "invalid parameter" in m]
+    assert errors, f.messages
+    assert all(w in errors[0] for w in words), errors[0]
+    f.slave.reset()
+    f.init()
+    f.step(0.0, 1e-3)
+    assert all(math.isfinite(x) for x in f.slave.getReal([f.vr[n] for n in f.vr
+                                                           if f.type[n] == "Real"]))
+    f.close()
+
+
+def test_nan_input_makes_do_step_fail_with_a_message_and_leaves_the_state_unchanged(fmu_dir):
+    p = fmu(fmu_dir, "SasaPlant", "nan").init()
+    p.set(**{"V[1]": 100.0})
+    p.step(0.0, 1e-3)
+    before = p.get(*PLANT_OUT)
+    for bad in (float("nan"), float("inf")):
+        p.set(**{"V[2]": bad})
+        with pytest.raises(FMICallException) as exc:
+            p.step(1e-3, 1e-3)
+        assert exc.value.status >= 2, exc.value   # fmi2Discard: step not done
+        assert any("non-finite input V[2]" in m for m in p.errors()), p.messages
+        assert p.get(*PLANT_OUT) == before
+    p.set(**{"V[2]": 0.0})
+    p.step(1e-3, 1e-3)                      # usable again with finite inputs
+    assert p.get("theta")[0] != before[0]
+    p.slave.reset()                        # and after a reset
+    p.init()
+    assert p.get("theta")[0] == 0.0
+    p.close()
+
+
+def test_nan_controller_input_fails_the_step(fmu_dir):
+    c = fmu(fmu_dir, "SasaController", "nan").init()
+    c.set(theta=float("nan"))
+    assert math.isnan(c.get("V[1]")[0])
+    with pytest.raises(FMICallException):
+        c.step(0.0, 1e-3)
+    assert any("theta" in m for m in c.errors()), c.messages
+    c.set(theta=0.0)
+    c.step(0.0, 1e-3)
+    assert math.isfinite(c.get("V[1]")[0])
+    c.close()
+
+
+# ---------------------------------------------------------------------------------------------
+# Controller semantics
+
+def test_controller_is_direct_feedthrough_and_holds_inputs_over_its_step(fmu_dir):
+    """Outputs follow the inputs at once (no doStep needed); doStep advances eta_r over [t, t+h]
+    with the inputs held, exactly as SasaController.advance does."""
+    c = fmu(fmu_dir, "SasaController", "ft").init()
+    ref = SasaController(galerkin_model(table1(), 4), ControlGains(), [True, False], 200.0)
+    names = ["theta", "theta_dot", "eta[1]", "eta[2]", "eta[3]", "eta[4]", "eta_dot[1]",
+             "eta_dot[2]", "eta_dot[3]", "eta_dot[4]", "theta_d", "theta_d_dot", "theta_d_ddot"]
+    rng = np.random.default_rng(1)
+    for k in range(5):
+        u = rng.normal(size=13) * np.r_[1e-4, 1e-4, [1e-6] * 8, 1e-3, 1e-4, 1e-5]
+        c.set(**dict(zip(names, u)))
+        got = c.get(*CTRL_OUT)                   # before doStep: already the law at these inputs
+        o = ref.compute(u[0], u[1], u[2:6], u[6:10], u[10], u[11], u[12])
+        want = [*o.V, *o.tau, o.theta_r_dot, o.s_theta, o.lyapunov]
+        assert got == [float(x) for x in want], (got, want)
+        assert bool(c.slave.getBoolean([c.vr["saturated"]])[0]) == o.saturated
+        c.step(k * 1e-2, 1e-2)
+        ref.advance(1e-2)
+    o = ref.compute(u[0], u[1], u[2:6], u[6:10], u[10], u[11], u[12])  # new states, same inputs
+    assert c.get(*CTRL_OUT) == [float(x) for x in [*o.V, *o.tau, o.theta_r_dot, o.s_theta, o.lyapunov]]
+    c.close()
+
+
+def test_controller_drives_only_the_selected_patches(fmu_dir):
+    c1 = fmu(fmu_dir, "SasaController", "cfg1").init()
+    c2 = fmu(fmu_dir, "SasaController", "cfg2").init(**{"drive[2]": True})
+    for c in (c1, c2):
+        c.set(theta_d=1e-3, theta_d_dot=1e-4)
+    assert c1.get("V[2]")[0] == 0.0 and c1.get("V[1]")[0] != 0.0
+    assert c2.get("V[2]")[0] != 0.0
+    c1.close()
+    c2.close()
+
+
+def test_all_three_fmus_run_a_closed_loop_in_one_process(fmu_dir):
+    """Reference -> controller -> plant, exchanging at 1e-4 s for 0.02 s (V clipped at +-200 V)."""
+    ref = fmu(fmu_dir, "SasaReference", "ref").init(profile=1)
+    ctrl = fmu(fmu_dir, "SasaController", "ctrl").init()
+    plant = fmu(fmu_dir, "SasaPlant", "plant").init()
+    meas = ["theta", "theta_dot"] + [f"eta[{j}]" for j in range(1, 5)] + \
+           [f"eta_dot[{j}]" for j in range(1, 5)]
+    h = 1e-4
+    for k in range(200):
+        t = k * h
+        y = plant.get(*meas)
+        r = ref.get("theta_d", "theta_d_dot", "theta_d_ddot")
+        ctrl.set(**dict(zip(meas, y)), theta_d=r[0], theta_d_dot=r[1], theta_d_ddot=r[2])
+        V = ctrl.get("V[1]", "V[2]")
+        plant.set(**{"V[1]": V[0], "V[2]": V[1]})
+        for f in (ref, ctrl, plant):
+            f.step(t, h)
+    th = plant.get("theta")[0]
+    assert math.isfinite(th) and th != 0.0
+    assert abs(ctrl.get("V[1]")[0]) <= 200.0
+    assert any(m.startswith("sasa_fmu_") for m in sys.modules)  # the FMUs run their embedded copy
+    for f in (ref, ctrl, plant):
+        f.close()
