@@ -36,6 +36,7 @@ test: setup
 ## bench: print the performance figures quoted in the README
 bench: build
 	$(PY) benchmarks/bench_physics.py
+	$(PY) benchmarks/bench_fmus.py --fmus build
 
 clean:
 	rm -rf build results
