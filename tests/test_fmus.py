@@ -478,3 +478,29 @@ def test_all_three_fmus_run_a_closed_loop_in_one_process(fmu_dir):
     assert any(m.startswith("sasa_fmu_") for m in sys.modules)  # the FMUs run their embedded copy
     for f in (ref, ctrl, plant):
         f.close()
+
+
+def test_fem_discretisation_is_selectable_and_outputs_galerkin_coordinates(fmu_dir):
+    from sasa.plant import Plant as _Plant
+    p = fmu(fmu_dir, "SasaPlant", "fem").init(discretisation=1, fem_modes=6, fem_elements=30,
+                                              **{"eta_0[1]": 1e-4})
+    markers = [v.start for v in plant_interface() if v.group == "marker_position"]
+    ref = _Plant(table1(), N=4, discretisation="fem", fem_modes=6, fem_elements=30,
+                 marker_positions=markers)
+    ref.reset(0.0, 0.0, [1e-4, 0, 0, 0], None)
+    p.set(**{"V[1]": 100.0})
+    for k in range(20):
+        p.step(k * 1e-3, 1e-3)
+        ref.do_step(np.array([100.0, 0.0]), 1e-3)
+    o = ref.outputs()
+    assert p.get("theta", "eta[1]", "tip_deflection") == [o["theta"], float(o["eta"][0]),
+                                                         o["tip_deflection"]]
+    p.close()
+
+
+def test_fixed_parameters_cannot_change_after_initialisation(fmu_dir):
+    p = fmu(fmu_dir, "SasaPlant", "fixed").init()
+    p.set(E_b=1.0)
+    assert p.slave.getReal([p.vr["E_b"]]) == [68.9e9]
+    assert any("E_b (parameter) cannot be set now" in m for s, _, m in p.messages if s == 1)
+    p.close()
