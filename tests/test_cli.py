@@ -120,3 +120,23 @@ def test_progress_bar_draws_only_on_a_terminal():
         bar.update(50)
         bar.close()
         assert ("50.0%" in stream.getvalue()) == drawn
+
+
+def test_real_fmu_rejecting_a_parameter_fails_the_run_cleanly(tmp_path):
+    """SasaPlant refuses l = -1 at fmi2ExitInitializationMode: exit status 1, the FMU's message,
+    no traceback and no crash (an FMU in the error state gets only fmi2FreeInstance)."""
+    from sasa.fmi.build import build_fmus
+
+    root = Path(__file__).resolve().parents[1]
+    build = tmp_path / "build"
+    build_fmus(out_dir=build, quiet=True)
+    text = (root / "scenarios" / "paper" / "slewing_cfg1_delta1.toml").read_text()
+    text = text.replace("stop = 10.0", "stop = 0.01").replace(
+        'fmu = "SasaPlant"', 'fmu = "SasaPlant"\n[instances.plant.parameters]\nl = -1.0', 1)
+    sc = write(tmp_path / "bad_length.toml", text)
+    p = sasa("run", sc, "--out", tmp_path / "res", "--build-dir", build)
+    assert p.returncode == 1, (p.returncode, p.stderr)
+    assert "instance 'plant' failed at t = 0 s" in p.stderr and "invalid parameter l = -1" in p.stderr, p.stderr
+    assert "Traceback" not in p.stderr
+    assert not (tmp_path / "res" / "bad_length" / "results.csv").exists()
+    assert (tmp_path / "res" / "bad_length" / "summary.partial.json").is_file()

@@ -136,6 +136,7 @@ class RuntimeInstance:
         self.bounds: list[tuple[Any, int, float, float, str]] = []
         self.peaks: list[tuple[Any, int, str]] = []
         self.real_vals = None
+        self.broken = False  # the FMU returned fmi2Error or fmi2Fatal: do not call fmi2Terminate
 
     def add_fetch(self, var_name: str) -> tuple[str, int]:
         if var_name in self.fetch_index:
@@ -536,10 +537,11 @@ class Cosimulation:
 
     def _teardown(self) -> None:
         for rt in self.instances:
-            try:
-                rt.slave.terminate()
-            except Exception:
-                pass
+            if not rt.broken:
+                try:
+                    rt.slave.terminate()
+                except Exception:
+                    pass
             try:
                 rt.slave.freeInstance()
             except Exception:
@@ -555,8 +557,10 @@ class Cosimulation:
     def _fmi_failure(self, e: Exception, t: float, phase: str = "") -> RunFailure:
         rt = self.current
         name = rt.name if rt else None
+        if rt is not None and getattr(e, "status", 0) >= 3:
+            rt.broken = True  # after fmi2Error/fmi2Fatal only fmi2FreeInstance is allowed
         log = list(self._logs.get(name, ())) if name else []
-        cause = f"{phase}{e}"
+        cause = f"{phase}{str(e).rstrip('.')}"
         if log:
             cause += "; FMU log: " + " | ".join(log[-5:])
         return RunFailure(name, t, cause)

@@ -24,7 +24,8 @@ Format
     stop = 100.0               # s, > start
     step = 1e-5                # communication step h [s], > 0; (stop - start) a multiple of it
     algorithm = "gauss-seidel" # or "jacobi" (see sasa.cosim.master.ALGORITHMS); default gauss-seidel
-    order = ["reference", "controller", "plant"]   # optional Gauss-Seidel order (all instances)
+    order = ["reference", "plant", "controller"]   # optional Gauss-Seidel order (all instances)
+    # [simulation.options]     # options of the algorithm (Algorithm.option_types); none so far
 
     [output]
     record = ["plant.theta", "controller.V"]   # default: every output of every instance
