@@ -34,17 +34,31 @@ Timing semantics (measured by ``tests/test_fmus.py``)
 Errors (what pythonfmu 0.7.0 allows, measured)
 ----------------------------------------------
 pythonfmu turns any exception raised in a shell method into **fmi2Fatal** (its C++ layer throws
-its ``fatal_error``; no Python path leads to fmi2Error), logs "Fatal py exception encountered",
-and delivers the messages the shell queued with :meth:`log` first. The Python instance survives
-and ``fmi2Reset`` re-creates it, so the instance can be used again after a reset. A ``do_step``
-that returns False becomes **fmi2Discard**. Hence:
+its ``fatal_error``; no Python path leads to fmi2Error: return values of
+``exit_initialization_mode`` and of the setters are ignored), after delivering the messages the
+shell queued with :meth:`log`, followed by "Fatal py exception encountered ... unknown error".
+A ``do_step`` that returns False becomes **fmi2Discard**. Its exception handler also releases
+its references to the slave class, instance and log queue without forgetting them, so the next
+fmi2Reset / fmi2FreeInstance frees live objects and the host crashes (segfault after two or
+three errors, measured): :meth:`SasaShell._fail` takes one ownerless extra reference to each
+before raising, which balances that release (60 error/reset/free cycles measured clean). With
+that, the instance stays readable after the error and ``fmi2Reset`` re-creates the Python
+object, so it can be initialised again. Hence:
 
 * an invalid parameter: fmi2ExitInitializationMode logs (status fmi2Error, category
   logStatusError) "invalid parameter <name> = <value>: allowed <range>" and returns fmi2Fatal;
   fmi2Reset and a new initialisation work;
 * a NaN or infinite input: doStep logs the input name and value (fmi2Error) and returns
   fmi2Discard without advancing the state: set finite inputs and step again, or reset;
-* an exception in the physics during a step: logged, fmi2Discard, state unchanged.
+* an exception in the physics during a step: logged, fmi2Discard, state unchanged;
+* setting a fixed parameter after initialisation: ignored, with an fmi2Warning message.
+
+pythonfmu forwards log messages only when the instance was created with ``loggingOn = true`` or
+after ``fmi2SetDebugLogging(true)``; with logging off even the error messages are dropped.
+Its logger takes each message as a printf format, so '%' is escaped.
+
+pythonfmu's loader also releases one reference to the slave script's module globals at every
+fmi2Instantiate: the generated scripts keep a margin and every shell instance gives one back.
 
 FMU state
 ---------
