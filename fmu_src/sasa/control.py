@@ -205,3 +205,21 @@ def _phi123(z: float) -> tuple[float, float, float]:
                 1 / 6 + z / 24 + z * z / 120 + z**3 / 720)
     e = math.exp(z)
     return (e - 1) / z, (e - 1 - z) / z**2, (e - 1 - z - z * z / 2) / z**3
+
+
+def sliding_decay_rates(model: StructuralModel, gains: ControlGains) -> np.ndarray:
+    """Decay rates [1/s] of the sliding variables q_s with full cancellation and tau fully realised.
+
+    The closed loop is then M q_s_dot + C_g q_s = -K_s q_s with K_s = diag(K_theta l, K_xi D_f), so
+    V_L = (1/2) q_s^T M q_s decreases (V_L_dot = -q_s^T K_s q_s) and, about rest, q_s decays with the
+    generalised eigenvalues of (K_s, M(0)), returned ascending. theta - theta_d then converges at
+    rate min(lambda_theta, smallest of these): faster than lambda_theta only if K_xi is large enough.
+    """
+    from scipy.linalg import eigh
+    n = model.n
+    K = np.zeros((n + 1, n + 1))
+    K[0, 0] = gains.K_theta * model.l
+    K[1:, 1:] = gains.K_xi * model.D_f
+    M = np.empty((n + 1, n + 1))
+    M[0, 0], M[0, 1:], M[1:, 0], M[1:, 1:] = model.J0, 2 * model.C, 2 * model.C, 2 * model.A
+    return np.sort(eigh(K, M, eigvals_only=True))

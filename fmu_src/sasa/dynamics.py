@@ -191,3 +191,16 @@ def free_modes(model: StructuralModel) -> tuple[np.ndarray, np.ndarray]:
 def bus_inertia_with_free_beams(model: StructuralModel) -> float:
     """m_s = J0 - 2 C A^-1 C^T, the bus inertia seen with the beam coordinates free [kg m^2] (MODEL.md 6)."""
     return float(model.J0 - 2.0 * model.C @ np.linalg.solve(model.A, model.C))
+
+
+def admissible_deflection_bound(model: StructuralModel) -> float:
+    """Largest |eta| (2-norm) for which M(eta) is positive definite in every direction (Eqs. 31-32).
+
+    M(eta) > 0 iff its Schur complement m_s + 2 eta^T (A - B) eta > 0; A - B is indefinite (the
+    centrifugal foreshortening B outweighs A in stiff directions), so the envelope is
+    |eta|^2 < m_s / (2 |lambda_min(A - B)|); +inf if A - B is positive semidefinite.
+    """
+    lam = float(np.linalg.eigvalsh(model.A - model.B).min())
+    if lam >= 0:
+        return float("inf")
+    return float(np.sqrt(bus_inertia_with_free_beams(model) / (2.0 * -lam)))

@@ -39,11 +39,12 @@ def plant_model(p: SasaParams, N: int = 4, discretisation: str = "galerkin", fem
     raise ParameterError("discretisation", discretisation, f"one of {DISCRETISATIONS}")
 
 
-def basis_change(src: StructuralModel, dst_basis, edges: np.ndarray, n_points: int = 24) -> np.ndarray:
-    """Matrix P with dst coordinates = P @ src coordinates, the L2 least-squares fit of the deflection."""
+def basis_change(src_basis, dst_basis, edges: np.ndarray, n_points: int = 24) -> np.ndarray:
+    """Matrix P with dst coordinates = P @ src coordinates: the L2 least-squares fit of the deflection
+    field src_basis(x) @ a by dst_basis(x) @ b over [0, l] (composite Gauss on ``edges``)."""
     x, w, _ = piecewise_gauss(edges, n_points)
     phi = dst_basis(x)
-    psi = src.deflection_basis(x)
+    psi = src_basis(x)
     G = (phi * w[:, None]).T @ phi
     return np.linalg.solve(G, (phi * w[:, None]).T @ psi)
 
@@ -80,8 +81,8 @@ class Plant:
         else:
             gal = lambda x: comparison_functions(x, self.N, l)  # noqa: E731
             edges = self.model.info.get("edges", np.linspace(0.0, l, 41))
-            self.to_galerkin = basis_change(self.model, gal, edges)
-            self.from_galerkin = np.linalg.pinv(self.to_galerkin)
+            self.to_galerkin = basis_change(self.model.deflection_basis, gal, edges)
+            self.from_galerkin = basis_change(gal, self.model.deflection_basis, edges)
         self.marker_map = self.model.deflection_basis(pos) if len(pos) else np.zeros((0, n))
         self.tip_map = self.model.tip_map()
         self.root_strain_map = outer_fibre_distance(params, 0.0) * self.model.curvature_basis(np.array([0.0]))[0]

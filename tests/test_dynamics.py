@@ -1,0 +1,110 @@
+"""Invariants of the equations of motion (Eq. 30, energy) and the plant's internal integrator."""
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from sasa.dynamics import EquationsOfMotion, angular_momentum, energy
+from sasa.fem import fem_model, modal_truncation, static_deflection
+from sasa.galerkin import galerkin_model
+from sasa.params import table1
+from sasa.plant import Plant
+from sasa.stepper import PlantStepper
+
+
+def spinning_bent_state(n, seed=0):
+    rng = np.random.default_rng(seed)
+    return np.concatenate([[0.0], 5e-5 * rng.standard_normal(n), [0.2], 2e-3 * rng.standard_normal(n)])
+
+
+def integrate(model, y0, T, V=None):
+    eom = EquationsOfMotion(model)
+    V = np.zeros(model.n_patches) if V is None else V
+    sol = solve_ivp(lambda t, y: eom.rhs(t, y, V), (0, T), y0, method="DOP853", rtol=1e-12,
+                    atol=1e-16, dense_output=True)
+    assert sol.success
+    return sol
+
+
+@pytest.mark.parametrize("kind", ["galerkin", "fem-modal"])
+def test_angular_momentum_is_conserved_without_input(kind):
+    p = table1()
+    model = galerkin_model(p, 4) if kind == "galerkin" else modal_truncation(fem_model(p, 40), 6)
+    y0 = spinning_bent_state(model.n)
+    sol = integrate(model, y0, 5.0)
+    z = np.array([angular_momentum(model, sol.sol(t)) for t in np.linspace(0, 5, 201)])
+    drift = np.abs(z - z[0]).max() / abs(z[0])
+    print(f"{kind}: z1(0) = {z[0]:.6e} kg m2/s, max relative drift over 5 s = {drift:.2e}")
+    assert drift < 1e-9
+
+
+def test_energy_is_conserved_without_damping_or_input():
+    model = galerkin_model(table1(mu=0.0), 4)
+    y0 = spinning_bent_state(model.n, seed=1)
+    sol = integrate(model, y0, 5.0)
+    e = np.array([energy(model, sol.sol(t)) for t in np.linspace(0, 5, 201)])
+    drift = np.abs(e - e[0]).max() / e[0]
+    print(f"energy(0) = {e[0]:.6e} J, max relative drift = {drift:.2e}")
+    assert drift < 1e-8
+
+
+def test_kelvin_voigt_damping_dissipates_energy():
+    model = galerkin_model(table1(), 4)
+    sol = integrate(model, spinning_bent_state(model.n, seed=2), 1.0)
+    e = np.array([energy(model, sol.sol(t)) for t in np.linspace(0, 1, 101)])
+    assert np.all(np.diff(e) <= 1e-12 * e[0])
+
+
+def test_bus_angle_at_rest_under_constant_voltage_follows_from_zero_momentum():
+    """Static check: V on patch 1, free bus. At rest the beam takes the clamped static shape and,
+    with z1 = 0 from rest, J0 theta + 2 C eta = 0 (the eta-quadratic inertia term is O(eta^2))."""
+    p = table1(mu=2e-3)             # more damping only to settle fast; statics do not depend on mu
+    fe = fem_model(p, 40)
+    model = modal_truncation(fe, 8)
+    V = np.array([100.0, 0.0])
+    eta_s = static_deflection(fe, V)
+    theta_s = -2 * fe.C @ eta_s / fe.J0
+    st = PlantStepper(model, 1e-3)
+    y = np.zeros(2 * model.n + 2)
+    for _ in range(400):
+        y = st.step(y, V, 0.01)
+    q = y[1:model.n + 1]
+    U = model.info["U"]
+    print(f"theta at rest {y[0]:.9e} rad, from z1 = 0: {theta_s:.9e} rad; "
+          f"tip {model.tip_map() @ q:.6e} m vs static {fe.tip_map() @ eta_s:.6e} m")
+    assert y[0] == pytest.approx(theta_s, rel=2e-3)
+    assert model.tip_map() @ q == pytest.approx(fe.tip_map() @ eta_s, rel=2e-3)
+
+
+@pytest.mark.parametrize("h", [1e-4, 1e-3, 1e-2])
+def test_stepper_matches_tight_reference_for_held_voltages(h):
+    """ETDRK4 with the linear part exact: theta after 1 s within 1e-9 rad of a DOP853 solution."""
+    model = galerkin_model(table1(), 4)
+    eom = EquationsOfMotion(model)
+    Vk = 50 * np.sin(2 * np.pi * 3 * 0.01 * np.arange(100))
+    V = np.stack([Vk, -0.3 * Vk], 1)
+    y_ref = np.zeros(10)
+    for k in range(100):
+        y_ref = solve_ivp(lambda t, y: eom.rhs(t, y, V[k]), (0, 0.01), y_ref, method="DOP853",
+                          rtol=1e-13, atol=1e-18).y[:, -1]
+    st = PlantStepper(model, 1e-3)
+    y = np.zeros(10)
+    per = int(round(0.01 / h))
+    for k in range(100):
+        for _ in range(per):
+            y = st.step(y, V[k], h)
+    print(f"h = {h}: theta {y[0]:.12e}, error {y[0] - y_ref[0]:.2e} rad")
+    assert abs(y[0] - y_ref[0]) < 1e-9
+
+
+def test_plant_outputs_of_fem_plant_are_galerkin_projection():
+    p = table1()
+    plant = Plant(p, N=4, discretisation="fem", fem_modes=8, fem_elements=40)
+    eta0 = np.array([1e-5, -2e-6, 5e-7, 1e-7])
+    plant.reset(eta=eta0)
+    out = plant.outputs()
+    # the FE modes represent a Galerkin field closely: the round trip is within 1% of the largest amplitude
+    assert np.abs(out["eta"] - eta0).max() < 1e-2 * np.abs(eta0).max()
+    x = np.array([0.1, 0.2, p.l])
+    from sasa.galerkin import comparison_functions
+    assert np.allclose(plant.model.deflection_basis(x) @ plant.y[1:plant.model.n + 1],
+                       comparison_functions(x, 4, p.l) @ eta0, rtol=2e-2, atol=1e-8)
