@@ -108,3 +108,21 @@ def test_plant_outputs_of_fem_plant_are_galerkin_projection():
     from sasa.galerkin import comparison_functions
     assert np.allclose(plant.model.deflection_basis(x) @ plant.y[1:plant.model.n + 1],
                        comparison_functions(x, 4, p.l) @ eta0, rtol=2e-2, atol=1e-8)
+
+
+def test_clamped_plant_settles_to_cantilever_static_deflection():
+    """Bus held (cantilever): under a constant patch voltage the FE plant settles to E eta = Phi c V."""
+    p = table1(mu=1e-2)                  # strong damping only to settle quickly
+    plant = Plant(p, N=4, discretisation="fem", fem_modes=8, fem_elements=40, clamped=True)
+    plant.reset()
+    for _ in range(300):
+        plant.do_step(np.array([100.0, 0.0]), 0.01)
+    fe = fem_model(p, 40, clamped=True)
+    tip_static = fe.tip_map() @ static_deflection(fe, np.array([100.0, 0.0]))
+    modal = plant.model   # 8 modes: its own static tip differs from the full FE one by truncation
+    tip_modal = modal.tip_map() @ np.linalg.solve(modal.E, modal.Phi @ (modal.c * np.array([100.0, 0.0])))
+    out = plant.outputs()
+    print(f"tip {out['tip_deflection']:.9e} m, 8-mode static {tip_modal:.9e} m, full FE static {tip_static:.9e} m")
+    assert out["theta"] == 0.0 and out["theta_dot"] == 0.0
+    assert out["tip_deflection"] == pytest.approx(tip_modal, rel=1e-6)
+    assert out["tip_deflection"] == pytest.approx(tip_static, rel=1e-3)

@@ -62,16 +62,22 @@ def reference_attitude_rate(gains: ControlGains, theta: float, theta_dot: float,
     return theta_d_dot - lam * (theta - theta_d), theta_d_ddot - lam * (theta_dot - theta_d_dot)
 
 
+def allocation_matrix(model: StructuralModel, drive: np.ndarray) -> np.ndarray:
+    """Least-squares map tau -> V over the driven patches, (2 Phi_a diag(c_a))^+ padded with zero rows
+    for undriven patches, shape (n_patches, n) [V per unit tau] (Eqs. 63-65)."""
+    P = np.zeros((model.n_patches, model.n))
+    if drive.any():
+        P[drive] = np.linalg.pinv(model.input_matrix()[:, drive])
+    return P
+
+
 def allocate_voltages(model: StructuralModel, tau: np.ndarray, drive: np.ndarray,
                       V_max: float) -> tuple[np.ndarray, np.ndarray, bool]:
     """Least-squares voltages of the driven patches for tau, clipped to +-V_max (Eqs. 63-65).
 
     Returns (V clipped, V before clipping, saturated) [V]; undriven patches get 0 V.
     """
-    V_ls = np.zeros(model.n_patches)
-    if drive.any():
-        H = model.input_matrix()[:, drive]
-        V_ls[drive] = np.linalg.lstsq(H, tau, rcond=None)[0]
+    V_ls = allocation_matrix(model, drive) @ tau
     V = np.clip(V_ls, -V_max, V_max)
     return V, V_ls, bool(np.any(np.abs(V_ls) > V_max))
 
@@ -93,6 +99,10 @@ class SasaController:
         self.S = model.A - model.B
         self.twoC = 2.0 * model.C
         self.C_pinv = self.twoC / (self.twoC @ self.twoC)   # Moore-Penrose inverse of the row 2C
+        self.allocation = allocation_matrix(model, drive)
+        self.twoA = 2.0 * model.A
+        self.twoE = 2.0 * model.E
+        self.input_matrix = model.input_matrix()
         n = model.n
         self.eta_r = np.zeros(n)
         self.eta_r_dot = np.zeros(n)
@@ -121,21 +131,24 @@ class SasaController:
         g, m = self.gains, self.model
         thr_d, thr_dd = reference_attitude_rate(g, u.theta, u.theta_dot, u.theta_d, u.theta_d_dot,
                                                 u.theta_d_ddot)
-        m11, _, _, Se = self._bus_terms(u)
+        Se = self.S @ u.eta
+        m11 = m.J0 + 2.0 * float(u.eta @ Se)                   # Eq. 56
+        c11, c12 = 2.0 * float(u.eta_dot @ Se), 2.0 * u.theta_dot * Se   # Eq. 57
         s_theta = u.theta_dot - thr_d
         s_eta = u.eta_dot - eta_r_dot
-        eta_r_ddot = self.reference_beam_acceleration(u, eta_r_dot)
-        c21 = -2.0 * Se * u.theta_dot
-        tau = (self.twoC * thr_dd + 2.0 * m.A @ eta_r_ddot + c21 * thr_d        # Eq. 67
-               + 2.0 * g.delta * m.E @ (u.eta + m.mu * u.eta_dot) - g.K_xi * m.D_f @ s_eta)
-        V, V_ls, saturated = allocate_voltages(m, tau, self.drive, self.V_max)
-        qs = np.concatenate([[s_theta], s_eta])
-        M = np.empty((m.n + 1, m.n + 1))
-        M[0, 0], M[0, 1:], M[1:, 0], M[1:, 1:] = m11, self.twoC, self.twoC, 2.0 * m.A
-        return ControlOutput(V=V, V_ls=V_ls, tau=tau, tau_applied=m.input_matrix() @ V,
+        rhs = g.K_theta * m.l * s_theta - m11 * thr_dd - c11 * thr_d
+        eta_r_ddot = self.C_pinv * (rhs - float(c12 @ eta_r_dot))      # Eq. 66, minimum norm
+        tau = (self.twoC * thr_dd + self.twoA @ eta_r_ddot - 2.0 * Se * (u.theta_dot * thr_d)  # Eq. 67
+               + g.delta * (self.twoE @ (u.eta + m.mu * u.eta_dot)) - g.K_xi * (m.D_f @ s_eta))
+        V_ls = self.allocation @ tau                                     # Eqs. 63-65
+        V = np.clip(V_ls, -self.V_max, self.V_max)
+        # V_L = (1/2) q_s^T M q_s with M of Eq. 56
+        lyap = 0.5 * (m11 * s_theta * s_theta + 2.0 * s_theta * float(self.twoC @ s_eta)
+                      + float(s_eta @ (self.twoA @ s_eta)))
+        return ControlOutput(V=V, V_ls=V_ls, tau=tau, tau_applied=self.input_matrix @ V,
                              theta_r_dot=thr_d, theta_r_ddot=thr_dd, s_theta=s_theta, s_eta=s_eta,
-                             eta_r_ddot=eta_r_ddot, saturated=saturated,
-                             lyapunov=float(0.5 * qs @ M @ qs))
+                             eta_r_ddot=eta_r_ddot, saturated=bool(np.any(np.abs(V_ls) > self.V_max)),
+                             lyapunov=lyap)
 
     # -- stateful use (FMU) ------------------------------------------------------------------
     def compute(self, theta: float, theta_dot: float, eta: np.ndarray, eta_dot: np.ndarray,

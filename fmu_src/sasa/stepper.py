@@ -62,18 +62,55 @@ class PlantStepper:
         self.max_substep = max_substep
         n = model.n
         lin = linearised(model)
-        A_ss, _ = lin.state_space()
-        if model.clamped:  # theta is held: drop its rows and columns from the dynamics
-            A_ss[0, :] = A_ss[:, 0] = A_ss[n + 1, :] = A_ss[:, n + 1] = 0.0
-        self.L = A_ss
+        # L = [[0, I], [-M0^-1 K, -M0^-1 D]]; for a clamped model M0^-1 has a zero bus row and
+        # column (theta is held), so the beam's own dynamics 2A eta'' + 2E(eta + mu eta') remain
+        Minv = self.eom.M0inv
+        L = np.zeros((2 * n + 2, 2 * n + 2))
+        L[:n + 1, n + 1:] = np.eye(n + 1)
+        L[n + 1:, :n + 1] = -Minv @ lin.K
+        L[n + 1:, n + 1:] = -Minv @ lin.D
+        if model.clamped:
+            L[0, n + 1] = 0.0
+        self.L = L
         self._coef: dict[float, _StepCoefficients] = {}
         self._n = n
+        self._prepare_nonlinear()
 
-    def _nonlinear(self, y: np.ndarray, V: np.ndarray) -> np.ndarray:
-        """g(y, V) = f(y, V) - L y: forcing and nonlinear remainder."""
-        g = self.eom.rhs(0.0, y, V) - self.L @ y
-        if self.model.clamped:
-            g[0] = g[self._n + 1] = 0.0
+    def _prepare_nonlinear(self) -> None:
+        """Constants of g: with f = f_lin + df, the accelerations are M(eta)^-1 f and L holds M0^-1 f_lin."""
+        eom, n = self.eom, self._n
+        Minv = eom.M0inv
+        self._Minv_t = Minv[:, 0].copy()          # M0^-1 e1: how a bus torque accelerates q
+        self._Minv_e = Minv[:, 1:].copy()         # M0^-1 on beam forces
+        # w . f_lin as a row over y (w = M0^-1 e1): -b w0 theta_dot - w_eta . 2E (eta + mu eta_dot)
+        w = eom.w
+        we = w[1:] @ eom.twoE
+        self._lin_row = np.zeros(2 * n + 2)
+        self._lin_row[1:n + 1] = -we
+        self._lin_row[n + 1] = -eom.b * w[0]
+        self._lin_row[n + 2:] = -eom.mu * we
+
+    def _nonlinear(self, y: np.ndarray, GV_acc: np.ndarray, wGV: float) -> np.ndarray:
+        """g(y, V) = f(y, V) - L y: the voltage forcing and the nonlinear remainder (Eqs. 56-58).
+
+        df = [-4 theta_dot eta_dot^T S eta; 2 S eta theta_dot^2] (gyroscopic and centrifugal terms),
+        and M(eta)^-1 = M0^-1 - w w^T d / (1 + d w0), d = 2 eta^T S eta (Sherman-Morrison).
+        """
+        n = self._n
+        eta, thd, etad = y[1:n + 1], y[n + 1], y[n + 2:]
+        Se = self.eom.S @ eta
+        df0 = -4.0 * thd * float(etad @ Se)
+        dfe = (2.0 * thd * thd) * Se
+        acc = GV_acc + self._Minv_t * df0 + self._Minv_e @ dfe
+        g = np.zeros(2 * n + 2)
+        if not self.model.clamped:
+            d = 2.0 * float(eta @ Se)
+            w = self.eom.w
+            a0 = float(self._lin_row @ y) + wGV + w[0] * df0 + float(w[1:] @ dfe)
+            acc = acc - w * (d * a0 / (1.0 + d * w[0]))
+        else:
+            acc[0] = 0.0
+        g[n + 1:] = acc
         return g
 
     def coefficients(self, h: float) -> _StepCoefficients:
@@ -91,16 +128,22 @@ class PlantStepper:
         k = max(1, math.ceil(h / self.max_substep - 1e-9))
         c = self.coefficients(h / k)
         V = np.asarray(V, dtype=float)
+        GV = np.zeros(self._n + 1)
+        GV[1:] = self.eom.G @ V
+        GV_acc = self.eom.M0inv @ GV                 # linear response to the held voltages
+        wGV = float(self.eom.w @ GV)
+        if self.model.clamped:
+            GV_acc[0] = 0.0
         u = np.array(y, dtype=float)
         g = self._nonlinear
         for _ in range(k):
-            Nu = g(u, V)
+            Nu = g(u, GV_acc, wGV)
             Eu = c.E2 @ u
             a = Eu + c.Q2 @ Nu
-            Na = g(a, V)
+            Na = g(a, GV_acc, wGV)
             b = Eu + c.Q2 @ Na
-            Nb = g(b, V)
+            Nb = g(b, GV_acc, wGV)
             cc = c.E2 @ a + c.Q2 @ (2.0 * Nb - Nu)
-            Nc = g(cc, V)
+            Nc = g(cc, GV_acc, wGV)
             u = c.E @ u + c.F1 @ Nu + c.F2 @ (Na + Nb) + c.F3 @ Nc
         return u
