@@ -33,11 +33,13 @@ def phi_functions(Z: np.ndarray, k_max: int = 3) -> list[np.ndarray]:
 
 
 class _StepCoefficients:
-    """Matrices of one ETDRK4 step of size h."""
+    """Matrices of one ETDRK4 step of size h (and of the ETD2RK step used for short substeps)."""
 
     def __init__(self, L: np.ndarray, h: float):
         e2, p1h, _, _ = phi_functions(0.5 * h * L)
         e, p1, p2, p3 = phi_functions(h * L)
+        self.P1 = h * p1
+        self.P2 = h * p2
         self.E2 = e2
         self.Q2 = 0.5 * h * p1h
         self.E = e
@@ -51,15 +53,18 @@ class PlantStepper:
 
     ``max_substep`` [s] bounds the internal step: a communication step h is split into
     ceil(h / max_substep) equal substeps, so results do not depend on h beyond round-off and the
-    (tiny) ETDRK4 error of the nonlinear remainder.
+    (tiny) error of the nonlinear remainder. Substeps up to ``etd2_below`` [s] use the two-stage
+    ETD2RK (Cox & Matthews 2002), whose error there is far below that of the 1 ms ETDRK4 steps;
+    longer ones use ETDRK4.
     """
 
-    def __init__(self, model: StructuralModel, max_substep: float = 2e-3):
+    def __init__(self, model: StructuralModel, max_substep: float = 2e-3, etd2_below: float = 1e-4):
         if not (max_substep > 0 and math.isfinite(max_substep)):
             raise ValueError(f"max_substep = {max_substep!r}: allowed a finite value > 0")
         self.model = model
         self.eom = EquationsOfMotion(model)
         self.max_substep = max_substep
+        self.etd2_below = etd2_below
         n = model.n
         lin = linearised(model)
         # L = [[0, I], [-M0^-1 K, -M0^-1 D]]; for a clamped model M0^-1 has a zero bus row and
@@ -136,6 +141,12 @@ class PlantStepper:
             GV_acc[0] = 0.0
         u = np.array(y, dtype=float)
         g = self._nonlinear
+        if h / k <= self.etd2_below:
+            for _ in range(k):
+                Nu = g(u, GV_acc, wGV)
+                a = c.E @ u + c.P1 @ Nu
+                u = a + c.P2 @ (g(a, GV_acc, wGV) - Nu)
+            return u
         for _ in range(k):
             Nu = g(u, GV_acc, wGV)
             Eu = c.E2 @ u
