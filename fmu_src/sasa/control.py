@@ -167,18 +167,22 @@ class SasaController:
         """
         if self._last is None or h <= 0:
             return
-        u_in = self._last
+        u_in, g = self._last, self.gains
+        thr_d, thr_dd = reference_attitude_rate(g, u_in.theta, u_in.theta_dot, u_in.theta_d,
+                                                u_in.theta_d_dot, u_in.theta_d_ddot)
+        Se = self.S @ u_in.eta
+        m11 = self.model.J0 + 2.0 * float(u_in.eta @ Se)
+        rhs = (g.K_theta * self.model.l * (u_in.theta_dot - thr_d) - m11 * thr_dd
+               - 2.0 * float(u_in.eta_dot @ Se) * thr_d)
+        v = -2.0 * u_in.theta_dot * Se             # -c12
+        uvec = self.C_pinv                         # a = uvec * rhs, so v . a = lam * rhs
+        lam = float(v @ uvec)
+        p1, p2, p3 = _phi123(lam * h)
         x0 = self.eta_r_dot
-        a = self.reference_beam_acceleration(u_in, np.zeros_like(x0))   # u * rhs
-        _, _, c12, _ = self._bus_terms(u_in)
-        uvec, v = self.C_pinv, -c12
-        z = float(v @ uvec) * h
-        p1, p2, p3 = _phi123(z)
-        vx, va = float(v @ x0), float(v @ a)
-        x1 = x0 + h * a + uvec * (h * p1 * vx + h * h * p2 * va)
-        dx = h * x0 + 0.5 * h * h * a + uvec * (h * h * p2 * vx + h**3 * p3 * va)
-        self.eta_r = self.eta_r + dx
-        self.eta_r_dot = x1
+        vx = float(v @ x0)
+        va = lam * rhs
+        self.eta_r = self.eta_r + h * x0 + uvec * (0.5 * h * h * rhs + h * h * p2 * vx + h**3 * p3 * va)
+        self.eta_r_dot = x0 + uvec * (h * rhs + h * p1 * vx + h * h * p2 * va)
 
     def reset(self) -> None:
         """Controller states back to 0, no remembered inputs."""
