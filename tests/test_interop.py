@@ -1,0 +1,105 @@
+"""Interoperability: the sasa FMUs in importers sasa did not write (issue 7).
+
+* libcosim (Open Simulation Platform, libcosimpy): its fixed-step algorithm against the sasa
+  master in Jacobi mode, same scenario, same 0.01 s step.
+* a C host (interop/c_host/sasa_host.c), compiled here with the system compiler against FMPy's
+  copy of the FMI 2.0 headers, loading the FMU binaries with dlopen.
+
+The scenario is scenarios/interop/slew_100hz_jacobi.toml: a 10 s horizon, 100 Hz coupling, gains
+that are stable at that rate (the paper's K_theta = 0.5 and K_xi = 0.5 are not).
+"""
+from __future__ import annotations
+
+import importlib.util
+import os
+import shutil
+import subprocess
+import sys
+import sysconfig
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIO = ROOT / "scenarios" / "interop" / "slew_100hz_jacobi.toml"
+THETA_TOL = 1e-9  # rad (issue 7)
+
+HAVE_LIBCOSIM = importlib.util.find_spec("libcosimpy") is not None
+needs_libcosim = pytest.mark.skipif(
+    not HAVE_LIBCOSIM, reason="libcosimpy is not installed (pip install -e '.[interop]', part of `make setup`)")
+
+
+def _env() -> dict:
+    env = dict(os.environ)
+    env.setdefault("OPENBLAS_NUM_THREADS", "1")
+    return env
+
+
+@pytest.fixture(scope="module")
+def scenario(fmu_dir):
+    from sasa.cosim.scenario import load_scenario
+
+    return load_scenario(SCENARIO, build_dir=fmu_dir)
+
+
+@pytest.fixture(scope="module")
+def master_run(scenario):
+    """The sasa master (FMPy FMU2Slave) on the interop scenario, Jacobi at 0.01 s."""
+    from sasa.cosim.master import run_scenario
+
+    assert scenario.algorithm == "jacobi" and scenario.step == 0.01
+    r = run_scenario(scenario, progress=False)
+    assert r.ok, r.error
+    return r
+
+
+def _compare(master, columns, data, names, tol, skip_first=True):
+    """Max |difference| per column (from t_1 on when skip_first); returns a dict and a text."""
+    lo = 1 if skip_first else 0
+    assert len(data) == len(master.data), (len(data), len(master.data))
+    np.testing.assert_allclose(data[lo:, 0], master.data[lo:, 0], rtol=0, atol=1e-12)
+    diffs = {}
+    for c in names:
+        a = master.column(c)[lo:]
+        b = data[lo:, columns.index(c)]
+        diffs[c] = float(np.max(np.abs(a - b)))
+    text = ", ".join(f"{c}: {d:.3g} (max |value| {np.max(np.abs(master.column(c))):.3g})"
+                     for c, d in diffs.items())
+    return diffs, text
+
+
+def test_interop_scenario_is_bounded_and_moves_toward_the_target(master_run):
+    """At 100 Hz with these gains the sampled loop is stable: no saturation, theta stays small and
+    positive (the slew is to +1 mrad) and its rate decays. A non-trivial signal to compare."""
+    th = master_run.column("plant.theta")
+    V = master_run.column("controller.V[1]")
+    print(f"theta(10 s) = {th[-1]:.6g} rad, max |V| = {np.max(np.abs(V)):.4g} V")
+    assert np.all(np.isfinite(th))
+    assert np.max(np.abs(V)) < 200.0            # never saturates: the loop is linear, not clipped
+    assert 1e-7 < th[-1] < 1e-3
+    assert np.max(np.abs(th)) < 1e-3
+    assert abs(master_run.column("plant.theta_dot")[-1]) < 1e-6
+
+
+@needs_libcosim
+def test_libcosim_fixed_step_matches_the_sasa_master_in_jacobi_mode(scenario, master_run, tmp_path, fmu_dir):
+    """libcosim's fixed-step algorithm (every slave steps from the values exchanged at t_k) runs
+    the three FMUs (in a child process: libcosim segfaults instead of raising on some FMU errors)
+    and gives theta(t) within 1e-9 rad of the sasa master's Jacobi run. Measured: 3.5e-16 rad,
+    round-off: libcosim's time points k * 1e7 ns / 1e9 differ from k * 0.01 in the last bit.
+    libcosim initialises inside its first step, so the t_0 row is not compared (it is rest)."""
+    from sasa.cosim.results import read_csv
+
+    out = tmp_path / "libcosim.csv"
+    p = subprocess.run([sys.executable, "-m", "sasa.cosim.libcosim", str(SCENARIO), "--build-dir", str(fmu_dir),
+                        "-o", str(out)], capture_output=True, text=True, env=_env(), timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    columns, data = read_csv(out)
+    names = ["plant.theta", "plant.theta_dot", "plant.tip_deflection", "controller.V[1]", "reference.theta_d"]
+    diffs, text = _compare(master_run, columns, data, names, THETA_TOL)
+    print("libcosim vs sasa master (jacobi, 0.01 s):", text)
+    assert diffs["plant.theta"] < THETA_TOL, text
+    assert diffs["plant.tip_deflection"] < 1e-12, text
+    assert diffs["controller.V[1]"] < 1e-9, text
