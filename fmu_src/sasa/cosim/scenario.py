@@ -105,7 +105,7 @@ __all__ = [
 ]
 
 #: Names that ``sasa.fmi.build.build_fmus`` writes; a bare name among them is built when missing.
-STANDARD_FMUS = ("SasaPlant", "SasaController", "SasaReference")
+STANDARD_FMUS = ("SasaPlant", "SasaController", "SasaReference", "SasaMarkers", "SasaVoltage")
 
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _CONNECTABLE = ("Real", "Integer", "Boolean")

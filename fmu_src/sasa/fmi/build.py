@@ -1,4 +1,4 @@
-"""Build SasaPlant.fmu, SasaController.fmu and SasaReference.fmu (FMI 2.0 co-simulation).
+"""Build SasaPlant, SasaController, SasaReference, SasaMarkers and SasaVoltage .fmu (FMI 2.0 CS).
 
 :func:`build_fmus` generates one small slave script per FMU, lets pythonfmu's
 ``FmuBuilder.build_FMU`` package it, then post-processes the FMU:
@@ -39,7 +39,8 @@ EXCLUDED = {"cosim", "campaign", "cli.py", "__pycache__", "build.py"}
 """Parts of the package the FMUs do not need at run time (co-simulation layer, the builder)."""
 
 SHELLS = {"SasaPlant": "PlantShell", "SasaController": "ControllerShell",
-          "SasaReference": "ReferenceShell"}
+          "SasaReference": "ReferenceShell", "SasaMarkers": "MarkersShell",
+          "SasaVoltage": "VoltageShell"}
 _ZIP_DATE = (2020, 1, 1, 0, 0, 0)
 _GUID_NAMESPACE = uuid.UUID("6f1c2a7e-5a5a-4c1e-9d2b-5a5a0c0ffee0")
 
@@ -208,7 +209,8 @@ def _rewrite_zip(src: Path, dst_tmp: Path, iface: Interface) -> None:
 
 def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6,
                fmi_version: int = 2, quiet: bool = False) -> list[Path]:
-    """Build the three FMUs into out_dir; return their paths [plant, controller, reference].
+    """Build the FMUs into out_dir; return their paths [plant, controller, reference, markers,
+    voltage] (SasaMarkers and SasaVoltage: issue 6).
 
     N: Galerkin functions, n: patches, M: markers (they shape the variable lists).
     Idempotent: the same sources and sizes give byte-identical FMUs. Only FMI 2.0 is built.
@@ -234,7 +236,8 @@ def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6
             stage = tmp / "stage"
             stage.mkdir()
             pkg_dir = _stage_package(stage, pkg)
-            for component in ("SasaPlant", "SasaController", "SasaReference"):
+            for component in ("SasaPlant", "SasaController", "SasaReference", "SasaMarkers",
+                              "SasaVoltage"):
                 text = _script(component, pkg, dims)
                 mod = f"{component.lower()}_{hashlib.sha256((pkg + text).encode()).hexdigest()[:10]}"
                 script = stage / f"{mod}.py"
@@ -261,7 +264,8 @@ def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6
         sys.path[:] = saved_path
         for name in set(sys.modules) - saved_modules:
             if name.startswith(pkg) or name.startswith(("sasaplant_", "sasacontroller_",
-                                                        "sasareference_")):
+                                                        "sasareference_", "sasamarkers_",
+                                                        "sasavoltage_")):
                 del sys.modules[name]
     return results
 

@@ -350,6 +350,10 @@ def plant_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                       f"initial Galerkin coordinate {j + 1} (projected for fem)"))
     for j in range(N):
         v.append(_par(f"eta_dot_0[{j + 1}]", 0.0, "m/s", f"initial rate of Galerkin coordinate {j + 1}"))
+    # appended last so that the value references above stay as they were (issue 6)
+    v.append(VarSpec("clamped", "parameter", "fixed", "Boolean", None,
+                     "bus held fixed (theta = theta_dot = 0): the cantilever test of Sec. V.A",
+                     False, Range(choices=(False, True))))
     return Interface("SasaPlant", "Spacecraft bus with two flexible composite beams with PZT patches "
                      "(Nakka et al.), integrated internally (communication-step independent)",
                      v, dict(N=N, n=n, M=M))
@@ -403,8 +407,73 @@ def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                      "66-67) with voltage allocation and saturation", v, dict(N=N, n=n, M=M))
 
 
+def markers_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
+    """SasaMarkers.fmu: the marker sensing chain of Sec. V.B (see :mod:`sasa.sensing`).
+
+    Inputs are the plant's theta (as ``theta_true``) and marker deflections (body frame; the Eq. 70 rotation of
+    inertial marker positions is :func:`sasa.sensing.body_frame_deflection`, for a source that
+    provides positions). Outputs are sampled: held between sample instants, no direct dependency
+    on the inputs during stepping.
+    """
+    p = table1()
+    v = [VarSpec("theta_true", "input", "continuous", unit="rad", start=0.0,
+                 description="bus attitude to be measured (the plant's theta) [rad]")]
+    for k in range(M):
+        v.append(VarSpec(f"marker_deflection[{k + 1}]", "input", "continuous", unit="m", start=0.0,
+                         description=f"beam deflection at marker {k + 1}, body frame [m]"))
+    outs = [("theta", "rad", "estimated bus attitude"), ("theta_dot", "rad/s",
+            "estimated bus rate (difference of samples, low-passed)")]
+    outs += [(f"eta[{j + 1}]", "m", f"estimated Galerkin coordinate {j + 1} (Eq. 71 least squares)")
+             for j in range(N)]
+    outs += [(f"eta_dot[{j + 1}]", "m/s", f"estimated rate of Galerkin coordinate {j + 1} (difference "
+              "of samples, low-passed)") for j in range(N)]
+    # output names equal the controller's input names (hence the input is theta_true)
+    for name, unit, desc in outs:
+        v.append(VarSpec(name, "output", "discrete", unit=unit, description=f"{desc} [{unit}]"))
+    v += [
+        _par("l", p.l, "m", "beam length (the comparison functions of Eq. 55)", POSITIVE),
+    ]
+    for k, pos in enumerate(default_marker_positions(M, p.l)):
+        v.append(_par(f"marker_position[{k + 1}]", pos, "m",
+                      f"position of marker {k + 1} from the beam root (0 < position <= l; at least "
+                      "N distinct positions)", POSITIVE))
+    v += [
+        _par("sample_period", 0.01, "s", "sample period T_s (samples at start + n T_s)", POSITIVE),
+        _par("noise_std", 0.0, "m", "standard deviation of the Gaussian noise on each marker "
+             "deflection", NON_NEGATIVE),
+        _par("theta_noise_std", 0.0, "rad", "standard deviation of the Gaussian noise on theta",
+             NON_NEGATIVE),
+        VarSpec("seed", "parameter", "fixed", "Integer", None,
+                "seed of the noise generator (numpy PCG64) [1]", 0, Range(0, 2**31 - 1)),
+        VarSpec("latency", "parameter", "fixed", "Integer", None,
+                "delay of the published estimate in whole samples [1]", 0, Range(0, 1000)),
+        _par("cutoff", 0.0, "rad/s", "cutoff of the first-order low-pass on the rates; 0: no filter "
+             "(the authors: 40)", NON_NEGATIVE),
+    ]
+    return Interface("SasaMarkers", "Marker sensing chain (Nakka et al. Sec. V.B, Eqs. 70-71): "
+                     "sampled least-squares Galerkin coordinates, difference rates, noise, latency",
+                     v, dict(N=N, n=n, M=M))
+
+
+def voltage_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
+    """SasaVoltage.fmu: open-loop patch voltages (step or sine) in volts."""
+    v = [VarSpec(f"V[{i + 1}]", "output", "continuous", unit="V",
+                 description=f"voltage for PZT patch {i + 1} [V]") for i in range(n)]
+    v.append(_enum("profile", 0, ("step", "sine"), "voltage profile"))
+    for i in range(n):
+        v.append(_par(f"amplitude[{i + 1}]", 0.0, "V", f"step height or sine amplitude of patch {i + 1}"))
+    v += [
+        _par("frequency", 0.1, "Hz", "sine frequency", NON_NEGATIVE),
+        _par("start_time", 0.0, "s", "time the profile starts (0 V before)"),
+    ]
+    return Interface("SasaVoltage", "Open-loop PZT patch voltages: V_i = a_i u(t - t0) (step) or "
+                     "a_i sin(2 pi f (t - t0)) for t >= t0 (sine)", v, dict(N=N, n=n, M=M))
+
+
 INTERFACES: dict[str, Callable[..., Interface]] = {
     "SasaPlant": plant_interface,
     "SasaController": controller_interface,
     "SasaReference": reference_interface,
+    "SasaMarkers": markers_interface,
+    "SasaVoltage": voltage_interface,
 }

@@ -83,6 +83,12 @@ from pythonfmu.variables import Boolean, Integer, Real
 
 from ..params import ControlGains, ParameterError, Patch, PointMass, SasaParams
 from .interface import INTERFACES, Interface
+# Import the whole physics package now, eagerly: every FMU embeds its own copy of the package
+# under the same name, pythonfmu FMUs share sys.modules, and a master may delete the directory an
+# earlier FMU was extracted to (sasa.cosim.master does at teardown). A module first imported
+# lazily afterwards (sasa.fem for the first fem plant, sasa.sensing for the first SasaMarkers)
+# would then not be found (measured: "No module named sasa_fmu_<hash>.fem").
+from .. import control, fem, galerkin, plant, sensing, trajectory  # noqa: F401,E402
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CAUSALITY = {c.name: c for c in Fmi2Causality}
@@ -464,7 +470,7 @@ class PlantShell(SasaShell):
         self.plant = Plant(params, N=self.N, discretisation=disc,
                            fem_modes=int(self.value("fem_modes")),
                            fem_elements=int(self.value("fem_elements")),
-                           marker_positions=pos)
+                           marker_positions=pos, clamped=bool(self.value("clamped")))
         self.plant.reset(self.value("theta_0"), self.value("theta_dot_0"),
                          self.group("eta_0"), self.group("eta_dot_0"))
         iface = self.iface
@@ -559,3 +565,97 @@ class ControllerShell(SasaShell):
 
     def _hidden_set(self, hidden: dict) -> None:
         self.controller.set_state(np.asarray(hidden["controller"], dtype=float))
+
+
+# ============================================================================================
+class MarkersShell(SasaShell):
+    """SasaMarkers: :class:`sasa.sensing.MarkerEstimator`, sampled at start + n T_s.
+
+    Timing: ``doStep(t, h)`` takes one sample, from the inputs as set at the call, at every
+    sample instant in (t, t + h] (with the plant stepped before the markers in a Gauss-Seidel
+    master, those inputs are the plant's outputs at t + h: the sample at t + h is exact for a
+    communication step of T_s). Outputs are the published estimate, held between samples; they do
+    not depend directly on the inputs while stepping. The start sample (instant 0) is taken at
+    fmi2ExitInitializationMode and retaken from the current inputs whenever an output is read
+    before the first doStep (initial outputs depend on the inputs), so a master's initial
+    propagation gives the start sample of the plant's initial outputs.
+    """
+
+    COMPONENT = "SasaMarkers"
+    FEEDTHROUGH = True   # only to mark outputs stale before the first doStep (see _refresh)
+
+    def _build(self) -> None:
+        from ..sensing import MarkerEstimator
+        self.estimator = MarkerEstimator(
+            self.group("marker_position"), self.N, self.value("l"),
+            sample_period=self.value("sample_period"), noise_std=self.value("noise_std"),
+            theta_noise_std=self.value("theta_noise_std"), seed=int(self.value("seed")),
+            latency=int(self.value("latency")), cutoff=self.value("cutoff"))
+        iface = self.iface
+        self._th_in = iface.by_name["theta_true"]
+        self._xi_sl = iface.group_slice("marker_deflection")
+        self._out = {k: iface.by_name[k] for k in ("theta", "theta_dot")}
+        self._out_sl = {k: iface.group_slice(k) for k in ("eta", "eta_dot")}
+        self._t0 = self._time
+        self._stepped = False
+        self._start_sample()
+
+    def _start_sample(self) -> None:
+        self.estimator.reset()
+        self._sample()
+        self._dirty = False
+
+    def _sample(self) -> None:
+        v = self._values
+        est = self.estimator.sample(v[self._th_in], np.array(v[self._xi_sl], dtype=float))
+        v[self._out["theta"]], v[self._out["theta_dot"]] = est.theta, est.theta_dot
+        v[self._out_sl["eta"]] = est.eta.tolist()
+        v[self._out_sl["eta_dot"]] = est.eta_dot.tolist()
+
+    def _refresh(self) -> None:
+        self._dirty = False
+        if self._ready and not self._stepped:
+            v = self._values
+            if all(math.isfinite(v[i]) for i in self._input_vrs):
+                self._start_sample()
+
+    def _step(self, t: float, h: float) -> None:
+        self._dirty = False
+        self._stepped = True
+        Ts = self.estimator.sample_period
+        end = t + h
+        while self._t0 + self.estimator.n_samples * Ts <= end + 1e-9 * Ts:
+            self._sample()
+
+    def _hidden_get(self) -> dict:
+        return {"estimator": self.estimator.get_state(), "t0": self._t0, "stepped": self._stepped}
+
+    def _hidden_set(self, hidden: dict) -> None:
+        self.estimator.set_state(hidden["estimator"])
+        self._t0 = float(hidden["t0"])
+        self._stepped = bool(hidden["stepped"])
+
+
+class VoltageShell(SasaShell):
+    """SasaVoltage: open-loop patch voltages; outputs are the profile at the current time."""
+
+    COMPONENT = "SasaVoltage"
+
+    def _build(self) -> None:
+        self._amp = self.group("amplitude")
+        self._profile = int(self.value("profile"))
+        self._f, self._t0 = self.value("frequency"), self.value("start_time")
+        self._sl = self.iface.group_slice("V")
+        self._evaluate(self._time)
+
+    def _evaluate(self, t: float) -> None:
+        if t < self._t0:
+            V = np.zeros_like(self._amp)
+        elif self._profile == 0:
+            V = self._amp
+        else:
+            V = self._amp * math.sin(2.0 * math.pi * self._f * (t - self._t0))
+        self._values[self._sl] = [float(x) for x in V]
+
+    def _step(self, t: float, h: float) -> None:
+        self._evaluate(t + h)
