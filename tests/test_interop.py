@@ -103,3 +103,41 @@ def test_libcosim_fixed_step_matches_the_sasa_master_in_jacobi_mode(scenario, ma
     assert diffs["plant.theta"] < THETA_TOL, text
     assert diffs["plant.tip_deflection"] < 1e-12, text
     assert diffs["controller.V[1]"] < 1e-9, text
+
+
+needs_cc = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+                              reason="no C compiler (cc/gcc) on PATH")
+
+
+@needs_cc
+def test_c_host_runs_the_fmus_and_matches_the_sasa_master(scenario, master_run, tmp_path):
+    """interop/c_host/sasa_host.c, compiled here against FMPy's FMI 2.0 headers, dlopens the three
+    FMUs' linux64 binaries and runs the scenario (Jacobi, as the master). The environment is what
+    any non-Python host needs for pythonfmu FMUs and nothing more: libpython preloaded
+    (LD_PRELOAD) and PYTHONPATH naming the site-packages with numpy/scipy.
+
+    Such a host may abort in free() at exit after numpy was imported, after everything is written
+    (FMI-NOTES): so the test judges the run by the CSV (complete, every row, and the host's final
+    "sasa_host: done" line), and accepts a non-zero exit only after that line. Measured: bit-equal
+    to the master (0 rad difference) and exit status 0."""
+    from sasa.cosim.chost import build_host, host_env, run_host, write_plan
+    from sasa.cosim.results import read_csv
+
+    exe = build_host(tmp_path / "sasa_host")
+    plan = write_plan(scenario, tmp_path / "work")
+    env = host_env()
+    assert Path(env["LD_PRELOAD"]).is_file() and "site-packages" in env["PYTHONPATH"]
+    out = tmp_path / "c_host.csv"
+    p = run_host(exe, plan, out, timeout=300)
+    print(f"C host exit status {p.returncode}; stderr tail: {p.stderr[-300:]!r}")
+    assert out.is_file(), p.stderr[-3000:]
+    if p.returncode != 0:  # the documented abort at exit, after the results were complete
+        assert "sasa_host: done" in p.stderr, p.stderr[-3000:]
+    columns, data = read_csv(out)
+    assert columns == master_run.columns
+    names = ["plant.theta", "plant.theta_dot", "plant.tip_deflection", "controller.V[1]", "reference.theta_d"]
+    diffs, text = _compare(master_run, columns, data, names, THETA_TOL, skip_first=False)
+    print("C host vs sasa master (jacobi, 0.01 s):", text)
+    assert diffs["plant.theta"] < THETA_TOL, text
+    assert diffs["plant.tip_deflection"] < 1e-12, text
+    assert diffs["controller.V[1]"] < 1e-9, text
