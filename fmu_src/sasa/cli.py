@@ -7,6 +7,8 @@
     sasa validate SCENARIO...                         check scenario files only
     sasa plot RESULT                                  (re)draw plot.png from a results.csv (or its directory)
     sasa report DIR                                   DIR/report.md: all summaries beside the paper's claims
+    sasa stability [SCENARIO] [--period T] [--gains ...] [--out DIR]
+                                                      sampled-loop stability table and plot (sasa.stability)
 
 Exit status: 0 success, 2 invalid scenario or usage, 1 a failed run (or a failed build).
 ``run`` and ``validate`` build the standard FMUs first when a scenario names one that is missing
@@ -173,6 +175,9 @@ def _parser() -> argparse.ArgumentParser:
     rp = sub.add_parser("report", help="markdown table of all summaries in DIR with the paper's claims")
     rp.add_argument("dir", metavar="DIR")
     rp.set_defaults(func=cmd_report)
+
+    from sasa.cosim.stability_cli import add_parser as add_stability_parser  # issue 5
+    add_stability_parser(sub)
     return p
 
 

@@ -1,0 +1,168 @@
+"""``sasa stability [SCENARIO] [--period T] [--gains ...] [--out DIR]``: the sampled-loop analysis of
+:mod:`sasa.stability` for a scenario file's controller, plant parameters and coupling.
+
+From a scenario (read as TOML; no FMU is needed): the controller instance (``fmu`` naming
+SasaController) gives lambda_theta, K_theta, K_xi, delta, drive[i]; the plant instance
+(SasaPlant) its scalar model parameters (l, w, t_b, ..., mu; others are reported and ignored);
+``simulation.algorithm`` and ``order`` the coupling scheme (both Gauss-Seidel orderings give the
+same loop; ``implicit`` with its ``theta`` option); the controller's period is its instance step
+(or ``simulation.step``). Without a scenario: Table 1, the paper's simulation gains, patch 1.
+
+Prints, per scheme: the spectral radius at the period (structural invariants removed), the
+largest stable period T_max (stable on all of (0, T_max]), the stable windows beyond it up to 1 s,
+and the largest stable lambda_theta, K_theta, K_xi (one at a time, the others fixed) and common
+factor s on (K_theta, K_xi) at the period. Writes DIR/stability.png (spectral radius against
+the period, stable region shaded) and DIR/stability.md (the same table).
+"""
+from __future__ import annotations
+
+import math
+import sys
+import tomllib
+from dataclasses import replace
+from pathlib import Path
+
+_MODEL_SCALARS = ("l", "w", "t_b", "t_p", "E_b", "E_p", "rho_b", "rho_p", "d31", "r", "J_theta", "mu")
+_GAINS = ("lambda_theta", "K_theta", "K_xi", "delta")
+
+
+def setup_from_scenario(path: Path) -> dict:
+    """params, gains, drive, period and scheme (+ theta) of a scenario file, and notes."""
+    from ..params import ControlGains, SasaParams
+
+    doc = tomllib.loads(Path(path).read_text())
+    sim = doc.get("simulation", {})
+    insts = doc.get("instances", {})
+    notes: list[str] = []
+
+    def kind(t):
+        return Path(str(t.get("fmu", ""))).stem
+
+    ctrl = next((n for n, t in insts.items() if kind(t) == "SasaController"), None)
+    plant = next((n for n, t in insts.items() if kind(t) == "SasaPlant"), None)
+    if ctrl is None or plant is None:
+        raise ValueError(f"{path}: needs a SasaController and a SasaPlant instance")
+    cp = insts[ctrl].get("parameters", {})
+    pp = insts[plant].get("parameters", {})
+    model = {k: float(v) for k, v in pp.items() if k in _MODEL_SCALARS}
+    ignored = [k for k in pp if k not in _MODEL_SCALARS and k != "V_max"]
+    if ignored:
+        notes.append(f"plant parameters not modelled by the analysis (ignored): {', '.join(ignored)}")
+    params = SasaParams(**model)
+    d = ControlGains()
+    gains = ControlGains(**{k: float(cp.get(k, getattr(d, k))) for k in _GAINS})
+    drive = tuple(bool(cp.get(f"drive[{i}]", i == 1)) for i in range(1, params.n_patches + 1))
+    step = float(sim["step"])
+    period = float(insts[ctrl].get("step", step))
+    if float(insts[plant].get("step", step)) != step:
+        notes.append("the plant steps slower than the macro step: analysed at the controller's period")
+    alg = sim.get("algorithm", "gauss-seidel")
+    theta = float(sim.get("options", {}).get("theta", 1.0))
+    scheme = {"jacobi": "jacobi", "implicit": "implicit"}.get(alg, "gauss-seidel")
+    if alg not in ("jacobi", "implicit", "gauss-seidel"):
+        notes.append(f"algorithm {alg!r} not modelled: analysed as gauss-seidel")
+    return {"params": params, "gains": gains, "drive": drive, "period": period, "scheme": scheme,
+            "theta": theta, "notes": notes}
+
+
+def parse_gains(text: str, base):
+    """'K_theta=0.01,K_xi=0.02' -> ControlGains with those fields changed."""
+    changes = {}
+    for item in filter(None, (s.strip() for s in text.split(","))):
+        if "=" not in item:
+            raise ValueError(f"--gains: expected name=value, got {item!r}")
+        k, v = (s.strip() for s in item.split("=", 1))
+        if k not in _GAINS:
+            raise ValueError(f"--gains: unknown gain {k!r} (allowed: {', '.join(_GAINS)})")
+        changes[k] = float(v)
+    return replace(base, **changes)
+
+
+def _fmt(x: float) -> str:
+    if x == 0:
+        return "none"
+    return "inf" if math.isinf(x) else f"{x:.4g}"
+
+
+def analyse(setup: dict, period: float, schemes: list[str], gain_search: bool = True) -> list[dict]:
+    from ..stability import GAIN_NAMES, SasaStability, stable_intervals
+
+    st = SasaStability(params=setup["params"], gains=setup["gains"], drive=setup["drive"])
+    th = setup.get("theta", 1.0)
+    rows = []
+    for s in schemes:
+        lp = st.loop()
+        iv = stable_intervals(lambda T: lp.spectral_radius(T, s, th), 1e-6, 1.0)
+        tmax = iv[0][1] if iv and iv[0][0] == 1e-6 else 0.0
+        row = {"scheme": s + (f" (theta={th:g})" if s == "implicit" else ""),
+               "rho": st.spectral_radius(period, s, theta=th), "T_max": tmax,
+               "windows": [w for w in iv if w[0] > 1e-6][:4]}
+        if gain_search:
+            for g in GAIN_NAMES:
+                row[f"max_{g}"] = st.largest_stable_gain(g, period, s, theta=th)
+            row["max_K_scale"] = st.largest_stable_gain(("K_theta", "K_xi"), period, s, theta=th)
+        rows.append(row)
+    return rows
+
+
+def table_text(setup: dict, period: float, rows: list[dict]) -> str:
+    g = setup["gains"]
+    lines = [f"SASA sampled-loop stability at period T = {period:g} s: lambda_theta = {g.lambda_theta:g}, "
+             f"K_theta = {g.K_theta:g}, K_xi = {g.K_xi:g}, delta = {g.delta:g}, "
+             f"drive = {[i + 1 for i, d in enumerate(setup['drive']) if d]}",
+             "(spectral radius with the structural invariants removed: angular momentum, its integral and "
+             "the fixed directions of eta_r_dot; < 1 stable)", "",
+             "| scheme | rho(T) | stable? | T_max [s] | further stable windows [s] | max lambda_theta | "
+             "max K_theta | max K_xi | max factor on (K_theta, K_xi) |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        win = ", ".join(f"[{a:.3g}, {_fmt(b)}]" for a, b in r["windows"]) or "-"
+        lines.append(f"| {r['scheme']} | {r['rho']:.6f} | {'yes' if r['rho'] < 1 else 'NO'} | {_fmt(r['T_max'])} | "
+                     f"{win} | {_fmt(r.get('max_lambda_theta', math.nan))} | {_fmt(r.get('max_K_theta', math.nan))} | "
+                     f"{_fmt(r.get('max_K_xi', math.nan))} | {_fmt(r.get('max_K_scale', math.nan))} |")
+    for n in setup.get("notes", []):
+        lines.append(f"\nnote: {n}")
+    return "\n".join(lines) + "\n"
+
+
+def cmd_stability(args) -> int:
+    from ..params import ControlGains, SasaParams
+    from ..stability import SasaStability, plot_spectral_radius
+
+    try:
+        if args.scenario:
+            setup = setup_from_scenario(Path(args.scenario))
+        else:
+            setup = {"params": SasaParams(), "gains": ControlGains(), "drive": (True, False),
+                     "period": 5e-5, "scheme": "gauss-seidel", "theta": 1.0, "notes": []}
+        if args.gains:
+            setup["gains"] = parse_gains(args.gains, setup["gains"])
+    except (ValueError, KeyError, OSError, tomllib.TOMLDecodeError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    period = args.period or setup["period"]
+    schemes = [args.scheme] if args.scheme else list(dict.fromkeys([setup["scheme"], "gauss-seidel", "jacobi"]))
+    rows = analyse(setup, period, schemes, gain_search=not args.no_gain_search)
+    text = table_text(setup, period, rows)
+    print(text, end="")
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "stability.md").write_text(text)
+    st = SasaStability(params=setup["params"], gains=setup["gains"], drive=setup["drive"])
+    plot_spectral_radius(st, out / "stability.png", schemes=schemes, mark=period,
+                         theta=setup.get("theta", 1.0))
+    print(f"(written {out / 'stability.md'} and {out / 'stability.png'})", file=sys.stderr)
+    return 0
+
+
+def add_parser(sub) -> None:
+    from ..stability import SCHEMES
+
+    s = sub.add_parser("stability", help="sampled-loop stability: spectral radius, largest stable period and gains")
+    s.add_argument("scenario", nargs="?", metavar="SCENARIO", help="scenario file (default: Table 1, paper gains)")
+    s.add_argument("--period", type=float, help="period T [s] (default: the controller's step in the scenario)")
+    s.add_argument("--gains", help="override gains, e.g. K_theta=0.01,K_xi=0.02,lambda_theta=1.5,delta=1")
+    s.add_argument("--scheme", choices=SCHEMES, help="one coupling scheme (default: the scenario's, gauss-seidel, jacobi)")
+    s.add_argument("--no-gain-search", action="store_true", help="skip the largest-stable-gain searches (faster)")
+    s.add_argument("--out", default="results/stability", help="output directory (default: results/stability)")
+    s.set_defaults(func=cmd_stability)
