@@ -14,7 +14,7 @@ from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
 from sasa.params import ParameterError
-from sasa.params import testbed as testbed_params
+from sasa.params import testbed as _testbed
 from sasa.plant import Plant
 from sasa.sensing import (MarkerEstimator, body_frame_deflection, eta_covariance,
                           inertial_marker_positions, lowpass_coefficient, marker_matrix)
@@ -26,7 +26,7 @@ POS = np.array([0.05, 0.10, 0.15, 0.20, 0.25, 0.297])
 
 def moving_galerkin_plant() -> Plant:
     """The testbed's Galerkin plant (marker masses included), set moving by patch voltages."""
-    p = testbed_params()
+    p = _testbed()
     plant = Plant(p, 4, "galerkin", marker_positions=POS)
     plant.reset(theta=2e-4, eta=[1e-4, -3e-5, 1e-5, -2e-6])
     for k in range(30):
