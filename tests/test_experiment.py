@@ -177,3 +177,21 @@ def test_noise_free_markers_fmu_reproduces_the_galerkin_plant_fmus_eta_to_1e_12(
     scale = max(np.abs(r.column(f"plant.eta[{j}]")).max() for j in range(1, 5))
     print(f"max |markers.eta - plant.eta| = {worst:.3e} m (|eta| up to {scale:.3e} m)")
     assert scale > 1e-6 and worst < 1e-12
+
+
+def test_report_pairs_truth_and_design_runs_per_case_and_names_the_degradation():
+    from sasa.cosim.report import model_comparison, render_report
+
+    def summ(case, plant, err, status="completed", sat=False):
+        return {"scenario": f"{case}_{plant}", "status": status, "kind": "slew", "_dir": case + plant,
+                "tags": {"case": case, "plant": plant},
+                "metrics": {"max_abs_error_last_half": err, "rms_error": err, "saturated": sat,
+                            "peak_abs_voltage": {"controller.V[1]": 10.0}}}
+    rows = {r["case"]: r for r in model_comparison([
+        summ("a", "galerkin", 1e-5), summ("a", "fem", 1e-4), summ("b", "galerkin", 1e-5),
+        summ("b", "fem", 1.2e-5), summ("c", "galerkin", 1e-5), summ("c", "fem", None, "failed")])}
+    assert rows["a"]["verdict"].startswith("degrades (10 x")
+    assert rows["b"]["verdict"].startswith("comparable")
+    assert rows["c"]["verdict"] == "degrades (truth run failed)"
+    text = render_report([summ("a", "galerkin", 1e-5), summ("a", "fem", 1e-4)])
+    assert "## Truth plant (finite elements) against design plant" in text

@@ -12,6 +12,9 @@ grouped by the ``config`` and ``delta`` tags of ``[metrics.tags]``:
    strictly decreases as delta increases (a run that never settles counts as infinitely slow).
 
 A verdict is "holds", "fails" or "not evaluated" (too few completed runs), with the numbers.
+
+Runs tagged ``case`` and ``plant`` ("galerkin" / "fem", scenarios/testbed) also get a table of the
+truth plant against the design plant per case (:func:`model_comparison`).
 """
 
 from __future__ import annotations
@@ -23,7 +26,8 @@ from typing import Any
 
 from .results import atomic_write
 
-__all__ = ["load_summaries", "claims", "render_report", "write_report"]
+__all__ = ["load_summaries", "claims", "model_comparison", "render_model_comparison", "render_report",
+           "write_report"]
 
 
 def load_summaries(directory: Path | str) -> list[dict[str, Any]]:
@@ -121,6 +125,75 @@ def claims(summaries: list[dict[str, Any]], v_max: float = 200.0) -> list[tuple[
     return out
 
 
+def model_comparison(summaries: list[dict[str, Any]], worse: float = 1.5) -> list[dict[str, Any]]:
+    """Truth plant against design plant, per ``case`` tag (scenarios/testbed, issue 6).
+
+    Pairs the runs tagged ``plant = "galerkin"`` (the controller's own 4-function model as the
+    plant) and ``plant = "fem"`` (the finite-element truth model) of each ``case``. The Galerkin
+    controller *degrades* on the truth plant when the truth run failed, saturated, or its max |e|
+    over the last half exceeds ``worse`` times the design run's; *comparable* otherwise (or
+    *better* below 1 / worse).
+    """
+    by_case: dict[Any, dict[str, dict]] = {}
+    for s in summaries:
+        case, plant = _tag(s, "case"), _tag(s, "plant")
+        if case is not None and plant in ("galerkin", "fem"):
+            by_case.setdefault(case, {})[plant] = s
+    rows = []
+    for case, pair in by_case.items():
+        g, f = pair.get("galerkin"), pair.get("fem")
+        row: dict[str, Any] = {"case": case, "kind": (g or f or {}).get("kind")}
+        for key, s in (("galerkin", g), ("fem", f)):
+            m = (s or {}).get("metrics") or {}
+            row[key] = {"status": (s or {}).get("status", "missing"),
+                        "max_e": m.get("max_abs_error_last_half"), "rms_e": m.get("rms_error"),
+                        "final_e": m.get("final_abs_error"), "settling": m.get("settling_time_2pct"),
+                        "peak_v": _peak_v(s) if s else None, "tip": m.get("max_abs_tip_deflection"),
+                        "saturated": m.get("saturated")}
+        ge, fe = row["galerkin"], row["fem"]
+        if ge["status"] != "completed" or ge["max_e"] is None:
+            verdict = "not evaluated"
+        elif fe["status"] != "completed":
+            verdict = "degrades (truth run failed)"
+        elif fe["max_e"] is None:
+            verdict = "not evaluated"
+        else:
+            ratio = fe["max_e"] / ge["max_e"] if ge["max_e"] > 0 else math.inf
+            row["ratio"] = ratio
+            if ratio > worse or (fe["saturated"] and not ge["saturated"]):
+                verdict = f"degrades ({ratio:.3g} x the error)"
+            elif ratio < 1 / worse:
+                verdict = f"better ({ratio:.3g} x the error)"
+            else:
+                verdict = f"comparable ({ratio:.3g} x)"
+        row["verdict"] = verdict
+        rows.append(row)
+    return rows
+
+
+def render_model_comparison(summaries: list[dict[str, Any]]) -> str:
+    """Markdown: the truth (FE) plant against the design (Galerkin) plant per case; '' if none."""
+    rows = model_comparison(summaries)
+    if not rows:
+        return ""
+    lines = ["## Truth plant (finite elements) against design plant (4 Galerkin functions)", "",
+             "The same Galerkin controller on both plants (scenarios tagged `case` and `plant`). "
+             "e = theta - theta_d.", "",
+             "| case | kind | max abs e last half, Galerkin / FE [rad] | RMS e, Galerkin / FE [rad] "
+             "| final abs e, Galerkin / FE [rad] | peak abs V, Galerkin / FE [V] "
+             "| max abs tip, Galerkin / FE [m] | Galerkin controller on the truth plant |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        g, f = r["galerkin"], r["fem"]
+
+        def pair(k, spec=".3g"):
+            return f"{_fmt(g[k], spec)} / {_fmt(f[k], spec)}"
+        lines.append("| " + " | ".join(_cell(c) for c in (
+            r["case"], _fmt(r["kind"]), pair("max_e"), pair("rms_e"), pair("final_e"),
+            pair("peak_v", ".1f"), pair("tip"), r["verdict"])) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def render_report(summaries: list[dict[str, Any]]) -> str:
     lines = ["# sasa report", ""]
     head = ["scenario", "status", "kind", "config", "delta", "algorithm", "step [s]", "steps", "wall [s]",
@@ -148,6 +221,9 @@ def render_report(summaries: list[dict[str, Any]]) -> str:
     lines += ["", "## The paper's claims (MODEL.md section 7)", "", "| claim | verdict | evidence |", "|---|---|---|"]
     for claim, verdict, ev in claims(summaries):
         lines.append(f"| {_cell(claim)} | **{verdict}** | {_cell(ev)} |")
+    comparison = render_model_comparison(summaries)
+    if comparison:
+        lines += ["", comparison.rstrip("\n")]
     return "\n".join(lines) + "\n"
 
 
