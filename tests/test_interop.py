@@ -141,3 +141,106 @@ def test_c_host_runs_the_fmus_and_matches_the_sasa_master(scenario, master_run, 
     assert diffs["plant.theta"] < THETA_TOL, text
     assert diffs["plant.tip_deflection"] < 1e-12, text
     assert diffs["controller.V[1]"] < 1e-9, text
+
+
+# ----------------------------------------------------------------------------------------------
+# SSP
+
+
+@pytest.fixture(scope="module")
+def ssp_file(fmu_dir, tmp_path_factory):
+    """`sasa export-ssp` of the interop scenario."""
+    from sasa.cli import main
+
+    out = tmp_path_factory.mktemp("ssp") / "slew_100hz_jacobi.ssp"
+    assert main(["export-ssp", str(SCENARIO), "--build-dir", str(fmu_dir), "-o", str(out)]) == 0
+    return out
+
+
+def test_export_ssp_writes_a_schema_valid_package_with_units_parameters_and_experiment(ssp_file, scenario):
+    """The package holds SystemStructure.ssd and the three FMUs under resources/; the SSD validates
+    against the SSP 1.0 XML schema (the normative XSDs, as FMPy ships them) and carries the
+    components, connectors with the FMUs' units, every connection, the parameter values and the
+    default experiment with the fixed step."""
+    from lxml import etree
+
+    from sasa.cosim.ssp import NS, SSD_NAME, validate_ssd
+
+    with zipfile.ZipFile(ssp_file) as z:
+        names = sorted(z.namelist())
+        ssd = z.read(SSD_NAME)
+    assert names == [SSD_NAME, "resources/SasaController.fmu", "resources/SasaPlant.fmu",
+                     "resources/SasaReference.fmu"], names
+    validate_ssd(ssd)
+    root = etree.fromstring(ssd)
+    assert root.get("version") == "1.0"
+    comps = {c.get("name"): c for c in root.findall("ssd:System/ssd:Elements/ssd:Component", NS)}
+    assert set(comps) == {"reference", "plant", "controller"}
+    assert comps["plant"].get("source") == "resources/SasaPlant.fmu"
+    theta = comps["plant"].find("ssd:Connectors/ssd:Connector[@name='theta']", NS)
+    assert theta.get("kind") == "output" and theta.find("ssc:Real", NS).get("unit") == "rad"
+    v_in = comps["plant"].find("ssd:Connectors/ssd:Connector[@name='V[1]']", NS)
+    assert v_in.get("kind") == "input" and v_in.find("ssc:Real", NS).get("unit") == "V"
+    units = {u.get("name") for u in root.findall("ssd:Units/ssc:Unit", NS)}
+    assert {"rad", "rad/s", "V", "m"} <= units
+    volt = root.find("ssd:Units/ssc:Unit[@name='V']/ssc:BaseUnit", NS)
+    assert (volt.get("kg"), volt.get("m"), volt.get("s"), volt.get("A")) == ("1", "2", "-3", "-1")
+    conns = root.findall("ssd:System/ssd:Connections/ssd:Connection", NS)
+    assert len(conns) == len(scenario.connections)
+    got = {(c.get("startElement"), c.get("startConnector"), c.get("endElement"), c.get("endConnector"))
+           for c in conns}
+    assert got == {(c.src, c.src_var, c.dst, c.dst_var) for c in scenario.connections}
+    k = comps["controller"].find(".//ssv:Parameter[@name='K_theta']/ssv:Real", NS)
+    assert float(k.get("value")) == scenario.instances["controller"].parameters["K_theta"]
+    drive = comps["controller"].find(".//ssv:Parameter[@name='drive[1]']/ssv:Boolean", NS)
+    assert drive.get("value") == "true"
+    de = root.find("ssd:DefaultExperiment", NS)
+    assert float(de.get("startTime")) == 0.0 and float(de.get("stopTime")) == 10.0
+    step = de.find(".//osp:FixedStepAlgorithm", NS)
+    assert float(step.get("baseStepSize")) == 0.01
+
+
+def test_ssd_schema_validation_rejects_a_broken_description(ssp_file):
+    """The schema check is real: a connector without its required kind fails it."""
+    from sasa.cosim.ssp import SSD_NAME, validate_ssd
+
+    with zipfile.ZipFile(ssp_file) as z:
+        ssd = z.read(SSD_NAME)
+    broken = ssd.replace(b'kind="output"', b'', 1)
+    with pytest.raises(ValueError, match="SSP 1.0 schema"):
+        validate_ssd(broken)
+
+
+def test_sasa_run_accepts_the_ssp_package_and_reproduces_the_toml_run(ssp_file, master_run, tmp_path):
+    """`sasa run FILE.ssp`: components, parameters and connections come from the SSD, the rest
+    (algorithm, recorded signals, metrics) from the package's sasa annotation. Same theta(t) as
+    the TOML scenario, bit for bit."""
+    from sasa.cli import main
+    from sasa.cosim.results import read_csv
+
+    assert main(["run", str(ssp_file), "--out", str(tmp_path), "--no-plot", "--no-progress"]) == 0
+    columns, data = read_csv(tmp_path / ssp_file.stem / "results.csv")
+    assert columns == master_run.columns
+    theta = master_run.column("plant.theta")
+    d = float(np.max(np.abs(data[:, columns.index("plant.theta")] - theta)))
+    print(f"sasa run .ssp vs .toml: max |d theta| = {d:.3g} rad (CSV has 12 significant digits)")
+    assert d <= 1e-11 * np.max(np.abs(theta))  # equal up to the CSV's rounding
+
+
+@needs_libcosim
+def test_libcosim_ssp_loader_runs_the_package_and_matches_the_sasa_master(ssp_file, master_run, tmp_path):
+    """The same package in libcosim's own SSP loader (cosim_ssp_fixed_step_execution_create): its
+    fixed step from the DefaultExperiment's OSP annotation, parameters from the parameter
+    bindings. theta(t) within 1e-9 rad of the sasa master (measured 4e-16 rad)."""
+    from sasa.cosim.results import read_csv
+
+    out = tmp_path / "libcosim_ssp.csv"
+    names = ["plant.theta", "plant.tip_deflection", "controller.V[1]", "reference.theta_d"]
+    p = subprocess.run([sys.executable, "-m", "sasa.cosim.libcosim", "--ssp", str(ssp_file), "-o", str(out),
+                        "--record", *names], capture_output=True, text=True, env=_env(), timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    columns, data = read_csv(out)
+    diffs, text = _compare(master_run, columns, data, names, THETA_TOL)
+    print("libcosim SSP loader vs sasa master:", text)
+    assert diffs["plant.theta"] < THETA_TOL, text
+    assert diffs["controller.V[1]"] < 1e-9, text

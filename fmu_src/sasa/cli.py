@@ -7,12 +7,14 @@
     sasa validate SCENARIO...                         check scenario files only
     sasa plot RESULT                                  (re)draw plot.png from a results.csv (or its directory)
     sasa report DIR                                   DIR/report.md: all summaries beside the paper's claims
+    sasa export-ssp SCENARIO -o FILE.ssp              SSP 1.0 package: SystemStructure.ssd + the FMUs
     sasa stability [SCENARIO] [--period T] [--gains ...] [--out DIR]
                                                       sampled-loop stability table and plot (sasa.stability)
 
 Exit status: 0 success, 2 invalid scenario or usage, 1 a failed run (or a failed build).
 ``run`` and ``validate`` build the standard FMUs first when a scenario names one that is missing
 (``--no-build`` turns that off). Every scenario given to ``run`` is validated before any runs.
+A scenario may also be an SSP package written by ``export-ssp`` (``FILE.ssp``).
 """
 
 from __future__ import annotations
@@ -138,6 +140,15 @@ def cmd_report(args) -> int:
     return 0
 
 
+def cmd_export_ssp(args) -> int:
+    from sasa.cosim.ssp import export_ssp
+
+    sc = _load([args.scenario], args)[0]
+    out = export_ssp(sc, Path(args.out))
+    print(out)
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sasa", description="FMI co-simulation of SASA spacecraft attitude control")
     sub = p.add_subparsers(dest="command", required=True)
@@ -171,6 +182,12 @@ def _parser() -> argparse.ArgumentParser:
     pl.add_argument("result", metavar="RESULT", help="a results.csv (or results.partial.csv) or its directory")
     pl.add_argument("--out", help="output PNG (default: plot.png beside the CSV)")
     pl.set_defaults(func=cmd_plot)
+
+    ex = sub.add_parser("export-ssp", help="write a scenario as an SSP 1.0 package (.ssp)")
+    ex.add_argument("scenario", metavar="SCENARIO")
+    ex.add_argument("-o", "--out", required=True, help="the .ssp file to write")
+    scenario_opts(ex)
+    ex.set_defaults(func=cmd_export_ssp)
 
     rp = sub.add_parser("report", help="markdown table of all summaries in DIR with the paper's claims")
     rp.add_argument("dir", metavar="DIR")

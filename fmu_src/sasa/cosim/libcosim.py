@@ -81,9 +81,9 @@ def _record(execution, observer, slaves: dict[str, int], names: dict[str, dict[s
 def run_libcosim(scenario, record: list[str] | None = None) -> tuple[list[str], np.ndarray]:
     """Run a validated scenario in libcosim's fixed-step algorithm; return (columns, data).
 
-    The t_0 row holds the initial values the master set (libcosim initialises inside its first
-    step and exposes no values before it): the parameters' and inputs' starts are known, outputs
-    at t_0 are taken as NaN unless t_0 values are not needed. Compare from t_1 on.
+    libcosim initialises inside its first step and exposes no values before it: the t_0 row
+    holds the parameter values where a recorded variable is a parameter, NaN elsewhere. Compare
+    from t_1 on.
     """
     from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
@@ -162,7 +162,6 @@ def run_libcosim_ssp(ssp: Path | str, record: list[str], stop: float, step: floa
 
     ``record`` holds "component.variable" names; the step is the fixed step given to libcosim.
     """
-    from libcosimpy.CosimEnums import CosimVariableType
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
 
@@ -183,7 +182,6 @@ def run_libcosim_ssp(ssp: Path | str, record: list[str], stop: float, step: floa
     t = np.array([k * step_ns for k in range(n_steps + 1)], dtype=float) / NS
     data = np.column_stack([t, np.array(rows, dtype=float)])
     del execution, observer
-    _ = CosimVariableType
     return ["time"] + list(record), data
 
 

@@ -98,6 +98,7 @@ __all__ = [
     "Metrics",
     "Scenario",
     "load_scenario",
+    "load_scenario_doc",
     "project_root",
     "default_build_dir",
     "resolve_fmu",
@@ -476,7 +477,11 @@ class _Validator:
             doc = tomllib.loads(text.decode("utf-8"))
         except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
             raise ScenarioError(path, "", f"not valid TOML: {e}")
+        return self.validate(doc)
 
+    def validate(self, doc: dict) -> Scenario:
+        """Validate a parsed scenario document (what the TOML file holds) against the FMUs."""
+        path = self.path
         self.check_keys(doc, _TOP_KEYS, "")
         description = doc.get("description", "")
         if not isinstance(description, str):
@@ -684,4 +689,17 @@ def load_scenario(path: Path | str, build_dir: Path | None = None,
     """
     from .master import ALGORITHMS
 
+    if Path(path).suffix.lower() == ".ssp":  # an SSP package exported by `sasa export-ssp` (issue 7)
+        from .ssp import load_ssp
+
+        return load_ssp(path, build_missing=build_missing)
     return _Validator(Path(path), build_dir, build_missing, ALGORITHMS).run()
+
+
+def load_scenario_doc(doc: dict, path: Path | str, build_dir: Path | None = None,
+                      build_missing: Callable[[Path], None] | None = None) -> Scenario:
+    """Validate an already parsed scenario document; ``path`` names it in messages and resolves
+    relative FMU paths (used for SSP packages, :mod:`sasa.cosim.ssp`)."""
+    from .master import ALGORITHMS
+
+    return _Validator(Path(path), build_dir, build_missing, ALGORITHMS).validate(doc)

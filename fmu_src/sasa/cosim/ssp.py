@@ -1,0 +1,340 @@
+"""SSP 1.0 export and import of scenarios (System Structure and Parameterization, Modelica Association).
+
+``sasa export-ssp SCENARIO -o FILE.ssp`` (:func:`export_ssp`) writes a zip holding
+
+* ``SystemStructure.ssd``: one ``ssd:System`` whose ``ssd:Elements`` are the scenario's instances
+  as ``ssd:Component`` (``source="resources/<FMU file>"``), each with ``ssd:Connectors`` for its
+  inputs and outputs (``ssc:Real`` with the FMU's ``unit``, ``ssc:Integer``, ``ssc:Boolean``) and
+  an inline ``ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues/ssv:ParameterSet``
+  with the scenario's parameter values (and the values of unconnected inputs, which SSP and
+  libcosim accept in a parameter set); ``ssd:Connections`` (scalar, one per connected input);
+  ``ssd:Units`` with the SI base-unit exponents from the FMUs' UnitDefinitions; and
+  ``ssd:DefaultExperiment`` (start, stop) with two annotations: ``com.opensimulationplatform``
+  (``osp:FixedStepAlgorithm baseStepSize``, read by libcosim's SSP loader) and
+  ``org.sasa.scenario`` (the scenario TOML the package was exported from, for what SSP cannot
+  express: algorithm, Gauss-Seidel order, recorded signals, metrics, bounds);
+* ``resources/<FMU>.fmu``: each FMU the scenario uses, once.
+
+The SSD validates against the SSP 1.0 XML schemas (FMPy ships them: fmpy/ssp/schema, used by
+:func:`validate_ssd`).
+
+``sasa run FILE.ssp`` (:func:`load_ssp`, via :func:`sasa.cosim.scenario.load_scenario`) reads a
+package back into a :class:`~sasa.cosim.scenario.Scenario`: the SSD is authoritative for the
+components, parameter values, input values and connections; the sasa annotation, when present,
+supplies the rest (without it: step from the OSP annotation, Jacobi, every output recorded). The
+FMUs are extracted once per package content into ``$TMPDIR/sasa-ssp-<hash>/``.
+"""
+from __future__ import annotations
+
+import hashlib
+import os
+import tempfile
+import tomllib
+import zipfile
+from dataclasses import replace
+from pathlib import Path
+from typing import Callable
+
+from lxml import etree
+
+__all__ = ["export_ssp", "validate_ssd", "load_ssp", "read_default_experiment", "SSD_NAME", "NS"]
+
+SSD_NAME = "SystemStructure.ssd"
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "sasa": "urn:sasa:scenario:1",
+}
+OSP_ANNOTATION = "com.opensimulationplatform"
+SASA_ANNOTATION = "org.sasa.scenario"
+_TYPE_TAG = {"Real": "Real", "Integer": "Integer", "Enumeration": "Integer", "Boolean": "Boolean"}
+_ZIP_DATE = (2020, 1, 1, 0, 0, 0)
+
+
+def _q(prefix: str, tag: str) -> str:
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def _num(x: float) -> str:
+    return repr(float(x))
+
+
+def _value_text(value, type_: str) -> str:
+    if type_ == "Boolean":
+        return "true" if value else "false"
+    if type_ == "Integer":
+        return str(int(value))
+    return _num(value)
+
+
+# ----------------------------------------------------------------------------------------------
+# export
+
+
+def build_ssd(scenario, fmu_sources: dict[Path, str], source_text: str | None = None) -> bytes:
+    """The SystemStructure.ssd of a validated scenario (bytes, UTF-8)."""
+    sc = scenario
+    E = etree.Element
+    S = etree.SubElement
+    root = E(_q("ssd", "SystemStructureDescription"), nsmap=dict(NS))
+    # every namespace is declared on the root: libcosim's SSP parser (boost property_tree) reads an
+    # xmlns attribute on osp:Algorithm as a child "<xmlattr>" and rejects it as an unknown algorithm
+    root.set("version", "1.0")
+    root.set("name", sc.stem)
+    root.set("generationTool", "sasa export-ssp")
+    if sc.description:
+        root.set("description", sc.description)
+    system = S(root, _q("ssd", "System"), name=sc.stem)
+    elements = S(system, _q("ssd", "Elements"))
+    units: dict[str, object] = {}
+    for name, inst in sc.instances.items():
+        comp = S(elements, _q("ssd", "Component"), name=name, type="application/x-fmu-sharedlibrary",
+                 source=fmu_sources[inst.fmu])
+        md = inst.model_description
+        for ud in (md.unitDefinitions or []):
+            units.setdefault(ud.name, ud)
+        conns = S(comp, _q("ssd", "Connectors"))
+        for mv in md.modelVariables:
+            if mv.causality not in ("input", "output") or mv.type not in _TYPE_TAG:
+                continue
+            c = S(conns, _q("ssd", "Connector"), name=mv.name, kind=mv.causality)
+            if mv.description:
+                c.set("description", mv.description)
+            t = S(c, _q("ssc", _TYPE_TAG[mv.type]))
+            if mv.type == "Real" and mv.unit:
+                t.set("unit", mv.unit)
+        values = [(p, inst.variables[p], v) for p, v in inst.parameters.items()]
+        values += [(v, inst.variables[v], val) for (i, v), val in sc.inputs.items() if i == name]
+        if values:
+            pb = S(S(comp, _q("ssd", "ParameterBindings")), _q("ssd", "ParameterBinding"))
+            pv = S(pb, _q("ssd", "ParameterValues"))
+            ps = S(pv, _q("ssv", "ParameterSet"), version="1.0", name=f"{name}_parameters")
+            params = S(ps, _q("ssv", "Parameters"))
+            for pname, var, val in values:
+                p = S(params, _q("ssv", "Parameter"), name=pname)
+                tag = _TYPE_TAG[var.type]
+                S(p, _q("ssv", tag), value=_value_text(val, tag))
+    conn_el = S(system, _q("ssd", "Connections"))
+    for c in sc.connections:
+        S(conn_el, _q("ssd", "Connection"), startElement=c.src, startConnector=c.src_var,
+          endElement=c.dst, endConnector=c.dst_var)
+    if units:
+        ue = S(root, _q("ssd", "Units"))
+        for uname in sorted(units):
+            ud = units[uname]
+            u = S(ue, _q("ssc", "Unit"), name=uname)
+            bu = S(u, _q("ssc", "BaseUnit"))
+            base = ud.baseUnit
+            if base is not None:
+                for k in ("kg", "m", "s", "A", "K", "mol", "cd", "rad"):
+                    v = getattr(base, k, 0)
+                    if v:
+                        bu.set(k, str(int(v)))
+                if getattr(base, "factor", 1.0) != 1.0:
+                    bu.set("factor", _num(base.factor))
+                if getattr(base, "offset", 0.0) != 0.0:
+                    bu.set("offset", _num(base.offset))
+    de = S(root, _q("ssd", "DefaultExperiment"), startTime=_num(sc.start), stopTime=_num(sc.stop))
+    ann = S(de, _q("ssd", "Annotations"))
+    osp = S(ann, _q("ssc", "Annotation"), type=OSP_ANNOTATION)
+    alg = S(S(osp, _q("osp", "Algorithm")), _q("osp", "FixedStepAlgorithm"))
+    alg.set("baseStepSize", _num(sc.step))
+    sa = S(ann, _q("ssc", "Annotation"), type=SASA_ANNOTATION)
+    se = S(sa, _q("sasa", "Scenario"), step=_num(sc.step), algorithm=sc.algorithm)
+    if source_text is not None:
+        se.text = etree.CDATA(source_text)
+    return etree.tostring(root, xml_declaration=True, encoding="UTF-8", pretty_print=True)
+
+
+def validate_ssd(ssd: bytes | Path | str) -> None:
+    """Validate a SystemStructure.ssd against the SSP 1.0 schema (raises ValueError with the errors)."""
+    import fmpy
+
+    xsd = Path(fmpy.__file__).resolve().parent / "ssp" / "schema" / "SystemStructureDescription.xsd"
+    schema = etree.XMLSchema(file=str(xsd))
+    if isinstance(ssd, (bytes, bytearray)):
+        doc = etree.fromstring(bytes(ssd)).getroottree()
+    else:
+        doc = etree.parse(str(ssd))
+    if not schema.validate(doc):
+        errors = "\n".join(f"line {e.line}: {e.message}" for e in schema.error_log)
+        raise ValueError(f"SystemStructure.ssd does not validate against the SSP 1.0 schema:\n{errors}")
+
+
+def export_ssp(scenario, out: Path | str) -> Path:
+    """Write the SSP package of a validated scenario to ``out`` (.ssp); returns the path."""
+    sc = scenario
+    out = Path(out)
+    fmu_sources: dict[Path, str] = {}
+    used: set[str] = set()
+    for inst in sc.instances.values():
+        if inst.fmu in fmu_sources:
+            continue
+        name = inst.fmu.name
+        k = 1
+        while name in used:
+            k += 1
+            name = f"{inst.fmu.stem}_{k}.fmu"
+        used.add(name)
+        fmu_sources[inst.fmu] = f"resources/{name}"
+    try:
+        source_text = Path(sc.path).read_text()
+    except OSError:
+        source_text = None
+    ssd = build_ssd(sc, fmu_sources, source_text)
+    validate_ssd(ssd)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
+            info = zipfile.ZipInfo(SSD_NAME, date_time=_ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            z.writestr(info, ssd)
+            for fmu, arc in sorted(fmu_sources.items(), key=lambda kv: kv[1]):
+                info = zipfile.ZipInfo(arc, date_time=_ZIP_DATE)
+                info.compress_type = zipfile.ZIP_STORED  # an FMU is a zip already
+                z.writestr(info, fmu.read_bytes())
+        os.chmod(tmp, 0o644)
+        os.replace(tmp, out)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# import
+
+
+def _read_ssd_bytes(ssp: Path) -> bytes:
+    if ssp.is_dir():
+        return (ssp / SSD_NAME).read_bytes()
+    if ssp.suffix.lower() == ".ssd":
+        return ssp.read_bytes()
+    with zipfile.ZipFile(ssp) as z:
+        return z.read(SSD_NAME)
+
+
+def read_default_experiment(ssp: Path | str) -> tuple[float, float | None, float | None]:
+    """(start, stop, step) of a package: DefaultExperiment and the OSP fixed-step annotation."""
+    root = etree.fromstring(_read_ssd_bytes(Path(ssp)))
+    de = root.find("ssd:DefaultExperiment", NS)
+    start, stop, step = 0.0, None, None
+    if de is not None:
+        start = float(de.get("startTime", 0.0))
+        stop = float(de.get("stopTime")) if de.get("stopTime") is not None else None
+        alg = de.find("ssd:Annotations/ssc:Annotation/osp:Algorithm/osp:FixedStepAlgorithm", NS)
+        if alg is not None:
+            step = float(alg.get("baseStepSize"))
+    return start, stop, step
+
+
+def _extract(ssp: Path) -> Path:
+    """Extract a package once per content into $TMPDIR/sasa-ssp-<hash>/ (kept for the run)."""
+    h = hashlib.sha256(ssp.read_bytes()).hexdigest()[:16]
+    d = Path(tempfile.gettempdir()) / f"sasa-ssp-{h}"
+    if not (d / ".complete").is_file():
+        tmp = Path(tempfile.mkdtemp(prefix=f".sasa-ssp-{h}-", dir=tempfile.gettempdir()))
+        with zipfile.ZipFile(ssp) as z:
+            z.extractall(tmp)
+        (tmp / ".complete").write_text("")
+        try:
+            os.replace(tmp, d)
+        except OSError:  # another process extracted it first
+            import shutil
+
+            shutil.rmtree(tmp, ignore_errors=True)
+    return d
+
+
+def _typed(el) -> object:
+    tag = etree.QName(el).localname
+    v = el.get("value")
+    if tag == "Real":
+        return float(v)
+    if tag == "Integer":
+        return int(v)
+    if tag == "Boolean":
+        return v.strip() in ("true", "1")
+    return v
+
+
+def ssp_document(ssp: Path | str) -> tuple[dict, Path]:
+    """The scenario document (as a TOML file would hold it) of an SSP package, and its base dir."""
+    from .scenario import ScenarioError
+
+    ssp = Path(ssp)
+    try:
+        base = ssp if ssp.is_dir() else (ssp.parent if ssp.suffix.lower() == ".ssd" else _extract(ssp))
+        raw = (base / SSD_NAME).read_bytes() if ssp.suffix.lower() != ".ssd" else ssp.read_bytes()
+        root = etree.fromstring(raw)
+    except (OSError, zipfile.BadZipFile, KeyError, etree.XMLSyntaxError) as e:
+        raise ScenarioError(ssp, "", f"cannot read the SSP package: {e}")
+    try:
+        validate_ssd(raw)
+    except ValueError as e:
+        raise ScenarioError(ssp, SSD_NAME, str(e))
+    doc: dict = {}
+    sasa = root.find("ssd:DefaultExperiment/ssd:Annotations/ssc:Annotation/sasa:Scenario", NS)
+    if sasa is not None and sasa.text and sasa.text.strip():
+        try:
+            src = tomllib.loads(sasa.text)
+        except tomllib.TOMLDecodeError as e:
+            raise ScenarioError(ssp, f"annotation {SASA_ANNOTATION}", f"not valid TOML: {e}")
+        for k in ("description", "simulation", "output", "metrics", "bounds"):
+            if k in src:
+                doc[k] = src[k]
+    sim = dict(doc.get("simulation", {}))
+    start, stop, step = read_default_experiment(ssp if ssp.suffix.lower() == ".ssd" else base)
+    sim["start"] = start
+    if stop is not None:
+        sim["stop"] = stop
+    if sasa is not None and sasa.get("step"):
+        sim["step"] = float(sasa.get("step"))
+        sim["algorithm"] = sasa.get("algorithm", sim.get("algorithm", "jacobi"))
+    elif step is not None:
+        sim["step"] = step
+        sim.setdefault("algorithm", "jacobi")  # libcosim's fixed-step algorithm is a Jacobi scheme
+    doc["simulation"] = sim
+    if "description" not in doc and root.get("description"):
+        doc["description"] = root.get("description")
+
+    system = root.find("ssd:System", NS)
+    instances: dict = {}
+    comp_inputs: dict[str, set[str]] = {}
+    for comp in system.findall("ssd:Elements/ssd:Component", NS):
+        name = comp.get("name")
+        src = comp.get("source")
+        fmu = (base / src).resolve()
+        table: dict = {"fmu": str(fmu), "parameters": {}}
+        comp_inputs[name] = {c.get("name") for c in comp.findall("ssd:Connectors/ssd:Connector", NS)
+                             if c.get("kind") == "input"}
+        for p in comp.findall("ssd:ParameterBindings/ssd:ParameterBinding/ssd:ParameterValues/"
+                              "ssv:ParameterSet/ssv:Parameters/ssv:Parameter", NS):
+            val_el = next(iter(p), None)
+            if val_el is None:
+                continue
+            pname = p.get("name")
+            if pname in comp_inputs[name]:
+                doc.setdefault("inputs", {})[f"{name}.{pname}"] = _typed(val_el)
+            else:
+                table["parameters"][pname] = _typed(val_el)
+        instances[name] = table
+    doc["instances"] = instances
+    doc["connections"] = [
+        f"{c.get('startElement')}.{c.get('startConnector')} -> {c.get('endElement')}.{c.get('endConnector')}"
+        for c in system.findall("ssd:Connections/ssd:Connection", NS)]
+    return doc, base
+
+
+def load_ssp(ssp: Path | str, build_missing: Callable[[Path], None] | None = None):
+    """Read an SSP package into a validated Scenario (see the module docstring)."""
+    from .scenario import load_scenario_doc
+
+    ssp = Path(ssp)
+    doc, base = ssp_document(ssp)
+    sc = load_scenario_doc(doc, base / f"{ssp.stem}.ssp.toml")
+    return replace(sc, path=ssp)
