@@ -5,6 +5,7 @@ turns an unstable loop into a bounded chatter, FMI-NOTES)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -212,3 +213,41 @@ def test_cosimulation_is_bounded_inside_and_diverges_outside_the_predicted_bound
     else:
         assert rho > 1
         assert (not r.ok and "bound exceeded" in r.error) or err.max() > 1e-2
+
+
+# -- the experiment-rate scenarios ---------------------------------------------------------------
+
+EXPERIMENT = sorted((Path(__file__).resolve().parents[1] / "scenarios" / "experiment").glob("*.toml"))
+
+
+def test_experiment_scenarios_are_stable_at_100_hz_and_the_paper_experiment_gains_are_not():
+    from sasa.cosim.stability_cli import setup_from_scenario
+    from sasa.params import ControlGains as G
+
+    assert len(EXPERIMENT) == 10
+    for p in EXPERIMENT:
+        s = setup_from_scenario(p)
+        st = SasaStability(params=s["params"], gains=s["gains"], drive=s["drive"])
+        rho = st.spectral_radius(s["period"], s["scheme"])
+        paper = G(s["gains"].lambda_theta, 0.25 if p.stem.startswith("slewing_cfg1") else 0.5, 0.5,
+                  s["gains"].delta)
+        rho_paper = st.spectral_radius(s["period"], s["scheme"], paper)
+        print(f"{p.stem}: period {s['period']} s, {s['gains']}: rho {rho:.8f}; paper gains rho {rho_paper:.3f}")
+        assert s["period"] == 0.01 and s["scheme"] == "gauss-seidel"
+        assert rho < 1 < rho_paper
+
+
+def test_experiment_slew_runs_bounded_through_the_fmus(fmu_dir):
+    import dataclasses
+
+    from sasa.cosim.master import run_scenario
+    from sasa.cosim.scenario import load_scenario
+
+    sc = load_scenario(EXPERIMENT[[p.stem for p in EXPERIMENT].index("slewing_cfg1_delta1")], build_dir=fmu_dir)
+    r = run_scenario(sc, progress=False)
+    e = r.column("plant.theta") - r.column("reference.theta_d")
+    print(f"slewing_cfg1_delta1 at 100 Hz: {r.status}, |e| {abs(e[0]):.3e} -> {abs(e[-1]):.3e} rad, "
+          f"peak V {r.peaks}")
+    assert r.ok, r.error
+    assert abs(e[-1]) < abs(e[0])              # the bus moves toward the command
+    assert max(v for k, v in r.peaks.items() if k.startswith("controller.V")) < 200.0
