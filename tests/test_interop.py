@@ -244,3 +244,43 @@ def test_libcosim_ssp_loader_runs_the_package_and_matches_the_sasa_master(ssp_fi
     print("libcosim SSP loader vs sasa master:", text)
     assert diffs["plant.theta"] < THETA_TOL, text
     assert diffs["controller.V[1]"] < 1e-9, text
+
+
+# ----------------------------------------------------------------------------------------------
+# FMI cross-check package
+
+
+def test_crosscheck_package_has_the_cross_check_layout_and_reproduces(fmu_dir, master_run, tmp_path):
+    """`sasa crosscheck` writes fmus/2.0/cs/linux64/sasa/<version>/<Model>/ with the FMU,
+    <Model>_in.csv (inputs), <Model>_ref.csv, <Model>_ref.opt and ReadMe.md for the three FMUs.
+    Checks: the .opt holds the cross-check keys; an independent re-simulation from the files alone
+    (FMPy, defaults, inputs from _in.csv) reproduces every _ref.csv; and the plant's reference,
+    made by FMPy from the recorded voltages, equals the sasa master's closed-loop plant output."""
+    from sasa.cli import main
+    from sasa.cosim.crosscheck import read_cc_csv, read_opt, simulate_from_files
+
+    assert main(["crosscheck", "--out", str(tmp_path), "--build-dir", str(fmu_dir), "--scenario", str(SCENARIO)]) == 0
+    dirs = sorted((tmp_path / "fmus" / "2.0" / "cs" / "linux64" / "sasa").glob("*/*"))
+    assert [d.name for d in dirs] == ["SasaController", "SasaPlant", "SasaReference"]
+    for d in dirs:
+        m = d.name
+        files = sorted(f.name for f in d.iterdir())
+        expected = sorted([f"{m}.fmu", f"{m}_ref.csv", f"{m}_ref.opt", "ReadMe.md"]
+                          + ([] if m == "SasaReference" else [f"{m}_in.csv"]))
+        assert files == expected, files
+        opt = read_opt(d / f"{m}_ref.opt")
+        assert opt == {"StepSize": 0.01, "StartTime": 0.0, "StopTime": 10.0, "RelTol": 1e-6}
+        names, ref = read_cc_csv(d / f"{m}_ref.csv")
+        assert names[0] == "time" and len(ref) == 1001 and np.all(np.isfinite(ref))
+        again_names, again = simulate_from_files(d)
+        assert again_names == names
+        err = float(np.max(np.abs(again - ref)))
+        print(f"{m}: re-simulated from the files, max |difference| = {err:.3g}")
+        assert err == 0.0
+        assert "_ref.csv" in (d / "ReadMe.md").read_text()
+    names, ref = read_cc_csv(dirs[1] / "SasaPlant_ref.csv")
+    d = float(np.max(np.abs(ref[:, names.index("theta")] - master_run.column("plant.theta"))))
+    print(f"SasaPlant reference vs master closed loop: max |d theta| = {d:.3g} rad")
+    assert d < THETA_TOL
+    ctrl_in, data = read_cc_csv(dirs[0] / "SasaController_in.csv")
+    assert ctrl_in[:3] == ["time", "theta", "theta_dot"] and "theta_d_ddot" in ctrl_in

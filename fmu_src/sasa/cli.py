@@ -8,6 +8,7 @@
     sasa plot RESULT                                  (re)draw plot.png from a results.csv (or its directory)
     sasa report DIR                                   DIR/report.md: all summaries beside the paper's claims
     sasa export-ssp SCENARIO -o FILE.ssp              SSP 1.0 package: SystemStructure.ssd + the FMUs
+    sasa crosscheck --out DIR [--scenario S]          FMI cross-check layout: FMUs, _in/_ref.csv, _ref.opt, ReadMe
     sasa stability [SCENARIO] [--period T] [--gains ...] [--out DIR]
                                                       sampled-loop stability table and plot (sasa.stability)
 
@@ -149,6 +150,17 @@ def cmd_export_ssp(args) -> int:
     return 0
 
 
+def cmd_crosscheck(args) -> int:
+    from sasa.cosim.crosscheck import DEFAULT_SCENARIO, write_crosscheck
+
+    bd = Path(args.build_dir) if args.build_dir else None
+    if not args.no_build:  # build the standard FMUs when missing, as run does
+        _load([args.scenario or str(DEFAULT_SCENARIO)], args)
+    for d in write_crosscheck(Path(args.out), args.scenario or DEFAULT_SCENARIO, bd):
+        print(d)
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sasa", description="FMI co-simulation of SASA spacecraft attitude control")
     sub = p.add_subparsers(dest="command", required=True)
@@ -188,6 +200,13 @@ def _parser() -> argparse.ArgumentParser:
     ex.add_argument("-o", "--out", required=True, help="the .ssp file to write")
     scenario_opts(ex)
     ex.set_defaults(func=cmd_export_ssp)
+
+    cc = sub.add_parser("crosscheck", help="FMI cross-check package: each FMU with inputs and a reference result")
+    cc.add_argument("--out", required=True, help="output directory (fmus/2.0/cs/linux64/sasa/<version>/<Model>/)")
+    cc.add_argument("--scenario", help="closed-loop Jacobi scenario giving the inputs "
+                    "(default: scenarios/interop/slew_100hz_jacobi.toml)")
+    scenario_opts(cc)
+    cc.set_defaults(func=cmd_crosscheck)
 
     rp = sub.add_parser("report", help="markdown table of all summaries in DIR with the paper's claims")
     rp.add_argument("dir", metavar="DIR")
