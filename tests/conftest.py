@@ -1,6 +1,10 @@
 """Shared fixtures: the FMUs are built once per test session (sasa.fmi.build.build_fmus)."""
 from __future__ import annotations
 
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: see sasa/__init__.py
+
 from pathlib import Path
 
 import pytest
