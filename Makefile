@@ -14,7 +14,7 @@ all: paper
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip >/dev/null
-	$(PY) -m pip install -e '.[test,interop]'
+	$(PY) -m pip install -e '.[test,interop,distributed]'
 	touch $@
 
 ## setup: create .venv and install sasa with its dependencies

@@ -11,6 +11,8 @@
     sasa crosscheck --out DIR [--scenario S]          FMI cross-check layout: FMUs, _in/_ref.csv, _ref.opt, ReadMe
     sasa stability [SCENARIO] [--period T] [--gains ...] [--out DIR]
                                                       sampled-loop stability table and plot (sasa.stability)
+    sasa sweep CAMPAIGN [--workers N | --scheduler ADDRESS] [--out DIR]
+                                                      campaign on Dask: DIR/runs.csv, summary, plots (sasa.campaign)
 
 Exit status: 0 success, 2 invalid scenario or usage, 1 a failed run (or a failed build).
 ``run`` and ``validate`` build the standard FMUs first when a scenario names one that is missing
@@ -161,6 +163,29 @@ def cmd_crosscheck(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    """Exit 0 when every planned run is recorded (whatever passed), 1 without Dask or a cluster."""
+    from sasa.campaign import load_campaign, run_campaign
+    from sasa.campaign.runner import MissingDependency
+
+    build = None if args.no_build else _auto_build
+    bd = Path(args.build_dir) if args.build_dir else None
+    campaign = load_campaign(args.campaign, build_dir=bd, build_missing=build)
+    out = Path(args.out) if args.out else Path("results") / campaign.name
+    try:
+        outcome = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler,
+                               progress=False if args.no_progress else None, retry_failed=args.retry_failed,
+                               fresh=args.fresh, plots=not args.no_plot, build_dir=bd)
+    except MissingDependency as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"sasa sweep: interrupted; the runs finished so far are in {out / 'runs.csv'} "
+              "(run the same command again to resume)", file=sys.stderr)
+        return 1
+    return 0 if outcome.complete else 1
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sasa", description="FMI co-simulation of SASA spacecraft attitude control")
     sub = p.add_subparsers(dest="command", required=True)
@@ -208,6 +233,19 @@ def _parser() -> argparse.ArgumentParser:
     scenario_opts(cc)
     cc.set_defaults(func=cmd_crosscheck)
 
+    sw = sub.add_parser("sweep", help="run a campaign (Monte Carlo, gain sweep) on Dask distributed")
+    sw.add_argument("campaign", metavar="CAMPAIGN", help="campaign TOML file (sasa.campaign.spec)")
+    where = sw.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, help="LocalCluster worker processes (default: CPU count)")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786")
+    sw.add_argument("--out", help="output directory (default: results/<campaign name>)")
+    sw.add_argument("--retry-failed", action="store_true", help="run failed and crashed runs again")
+    sw.add_argument("--fresh", action="store_true", help="discard the runs already recorded in --out")
+    sw.add_argument("--no-plot", action="store_true", help="do not draw plots/")
+    sw.add_argument("--no-progress", action="store_true", help="no progress bar")
+    scenario_opts(sw)
+    sw.set_defaults(func=cmd_sweep)
+
     rp = sub.add_parser("report", help="markdown table of all summaries in DIR with the paper's claims")
     rp.add_argument("dir", metavar="DIR")
     rp.set_defaults(func=cmd_report)
@@ -229,6 +267,13 @@ def main(argv: list[str] | None = None) -> int:
     except BuildError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
+    except Exception as e:
+        from sasa.campaign.spec import CampaignError
+
+        if isinstance(e, CampaignError):
+            print(f"error: {e}", file=sys.stderr)
+            return 2
+        raise
 
 
 if __name__ == "__main__":  # pragma: no cover

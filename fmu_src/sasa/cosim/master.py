@@ -13,7 +13,9 @@ Initialisation
     set parameters, enterInitializationMode, set the ``[inputs]`` values, then outputs are
     propagated through the connections in Gauss-Seidel order (inputs set from the sources' current
     outputs), exitInitializationMode, and the propagation is repeated (FMUs may compute outputs on
-    exit). The first row of the results holds these values at ``t = start``.
+    exit). The first row of the results holds these values at ``t = start``. With a ``pool``
+    (``Cosimulation(scenario, pool=...)``) the instances come from the pool, already instantiated
+    (or fmi2Reset), and go back to it at the end instead of being freed (campaigns, issue 8).
 
 Algorithms (:data:`ALGORITHMS`, selected by ``simulation.algorithm``)
     ``gauss-seidel``: instances step one after the other in the Gauss-Seidel order; before its
@@ -342,9 +344,11 @@ class _Progress:
 class Cosimulation:
     """Instantiate a validated scenario's FMUs and run one fixed-step co-simulation."""
 
-    def __init__(self, scenario: Scenario, progress: bool | None = None):
+    def __init__(self, scenario: Scenario, progress: bool | None = None, pool=None):
         self.sc = scenario
         self.progress_enabled = progress
+        # pool: optional provider of instantiated slaves reused across runs (see _acquire_from_pool)
+        self.pool = pool
         self.h = scenario.step
         self.start = scenario.start
         self.stop = scenario.stop
@@ -424,6 +428,8 @@ class Cosimulation:
         from fmpy import extract
         from fmpy.fmi2 import FMU2Slave
 
+        if self.pool is not None:
+            return self._acquire_from_pool()
         cb = self._make_callbacks()
         unzipped: dict[Path, str] = {}
         for spec in self.sc.instances.values():
@@ -443,13 +449,36 @@ class Cosimulation:
                 raise RunFailure(spec.name, self.start, f"fmi2Instantiate failed: {e}")
             self.instances.append(rt)
             self.by_name[spec.name] = rt
-            cats = [c.name for c in (getattr(spec.model_description, "logCategories", None) or [])]
-            quiet = [c for c in cats if any(w in c for w in ("Warning", "Discard", "Error", "Fatal"))]
-            if quiet:  # only warnings and errors: keeps chatty FMUs cheap
-                try:
-                    slave.setDebugLogging(True, quiet)
-                except Exception:
-                    pass
+            self._quiet_logging(spec, slave)
+        self.current = None
+
+    @staticmethod
+    def _quiet_logging(spec: Instance, slave) -> None:
+        cats = [c.name for c in (getattr(spec.model_description, "logCategories", None) or [])]
+        quiet = [c for c in cats if any(w in c for w in ("Warning", "Discard", "Error", "Fatal"))]
+        if quiet:  # only warnings and errors: keeps chatty FMUs cheap
+            try:
+                slave.setDebugLogging(True, quiet)
+            except Exception:
+                pass
+
+    def _acquire_from_pool(self) -> None:
+        """Take instantiated slaves from ``self.pool`` (InstancePool protocol) instead of extracting
+        and instantiating: ``pool.acquire(spec)`` returns ``(slave, logs)``, a freshly instantiated
+        or fmi2Reset instance of ``spec.fmu`` named ``spec.name`` whose logger appends to the deque
+        ``logs``; ``pool.release(spec, slave, broken)`` takes it back at teardown (the pool
+        terminates and resets it, or sets it aside when ``broken``)."""
+        for spec in self.sc.instances.values():
+            self.current = None
+            try:
+                slave, logs = self.pool.acquire(spec)
+            except Exception as e:
+                raise RunFailure(spec.name, self.start, f"fmi2Instantiate failed: {e}")
+            self._logs[spec.name] = logs
+            rt = RuntimeInstance(spec, slave, logs)
+            self.instances.append(rt)
+            self.by_name[spec.name] = rt
+            self._quiet_logging(spec, slave)
         self.current = None
 
     def _prepare(self) -> None:
@@ -536,6 +565,11 @@ class Cosimulation:
         self._propagate(sc.start)
 
     def _teardown(self) -> None:
+        if self.pool is not None:
+            for rt in self.instances:
+                self.pool.release(rt.spec, rt.slave, rt.broken)
+            self.instances = []
+            return
         for rt in self.instances:
             if not rt.broken:
                 try:
@@ -633,6 +667,8 @@ class Cosimulation:
         return result
 
 
-def run_scenario(scenario: Scenario, progress: bool | None = None) -> RunResult:
-    """Run a validated scenario; never raises for a failing FMU (see RunResult.status)."""
-    return Cosimulation(scenario, progress=progress).run()
+def run_scenario(scenario: Scenario, progress: bool | None = None, pool=None) -> RunResult:
+    """Run a validated scenario; never raises for a failing FMU (see RunResult.status).
+
+    ``pool``: reuse instances across runs (e.g. :class:`sasa.campaign.pool.InstancePool`)."""
+    return Cosimulation(scenario, progress=progress, pool=pool).run()
