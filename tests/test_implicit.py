@@ -1,0 +1,103 @@
+"""The stiff-loop master (algorithm = "implicit", sasa.cosim.implicit) on the paper's slew: stable
+and close to the continuous-controller monolithic reference at a 1 ms step where the explicit
+Gauss-Seidel master diverges; second-order convergence in the step; the exact linear analysis
+(sasa.stability, scheme "implicit") predicts where it is stable."""
+from __future__ import annotations
+
+import dataclasses
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+HORIZON = 1.2  # s: through the fastest part of the slew (the largest deviation is near t = 1.1 s)
+
+
+@pytest.fixture(scope="module")
+def slew(fmu_dir):
+    from sasa.cosim.scenario import load_scenario
+    return load_scenario(ROOT / "scenarios" / "paper" / "slewing_cfg1_delta0.5.toml", build_dir=fmu_dir)
+
+
+def _lifted(sc):
+    """V_max = 1e6 V in plant and controller: a +-200 V clip would hide a divergence (FMI-NOTES)."""
+    inst = {k: dataclasses.replace(v, parameters={**v.parameters, "V_max": 1e6}) if k != "reference" else v
+            for k, v in sc.instances.items()}
+    return dataclasses.replace(sc, instances=inst)
+
+
+def _run(sc, h, algorithm, horizon=HORIZON, **options):
+    from sasa.cosim.master import Cosimulation
+
+    n = round(horizon / h)
+    sc = dataclasses.replace(sc, step=h, stop=n * h, n_steps=n, record_every=max(1, round(0.01 / h)),
+                             algorithm=algorithm, options=options)
+    cs = Cosimulation(sc, progress=False)
+    return cs.run(), getattr(cs, "implicit_stats", None)
+
+
+@pytest.fixture(scope="module")
+def reference(slew):
+    from sasa.control import SasaController
+    from sasa.dynamics import EquationsOfMotion
+    from sasa.galerkin import galerkin_model
+    from sasa.params import ControlGains, table1
+    from sasa.simulate import simulate_closed_loop
+    from sasa.trajectory import Trajectory
+
+    c = slew.instances["controller"].parameters
+    model = galerkin_model(table1(), 4)
+    ctl = SasaController(model, ControlGains(c["lambda_theta"], c["K_theta"], c["K_xi"], c["delta"]),
+                         [True, False], 200.0)
+    t = np.round(np.arange(round(HORIZON / 0.01) + 1) * 0.01, 12)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)
+        return simulate_closed_loop(EquationsOfMotion(model), ctl, Trajectory(profile=1, amplitude=1e-3),
+                                    HORIZON, t_eval=t)
+
+
+def _dev(r, ref):
+    t = r.column("time")
+    return float(np.abs(r.column("plant.theta") - np.interp(t, ref.t, ref.theta)).max())
+
+
+def test_implicit_master_is_stable_and_accurate_at_1ms_where_gauss_seidel_diverges(slew, reference):
+    gs, _ = _run(_lifted(slew), 1e-3, "gauss-seidel")
+    imp, st = _run(slew, 1e-3, "implicit")
+    d = _dev(imp, reference)
+    print(f"1 ms: gauss-seidel {gs.status} ({gs.error}); implicit {imp.status}, max |theta - theta_ref| "
+          f"= {d:.3e} rad, {st}")
+    assert not gs.ok and "bound exceeded" in gs.error
+    assert imp.ok, imp.error
+    assert d < 1e-5
+    assert st["jacobians"] >= 1 and st["passes"] >= imp.steps and st["max_residual"] <= 1e-6
+
+
+def test_implicit_master_converges_at_second_order_in_the_step(slew, reference):
+    d1 = _dev(_run(slew, 1e-3, "implicit")[0], reference)
+    d2 = _dev(_run(slew, 5e-4, "implicit")[0], reference)
+    print(f"max |theta - theta_ref|: 1 ms {d1:.3e} rad, 0.5 ms {d2:.3e} rad, ratio {d1 / d2:.2f}")
+    assert d1 / d2 > 3.0
+    assert d2 < 2e-6
+
+
+def test_linear_analysis_predicts_where_the_implicit_master_is_stable(slew):
+    """The analysis says: stable at 1 ms, unstable at 5 ms (for every theta in [1/2, 1]);
+    the master agrees."""
+    from sasa.params import ControlGains
+    from sasa.stability import SasaStability
+
+    c = slew.instances["controller"].parameters
+    st = SasaStability(gains=ControlGains(c["lambda_theta"], c["K_theta"], c["K_xi"], c["delta"]))
+    assert st.spectral_radius(1e-3, "implicit", theta=0.5) < 1
+    assert st.spectral_radius(5e-3, "implicit", theta=0.5) > 1
+    r, _ = _run(_lifted(slew), 5e-3, "implicit", horizon=1.0)
+    print(f"5 ms: {r.status} ({r.error})")
+    assert not r.ok
+
+
+def test_implicit_options_are_validated(slew):
+    r, _ = _run(slew, 1e-3, "implicit", horizon=0.01, theta=1.5)
+    assert not r.ok and "theta" in r.error
