@@ -57,7 +57,7 @@ def setup_from_scenario(path: Path) -> dict:
     if float(insts[plant].get("step", step)) != step:
         notes.append("the plant steps slower than the macro step: analysed at the controller's period")
     alg = sim.get("algorithm", "gauss-seidel")
-    theta = float(sim.get("options", {}).get("theta", 1.0))
+    theta = float(sim.get("options", {}).get("theta", 0.5))
     scheme = {"jacobi": "jacobi", "implicit": "implicit"}.get(alg, "gauss-seidel")
     if alg not in ("jacobi", "implicit", "gauss-seidel"):
         notes.append(f"algorithm {alg!r} not modelled: analysed as gauss-seidel")
@@ -79,6 +79,8 @@ def parse_gains(text: str, base):
 
 
 def _fmt(x: float) -> str:
+    if x != x:
+        return "-"
     if x == 0:
         return "none"
     return "inf" if math.isinf(x) else f"{x:.4g}"
@@ -88,7 +90,7 @@ def analyse(setup: dict, period: float, schemes: list[str], gain_search: bool = 
     from ..stability import GAIN_NAMES, SasaStability, stable_intervals
 
     st = SasaStability(params=setup["params"], gains=setup["gains"], drive=setup["drive"])
-    th = setup.get("theta", 1.0)
+    th = setup.get("theta", 0.5)
     rows = []
     for s in schemes:
         lp = st.loop()
@@ -134,7 +136,7 @@ def cmd_stability(args) -> int:
             setup = setup_from_scenario(Path(args.scenario))
         else:
             setup = {"params": SasaParams(), "gains": ControlGains(), "drive": (True, False),
-                     "period": 5e-5, "scheme": "gauss-seidel", "theta": 1.0, "notes": []}
+                     "period": 5e-5, "scheme": "gauss-seidel", "theta": 0.5, "notes": []}
         if args.gains:
             setup["gains"] = parse_gains(args.gains, setup["gains"])
     except (ValueError, KeyError, OSError, tomllib.TOMLDecodeError) as e:
@@ -150,7 +152,7 @@ def cmd_stability(args) -> int:
     (out / "stability.md").write_text(text)
     st = SasaStability(params=setup["params"], gains=setup["gains"], drive=setup["drive"])
     plot_spectral_radius(st, out / "stability.png", schemes=schemes, mark=period,
-                         theta=setup.get("theta", 1.0))
+                         theta=setup.get("theta", 0.5))
     print(f"(written {out / 'stability.md'} and {out / 'stability.png'})", file=sys.stderr)
     return 0
 
