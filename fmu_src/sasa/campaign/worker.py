@@ -103,3 +103,4 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     row["instantiations"] = pool.stats["instantiations"] - before["instantiations"]
     row["extractions"] = pool.stats["extractions"] - before["extractions"]
     return row
+
