@@ -154,10 +154,15 @@ class SasaController:
     def compute(self, theta: float, theta_dot: float, eta: np.ndarray, eta_dot: np.ndarray,
                 theta_d: float, theta_d_dot: float, theta_d_ddot: float) -> ControlOutput:
         """Evaluate the law at the current controller state; remember the inputs for :meth:`advance`."""
+        self.hold_inputs(theta, theta_dot, eta, eta_dot, theta_d, theta_d_dot, theta_d_ddot)
+        return self.law(self._last, self.eta_r_dot)
+
+    def hold_inputs(self, theta: float, theta_dot: float, eta: np.ndarray, eta_dot: np.ndarray,
+                    theta_d: float, theta_d_dot: float, theta_d_ddot: float) -> None:
+        """Remember the inputs that :meth:`advance` holds over the next step, without evaluating the law."""
         self._last = ControlInputs(float(theta), float(theta_dot), np.array(eta, dtype=float),
                                    np.array(eta_dot, dtype=float), float(theta_d),
                                    float(theta_d_dot), float(theta_d_ddot))
-        return self.law(self._last, self.eta_r_dot)
 
     def advance(self, h: float) -> None:
         """Integrate (eta_r, eta_r_dot) over h [s] with the last inputs held, exactly.

@@ -120,9 +120,12 @@ def _fmi_name(field: str) -> str:
     return _FIELD_TO_FMI.get(field, field)
 
 
-class SasaShell(Fmi2Slave):
+class ShellLogic:
     """Common machinery: variables from the interface, validation, state, logging.
 
+    Backend-free: a concrete shell combines it with a pythonfmu base class (:class:`SasaShell`
+    for FMI 2.0 here, :class:`sasa.fmi.shells3.SasaShell3` for FMI 3.0), which supplies
+    ``_make_variable`` (one pythonfmu variable from a :class:`VarSpec`) and the log statuses.
     Subclasses set ``COMPONENT`` and implement ``_build`` (create the physics object from the
     parameter values, compute the initial outputs), ``_step(t, h)``, ``_hidden_get`` and
     ``_hidden_set``.
@@ -161,16 +164,16 @@ class SasaShell(Fmi2Slave):
         self._built_params: tuple | None = None
         values = self._values
         for vr, spec in enumerate(iface):
-            var = _TYPES[spec.type](
-                spec.name,
-                causality=_CAUSALITY[spec.causality],
-                variability=_VARIABILITY[spec.variability],
-                initial=_INITIAL[spec.initial] if spec.initial else None,
-                description=spec.description,
-                getter=(lambda i=vr: values[i]),
-                setter=(lambda x, i=vr: values.__setitem__(i, x)),
-            )
+            var = self._make_variable(spec, getter=(lambda i=vr: values[i]),
+                                      setter=(lambda x, i=vr: values.__setitem__(i, x)))
             self.register_variable(var, nested=False)
+
+    # -- backend hooks (pythonfmu version) ---------------------------------------------------
+    _LOG_ERROR: ClassVar[Any] = None
+    _LOG_WARNING: ClassVar[Any] = None
+
+    def _make_variable(self, spec, getter, setter):  # pragma: no cover - backend
+        raise NotImplementedError
 
     # -- interface ---------------------------------------------------------------------------
     @classmethod
@@ -194,7 +197,7 @@ class SasaShell(Fmi2Slave):
     def _error(self, msg: str) -> None:
         # the FMI logger takes the message as a printf format: escape '%'
         text = f"{self.COMPONENT} '{self.instance_name}': {msg}".replace("%", "%%")
-        self.log(text, Fmi2Status.error)
+        self.log(text, self._LOG_ERROR)
 
     def _fail(self, msg: str):
         """Log msg at fmi2Error and raise: pythonfmu 0.7.0 then returns fmi2Fatal (see module doc).
@@ -304,7 +307,7 @@ class SasaShell(Fmi2Slave):
             else:
                 spec = self.iface.variables[i]
                 self.log(f"{self.COMPONENT} '{self.instance_name}': {spec.name} ({spec.causality}) "
-                         "cannot be set now; value ignored".replace("%", "%%"), Fmi2Status.warning)
+                         "cannot be set now; value ignored".replace("%", "%%"), self._LOG_WARNING)
         if self.FEEDTHROUGH:
             self._dirty = True
 
@@ -386,6 +389,24 @@ class SasaShell(Fmi2Slave):
             self._values[sl] = [float(x) for x in values]
 
 
+class SasaShell(ShellLogic, Fmi2Slave):
+    """FMI 2.0 (pythonfmu) backend of :class:`ShellLogic`."""
+
+    _LOG_ERROR = Fmi2Status.error
+    _LOG_WARNING = Fmi2Status.warning
+
+    def _make_variable(self, spec, getter, setter):
+        return _TYPES[spec.type](
+            spec.name,
+            causality=_CAUSALITY[spec.causality],
+            variability=_VARIABILITY[spec.variability],
+            initial=_INITIAL[spec.initial] if spec.initial else None,
+            description=spec.description,
+            getter=getter,
+            setter=setter,
+        )
+
+
 def _ghost_ref(obj) -> None:
     """Increment obj's reference count without an owner (see SasaShell._fail)."""
     ctypes.pythonapi.Py_IncRef(ctypes.py_object(obj))
@@ -406,7 +427,7 @@ def _decode_array(d):
 
 
 # ============================================================================================
-class ReferenceShell(SasaShell):
+class ReferenceLogic(ShellLogic):
     """SasaReference: theta_d, theta_d_dot, theta_d_ddot of a :class:`sasa.trajectory.Trajectory`."""
 
     COMPONENT = "SasaReference"
@@ -430,7 +451,7 @@ class ReferenceShell(SasaShell):
 
 
 # ============================================================================================
-def model_params_from(shell: SasaShell) -> tuple[SasaParams, np.ndarray]:
+def model_params_from(shell: ShellLogic) -> tuple[SasaParams, np.ndarray]:
     """SasaParams from the model-parameter variables of a shell, and the marker positions [m]."""
     val, grp = shell.value, shell.group
     l = val("l")
@@ -458,7 +479,7 @@ def model_params_from(shell: SasaShell) -> tuple[SasaParams, np.ndarray]:
     return params, pos
 
 
-class PlantShell(SasaShell):
+class PlantLogic(ShellLogic):
     """SasaPlant: :class:`sasa.plant.Plant` stepped with V held over each communication step."""
 
     COMPONENT = "SasaPlant"
@@ -500,7 +521,7 @@ class PlantShell(SasaShell):
         self.plant.set_state(np.asarray(hidden["plant"], dtype=float))
 
 
-class ControllerShell(SasaShell):
+class ControllerLogic(ShellLogic):
     """SasaController: :class:`sasa.control.SasaController`, direct feedthrough, lazy evaluation."""
 
     COMPONENT = "SasaController"
@@ -555,8 +576,11 @@ class ControllerShell(SasaShell):
         v[self._sat] = bool(out.saturated)
 
     def _step(self, t: float, h: float) -> None:
-        if self._dirty:
-            self._refresh()    # inputs at t -> the law, and the inputs advance() holds
+        if self._dirty:        # inputs set since the last evaluation: advance() holds these
+            v, i = self._values, self._in
+            self.controller.hold_inputs(v[i["theta"]], v[i["theta_dot"]], np.array(v[self._eta_sl]),
+                                        np.array(v[self._eta_dot_sl]), v[i["theta_d"]],
+                                        v[i["theta_d_dot"]], v[i["theta_d_ddot"]])
         self.controller.advance(h)
         self._dirty = True     # states moved: outputs are recomputed at the next get
 
@@ -568,7 +592,7 @@ class ControllerShell(SasaShell):
 
 
 # ============================================================================================
-class MarkersShell(SasaShell):
+class MarkersLogic(ShellLogic):
     """SasaMarkers: :class:`sasa.sensing.MarkerEstimator`, sampled at start + n T_s.
 
     Timing: ``doStep(t, h)`` takes one sample, from the inputs as set at the call, at every
@@ -636,7 +660,7 @@ class MarkersShell(SasaShell):
         self._stepped = bool(hidden["stepped"])
 
 
-class VoltageShell(SasaShell):
+class VoltageLogic(ShellLogic):
     """SasaVoltage: open-loop patch voltages; outputs are the profile at the current time."""
 
     COMPONENT = "SasaVoltage"
@@ -659,3 +683,25 @@ class VoltageShell(SasaShell):
 
     def _step(self, t: float, h: float) -> None:
         self._evaluate(t + h)
+
+
+# ============================================================================================
+# FMI 2.0 shells: the logic above on the pythonfmu Fmi2Slave backend
+class ReferenceShell(ReferenceLogic, SasaShell):
+    """FMI 2.0 SasaReference (see :class:`ReferenceLogic`)."""
+
+
+class PlantShell(PlantLogic, SasaShell):
+    """FMI 2.0 SasaPlant (see :class:`PlantLogic`)."""
+
+
+class ControllerShell(ControllerLogic, SasaShell):
+    """FMI 2.0 SasaController (see :class:`ControllerLogic`)."""
+
+
+class MarkersShell(MarkersLogic, SasaShell):
+    """FMI 2.0 SasaMarkers (see :class:`MarkersLogic`)."""
+
+
+class VoltageShell(VoltageLogic, SasaShell):
+    """FMI 2.0 SasaVoltage (see :class:`VoltageLogic`)."""
