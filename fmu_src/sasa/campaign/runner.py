@@ -352,7 +352,12 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
     cluster = None
     config = {"distributed.scheduler.allowed-failures": 0,
               "distributed.scheduler.worker-saturation": 1.0,
-              "distributed.worker.daemon": False}
+              "distributed.worker.daemon": False,
+              # the worker's statistical profiler keeps an hour of call trees: its memory grows with
+              # every run for an hour (measured 1.5 MiB per 100 runs); campaigns do not need it
+              "distributed.worker.profile.enabled": False,
+              # per-task event logs, capped at this length (default 1000 events of a few KiB)
+              "distributed.admin.low-level-log-length": 100}
     with dask.config.set(config):
         if scheduler:
             try:
@@ -362,7 +367,7 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
         else:
             n = workers or os.cpu_count() or 1
             env = {"OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "1"), "MPLBACKEND": "Agg"}
-            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
                                    silence_logs=logging.CRITICAL, env=env)
             client = Client(cluster)
         try:
