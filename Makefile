@@ -14,7 +14,7 @@ all: paper
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip >/dev/null
-	$(PY) -m pip install -e '.[test,interop,distributed]'
+	$(PY) -m pip install -e '.[test,interop,distributed,fmi3]'
 	touch $@
 
 ## setup: create .venv and install sasa with its dependencies

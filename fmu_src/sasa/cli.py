@@ -65,7 +65,8 @@ def _load(paths: list[str], args) -> list:
 
 
 def cmd_build(args) -> int:
-    paths = _build(Path(args.out), quiet=args.quiet, N=args.N, n=args.n, M=args.M)
+    out = args.out if args.out is not None else ("build" if args.fmi == 2 else "build/fmi3")
+    paths = _build(Path(out), quiet=args.quiet, N=args.N, n=args.n, M=args.M, fmi_version=args.fmi)
     for p in paths:
         print(p)
     return 0
@@ -191,7 +192,11 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
 
     b = sub.add_parser("build", help="build the plant, controller and reference FMUs")
-    b.add_argument("--out", default="build", help="output directory (default: build)")
+    b.add_argument("--out", default=None,
+                   help="output directory (default: build, or build/fmi3 with --fmi 3)")
+    b.add_argument("--fmi", type=int, choices=(2, 3), default=2,
+                   help="FMI version: 2 (pythonfmu, default) or 3 (FMI 3.0 co-simulation, "
+                        "pythonfmu3: the fmi3 extra)")
     b.add_argument("-N", type=int, default=4, help="Galerkin functions (default 4)")
     b.add_argument("-n", type=int, default=2, help="patches (default 2)")
     b.add_argument("-M", type=int, default=6, help="markers (default 6)")

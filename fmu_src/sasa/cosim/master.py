@@ -1,6 +1,9 @@
 """Fixed-step co-simulation master over FMPy's FMI 2.0 ``FMU2Slave`` API.
 
 The master knows FMUs only through FMI: any FMI 2.0 co-simulation FMU can take a component's place.
+FMI 3.0 co-simulation FMUs (``fmiVersion="3.0"`` in the model description) run through
+:class:`sasa.cosim.fmi3.FMU3Adapter`, an ``FMU3Slave`` behind the same calls (Float64/Int32/
+Boolean for Real/Integer/Boolean); instance pools (campaigns) are FMI 2.0 only.
 
 Time grid
     Macro step ``h = simulation.step``; communication points ``t_k = start + k h``, k = 0..K
@@ -63,6 +66,7 @@ from typing import Any, Callable, ClassVar
 
 import numpy as np
 
+from .fmi3 import FMU3Adapter, is_fmi3
 from .scenario import Instance, Scenario
 
 __all__ = [
@@ -439,8 +443,15 @@ class Cosimulation:
                 self._tmpdirs.append(d)
                 unzipped[spec.fmu] = str(extract(str(spec.fmu), d))
             self._logs.setdefault(spec.name, collections.deque(maxlen=20))
-            slave = FMU2Slave(guid=spec.guid, unzipDirectory=unzipped[spec.fmu],
-                              modelIdentifier=spec.model_identifier, instanceName=spec.name)
+            if is_fmi3(spec.fmi_version):  # FMI 3.0: FMU3Slave behind the FMU2Slave calls
+                from fmpy.fmi3 import FMU3Slave
+
+                slave = FMU3Adapter(FMU3Slave(guid=spec.guid, unzipDirectory=unzipped[spec.fmu],
+                                              modelIdentifier=spec.model_identifier,
+                                              instanceName=spec.name), self._logs[spec.name])
+            else:
+                slave = FMU2Slave(guid=spec.guid, unzipDirectory=unzipped[spec.fmu],
+                                  modelIdentifier=spec.model_identifier, instanceName=spec.name)
             rt = RuntimeInstance(spec, slave, self._logs[spec.name])
             self.current = rt
             try:

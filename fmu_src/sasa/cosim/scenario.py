@@ -110,6 +110,7 @@ STANDARD_FMUS = ("SasaPlant", "SasaController", "SasaReference", "SasaMarkers", 
 
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _CONNECTABLE = ("Real", "Integer", "Boolean")
+_FMI3_VALUE_TYPES = {"Float64": "Real", "Int32": "Integer"}
 _STEP_RTOL = 1e-9
 
 
@@ -140,8 +141,11 @@ class Variable:
 
     @property
     def value_type(self) -> str:
-        """Type used for getting/setting: Enumeration is handled as Integer."""
-        return "Integer" if self.type == "Enumeration" else self.type
+        """Type used for getting/setting: Enumeration is handled as Integer; the FMI 3.0 types
+        the master supports map to their FMI 2.0 names (Float64 -> Real, Int32 -> Integer)."""
+        if self.type == "Enumeration":
+            return "Integer"
+        return _FMI3_VALUE_TYPES.get(self.type, self.type)
 
 
 @dataclass(frozen=True)
@@ -408,10 +412,10 @@ class _Validator:
             md = _ModelDescriptions.read(path)
         except Exception as e:  # not a zip, no modelDescription, bad XML
             raise self.err(f"{where}.fmu", f"cannot read the modelDescription of {path}: {e}")
-        if md.fmiVersion != "2.0" or md.coSimulation is None:
+        if md.fmiVersion not in ("2.0", "3.0") or md.coSimulation is None:
             raise self.err(f"{where}.fmu", f"{path.name} is FMI {md.fmiVersion}"
                            f"{'' if md.coSimulation else ' without co-simulation'}",
-                           "FMI 2.0 co-simulation FMUs")
+                           "FMI 2.0 or 3.0 co-simulation FMUs")
         variables = {
             v.name: Variable(v.name, int(v.valueReference), v.type, v.causality or "local",
                              v.variability or "continuous", v.start)
@@ -528,6 +532,14 @@ class _Validator:
         instances: dict[str, Instance] = {}
         for name, table in insts.items():
             instances[name] = self.load_instance(name, table, step)
+            inst = instances[name]
+            tool = getattr(inst.model_description, "generationTool", None) or ""
+            if inst.fmi_version == "3.0" and tool.startswith("PythonFMU3") and start != 0.0:
+                # pythonfmu3 0.3.4's fmi3EnterInitializationMode drops startTime (its
+                # setup_experiment is never called): such an FMU always starts at t = 0
+                raise self.err(f"instances.{name}.fmu", f"{inst.fmu.name} is an FMI 3.0 FMU built by "
+                               f"{tool}, which ignores the start time; simulation.start = {start!r}",
+                               "simulation.start = 0 with pythonfmu3 FMUs")
 
         order = sim.get("order")
         if order is not None:

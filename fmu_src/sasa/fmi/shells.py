@@ -8,6 +8,10 @@ parameters and rejects bad inputs. Its variables come from one interface descrip
 The FMU scripts that :mod:`sasa.fmi.build` generates subclass these shells and fix the sizes
 (class attributes ``N``, ``n``, ``M``).
 
+The logic is backend-free (:class:`ShellLogic` and the ``*Logic`` mixins); :class:`SasaShell`
+puts it on pythonfmu's ``Fmi2Slave`` (``PlantShell = PlantLogic + SasaShell``...), and
+:mod:`sasa.fmi.shells3` puts the same mixins on pythonfmu3's ``Fmi3Slave`` for FMI 3.0.
+
 Timing semantics (measured by ``tests/test_fmus.py``)
 -----------------------------------------------------
 * **SasaReference** -- outputs are the profile at the current time: after
