@@ -88,7 +88,7 @@ def plot_campaign(campaign, rows: list[dict[str, Any]], out_dir: Path | str) -> 
     pairs = pairs[:6]
     ncol = min(3, len(pairs))
     nrow = math.ceil(len(pairs) / ncol)
-    fig, axes = plt.subplots(nrow, ncol, figsize=(4.6 * ncol, 3.8 * nrow), squeeze=False)
+    fig, axes = plt.subplots(nrow, ncol, figsize=(max(4.6 * ncol, 6.0), 3.8 * nrow + 0.5), squeeze=False)
     for ax, (px, py) in zip(axes.flat, pairs):
         for kind, st in STYLE.items():
             sel = [r for r in rows if _outcome(r) == kind]
@@ -104,10 +104,11 @@ def plot_campaign(campaign, rows: list[dict[str, Any]], out_dir: Path | str) -> 
                 setter("log")
     for ax in list(axes.flat)[len(pairs):]:
         ax.axis("off")
-    axes.flat[0].legend(fontsize=7)
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, fontsize=7, loc="lower center", ncol=min(4, len(labels)) or 1)
     crit = "; ".join(c.label() for c in campaign.criteria) or "completed"
     fig.suptitle(f"{campaign.name}: pass = {crit}", fontsize=9)
-    fig.tight_layout()
+    fig.tight_layout(rect=(0, 0.07 if nrow == 1 else 0.04, 1, 1))
     p = out / "passfail.png"
     fig.savefig(p, dpi=110)
     plt.close(fig)
