@@ -24,9 +24,10 @@ setup: $(VENV)/.installed
 build: setup
 	$(SASA) build
 
-## paper: run the paper's scenarios into results/ and print the report table
+## paper: run the paper's scenarios into results/ (JOBS processes at once) and print the report table
+JOBS ?= 2
 paper: build
-	$(SASA) run scenarios/paper/*.toml --out results
+	ls scenarios/paper/*.toml | xargs -P $(JOBS) -n 1 $(SASA) run --no-build --out results
 	$(SASA) report results
 
 ## test: set up and run the test suite
