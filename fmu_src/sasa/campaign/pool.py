@@ -25,13 +25,10 @@ import collections
 import os
 import shutil
 import tempfile
-from ctypes import byref
 from pathlib import Path
 from typing import Any
 
 __all__ = ["InstancePool", "process_pool"]
-
-_STATUS = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
 
 
 class InstancePool:
@@ -49,31 +46,10 @@ class InstancePool:
     # -- FMI logger shared by every instance of this pool (messages routed by instance name)
 
     def _make_callbacks(self):
-        from fmpy.fmi1 import calloc, free
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+        from ..cosim.master import logging_callbacks
 
-        logs = self._logs
-
-        def logger(env, instance_name, status, category, message):
-            if status >= 1:  # warning and worse
-                name = instance_name.decode("utf-8", "replace") if instance_name else "?"
-                text = message.decode("utf-8", "replace") if message else ""
-                logs.setdefault(name, collections.deque(maxlen=20)).append(f"[{_STATUS[min(status, 5)]}] {text}")
-
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(cb))
-        except Exception:  # pragma: no cover - FMPy without the proxy: messages unformatted
-            pass
-        self._logger = logger  # keep the ctypes callback alive
-        self._callbacks = cb
-        return cb
+        self._callbacks, self._logger = logging_callbacks(self._logs)
+        return self._callbacks
 
     @staticmethod
     def _file_key(path: Path) -> tuple:

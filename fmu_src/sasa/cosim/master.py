@@ -85,6 +85,37 @@ _CTYPES = {"Real": ctypes.c_double, "Integer": ctypes.c_int, "Boolean": ctypes.c
 _TYPES = ("Real", "Integer", "Boolean")
 
 
+FMI_STATUS_NAMES = ["OK", "WARNING", "DISCARD", "ERROR", "FATAL", "PENDING"]
+
+
+def logging_callbacks(logs: dict) -> tuple:
+    """FMI 2.0 callbacks whose logger appends warnings and worse to ``logs[instance name]``
+    (a deque of the last 20 messages). Returns (callbacks, logger); keep both alive while any
+    instance made with them lives (ctypes callbacks)."""
+    from fmpy.fmi1 import calloc, free
+    from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+    def logger(env, instance_name, status, category, message):
+        if status >= 1:  # warning and worse
+            name = instance_name.decode("utf-8", "replace") if instance_name else "?"
+            text = message.decode("utf-8", "replace") if message else ""
+            logs.setdefault(name, collections.deque(maxlen=20)).append(
+                f"[{FMI_STATUS_NAMES[min(status, 5)]}] {text}")
+
+    cb = fmi2CallbackFunctions()
+    cb.logger = fmi2CallbackLoggerTYPE(logger)
+    cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+    cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+    try:
+        from fmpy.logging import addLoggerProxy
+
+        addLoggerProxy(byref(cb))
+    except Exception:  # pragma: no cover - FMPy without the proxy: messages unformatted
+        pass
+    return cb, logger
+
+
 class RunFailure(Exception):
     """A run stopped: instance, time, cause."""
 
@@ -401,32 +432,8 @@ class Cosimulation:
     # setup -----------------------------------------------------------------------------------
 
     def _make_callbacks(self):
-        from fmpy.fmi1 import calloc, free
-        from fmpy.fmi2 import (fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                               fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
-
-        logs = self._logs
-
-        def logger(env, instance_name, status, category, message):
-            if status >= 1:  # warning and worse
-                name = instance_name.decode("utf-8", "replace") if instance_name else "?"
-                text = message.decode("utf-8", "replace") if message else ""
-                logs.setdefault(name, collections.deque(maxlen=20)).append(
-                    f"[{['OK', 'WARNING', 'DISCARD', 'ERROR', 'FATAL', 'PENDING'][min(status, 5)]}] {text}")
-
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(logger)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        try:
-            from fmpy.logging import addLoggerProxy
-
-            addLoggerProxy(byref(cb))
-        except Exception:  # pragma: no cover - FMPy without the proxy: messages unformatted
-            pass
-        self._logger = logger  # keep the ctypes callbacks alive
-        self._callbacks = cb
-        return cb
+        self._callbacks, self._logger = logging_callbacks(self._logs)
+        return self._callbacks
 
     def _instantiate(self) -> None:
         from fmpy import extract
