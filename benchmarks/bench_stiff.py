@@ -17,7 +17,6 @@ import math
 import os
 import sys
 import time
-import warnings
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -25,28 +24,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def reference(sc, t_eval):
-    from sasa.control import SasaController
-    from sasa.dynamics import EquationsOfMotion
-    from sasa.galerkin import galerkin_model
-    from sasa.params import ControlGains, table1
-    from sasa.simulate import simulate_closed_loop
-    from sasa.trajectory import Trajectory
-
-    c = sc.instances["controller"].parameters
-    r = sc.instances["reference"].parameters
-    model = galerkin_model(table1(), 4)
-    gains = ControlGains(c["lambda_theta"], c["K_theta"], c["K_xi"], c["delta"])
-    drive = [bool(c.get("drive[1]", True)), bool(c.get("drive[2]", False))]
-    ctl = SasaController(model, gains, drive, c.get("V_max", 200.0))
-    traj = Trajectory(profile=r.get("profile", 0), amplitude=r.get("amplitude", 1e-3),
-                      frequency=r.get("frequency", 0.02), start_time=r.get("start_time", 0.0),
-                      duration=r.get("duration", 10.0))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return simulate_closed_loop(EquationsOfMotion(model), ctl, traj, float(t_eval[-1]), t_eval=t_eval)
 
 
 def run(base, step, horizon, algorithm, options=None):
@@ -94,7 +71,9 @@ def main(argv=None) -> int:
         print(f"  (b) h={h:g} done: {r.status}, wall {r.wall_time:.1f} s, {st}", flush=True)
     t_grid = np.round(np.arange(round(horizon / 0.01) + 1) * 0.01, 12)
     t0 = time.perf_counter()
-    ref = reference(base, t_grid)
+    from sasa.cosim.reference import monolithic_reference
+
+    ref = monolithic_reference(base, t_grid)
     wall_ref = time.perf_counter() - t0
     print()
     print("| run | status | exchanges | wall [s] | max abs theta - theta_ref [rad] |")

@@ -8,13 +8,13 @@ from __future__ import annotations
 
 import dataclasses
 import os
-import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from sasa.cosim.master import run_scenario
+from sasa.cosim.reference import monolithic_reference
 from sasa.cosim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -37,30 +37,6 @@ def sasa_fmus(tmp_path_factory):
 
 def test_paper_scenario_files_are_all_there():
     assert sorted(p.stem for p in (ROOT / "scenarios" / "paper").glob("*.toml")) == sorted(NAMES)
-
-
-def monolithic_reference(sc, t_eval):
-    """The continuous closed loop of the scenario's parameters, from sasa.simulate."""
-    from sasa.control import SasaController
-    from sasa.dynamics import EquationsOfMotion
-    from sasa.galerkin import galerkin_model
-    from sasa.params import ControlGains, table1
-    from sasa.simulate import simulate_closed_loop
-    from sasa.trajectory import Trajectory
-
-    c = sc.instances["controller"].parameters
-    r = sc.instances["reference"].parameters
-    assert not sc.instances["plant"].parameters, "the reference below assumes the Table 1 plant"
-    model = galerkin_model(table1(), 4)
-    gains = ControlGains(lambda_theta=c["lambda_theta"], K_theta=c["K_theta"], K_xi=c["K_xi"], delta=c["delta"])
-    drive = [bool(c.get("drive[1]", True)), bool(c.get("drive[2]", False))]
-    ctl = SasaController(model, gains, drive, c.get("V_max", 200.0))
-    traj = Trajectory(profile=r.get("profile", 0), amplitude=r.get("amplitude", 1e-3),
-                      frequency=r.get("frequency", 0.02), start_time=r.get("start_time", 0.0),
-                      duration=r.get("duration", 10.0))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)
-        return simulate_closed_loop(EquationsOfMotion(model), ctl, traj, float(t_eval[-1]), t_eval=t_eval)
 
 
 @pytest.mark.parametrize("name", NAMES)
