@@ -1,6 +1,7 @@
 """FMI 3.0 build (issue 7): `sasa build --fmi 3` / build_fmus(..., fmi_version=3) with pythonfmu3.
 
-The FMI 3.0 FMUs come from the same interface descriptions and shell logic as the FMI 2.0 ones;
+The FMI 3.0 FMUs come from the same interface descriptions and shell logic as the FMI 2.0 ones,
+with the indexed groups (eta[1]..eta[N], V, tau, drive, ...) as FMI 3 arrays;
 fmpy validate passes; the sasa master runs them (FMU3Slave behind sasa.cosim.fmi3.FMU3Adapter)
 and gets the FMI 2.0 run's theta(t).
 """
@@ -23,7 +24,8 @@ from fmpy.validation import validate_fmu  # noqa: E402
 from sasa.cosim.master import run_scenario  # noqa: E402
 from sasa.cosim.scenario import load_scenario_doc  # noqa: E402
 from sasa.fmi.build import build_fmus  # noqa: E402
-from sasa.fmi.interface import INTERFACES  # noqa: E402
+from sasa.cosim.fmi3 import scalar_variables  # noqa: E402
+from sasa.fmi.interface import INTERFACES, fmi3_variables  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ["SasaPlant", "SasaController", "SasaReference"]
@@ -54,20 +56,46 @@ def test_fmi3_fmus_validate_and_are_co_simulation(fmu3_dir, name):
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_fmi3_variables_are_the_interface_scalars_plus_time_with_units(fmu3_dir, name):
+def test_fmi3_variables_are_the_interface_groups_as_arrays_plus_time_with_units(fmu3_dir, name):
+    """Each indexed group (eta[1]..eta[N]) is one FMI 3 array with <Dimension start="N"/>, every
+    other interface variable a scalar; value reference = position; time last."""
     md = read_model_description(str(fmu3_dir / f"{name}.fmu"))
     iface = _iface(name)
+    vars3 = fmi3_variables(iface)
     types = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
-    got = [(v.name, int(v.valueReference), v.type, v.causality) for v in md.modelVariables]
-    want = [(s.name, k, types[s.type], s.causality) for k, s in enumerate(iface)]
+    got = [(v.name, int(v.valueReference), v.type, v.causality,
+            [d.start for d in v.dimensions]) for v in md.modelVariables]
+    want = [(v.name, k, types[v.spec.type], v.spec.causality,
+             [len(v.positions)] if v.is_array else []) for k, v in enumerate(vars3)]
     assert got[:-1] == want
-    assert got[-1] == ("time", len(iface), "Float64", "independent")
-    defined = {u.name for u in md.unitDefinitions}
-    units = {v.name: v.unit for v in md.modelVariables}
+    assert got[-1] == ("time", len(vars3), "Float64", "independent", [])
+    # every indexed group of the interface is an array of its length, none is left as scalars
+    groups = {}
     for s in iface:
-        if s.type == "Real":
-            assert units[s.name] == s.unit and s.unit in defined, s.name
+        if s.index is not None:
+            groups[s.group] = groups.get(s.group, 0) + 1
+    arrays = {v.name: v.shape for v in md.modelVariables if v.dimensions}
+    assert arrays == {g: (n,) for g, n in groups.items()}
+    assert not any("[" in v.name for v in md.modelVariables)
+    if name == "SasaPlant":
+        assert arrays["eta"] == (4,) and arrays["V"] == (2,) and arrays["marker_position"] == (6,)
+    if name == "SasaController":
+        drive = next(v for v in md.modelVariables if v.name == "drive")
+        assert drive.type == "Boolean" and drive.shape == (2,) and drive.start == "true false"
+    defined = {u.name for u in md.unitDefinitions}
+    for v, mv in zip(vars3, md.modelVariables):
+        if v.spec.type == "Real":
+            assert mv.unit == v.spec.unit and mv.unit in defined, v.name
     assert all(v.description for v in md.modelVariables)
+    # the scalarised view (scenario validation and the master's adapter): the FMI 2 names
+    view = scalar_variables(md)
+    assert [v.name for v in view] == [s.name for s in iface] + ["time"]
+    sc = {v.name: v for v in view}
+    for s in iface:
+        if s.index is not None:
+            e = sc[s.name]
+            assert e.array_vr == next(int(mv.valueReference) for mv in md.modelVariables
+                                      if mv.name == s.group) and e.index == s.index
 
 
 def test_fmi3_model_structure_declares_controller_feedthrough_only(fmu3_dir):
@@ -78,9 +106,10 @@ def test_fmi3_model_structure_declares_controller_feedthrough_only(fmu3_dir):
     plant, ctrl = deps("SasaPlant"), deps("SasaController")
     assert plant and all(d == [] for d in plant.values())
     iface = _iface("SasaController")
-    for s in iface:
-        if s.causality == "output":
-            assert ctrl[s.name] == sorted(s.depends_on), s.name
+    for v in fmi3_variables(iface):
+        if v.spec.causality == "output":
+            want = sorted({d.partition("[")[0] for d in v.spec.depends_on})
+            assert ctrl[v.name] == want, v.name
 
 
 def test_fmi3_rebuild_is_byte_identical_and_leaves_fmi2_names_apart(fmu3_dir, fmu_dir, tmp_path):
@@ -125,6 +154,22 @@ def test_master_runs_the_fmi3_fmus_and_agrees_with_the_fmi2_run(fmu3_dir, fmu_di
     assert np.max(np.abs(th3 - th2)) <= 1e-12
     assert np.max(np.abs(th2)) > 1e-5            # the slew is under way
     np.testing.assert_allclose(r3.data, r2.data, rtol=0, atol=1e-12)
+    assert np.array_equal(r3.data, r2.data)      # bit-identical through the FMI 3 arrays
+
+
+def test_fmi3_array_elements_set_one_at_a_time_agree_with_fmi2(fmu3_dir, fmu_dir):
+    """Parameters that are single elements of FMI 3 arrays (eta_0[2], drive[2], a Boolean
+    array) reach the FMU through the adapter's read-modify-write of the whole array."""
+    doc = _slew_doc(0.01)
+    doc["instances"]["plant"].setdefault("parameters", {})["eta_0[2]"] = 1e-4
+    doc["instances"]["controller"].setdefault("parameters", {})["drive[2]"] = True
+    r2 = run_scenario(load_scenario_doc(doc, SLEW, build_dir=fmu_dir), progress=False)
+    r3 = run_scenario(load_scenario_doc(doc, SLEW, build_dir=fmu3_dir), progress=False)
+    assert r2.ok and r3.ok, (r2.error, r3.error)
+    assert r3.column("plant.eta[2]")[0] == 1e-4 and r3.column("plant.eta[1]")[0] == 0.0
+    assert np.any(r3.column("controller.V[2]") != 0.0)   # patch 2 driven; patch 1 still too
+    assert np.any(r3.column("controller.V[1]") != 0.0)
+    assert np.array_equal(r3.data, r2.data)
 
 
 def test_fmi3_fmu_state_rollback_and_error_reporting(fmu3_dir):
@@ -140,12 +185,12 @@ def test_fmi3_fmu_state_rollback_and_error_reporting(fmu3_dir):
 
     path = fmu3_dir / "SasaPlant.fmu"
     md = read_model_description(str(path))
-    vr = {v.name: v.valueReference for v in md.modelVariables}
+    vr = {v.name: v.vr for v in scalar_variables(md)}   # eta[1]: element of the array eta
     d = tempfile.mkdtemp()
     try:
         logs = collections.deque(maxlen=20)
         s = FMU3Adapter(FMU3Slave(guid=md.guid, unzipDirectory=extract(str(path), d),
-                                  modelIdentifier="SasaPlant", instanceName="p"), logs)
+                                  modelIdentifier="SasaPlant", instanceName="p"), logs, md)
         s.instantiate(loggingOn=True)
         s.setupExperiment(startTime=0.0)
         s.enterInitializationMode()

@@ -455,7 +455,8 @@ class Cosimulation:
 
                 slave = FMU3Adapter(FMU3Slave(guid=spec.guid, unzipDirectory=unzipped[spec.fmu],
                                               modelIdentifier=spec.model_identifier,
-                                              instanceName=spec.name), self._logs[spec.name])
+                                              instanceName=spec.name), self._logs[spec.name],
+                                    spec.model_description)
             else:
                 slave = FMU2Slave(guid=spec.guid, unzipDirectory=unzipped[spec.fmu],
                                   modelIdentifier=spec.model_identifier, instanceName=spec.name)

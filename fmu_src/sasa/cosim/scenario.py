@@ -90,6 +90,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+from .fmi3 import scalar_variables
+
 __all__ = [
     "ScenarioError",
     "Variable",
@@ -416,10 +418,12 @@ class _Validator:
             raise self.err(f"{where}.fmu", f"{path.name} is FMI {md.fmiVersion}"
                            f"{'' if md.coSimulation else ' without co-simulation'}",
                            "FMI 2.0 or 3.0 co-simulation FMUs")
+        # FMI 3.0: arrays as their elements name[i] (the view the master's FMU3Adapter uses)
+        mvs = scalar_variables(md) if md.fmiVersion == "3.0" else md.modelVariables
         variables = {
-            v.name: Variable(v.name, int(v.valueReference), v.type, v.causality or "local",
-                             v.variability or "continuous", v.start)
-            for v in md.modelVariables
+            v.name: Variable(v.name, int(v.vr if md.fmiVersion == "3.0" else v.valueReference),
+                             v.type, v.causality or "local", v.variability or "continuous", v.start)
+            for v in mvs
         }
         mult = 1
         if "step" in table:

@@ -32,7 +32,7 @@ from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
-from .interface import INTERFACES, UNITS, Interface
+from .interface import INTERFACES, UNITS, Interface, fmi3_variables
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]          # .../fmu_src/sasa
 EXCLUDED = {"cosim", "campaign", "cli.py", "__pycache__", "build.py"}
@@ -218,7 +218,8 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
     pythonfmu3 0.3.4 writes ``unit`` attributes (passed from the interface) but no
     <UnitDefinitions>, no ``min``/``max``, Outputs without dependencies, a random
     instantiationToken, a time stamp, and sets canHandleVariableCommunicationStepSize from an
-    unrelated option. Variables are the interface's scalars followed by ``time``.
+    unrelated option. Variables are :func:`~sasa.fmi.interface.fmi3_variables` (the indexed
+    groups as arrays with a <Dimension>) followed by ``time``.
     """
     root = ET.fromstring(xml)
     root.attrib.pop("generationDateAndTime", None)
@@ -233,14 +234,19 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
     mv = root.find("ModelVariables")
     svs = list(mv)
     names = [sv.get("name") for sv in svs]
-    if names != [v.name for v in iface] + ["time"]:
+    vars3 = fmi3_variables(iface)
+    if names != [v.name for v in vars3] + ["time"]:
         raise RuntimeError(f"{iface.model_name}: FMI 3 modelDescription variables differ from the "
                            "interface")
     used_units = []
-    for sv, spec in zip(svs, iface):
+    for sv, v3 in zip(svs, vars3):
+        spec = v3.spec
         if sv.tag != _FMI3_TAGS[spec.type]:
             raise RuntimeError(f"{spec.name}: expected <{_FMI3_TAGS[spec.type]}>, got <{sv.tag}>")
-        sv.set("description", spec.description)
+        dims = [d.get("start") for d in sv.findall("Dimension")]
+        if dims != ([str(len(v3.positions))] if v3.is_array else []):
+            raise RuntimeError(f"{v3.name}: expected dimensions {len(v3.positions)}, got {dims}")
+        sv.set("description", v3.description)
         if spec.unit is not None:
             sv.set("unit", spec.unit)
             if spec.unit not in used_units:
@@ -249,7 +255,8 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
             for k, val in spec.range.xml_min_max().items():
                 sv.set(k, val)
         if spec.type == "Boolean" and "start" in sv.attrib:
-            sv.set("start", "true" if sv.get("start") in ("True", "true", "1") else "false")
+            sv.set("start", " ".join("true" if x in ("True", "true", "1") else "false"
+                                     for x in sv.get("start").split()))
 
     svs[-1].set("unit", "s")   # the independent variable
     if "s" not in used_units:
@@ -267,13 +274,15 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
     ms = root.find("ModelStructure")
     root.remove(ms)
     ms = ET.SubElement(root, "ModelStructure")
-    vr = {spec.name: k for k, spec in enumerate(iface)}
-    outputs = [spec for spec in iface if spec.causality == "output"]
-    for spec in outputs:
-        ET.SubElement(ms, "Output", {"valueReference": str(vr[spec.name]),
-                                     "dependencies": " ".join(str(vr[d]) for d in spec.depends_on)})
-    for spec in outputs:
-        ET.SubElement(ms, "InitialUnknown", {"valueReference": str(vr[spec.name])})
+    # value reference of the FMI 3 variable holding each interface element (an array as a whole)
+    vr = {iface.variables[p].name: k for k, v3 in enumerate(vars3) for p in v3.positions}
+    outputs = [(k, v3) for k, v3 in enumerate(vars3) if v3.spec.causality == "output"]
+    for k, v3 in outputs:
+        deps = list(dict.fromkeys(vr[d] for d in v3.spec.depends_on))
+        ET.SubElement(ms, "Output", {"valueReference": str(k),
+                                     "dependencies": " ".join(str(d) for d in deps)})
+    for k, _ in outputs:
+        ET.SubElement(ms, "InitialUnknown", {"valueReference": str(k)})
     for el in root.iter():
         el.text = None
         el.tail = None

@@ -15,6 +15,7 @@ M (markers). Names are part of the product (issue 3) and must not change.
 """
 from __future__ import annotations
 
+import re
 import math
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
@@ -477,3 +478,54 @@ INTERFACES: dict[str, Callable[..., Interface]] = {
     "SasaMarkers": markers_interface,
     "SasaVoltage": voltage_interface,
 }
+
+
+# --------------------------------------------------------------------------------------------
+# FMI 3.0 layout: the indexed groups as arrays
+
+@dataclass(frozen=True)
+class Fmi3Variable:
+    """One FMI 3.0 variable of an interface: a scalar VarSpec, or an array over the members of
+    an indexed group (``eta`` over ``eta[1]``..``eta[N]``, a <Dimension start="N"/>)."""
+
+    name: str
+    positions: tuple[int, ...]   # interface positions (FMI 2.0 value references) of the elements
+    is_array: bool
+    spec: VarSpec                # the first element (type, causality, variability, unit, range)
+    description: str
+
+
+_FIRST_INDEX = re.compile(r"(?<![\w.\[])1(?![\w.\]])")
+
+
+def fmi3_variables(iface: Interface) -> list[Fmi3Variable]:
+    """The FMI 3.0 variable list of ``iface``, in interface order: each indexed group (members
+    ``name[1]``..``name[n]``, contiguous and in index order) becomes one array ``name`` of
+    dimension n, every other VarSpec a scalar of the same name. The FMI 3.0 value reference of
+    an entry is its position in this list."""
+    out: list[Fmi3Variable] = []
+    k = 0
+    specs = iface.variables
+    while k < len(specs):
+        spec = specs[k]
+        if spec.index is None:
+            out.append(Fmi3Variable(spec.name, (k,), False, spec, spec.description))
+            k += 1
+            continue
+        j = k
+        while j < len(specs) and specs[j].group == spec.group and specs[j].index is not None:
+            j += 1
+        members = specs[k:j]
+        if [m.index for m in members] != list(range(len(members))) or any(
+                (m.type, m.causality, m.variability, m.unit, m.range, m.depends_on)
+                != (spec.type, spec.causality, spec.variability, spec.unit, spec.range,
+                    spec.depends_on) for m in members):
+            raise ValueError(f"{iface.model_name}: group {spec.group!r} is not a uniform array "
+                             f"{spec.group}[1..n]")
+        desc = _FIRST_INDEX.sub("i", spec.description.replace("[1]", "[i]"), count=1)
+        out.append(Fmi3Variable(spec.group, tuple(range(k, j)), True, spec, desc))
+        k = j
+    groups = [v.name for v in out]
+    if len(set(groups)) != len(groups):
+        raise ValueError(f"{iface.model_name}: an indexed group is not contiguous")
+    return out

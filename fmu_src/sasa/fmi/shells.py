@@ -166,8 +166,12 @@ class ShellLogic:
         self._dirty = False          # feedthrough outputs stale
         self._time = 0.0
         self._built_params: tuple | None = None
+        self._register_interface()
+
+    def _register_interface(self) -> None:
+        """Register one pythonfmu variable per VarSpec (value reference = its position)."""
         values = self._values
-        for vr, spec in enumerate(iface):
+        for vr, spec in enumerate(self.iface):
             var = self._make_variable(spec, getter=(lambda i=vr: values[i]),
                                       setter=(lambda x, i=vr: values.__setitem__(i, x)))
             self.register_variable(var, nested=False)

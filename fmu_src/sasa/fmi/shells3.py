@@ -3,14 +3,16 @@
 The same shell logic as the FMI 2.0 shells (:mod:`sasa.fmi.shells`: :class:`ShellLogic` and the
 per-component ``*Logic`` mixins) on pythonfmu3's ``Fmi3Slave``; only the backend differs:
 
-* variables are registered from the same interface description (:mod:`sasa.fmi.interface`):
-  Real -> Float64, Integer -> Int32, Boolean -> Boolean, one **scalar** per VarSpec with the
-  same name (``eta[1]``...) and the same value reference (its position in the list), so a
-  scenario or master addresses FMI 2.0 and FMI 3.0 FMUs alike;
-* FMI 3.0 requires an independent variable: ``time`` is registered last (value reference
-  ``len(interface)``), so the interface's value references stay unchanged;
-* getters/setters are pythonfmu3's ``get_float64``/``set_float64``/``get_int32``/... mapped to
-  the shared ones; ``setup_experiment(start_time)`` is called by pythonfmu3's
+* variables are registered from the same interface description (:mod:`sasa.fmi.interface`,
+  :func:`~sasa.fmi.interface.fmi3_variables`): Real -> Float64, Integer -> Int32, Boolean ->
+  Boolean; each indexed group (``eta[1]``..``eta[N]``) is **one array** ``eta`` with
+  ``<Dimension start="N"/>``, every other VarSpec a scalar of the same name; the FMI 3.0 value
+  reference is the position in that list (a master addresses elements by name ``eta[1]``
+  through :mod:`sasa.cosim.fmi3`, which maps them onto (array, index));
+* FMI 3.0 requires an independent variable: ``time`` is registered last;
+* getters/setters are pythonfmu3's ``get_float64``/``set_float64``/``get_int32``/
+  ``get_boolean``/... over the flattened elements (row-major, as FMI 3.0 transfers arrays),
+  mapped to the shared ones on interface positions; ``setup_experiment(start_time)`` is called by pythonfmu3's
   fmi3EnterInitializationMode; ``do_step`` returning False becomes fmi3Discard;
 * FMU state (fmi3GetFMUState / fmi3SerializeFMUState) is the shared state capture.
 
@@ -21,8 +23,9 @@ from __future__ import annotations
 
 from pythonfmu3.enums import Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variability
 from pythonfmu3.fmi3slave import Fmi3Slave
-from pythonfmu3.variables import Boolean, Float64, Int32
+from pythonfmu3.variables import Boolean, Dimension, Float64, Int32
 
+from .interface import fmi3_variables
 from .shells import (ControllerLogic, MarkersLogic, PlantLogic, ReferenceLogic, ShellLogic,
                      VoltageLogic)
 
@@ -38,46 +41,75 @@ class SasaShell3(ShellLogic, Fmi3Slave):
     _LOG_ERROR = Fmi3Status.error
     _LOG_WARNING = Fmi3Status.warning
 
-    def __init__(self, **kwargs):
-        super().__init__(**kwargs)
-        self._n_iface = len(self.iface)
+    def _register_interface(self) -> None:
+        self._vars3 = fmi3_variables(self.iface)
+        self._pos3 = [list(v.positions) for v in self._vars3]
+        for v in self._vars3:
+            self.register_variable(self._make_variable3(v), nested=False)
+        self._time_vr = len(self._vars3)
         self.register_variable(Float64("time", causality=Fmi3Causality.independent,
                                        variability=Fmi3Variability.continuous,
                                        description="simulation time [s]",
                                        getter=lambda: self._time), nested=False)
 
-    def _make_variable(self, spec, getter, setter):
+    def _make_variable3(self, v):
+        spec = v.spec
         kwargs = dict(causality=_CAUSALITY3[spec.causality],
                       variability=_VARIABILITY3[spec.variability],
                       initial=_INITIAL3[spec.initial] if spec.initial else None,
-                      description=spec.description, getter=getter, setter=setter)
+                      description=v.description, getter=_no_access, setter=_no_access)
+        if v.is_array:
+            kwargs["dimensions"] = [Dimension(start=str(len(v.positions)))]
         if spec.type == "Real":
             kwargs["unit"] = spec.unit
-        return _TYPES3[spec.type](spec.name, **kwargs)
+        return _TYPES3[spec.type](v.name, **kwargs)
 
-    # pythonfmu3 getters/setters -> the shared ones (value reference = interface position)
+    def _positions(self, vrs):
+        """FMI 3.0 value references -> interface positions of their elements (row-major)."""
+        pos = self._pos3
+        if len(vrs) == 1:
+            return pos[vrs[0]]
+        out = []
+        for i in vrs:
+            out.extend(pos[i])
+        return out
+
+    # pythonfmu3 getters/setters -> the shared ones (on interface positions)
     def get_float64(self, vrs):
-        n = self._n_iface
-        if any(i >= n for i in vrs):
-            return [self._time if i >= n else self.get_real([i])[0] for i in vrs]
-        return self.get_real(vrs)
+        t = self._time_vr
+        if t in vrs:
+            out = []
+            for i in vrs:
+                out.extend([self._time] if i == t else self.get_real(self._pos3[i]))
+            return out
+        return self.get_real(self._positions(vrs))
 
     def get_int32(self, vrs):
-        return self.get_integer(vrs)
+        return self.get_integer(self._positions(vrs))
+
+    def get_boolean(self, vrs):
+        return ShellLogic.get_boolean(self, self._positions(vrs))
 
     def set_float64(self, vrs, values):
-        n = self._n_iface
-        if any(i >= n for i in vrs):   # time (independent) cannot be set
+        t = self._time_vr
+        if t in vrs:   # time (independent) cannot be set
             self.log(f"{self.COMPONENT} '{self.instance_name}': time cannot be set; value ignored",
                      self._LOG_WARNING)
-            kept = [(i, x) for i, x in zip(vrs, values) if i < n]
-            vrs, values = [i for i, _ in kept], [x for _, x in kept]
-        self.set_real(vrs, values)
+            k = vrs.index(t)
+            off = sum(len(self._pos3[i]) for i in vrs[:k])
+            vrs = list(vrs[:k]) + list(vrs[k + 1:])
+            values = list(values[:off]) + list(values[off + 1:])
+        self.set_real(self._positions(vrs), values)
 
     def set_int32(self, vrs, values):
-        self.set_integer(vrs, values)
+        self.set_integer(self._positions(vrs), values)
 
-    # get_boolean / set_boolean: the shared ones carry the FMI 3 names already
+    def set_boolean(self, vrs, values):
+        ShellLogic.set_boolean(self, self._positions(vrs), values)
+
+
+def _no_access(*_):  # pragma: no cover - get/set go through get_float64/set_float64/...
+    raise RuntimeError("sasa FMI 3 variables are accessed through get_float64/set_float64")
 
 
 class ReferenceShell3(ReferenceLogic, SasaShell3):
