@@ -137,6 +137,29 @@ def _interface(component: str, dims: dict) -> Interface:
 
 
 # --------------------------------------------------------------------------------------------
+def _unit_definitions(units) -> ET.Element:
+    """<UnitDefinitions> with the SI base-unit exponents of each unit name (sorted)."""
+    ud = ET.Element("UnitDefinitions")
+    for name in sorted(units):
+        u = ET.SubElement(ud, "Unit", {"name": name})
+        ET.SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
+    return ud
+
+
+def _xml_booleans(start: str) -> str:
+    """pythonfmu's Python-style Boolean start value(s) ("True", "1", ...) as XML "true"/"false"."""
+    return " ".join("true" if x in ("True", "true", "1") else "false" for x in start.split())
+
+
+def _serialise(root: ET.Element) -> bytes:
+    """The model description as indented UTF-8 XML (whitespace of the input dropped)."""
+    for el in root.iter():
+        el.text = None
+        el.tail = None
+    text = ET.tostring(root, encoding="unicode")
+    return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
+
+
 def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None = None) -> bytes:
     """Add units, UnitDefinitions, ranges, ModelStructure and capability flags to pythonfmu's XML."""
     root = ET.fromstring(xml)
@@ -167,7 +190,7 @@ def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None
             for k, val in spec.range.xml_min_max().items():
                 tnode.set(k, val)
         if spec.type == "Boolean" and "start" in tnode.attrib:
-            tnode.set("start", "true" if tnode.get("start") in ("True", "true", "1") else "false")
+            tnode.set("start", _xml_booleans(tnode.get("start")))
         # attribute order: name, valueReference, description, causality, variability, initial
         items = dict(sv.attrib)
         sv.attrib.clear()
@@ -180,12 +203,7 @@ def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None
     # UnitDefinitions right after CoSimulation (schema order)
     for old in root.findall("UnitDefinitions"):
         root.remove(old)
-    ud = ET.Element("UnitDefinitions")
-    for name in sorted(used_units):
-        u = ET.SubElement(ud, "Unit", {"name": name})
-        ET.SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
-    children = list(root)
-    root.insert(children.index(cs) + 1, ud)
+    root.insert(list(root).index(cs) + 1, _unit_definitions(used_units))
 
     # ModelStructure: outputs with direct dependencies, and the initial unknowns
     ms = root.find("ModelStructure")
@@ -201,12 +219,7 @@ def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None
         iu = ET.SubElement(ms, "InitialUnknowns")
         for spec in outputs:   # all outputs are initial="calculated"; depend on all knowns
             ET.SubElement(iu, "Unknown", {"index": str(index[spec.name])})
-    for el in root.iter():
-        el.text = None
-        el.tail = None
-    text = ET.tostring(root, encoding="unicode")
-    pretty = minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
-    return pretty
+    return _serialise(root)
 
 
 _FMI3_TAGS = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
@@ -255,8 +268,7 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
             for k, val in spec.range.xml_min_max().items():
                 sv.set(k, val)
         if spec.type == "Boolean" and "start" in sv.attrib:
-            sv.set("start", " ".join("true" if x in ("True", "true", "1") else "false"
-                                     for x in sv.get("start").split()))
+            sv.set("start", _xml_booleans(sv.get("start")))
 
     svs[-1].set("unit", "s")   # the independent variable
     if "s" not in used_units:
@@ -264,11 +276,7 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
     for old in root.findall("UnitDefinitions"):
         root.remove(old)
     if used_units:
-        ud = ET.Element("UnitDefinitions")
-        for name in sorted(used_units):
-            u = ET.SubElement(ud, "Unit", {"name": name})
-            ET.SubElement(u, "BaseUnit", {k: str(e) for k, e in UNITS[name].items()})
-        root.insert(list(root).index(cs) + 1, ud)
+        root.insert(list(root).index(cs) + 1, _unit_definitions(used_units))
 
     # ModelStructure: Outputs with their direct dependencies (value references), InitialUnknowns
     ms = root.find("ModelStructure")
@@ -283,11 +291,7 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
                                      "dependencies": " ".join(str(d) for d in deps)})
     for k, _ in outputs:
         ET.SubElement(ms, "InitialUnknown", {"valueReference": str(k)})
-    for el in root.iter():
-        el.text = None
-        el.tail = None
-    text = ET.tostring(root, encoding="unicode")
-    return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
+    return _serialise(root)
 
 
 def _rewrite_zip(src: Path, dst_tmp: Path, iface: Interface,
