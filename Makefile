@@ -15,6 +15,7 @@ $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --upgrade pip >/dev/null
 	$(PY) -m pip install -e '.[test,interop,distributed,fmi3]'
+	$(PY) -m sasa.stepper_kernel
 	touch $@
 
 ## setup: create .venv and install sasa with its dependencies

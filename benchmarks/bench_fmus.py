@@ -97,6 +97,10 @@ def main(argv=None) -> int:
     print(f"# {time.strftime('%Y-%m-%d')}  {platform.node()}  {platform.processor() or platform.machine()}"
           f"  python {platform.python_version()}  OPENBLAS_NUM_THREADS="
           f"{os.environ.get('OPENBLAS_NUM_THREADS', 'unset')}  FMUs: N=4 n=2 M=6")
+    import zipfile
+    with zipfile.ZipFile(Path(fmu_dir) / "SasaPlant.fmu") as z:
+        kernel = any("_stepper_kernel-" in n for n in z.namelist())
+    print(f"# plant substeps: {'compiled kernel (sasa.stepper_kernel)' if kernel else 'numpy'}")
     print(f"{'FMU':<16}{'h [s]':>8}{'doStep [us]':>14}{'set+doStep+get [us]':>22}")
     for name in ("SasaPlant", "SasaController", "SasaReference"):
         for h in (1e-4, 1e-2):

@@ -62,9 +62,10 @@ def generalized_force(model: StructuralModel, V: np.ndarray) -> np.ndarray:
 
 def angular_momentum(model: StructuralModel, y: np.ndarray) -> float:
     """z1 = m11 theta_dot + 2 C eta_dot, total angular momentum [kg m^2/s] (Eq. 30)."""
-    _, eta, thd, etad = split_state(y, model.n)
-    m11 = model.J0 + 2.0 * eta @ (model.A - model.B) @ eta
-    return float(m11 * thd + 2.0 * model.C @ etad)
+    n = model.n
+    eta = y[1:n + 1]
+    m11 = model.J0 + 2.0 * (eta @ model.S @ eta)
+    return float(m11 * y[n + 1] + 2.0 * (model.C @ y[n + 2:]))
 
 
 def energy(model: StructuralModel, y: np.ndarray) -> float:

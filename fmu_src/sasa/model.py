@@ -8,6 +8,7 @@ and their modes). :class:`StructuralModel` holds those matrices; :mod:`sasa.dyna
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Callable
 
 import numpy as np
@@ -55,6 +56,11 @@ class StructuralModel:
     kind: str = "galerkin"
     clamped: bool = False
     info: dict = field(default_factory=dict)
+
+    @cached_property
+    def S(self) -> np.ndarray:
+        """A - B: how the deflection changes the bus inertia, m11 = J0 + 2 eta^T S eta (Eq. 56)."""
+        return self.A - self.B
 
     @property
     def n(self) -> int:

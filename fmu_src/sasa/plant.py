@@ -12,7 +12,7 @@ from typing import Sequence
 import numpy as np
 
 from .beam import outer_fibre_distance
-from .dynamics import angular_momentum, split_state
+from .dynamics import angular_momentum
 from .galerkin import comparison_functions, galerkin_model, piecewise_gauss
 from .model import StructuralModel
 from .params import ParameterError, SasaParams, validate_n_functions
@@ -86,6 +86,7 @@ class Plant:
         self.marker_map = self.model.deflection_basis(pos) if len(pos) else np.zeros((0, n))
         self.tip_map = self.model.tip_map()
         self.root_strain_map = outer_fibre_distance(params, 0.0) * self.model.curvature_basis(np.array([0.0]))[0]
+        self.output_matrix = self._output_matrix()
         self.y = np.zeros(2 * n + 2)
         self.t = 0.0
 
@@ -111,17 +112,42 @@ class Plant:
         self.y = self.stepper.step(self.y, V, h)
         self.t += h
 
+    OUTPUT_ORDER = ("theta", "theta_dot", "eta", "eta_dot", "tip_deflection", "marker_deflection",
+                    "root_strain")
+    """The linear outputs in the order of :meth:`output_vector` (then ``angular_momentum``)."""
+
+    def _output_matrix(self) -> np.ndarray:
+        """Rows mapping the state y to the linear outputs, in OUTPUT_ORDER."""
+        n, N = self.model.n, self.N
+        rows = np.zeros((2 + 2 * N + 1 + len(self.marker_positions) + 1, 2 * n + 2))
+        rows[0, 0] = rows[1, n + 1] = 1.0
+        rows[2:2 + N, 1:n + 1] = self.to_galerkin
+        rows[2 + N:2 + 2 * N, n + 2:] = self.to_galerkin
+        k = 2 + 2 * N
+        rows[k, 1:n + 1] = self.tip_map
+        rows[k + 1:k + 1 + len(self.marker_positions), 1:n + 1] = self.marker_map
+        rows[-1, 1:n + 1] = self.root_strain_map
+        return rows
+
+    def output_vector(self) -> np.ndarray:
+        """All outputs as one vector: OUTPUT_ORDER flattened, then angular_momentum (Eq. 30)."""
+        out = np.empty(self.output_matrix.shape[0] + 1)
+        out[:-1] = self.output_matrix @ self.y
+        out[-1] = angular_momentum(self.model, self.y)
+        return out
+
     def outputs(self) -> dict:
         """theta [rad], theta_dot [rad/s], eta, eta_dot [m, m/s] (Galerkin), tip_deflection [m],
-        marker_deflection [m], root_strain [1], angular_momentum [kg m^2/s]."""
-        th, q, thd, qd = split_state(self.y, self.model.n)
+        marker_deflection [m], root_strain [1], angular_momentum [kg m^2/s] (from output_vector)."""
+        v = self.output_vector()
+        N, M = self.N, len(self.marker_positions)
         return {
-            "theta": float(th), "theta_dot": float(thd),
-            "eta": self.to_galerkin @ q, "eta_dot": self.to_galerkin @ qd,
-            "tip_deflection": float(self.tip_map @ q),
-            "marker_deflection": self.marker_map @ q,
-            "root_strain": float(self.root_strain_map @ q),
-            "angular_momentum": angular_momentum(self.model, self.y),
+            "theta": float(v[0]), "theta_dot": float(v[1]),
+            "eta": v[2:2 + N], "eta_dot": v[2 + N:2 + 2 * N],
+            "tip_deflection": float(v[2 + 2 * N]),
+            "marker_deflection": v[3 + 2 * N:3 + 2 * N + M],
+            "root_strain": float(v[3 + 2 * N + M]),
+            "angular_momentum": float(v[-1]),
         }
 
     def get_state(self) -> np.ndarray:

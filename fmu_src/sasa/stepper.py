@@ -9,14 +9,19 @@ nonlinear remainder carries a (fourth-order) truncation error.
 
 Cox & Matthews (2002) ETDRK4 in the phi-function form of Hochbruck & Ostermann (2005); the
 phi-functions phi_k(hL) come from one augmented matrix exponential (Sidje 1998), cached per h.
+
+The substep loop runs in compiled code when :mod:`sasa.stepper_kernel` is available (the same
+operations in C, about 20 times faster); this numpy code is the reference and the fallback.
 """
 from __future__ import annotations
 
+import ctypes
 import math
 
 import numpy as np
 from scipy.linalg import expm
 
+from . import stepper_kernel
 from .dynamics import EquationsOfMotion, linearised
 from .model import StructuralModel
 
@@ -32,10 +37,17 @@ def phi_functions(Z: np.ndarray, k_max: int = 3) -> list[np.ndarray]:
     return [ex[:m, k * m:(k + 1) * m] for k in range(k_max + 1)]
 
 
+def _ptr(a: np.ndarray):
+    """ctypes double* to a C-contiguous float64 array (the caller keeps the array alive)."""
+    assert a.dtype == np.float64 and a.flags.c_contiguous
+    return a.ctypes.data_as(ctypes.POINTER(ctypes.c_double))
+
+
 class _StepCoefficients:
     """Matrices of one ETDRK4 step of size h (and of the ETD2RK step used for short substeps)."""
 
     def __init__(self, L: np.ndarray, h: float):
+        self.kernel_ref = None   # ctypes view for the compiled kernel (PlantStepper sets it)
         e2, p1h, _, _ = phi_functions(0.5 * h * L)
         e, p1, p2, p3 = phi_functions(h * L)
         self.P1 = h * p1
@@ -46,6 +58,8 @@ class _StepCoefficients:
         self.F1 = h * (p1 - 3 * p2 + 4 * p3)
         self.F2 = h * 2 * (p2 - 2 * p3)
         self.F3 = h * (4 * p3 - p2)
+        for k in ("P1", "P2", "E2", "Q2", "E", "F1", "F2", "F3"):   # row-major for the kernel
+            setattr(self, k, np.ascontiguousarray(getattr(self, k)))
 
 
 class PlantStepper:
@@ -56,9 +70,13 @@ class PlantStepper:
     (tiny) error of the nonlinear remainder. Substeps up to ``etd2_below`` [s] use the two-stage
     ETD2RK (Cox & Matthews 2002), whose error there is far below that of the 1 ms ETDRK4 steps;
     longer ones use ETDRK4.
+
+    ``use_kernel``: True requires the compiled kernel, False forces numpy, None (default) uses the
+    kernel when it can be loaded.
     """
 
-    def __init__(self, model: StructuralModel, max_substep: float = 2e-3, etd2_below: float = 1e-4):
+    def __init__(self, model: StructuralModel, max_substep: float = 2e-3, etd2_below: float = 1e-4,
+                 use_kernel: bool | None = None):
         if not (max_substep > 0 and math.isfinite(max_substep)):
             raise ValueError(f"max_substep = {max_substep!r}: allowed a finite value > 0")
         self.model = model
@@ -80,6 +98,34 @@ class PlantStepper:
         self._coef: dict[float, _StepCoefficients] = {}
         self._n = n
         self._prepare_nonlinear()
+        self._kernel = None
+        if use_kernel is not False:
+            lib = stepper_kernel.load()
+            if lib is None and use_kernel:
+                raise RuntimeError("the compiled plant kernel is not available (no C compiler?)")
+            if lib is not None:
+                self._prepare_kernel(lib)
+
+    @property
+    def uses_kernel(self) -> bool:
+        """True if the substeps run in the compiled kernel."""
+        return self._kernel is not None
+
+    def _prepare_kernel(self, lib) -> None:
+        """Contiguous copies of the constants of g, in the layout of ``sasa_plant_terms``."""
+        eom, n = self.eom, self._n
+        G = np.zeros((n + 1, eom.G.shape[1]))
+        G[1:] = eom.G
+        keep = {"S": eom.S, "Minv_t": self._Minv_t, "Minv_e": self._Minv_e, "w": eom.w,
+                "lin_row": self._lin_row, "Bacc": eom.M0inv @ G, "bw": eom.w @ G}
+        self._kernel_arrays = {k: np.ascontiguousarray(v, dtype=float) for k, v in keep.items()}
+        terms = stepper_kernel.PlantTerms(n=n, p=G.shape[1], clamped=int(self.model.clamped),
+                                          **{k: _ptr(v) for k, v in self._kernel_arrays.items()})
+        self._kernel_terms = terms
+        self._kernel_terms_ref = ctypes.byref(terms)
+        self._ybuf = np.zeros(2 * n + 2)
+        self._Vbuf = np.zeros(G.shape[1])
+        self._kernel = lib.sasa_plant_substeps
 
     def _prepare_nonlinear(self) -> None:
         """Constants of g: with f = f_lin + df, the accelerations are M(eta)^-1 f and L holds M0^-1 f_lin."""
@@ -124,6 +170,10 @@ class PlantStepper:
             if len(self._coef) > 64:
                 self._coef.clear()
             c = self._coef[h] = _StepCoefficients(self.L, h)
+            if self._kernel is not None:
+                mats = stepper_kernel.StepMatrices(**{k: _ptr(getattr(c, k)) for k in
+                                                      ("E", "E2", "Q2", "F1", "F2", "F3", "P1", "P2")})
+                c.kernel_ref = (mats, ctypes.byref(mats))
         return c
 
     def step(self, y: np.ndarray, V: np.ndarray, h: float) -> np.ndarray:
@@ -132,6 +182,14 @@ class PlantStepper:
             return np.array(y, dtype=float)
         k = max(1, math.ceil(h / self.max_substep - 1e-9))
         c = self.coefficients(h / k)
+        if self._kernel is not None:
+            yb, Vb = self._ybuf, self._Vbuf
+            yb[:] = y
+            Vb[:] = V
+            if self._kernel(self._kernel_terms_ref, c.kernel_ref[1], k, h / k <= self.etd2_below,
+                            Vb.ctypes.data, yb.ctypes.data):
+                raise FloatingPointError(f"the plant state became non-finite within a {h} s step")
+            return yb.copy()
         V = np.asarray(V, dtype=float)
         GV = np.zeros(self._n + 1)
         GV[1:] = self.eom.G @ V

@@ -48,8 +48,10 @@ _GUID_NAMESPACE = uuid.UUID("6f1c2a7e-5a5a-4c1e-9d2b-5a5a0c0ffee0")
 
 
 def _package_files() -> list[Path]:
+    """The package's sources embedded in an FMU: every .py and .c file (the C sources name
+    their compiled libraries by hash, see :mod:`sasa.stepper_kernel`)."""
     files = []
-    for f in sorted(PACKAGE_DIR.rglob("*.py")):
+    for f in sorted([*PACKAGE_DIR.rglob("*.py"), *PACKAGE_DIR.rglob("*.c")]):
         rel = f.relative_to(PACKAGE_DIR)
         if any(part in EXCLUDED for part in rel.parts):
             continue
@@ -88,7 +90,20 @@ def _stage_package(stage: Path, name: str) -> Path:
         dst = root / f.relative_to(PACKAGE_DIR)
         dst.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(f, dst)
+    _stage_kernel(root)
     return root
+
+
+def _stage_kernel(root: Path) -> None:
+    """Put the compiled plant kernel into the staged package (compiled now if missing)."""
+    from .. import stepper_kernel
+    try:
+        lib = stepper_kernel.find_library() or stepper_kernel.compile_kernel()
+    except RuntimeError as e:
+        print(f"sasa build: warning: {e}; the plant FMU will step in numpy (slower)",
+              file=sys.stderr)
+        return
+    shutil.copyfile(lib, root / lib.name)
 
 
 def _script(component: str, pkg: str, dims: dict, fmi_version: int = 2) -> str:

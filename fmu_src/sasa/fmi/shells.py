@@ -504,22 +504,29 @@ class PlantLogic(ShellLogic):
                          self.group("eta_0"), self.group("eta_dot_0"))
         iface = self.iface
         self._V_slice = iface.group_slice("V")
-        self._out_vr = {k: iface.by_name[k] for k in
-                        ("theta", "theta_dot", "tip_deflection", "root_strain", "angular_momentum")}
-        self._out_sl = {k: iface.group_slice(k) for k in ("eta", "eta_dot", "marker_deflection")}
+        # the outputs, in Plant.output_vector's order, as value references
+        order = [iface.by_name[k] if k in iface.by_name else None
+                 for k in (*self.plant.OUTPUT_ORDER, "angular_momentum")]
+        vrs: list[int] = []
+        for k, vr in zip((*self.plant.OUTPUT_ORDER, "angular_momentum"), order):
+            sl = iface.group_slice(k) if vr is None else slice(vr, vr + 1)
+            vrs.extend(range(sl.start, sl.stop))
+        contiguous = vrs == list(range(vrs[0], vrs[0] + len(vrs)))
+        self._out_block = slice(vrs[0], vrs[0] + len(vrs)) if contiguous else None
+        self._out_vrs = vrs
         self._publish()
 
     def _publish(self) -> None:
-        o = self.plant.outputs()
-        v = self._values
-        for k, vr in self._out_vr.items():
-            v[vr] = float(o[k])
-        for k, sl in self._out_sl.items():
-            v[sl] = np.asarray(o[k], dtype=float).tolist()
+        out = self.plant.output_vector().tolist()
+        if self._out_block is not None:
+            self._values[self._out_block] = out
+        else:
+            v = self._values
+            for vr, x in zip(self._out_vrs, out):
+                v[vr] = x
 
     def _step(self, t: float, h: float) -> None:
-        V = np.array(self._values[self._V_slice], dtype=float)
-        self.plant.do_step(V, h)
+        self.plant.do_step(self._values[self._V_slice], h)
         self._publish()
 
     def _hidden_get(self) -> dict:

@@ -1,0 +1,143 @@
+/* Compiled inner loop of sasa.stepper.PlantStepper.step: the same ETDRK4 / ETD2RK substeps of the
+ * plant's equations of motion (paper Eqs. 56-58), line for line, without Python's per-operation
+ * cost. The numpy code in stepper.py is the reference and the fallback; tests/test_stepper_kernel.py
+ * checks that both agree to round-off.
+ *
+ * State y = [theta, eta (n), theta_dot, eta_dot (n)], m = 2n + 2. All matrices are row-major.
+ * Only the lower half of g (the accelerations) is non-zero, so only the last n + 1 columns of the
+ * step matrices are used.
+ */
+#include <math.h>
+#include <string.h>
+
+typedef struct {
+    int n;                 /* number of beam coordinates */
+    int p;                 /* number of patch voltages */
+    int clamped;           /* 1: theta held (bus acceleration zero) */
+    const double *S;       /* n x n, A - B */
+    const double *Minv_t;  /* n + 1, M0^-1 e1 */
+    const double *Minv_e;  /* (n + 1) x n, M0^-1 on beam forces */
+    const double *w;       /* n + 1, M0^-1 e1 (Sherman-Morrison vector) */
+    const double *lin_row; /* m, w . f_lin as a row over y */
+    const double *Bacc;    /* (n + 1) x p, M0^-1 [0; G]: acceleration per volt */
+    const double *bw;      /* p, w . [0; G] */
+} sasa_plant_terms;
+
+typedef struct {
+    const double *E, *E2, *Q2, *F1, *F2, *F3;  /* ETDRK4 (m x m) */
+    const double *P1, *P2;                     /* ETD2RK (m x m) */
+} sasa_step_matrices;
+
+/* acc = the lower half of g(y, V) (stepper.PlantStepper._nonlinear) */
+static void nonlinear(const sasa_plant_terms *t, const double *y, const double *GVacc, double wGV,
+                      double *acc, double *Se, double *dfe)
+{
+    const int n = t->n, n1 = n + 1;
+    const double *eta = y + 1, *etad = y + n + 2;
+    const double thd = y[n + 1];
+    double etadSe = 0.0, d = 0.0;
+    for (int i = 0; i < n; i++) {
+        double s = 0.0;
+        const double *row = t->S + (size_t)i * n;
+        for (int j = 0; j < n; j++) s += row[j] * eta[j];
+        Se[i] = s;
+    }
+    for (int i = 0; i < n; i++) etadSe += etad[i] * Se[i];
+    const double df0 = -4.0 * thd * etadSe;
+    const double c2 = 2.0 * thd * thd;
+    for (int i = 0; i < n; i++) dfe[i] = c2 * Se[i];
+    for (int i = 0; i < n1; i++) {
+        double s = 0.0;
+        const double *row = t->Minv_e + (size_t)i * n;
+        for (int j = 0; j < n; j++) s += row[j] * dfe[j];
+        acc[i] = GVacc[i] + t->Minv_t[i] * df0 + s;
+    }
+    if (!t->clamped) {
+        const int m = 2 * n + 2;
+        const double *w = t->w;
+        double a0 = wGV + w[0] * df0;
+        for (int i = 0; i < n; i++) d += eta[i] * Se[i];
+        d *= 2.0;
+        for (int i = 0; i < m; i++) a0 += t->lin_row[i] * y[i];
+        for (int i = 0; i < n; i++) a0 += w[i + 1] * dfe[i];
+        const double f = d * a0 / (1.0 + d * w[0]);
+        for (int i = 0; i < n1; i++) acc[i] -= w[i] * f;
+    } else {
+        acc[0] = 0.0;
+    }
+}
+
+/* out = A x (m x m), out may not alias x */
+static void matvec(const double *A, const double *x, double *out, int m)
+{
+    for (int i = 0; i < m; i++) {
+        double s = 0.0;
+        const double *row = A + (size_t)i * m;
+        for (int j = 0; j < m; j++) s += row[j] * x[j];
+        out[i] = s;
+    }
+}
+
+/* out += A[:, off:] a (the columns that meet the non-zero lower half of g) */
+static void matvec_lower_add(const double *A, const double *a, double *out, int m, int off)
+{
+    for (int i = 0; i < m; i++) {
+        double s = 0.0;
+        const double *row = A + (size_t)i * m + off;
+        for (int j = 0; j < m - off; j++) s += row[j] * a[j];
+        out[i] += s;
+    }
+}
+
+/* Advance y in place by k substeps with voltages V held; etd2 selects ETD2RK instead of ETDRK4.
+ * Returns 0, or 1 if the result is not finite (y is then left unchanged). */
+int sasa_plant_substeps(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
+                        const double *V, double *y)
+{
+    const int n = t->n, n1 = n + 1, m = 2 * n + 2, p = t->p;
+    double GVacc[n1], u[m], a[m], b[m], cc[m], tmp[m];
+    double Nu[n1], Na[n1], Nb[n1], Nc[n1], Se[n > 0 ? n : 1], dfe[n > 0 ? n : 1];
+    double wGV = 0.0;
+    for (int i = 0; i < n1; i++) {
+        double s = 0.0;
+        for (int j = 0; j < p; j++) s += t->Bacc[(size_t)i * p + j] * V[j];
+        GVacc[i] = s;
+    }
+    if (t->clamped) GVacc[0] = 0.0;
+    for (int j = 0; j < p; j++) wGV += t->bw[j] * V[j];
+    memcpy(u, y, sizeof(double) * m);
+    for (int s = 0; s < k; s++) {
+        nonlinear(t, u, GVacc, wGV, Nu, Se, dfe);
+        if (etd2) {
+            matvec(c->E, u, a, m);
+            matvec_lower_add(c->P1, Nu, a, m, n1);
+            nonlinear(t, a, GVacc, wGV, Na, Se, dfe);
+            for (int i = 0; i < n1; i++) Na[i] -= Nu[i];
+            matvec_lower_add(c->P2, Na, a, m, n1);
+            memcpy(u, a, sizeof(double) * m);
+            continue;
+        }
+        double Eu[m];
+        matvec(c->E2, u, Eu, m);
+        memcpy(a, Eu, sizeof(double) * m);
+        matvec_lower_add(c->Q2, Nu, a, m, n1);
+        nonlinear(t, a, GVacc, wGV, Na, Se, dfe);
+        memcpy(b, Eu, sizeof(double) * m);
+        matvec_lower_add(c->Q2, Na, b, m, n1);
+        nonlinear(t, b, GVacc, wGV, Nb, Se, dfe);
+        matvec(c->E2, a, cc, m);
+        for (int i = 0; i < n1; i++) tmp[i] = 2.0 * Nb[i] - Nu[i];
+        matvec_lower_add(c->Q2, tmp, cc, m, n1);
+        nonlinear(t, cc, GVacc, wGV, Nc, Se, dfe);
+        matvec(c->E, u, a, m);
+        matvec_lower_add(c->F1, Nu, a, m, n1);
+        for (int i = 0; i < n1; i++) tmp[i] = Na[i] + Nb[i];
+        matvec_lower_add(c->F2, tmp, a, m, n1);
+        matvec_lower_add(c->F3, Nc, a, m, n1);
+        memcpy(u, a, sizeof(double) * m);
+    }
+    for (int i = 0; i < m; i++)
+        if (!isfinite(u[i])) return 1;
+    memcpy(y, u, sizeof(double) * m);
+    return 0;
+}

@@ -1,0 +1,130 @@
+"""The compiled inner loop of :class:`sasa.stepper.PlantStepper` (``stepper_kernel.c``) via ctypes.
+
+The C file repeats the stepper's ETDRK4 / ETD2RK substeps of Eqs. 56-58 line for line; the numpy
+code in :mod:`sasa.stepper` stays the reference and the fallback. The shared library is named
+after a hash of the C source (``_stepper_kernel-<hash>.so`` beside it), so a stale library is
+never loaded. :func:`load` finds it, or compiles it with the system C compiler (``cc``, or
+``$CC``) when it is missing and the package directory (or ``$SASA_CACHE_DIR``, default
+``~/.cache/sasa``) is writable; without a compiler it returns None and the stepper runs in numpy.
+``SASA_NO_KERNEL=1`` forces the numpy path. ``python -m sasa.stepper_kernel`` compiles it (the
+Makefile's setup does).
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+SOURCE = Path(__file__).with_name("stepper_kernel.c")
+CFLAGS = ("-O2", "-std=c99", "-shared", "-fPIC")
+
+_dbl = ctypes.POINTER(ctypes.c_double)
+
+
+class PlantTerms(ctypes.Structure):
+    """``sasa_plant_terms``: constants of the nonlinear remainder g (see the C source)."""
+    _fields_ = [("n", ctypes.c_int), ("p", ctypes.c_int), ("clamped", ctypes.c_int),
+                ("S", _dbl), ("Minv_t", _dbl), ("Minv_e", _dbl), ("w", _dbl), ("lin_row", _dbl),
+                ("Bacc", _dbl), ("bw", _dbl)]
+
+
+class StepMatrices(ctypes.Structure):
+    """``sasa_step_matrices``: the exponential-integrator matrices of one substep size."""
+    _fields_ = [(k, _dbl) for k in ("E", "E2", "Q2", "F1", "F2", "F3", "P1", "P2")]
+
+
+def library_name() -> str:
+    """File name of the compiled kernel for the current source."""
+    digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]
+    return f"_stepper_kernel-{digest}.so"
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("SASA_CACHE_DIR", Path.home() / ".cache" / "sasa"))
+
+
+def compile_kernel(dest_dir: Path | None = None) -> Path:
+    """Compile the kernel into dest_dir (default: beside the source) and return its path.
+
+    The compiler runs in the source directory on the bare file name, so the output does not
+    depend on where the package lives (byte-identical FMU rebuilds). Raises RuntimeError if no
+    compiler is found or the compilation fails.
+    """
+    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+    if not cc:
+        raise RuntimeError("no C compiler (cc, gcc or $CC) found to build the plant kernel")
+    dest_dir = Path(dest_dir) if dest_dir is not None else SOURCE.parent
+    dest_dir.mkdir(parents=True, exist_ok=True)
+    target = dest_dir / library_name()
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=dest_dir)
+    os.close(fd)
+    try:
+        proc = subprocess.run([cc, *CFLAGS, SOURCE.name, "-o", tmp, "-lm"], cwd=SOURCE.parent,
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling {SOURCE.name} failed:\n{proc.stderr}")
+        os.chmod(tmp, 0o755)
+        os.replace(tmp, target)        # atomic: concurrent compilers never see half a file
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target
+
+
+def find_library() -> Path | None:
+    """The compiled kernel for the current source, if one exists (beside the source or in the cache)."""
+    name = library_name()
+    for d in (SOURCE.parent, _cache_dir()):
+        if (d / name).is_file():
+            return d / name
+    return None
+
+
+_LIB: ctypes.CDLL | None = None
+_TRIED = False
+
+
+def load(compile_if_missing: bool = True) -> ctypes.CDLL | None:
+    """The kernel library (compiled on first use if needed), or None: numpy fallback."""
+    global _LIB, _TRIED
+    if _LIB is not None or (_TRIED and not compile_if_missing):
+        return _LIB
+    if os.environ.get("SASA_NO_KERNEL", "") not in ("", "0"):
+        return None
+    _TRIED = True
+    path = find_library()
+    if path is None and compile_if_missing:
+        for d in (SOURCE.parent, _cache_dir()):
+            try:
+                path = compile_kernel(d)
+                break
+            except (OSError, RuntimeError):
+                continue
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    fn = lib.sasa_plant_substeps
+    fn.argtypes = [ctypes.POINTER(PlantTerms), ctypes.POINTER(StepMatrices), ctypes.c_int,
+                   ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p]
+    fn.restype = ctypes.c_int
+    _LIB = lib
+    return lib
+
+
+def main(argv=None) -> int:
+    try:
+        path = find_library() or compile_kernel()
+    except RuntimeError as e:
+        print(f"sasa: plant kernel not built ({e}); the plant will step in numpy", file=sys.stderr)
+        return 0
+    print(f"plant kernel: {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

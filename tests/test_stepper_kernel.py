@@ -1,0 +1,75 @@
+"""The compiled plant kernel (sasa.stepper_kernel) against the numpy stepper it accelerates."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sasa import stepper_kernel
+from sasa.fem import fem_model, modal_truncation
+from sasa.galerkin import galerkin_model
+from sasa import params as P
+from sasa.stepper import PlantStepper
+
+
+def test_the_kernel_is_built_on_this_machine():
+    # the Makefile's setup compiles it; a machine without a C compiler falls back to numpy,
+    # but the project's own machines have one, so a missing kernel here is a build bug
+    assert stepper_kernel.load() is not None
+    assert stepper_kernel.find_library().name == stepper_kernel.library_name()
+
+
+MODELS = {
+    "galerkin4": lambda: galerkin_model(P.table1(), 4),
+    "galerkin4_clamped": lambda: galerkin_model(P.table1(), 4, clamped=True),
+    "galerkin6_friction": lambda: galerkin_model(P.table1(bearing_friction=1e-3), 6),
+    "fem_modal8_testbed": lambda: modal_truncation(fem_model(P.testbed(), 30), 8),
+}
+
+
+@pytest.mark.parametrize("name", MODELS)
+@pytest.mark.parametrize("h", [1e-2, 1e-3, 5e-5])   # ETDRK4 substeps, one ETDRK4 step, ETD2RK
+def test_kernel_agrees_with_numpy_to_round_off(name, h):
+    model = MODELS[name]()
+    fast = PlantStepper(model, max_substep=1e-3, use_kernel=True)
+    ref = PlantStepper(model, max_substep=1e-3, use_kernel=False)
+    assert fast.uses_kernel and not ref.uses_kernel
+    n = model.n
+    rng = np.random.default_rng(3)
+    y = np.zeros(2 * n + 2)
+    y[1:n + 1] = 2e-5 * rng.standard_normal(n)       # deflections large enough that the
+    y[n + 1] = 0.05                                   # nonlinear terms matter at round-off
+    y[n + 2:] = 1e-3 * rng.standard_normal(n)
+    a, b = y.copy(), y.copy()
+    steps = 200 if h < 1e-3 else 50
+    for k in range(steps):
+        V = np.array([150.0 * np.sin(0.37 * k), -80.0 * np.cos(0.21 * k)])[:model.n_patches]
+        a = fast.step(a, V, h)
+        b = ref.step(b, V, h)
+    scale = np.abs(b) + np.abs(b).max() * 1e-6
+    assert np.max(np.abs(a - b) / scale) < 1e-10
+    assert not np.array_equal(b, y)
+
+
+def test_the_nonlinear_terms_are_in_the_kernel():
+    # the same step without the remainder g (linear part only) differs: the kernel keeps g
+    model = galerkin_model(P.table1(), 4)
+    fast = PlantStepper(model, max_substep=1e-3, use_kernel=True)
+    y = np.zeros(10)
+    y[1], y[5], y[6] = 1e-4, 0.5, 1e-2
+    V = np.zeros(2)
+    c = fast.coefficients(1e-3)
+    linear = y.copy()
+    for _ in range(10):
+        linear = c.E @ linear
+    nonlinear = fast.step(y, V, 1e-2)
+    assert abs(nonlinear[0] - linear[0]) > 1e-9
+
+
+def test_a_non_finite_result_raises_and_leaves_the_input_unchanged():
+    model = galerkin_model(P.table1(), 4)
+    fast = PlantStepper(model, use_kernel=True)
+    y = np.zeros(10)
+    before = y.copy()
+    with pytest.raises(FloatingPointError, match="non-finite"):
+        fast.step(y, np.array([np.inf, 0.0]), 1e-3)
+    assert np.array_equal(y, before)
