@@ -73,3 +73,37 @@ def test_a_non_finite_result_raises_and_leaves_the_input_unchanged():
     with pytest.raises(FloatingPointError, match="non-finite"):
         fast.step(y, np.array([np.inf, 0.0]), 1e-3)
     assert np.array_equal(y, before)
+
+
+@pytest.mark.parametrize("use_kernel", [True, False])
+@pytest.mark.parametrize("h", [1e-2, 5e-5])
+def test_a_voltage_ramp_is_integrated_exactly_in_the_linear_regime(use_kernel, h):
+    # at rest and with small voltages the plant is linear: y(h) from the augmented exponential
+    # of [[A, B, 0], [0, 0, I], [0, 0, 0]] over (y, V, V_rate) is the exact first-order-hold answer
+    from scipy.linalg import expm
+    from sasa.dynamics import linearised
+    model = galerkin_model(P.table1(), 4)
+    stepper = PlantStepper(model, max_substep=1e-3, use_kernel=use_kernel)
+    A, B = linearised(model).state_space()
+    m, p = A.shape[0], B.shape[1]
+    big = np.zeros((m + 2 * p, m + 2 * p))
+    big[:m, :m], big[:m, m:m + p], big[m:m + p, m + p:] = A, B, np.eye(p)
+    V0, rate = np.array([1e-3, -2e-3]), np.array([0.3, 0.1])
+    exact = (expm(big * h) @ np.concatenate([np.zeros(m), V0, rate]))[:m]
+    got = stepper.step(np.zeros(m), V0, h, rate)
+    held = stepper.step(np.zeros(m), V0, h)
+    assert np.max(np.abs(got - exact)) <= 1e-9 * np.max(np.abs(exact))
+    assert np.max(np.abs(held - exact)) > 1e-3 * np.max(np.abs(exact))   # the ramp matters
+
+
+def test_kernel_and_numpy_agree_with_a_ramp():
+    model = galerkin_model(P.table1(), 4)
+    fast = PlantStepper(model, max_substep=1e-3, use_kernel=True)
+    ref = PlantStepper(model, max_substep=1e-3, use_kernel=False)
+    y = np.zeros(10)
+    y[1], y[5], y[6] = 2e-5, 0.05, 1e-3
+    a, b = y.copy(), y.copy()
+    for k in range(50):
+        V, rate = np.array([100.0 * np.sin(k), 20.0]), np.array([3e3 * np.cos(k), -1e3])
+        a, b = fast.step(a, V, 1e-2, rate), ref.step(b, V, 1e-2, rate)
+    assert np.max(np.abs(a - b) / (np.abs(b) + np.abs(b).max() * 1e-6)) < 1e-10

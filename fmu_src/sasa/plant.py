@@ -107,9 +107,9 @@ class Plant:
         self.y = np.concatenate([[theta], e, [theta_dot], ed])
         self.t = 0.0
 
-    def do_step(self, V: np.ndarray, h: float) -> None:
-        """Advance h [s] with voltages V [V] held."""
-        self.y = self.stepper.step(self.y, V, h)
+    def do_step(self, V: np.ndarray, h: float, V_rate: np.ndarray | None = None) -> None:
+        """Advance h [s] with voltages V [V] held, or ramped at V_rate [V/s] (first-order hold)."""
+        self.y = self.stepper.step(self.y, V, h, V_rate)
         self.t += h
 
     OUTPUT_ORDER = ("theta", "theta_dot", "eta", "eta_dot", "tip_deflection", "marker_deflection",

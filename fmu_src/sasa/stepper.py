@@ -125,6 +125,7 @@ class PlantStepper:
         self._kernel_terms_ref = ctypes.byref(terms)
         self._ybuf = np.zeros(2 * n + 2)
         self._Vbuf = np.zeros(G.shape[1])
+        self._Rbuf = np.zeros(G.shape[1])
         self._kernel = lib.sasa_plant_substeps
 
     def _prepare_nonlinear(self) -> None:
@@ -176,43 +177,63 @@ class PlantStepper:
                 c.kernel_ref = (mats, ctypes.byref(mats))
         return c
 
-    def step(self, y: np.ndarray, V: np.ndarray, h: float) -> np.ndarray:
-        """State after h [s] with V [V] held constant (h > 0)."""
+    def _forcing(self, V: np.ndarray) -> tuple[np.ndarray, float]:
+        """(M0^-1 [0; G V], w . [0; G V]): the linear response to the voltages V [V]."""
+        GV = np.zeros(self._n + 1)
+        GV[1:] = self.eom.G @ V
+        GV_acc = self.eom.M0inv @ GV
+        if self.model.clamped:
+            GV_acc[0] = 0.0
+        return GV_acc, float(self.eom.w @ GV)
+
+    def step(self, y: np.ndarray, V: np.ndarray, h: float,
+             V_rate: np.ndarray | None = None) -> np.ndarray:
+        """State after h [s] with voltages V(t) = V + V_rate (t - t0) [V] (V_rate None or 0: held).
+
+        The stages see the voltage at their own times, so the linear response to a ramp is exact
+        (a first-order hold) in both schemes.
+        """
         if h <= 0:
             return np.array(y, dtype=float)
         k = max(1, math.ceil(h / self.max_substep - 1e-9))
-        c = self.coefficients(h / k)
+        hs = h / k
+        c = self.coefficients(hs)
+        etd2 = hs <= self.etd2_below
         if self._kernel is not None:
             yb, Vb = self._ybuf, self._Vbuf
             yb[:] = y
             Vb[:] = V
-            if self._kernel(self._kernel_terms_ref, c.kernel_ref[1], k, h / k <= self.etd2_below,
-                            Vb.ctypes.data, yb.ctypes.data):
+            rate = None
+            if V_rate is not None:
+                self._Rbuf[:] = V_rate
+                rate = self._Rbuf.ctypes.data
+            if self._kernel(self._kernel_terms_ref, c.kernel_ref[1], k, etd2, hs,
+                            Vb.ctypes.data, rate, yb.ctypes.data):
                 raise FloatingPointError(f"the plant state became non-finite within a {h} s step")
             return yb.copy()
         V = np.asarray(V, dtype=float)
-        GV = np.zeros(self._n + 1)
-        GV[1:] = self.eom.G @ V
-        GV_acc = self.eom.M0inv @ GV                 # linear response to the held voltages
-        wGV = float(self.eom.w @ GV)
-        if self.model.clamped:
-            GV_acc[0] = 0.0
+        rate = None if V_rate is None else np.asarray(V_rate, dtype=float)
+        f1 = self._forcing(V)
         u = np.array(y, dtype=float)
         g = self._nonlinear
-        if h / k <= self.etd2_below:
-            for _ in range(k):
-                Nu = g(u, GV_acc, wGV)
+        for s in range(k):
+            f0 = f1
+            if rate is None:
+                fh = f0
+            else:
+                fh = self._forcing(V + (s + 0.5) * hs * rate)
+                f1 = self._forcing(V + (s + 1.0) * hs * rate)
+            Nu = g(u, *f0)
+            if etd2:
                 a = c.E @ u + c.P1 @ Nu
-                u = a + c.P2 @ (g(a, GV_acc, wGV) - Nu)
-            return u
-        for _ in range(k):
-            Nu = g(u, GV_acc, wGV)
+                u = a + c.P2 @ (g(a, *f1) - Nu)
+                continue
             Eu = c.E2 @ u
             a = Eu + c.Q2 @ Nu
-            Na = g(a, GV_acc, wGV)
+            Na = g(a, *fh)
             b = Eu + c.Q2 @ Na
-            Nb = g(b, GV_acc, wGV)
+            Nb = g(b, *fh)
             cc = c.E2 @ a + c.Q2 @ (2.0 * Nb - Nu)
-            Nc = g(cc, GV_acc, wGV)
+            Nc = g(cc, *f1)
             u = c.E @ u + c.F1 @ Nu + c.F2 @ (Na + Nb) + c.F3 @ Nc
         return u

@@ -89,29 +89,51 @@ static void matvec_lower_add(const double *A, const double *a, double *out, int 
     }
 }
 
-/* Advance y in place by k substeps with voltages V held; etd2 selects ETD2RK instead of ETDRK4.
- * Returns 0, or 1 if the result is not finite (y is then left unchanged). */
-int sasa_plant_substeps(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
-                        const double *V, double *y)
+/* GVacc = Bacc V(t), wGV = bw . V(t), V(t) = V + t Vrate (Vrate may be NULL: held V) */
+static double forcing(const sasa_plant_terms *t, const double *V, const double *Vrate, double tt,
+                      double *GVacc)
 {
-    const int n = t->n, n1 = n + 1, m = 2 * n + 2, p = t->p;
-    double GVacc[n1], u[m], a[m], b[m], cc[m], tmp[m];
-    double Nu[n1], Na[n1], Nb[n1], Nc[n1], Se[n > 0 ? n : 1], dfe[n > 0 ? n : 1];
-    double wGV = 0.0;
+    const int n1 = t->n + 1, p = t->p;
+    double Vt[p > 0 ? p : 1], wGV = 0.0;
+    for (int j = 0; j < p; j++) Vt[j] = Vrate ? V[j] + tt * Vrate[j] : V[j];
     for (int i = 0; i < n1; i++) {
         double s = 0.0;
-        for (int j = 0; j < p; j++) s += t->Bacc[(size_t)i * p + j] * V[j];
+        for (int j = 0; j < p; j++) s += t->Bacc[(size_t)i * p + j] * Vt[j];
         GVacc[i] = s;
     }
     if (t->clamped) GVacc[0] = 0.0;
-    for (int j = 0; j < p; j++) wGV += t->bw[j] * V[j];
+    for (int j = 0; j < p; j++) wGV += t->bw[j] * Vt[j];
+    return wGV;
+}
+
+/* Advance y in place by k substeps of hs [s] with voltages V + t Vrate (t from the start of the
+ * step; Vrate NULL: V held); etd2 selects ETD2RK instead of ETDRK4. The stages see the voltage at
+ * their own times, which makes both schemes exact for the linear response to a voltage ramp.
+ * Returns 0, or 1 if the result is not finite (y is then left unchanged). */
+int sasa_plant_substeps(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
+                        double hs, const double *V, const double *Vrate, double *y)
+{
+    const int n = t->n, n1 = n + 1, m = 2 * n + 2;
+    double G0[n1], Gh[n1], G1[n1], u[m], a[m], b[m], cc[m], tmp[m];
+    double Nu[n1], Na[n1], Nb[n1], Nc[n1], Se[n > 0 ? n : 1], dfe[n > 0 ? n : 1];
+    double w0, wh, w1;
+    w1 = forcing(t, V, Vrate, 0.0, G1);
     memcpy(u, y, sizeof(double) * m);
     for (int s = 0; s < k; s++) {
-        nonlinear(t, u, GVacc, wGV, Nu, Se, dfe);
+        memcpy(G0, G1, sizeof(double) * n1);
+        w0 = w1;
+        if (Vrate) {
+            wh = forcing(t, V, Vrate, (s + 0.5) * hs, Gh);
+            w1 = forcing(t, V, Vrate, (s + 1.0) * hs, G1);
+        } else {
+            memcpy(Gh, G0, sizeof(double) * n1);
+            wh = w0;
+        }
+        nonlinear(t, u, G0, w0, Nu, Se, dfe);
         if (etd2) {
             matvec(c->E, u, a, m);
             matvec_lower_add(c->P1, Nu, a, m, n1);
-            nonlinear(t, a, GVacc, wGV, Na, Se, dfe);
+            nonlinear(t, a, G1, w1, Na, Se, dfe);
             for (int i = 0; i < n1; i++) Na[i] -= Nu[i];
             matvec_lower_add(c->P2, Na, a, m, n1);
             memcpy(u, a, sizeof(double) * m);
@@ -121,14 +143,14 @@ int sasa_plant_substeps(const sasa_plant_terms *t, const sasa_step_matrices *c, 
         matvec(c->E2, u, Eu, m);
         memcpy(a, Eu, sizeof(double) * m);
         matvec_lower_add(c->Q2, Nu, a, m, n1);
-        nonlinear(t, a, GVacc, wGV, Na, Se, dfe);
+        nonlinear(t, a, Gh, wh, Na, Se, dfe);
         memcpy(b, Eu, sizeof(double) * m);
         matvec_lower_add(c->Q2, Na, b, m, n1);
-        nonlinear(t, b, GVacc, wGV, Nb, Se, dfe);
+        nonlinear(t, b, Gh, wh, Nb, Se, dfe);
         matvec(c->E2, a, cc, m);
         for (int i = 0; i < n1; i++) tmp[i] = 2.0 * Nb[i] - Nu[i];
         matvec_lower_add(c->Q2, tmp, cc, m, n1);
-        nonlinear(t, cc, GVacc, wGV, Nc, Se, dfe);
+        nonlinear(t, cc, G1, w1, Nc, Se, dfe);
         matvec(c->E, u, a, m);
         matvec_lower_add(c->F1, Nu, a, m, n1);
         for (int i = 0; i < n1; i++) tmp[i] = Na[i] + Nb[i];

@@ -110,7 +110,7 @@ def load(compile_if_missing: bool = True) -> ctypes.CDLL | None:
     lib = ctypes.CDLL(str(path))
     fn = lib.sasa_plant_substeps
     fn.argtypes = [ctypes.POINTER(PlantTerms), ctypes.POINTER(StepMatrices), ctypes.c_int,
-                   ctypes.c_int, ctypes.c_void_p, ctypes.c_void_p]
+                   ctypes.c_int, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
     fn.restype = ctypes.c_int
     _LIB = lib
     return lib
