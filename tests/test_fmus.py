@@ -6,6 +6,8 @@ and prints the numbers it compares when it fails.
 from __future__ import annotations
 
 import math
+import os
+import subprocess
 import sys
 import zipfile
 from ctypes import byref
@@ -28,6 +30,7 @@ from sasa.plant import Plant
 from sasa.trajectory import Trajectory
 
 NAMES = ("SasaPlant", "SasaController", "SasaReference")
+FMI2_ERROR = 3
 _UNZIPPED: dict[Path, str] = {}
 
 
@@ -372,11 +375,17 @@ def test_invalid_parameter_is_an_error_naming_parameter_and_range_and_reset_reco
     f = fmu(fmu_dir, name, "bad")
     with pytest.raises(FMICallException) as exc:
         f.init(**{param: value})
-    # pythonfmu 0.7.0 maps a Python exception to fmi2Fatal (status 4), never fmi2Error (3)
-    assert exc.value.status in (3, 4), exc.value
+    # the status shim: exactly fmi2Error (pythonfmu alone would give fmi2Fatal)
+    assert exc.value.status == FMI2_ERROR, exc.value
     errors = [m for m in f.errors() if "invalid parameter" in m]
     assert errors, f.messages
     assert all(w in errors[0] for w in words), errors[0]
+    assert not any("Fatal" in m or s == 4 for s, _, m in f.messages), f.messages
+    # in the error state: variables are still readable, doStep refuses (fmi2Error), reset works
+    f.slave.getReal([f.vr[n] for n in f.vr if f.type[n] == "Real"])
+    with pytest.raises(FMICallException) as exc:
+        f.step(0.0, 1e-3)
+    assert exc.value.status == FMI2_ERROR
     f.slave.reset()
     f.init()
     f.step(0.0, 1e-3)
@@ -390,19 +399,28 @@ def test_nan_input_makes_do_step_fail_with_a_message_and_leaves_the_state_unchan
     p.set(**{"V[1]": 100.0})
     p.step(0.0, 1e-3)
     before = p.get(*PLANT_OUT)
-    for bad in (float("nan"), float("inf")):
+    saved = p.slave.getFMUstate()
+    for bad in (float("nan"), float("inf"), float("-inf")):
+        p.messages.clear()
         p.set(**{"V[2]": bad})
         with pytest.raises(FMICallException) as exc:
             p.step(1e-3, 1e-3)
-        assert exc.value.status >= 2, exc.value   # fmi2Discard: step not done
-        assert any("non-finite input V[2]" in m for m in p.errors()), p.messages
-        assert p.get(*PLANT_OUT) == before
+        assert exc.value.status == FMI2_ERROR, exc.value   # not fmi2Discard: the input is wrong
+        assert any(f"non-finite input V[2] = {bad!r}" in m for m in p.errors()), p.messages
+        assert p.get(*PLANT_OUT) == before                 # state unchanged, outputs readable
+        # FMI 2.0 after fmi2Error: restore a state got before (canGetAndSetFMUstate) or reset
+        p.slave.setFMUstate(saved)
     p.set(**{"V[2]": 0.0})
-    p.step(1e-3, 1e-3)                      # usable again with finite inputs
+    p.step(1e-3, 1e-3)                      # usable again from the restored state
     assert p.get("theta")[0] != before[0]
+    p.slave.freeFMUstate(saved)
+    p.set(**{"V[2]": float("nan")})
+    with pytest.raises(FMICallException):
+        p.step(2e-3, 1e-3)
     p.slave.reset()                        # and after a reset
     p.init()
     assert p.get("theta")[0] == 0.0
+    p.step(0.0, 1e-3)
     p.close()
 
 
@@ -410,13 +428,184 @@ def test_nan_controller_input_fails_the_step(fmu_dir):
     c = fmu(fmu_dir, "SasaController", "nan").init()
     c.set(theta=float("nan"))
     assert math.isnan(c.get("V[1]")[0])
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMICallException) as exc:
         c.step(0.0, 1e-3)
-    assert any("theta" in m for m in c.errors()), c.messages
+    assert exc.value.status == FMI2_ERROR, exc.value
+    assert any("non-finite input theta = nan" in m for m in c.errors()), c.messages
+    c.slave.reset()
+    c.init()
     c.set(theta=0.0)
     c.step(0.0, 1e-3)
     assert math.isfinite(c.get("V[1]")[0])
     c.close()
+
+
+def test_bad_step_size_and_step_before_initialisation_are_errors(fmu_dir):
+    p = fmu(fmu_dir, "SasaReference", "h")
+    with pytest.raises(FMICallException) as exc:
+        p.step(0.0, 1e-3)                  # never initialised
+    assert exc.value.status == FMI2_ERROR and "before a successful initialisation" in p.errors()[-1]
+    p.init()
+    for h in (0.0, -1e-3, float("nan")):
+        with pytest.raises(FMICallException) as exc:
+            p.step(0.0, h)
+        assert exc.value.status == FMI2_ERROR and "communication step size" in p.errors()[-1]
+    p.close()
+
+
+# the error/reset and error/free cycles run in a child process: a crash must not kill pytest
+CYCLES = r"""
+import math, sys
+from fmpy import calloc, extract, free, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+
+path, n = sys.argv[1], int(sys.argv[2])
+md = read_model_description(path)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+unzipped = extract(path)
+messages = []
+cb = fmi2CallbackFunctions()
+cb.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, cat, msg: messages.append(status))
+cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+statuses = []
+
+def status(f, *args):
+    try:
+        f(*args)
+        return 0
+    except FMICallException as e:
+        return e.status
+
+def new(name, logging=True):
+    s = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier="SasaPlant",
+                  instanceName=name)
+    s.instantiate(callbacks=cb, loggingOn=logging)
+    return s
+
+def bad_init(s):
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.setReal([vr["mu"]], [-1.0])
+    statuses.append(status(s.exitInitializationMode))
+
+def good_init_nan_step(s):
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    s.setReal([vr["V[1]"]], [float("nan")])
+    statuses.append(status(s.doStep, 0.0, 1e-3))
+
+s = new("cycled")
+for k in range(n):                      # error/reset cycles on one instance
+    bad_init(s)
+    s.reset()
+    good_init_nan_step(s)
+    s.reset()
+s.terminate()
+s.freeInstance()
+for k in range(n):                      # error/free cycles, a new instance each time
+    s = new(f"free{k}", logging=(k % 2 == 0))   # with logging off: the status, no message
+    bad_init(s) if k % 3 else good_init_nan_step(s)
+    s.freeInstance()
+s = new("last")                         # still healthy
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+s.exitInitializationMode()
+s.setReal([vr["V[1]"]], [100.0])
+s.doStep(0.0, 1e-3)
+assert math.isfinite(s.getReal([vr["theta"]])[0])
+s.terminate()
+s.freeInstance()
+print("statuses", sorted(set(statuses)), len(statuses), "fatal messages", messages.count(4))
+print("cycles done")
+"""
+
+
+def test_many_error_reset_and_error_free_cycles_in_one_process(fmu_dir, tmp_path):
+    script = tmp_path / "cycles.py"
+    script.write_text(CYCLES)
+    p = subprocess.run([sys.executable, str(script), str(fmu_dir / "SasaPlant.fmu"), "50"],
+                       capture_output=True, text=True, timeout=300,
+                       env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
+    print(p.stdout, p.stderr[-2000:])
+    assert p.returncode == 0, (p.returncode, p.stderr[-2000:])
+    assert "statuses [3] 150 fatal messages 0" in p.stdout and "cycles done" in p.stdout
+
+
+def test_fmu_binary_is_the_status_shim_forwarding_to_pythonfmu(fmu_dir):
+    import ctypes
+
+    for name in NAMES:
+        with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as z:
+            shim = z.read(f"binaries/linux64/{name}.so")
+            target = z.read(f"binaries/linux64/{name}_pythonfmu.so")
+        assert b"sasa_shim_report_status" in shim and b"sasa_shim_report_status" not in target
+        assert b"fmi2DoStep" in shim and len(shim) < len(target)
+    # the channel answers 0 (nothing recorded) outside a forwarded call
+    Fmu(fmu_dir / "SasaReference.fmu", "channel").close()   # loads the shim in this process
+    lib = ctypes.CDLL(str(Path(_UNZIPPED[fmu_dir / "SasaReference.fmu"]) / "binaries" / "linux64"
+                          / "SasaReference.so"))
+    assert lib.sasa_shim_version() == 1
+    assert lib.sasa_shim_report_status(3) == 0
+
+
+FALLBACK = r"""
+import sys
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import FMU2Slave
+
+path = sys.argv[1]
+md = read_model_description(path)
+vr = {v.name: v.valueReference for v in md.modelVariables}
+s = FMU2Slave(guid=md.guid, unzipDirectory=extract(path), modelIdentifier="SasaPlant",
+              instanceName="fallback")
+s.instantiate(loggingOn=True)
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+s.setReal([vr["mu"]], [-1.0])
+try:
+    s.exitInitializationMode()
+except FMICallException as e:
+    print("exit", e.status)
+s.reset()
+s.setupExperiment(startTime=0.0)
+s.enterInitializationMode()
+s.exitInitializationMode()
+s.setReal([vr["V[1]"]], [float("nan")])
+try:
+    s.doStep(0.0, 1e-3)
+except FMICallException as e:
+    print("step", e.status)
+s.reset()
+s.freeInstance()
+print("done")
+"""
+
+
+def test_without_a_c_compiler_the_fmu_is_built_without_the_shim_and_errors_are_fatal_or_discard(
+        tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("CC", str(tmp_path / "no-such-cc"))
+    build_fmus(tmp_path / "fmus", quiet=True)
+    assert "without the status shim" in capsys.readouterr().err
+    fmu_path = tmp_path / "fmus" / "SasaPlant.fmu"
+    with zipfile.ZipFile(fmu_path) as z:
+        names = z.namelist()
+        assert "binaries/linux64/SasaPlant.so" in names
+        assert not any(n.endswith("_pythonfmu.so") for n in names)
+        assert b"sasa_shim_report_status" not in z.read("binaries/linux64/SasaPlant.so")
+    assert validate_fmu(str(fmu_path)) == []
+    script = tmp_path / "fallback.py"
+    script.write_text(FALLBACK)
+    p = subprocess.run([sys.executable, str(script), str(fmu_path)], capture_output=True,
+                       text=True, timeout=300, env=dict(os.environ, OPENBLAS_NUM_THREADS="1"))
+    print(p.stdout, p.stderr[-2000:])
+    # pythonfmu's own statuses (module doc of sasa.fmi.shells): fmi2Fatal, then fmi2Discard
+    ours = [line for line in p.stdout.splitlines() if line.startswith(("exit", "step", "done"))]
+    assert p.returncode == 0 and ours == ["exit 4", "step 2", "done"], (p.stdout, p.stderr[-2000:])
 
 
 # ---------------------------------------------------------------------------------------------

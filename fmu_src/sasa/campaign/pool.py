@@ -9,12 +9,16 @@ parameter is back at its start value; a reused instance gives bit-identical resu
 
 An instance that returned fmi2Error or fmi2Fatal (``broken``) is *quarantined*: kept referenced
 but never called again, not even fmi2FreeInstance, and the next run instantiates a new one from the
-same extracted directory. Measured with pythonfmu 0.7.0 and the sasa FMUs: after an
-fmi2ExitInitializationMode that failed (an invalid parameter), fmi2FreeInstance segfaults the
-process (also in the plain master: ``sasa run`` of such a scenario exits with SIGSEGV after writing
-its results), and fmi2Reset followed by a new run does too. Quarantine costs the memory of one
-instance per FMI-level failure (bound violations and non-finite values are not FMI failures: those
-instances are reset and reused).
+same extracted directory. Why: an FMU without the status shim (built without a C compiler, or
+any other pythonfmu 0.7.0 FMU) reports such failures as fmi2Fatal through pythonfmu's exception
+path, which leaves its reference counts unbalanced: measured before the workaround in
+:mod:`sasa.fmi.shells`, fmi2FreeInstance or fmi2Reset after a failed fmi2ExitInitializationMode
+segfaulted the process. With the status shim (the default build) such a failure is a plain
+fmi2Error and reset/free are safe (tests/test_fmus.py cycles them), but an unexpected Python
+exception would still be fmi2Fatal, and the master hands back only ``broken``, not the status:
+so every broken instance stays quarantined. Quarantine costs the memory of one instance per
+FMI-level failure (bound violations and non-finite values are not FMI failures: those instances
+are reset and reused).
 
 One process-wide pool (:func:`process_pool`) serves a Dask worker's runs: a worker loads each FMU
 once however many runs it executes.

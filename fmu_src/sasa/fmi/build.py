@@ -12,6 +12,10 @@
   parameters, descriptions, ModelStructure (Outputs with their input dependencies,
   InitialUnknowns), canGetAndSetFMUstate/canSerializeFMUstate, a GUID derived from the content
   and no generation time stamp;
+* FMI 2.0: the linux64 binary is the status shim (:mod:`sasa.fmi.native`, compiled once per
+  build with the system C compiler), which forwards to pythonfmu's library shipped as
+  ``binaries/linux64/<modelIdentifier>_pythonfmu.so`` and lets the shells return fmi2Error
+  (without a C compiler: pythonfmu's library as the binary, and a warning);
 * the zip is rewritten with sorted entries and fixed time stamps to a temporary file that is
   renamed into place: rebuilding with the same inputs gives a byte-identical FMU.
 
@@ -32,6 +36,7 @@ from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
+from . import native
 from .interface import INTERFACES, UNITS, Interface, fmi3_variables
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]          # .../fmu_src/sasa
@@ -309,10 +314,22 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
     return _serialise(root)
 
 
+def _install_shim(entries: dict[str, bytes], model_identifier: str, shim: bytes) -> None:
+    """Make the status shim the FMU's linux64 binary; pythonfmu's library moves next to it."""
+    plat = native.SHIM_PLATFORM
+    binary = f"binaries/{plat}/{model_identifier}.so"
+    if binary not in entries:
+        raise RuntimeError(f"{model_identifier}: pythonfmu wrote no {binary}")
+    entries[f"binaries/{plat}/{model_identifier}{native.TARGET_SUFFIX}.so"] = entries.pop(binary)
+    entries[binary] = shim
+
+
 def _rewrite_zip(src: Path, dst_tmp: Path, iface: Interface,
-                 postprocess=postprocess_model_description) -> None:
+                 postprocess=postprocess_model_description, shim: bytes | None = None) -> None:
     with zipfile.ZipFile(src) as zin:
         entries = {i.filename: zin.read(i.filename) for i in zin.infolist() if not i.is_dir()}
+    if shim is not None:
+        _install_shim(entries, iface.model_name, shim)
     md = entries.pop("modelDescription.xml")
     h = hashlib.sha256()
     for name in sorted(entries):
@@ -331,7 +348,7 @@ def _rewrite_zip(src: Path, dst_tmp: Path, iface: Interface,
 
 
 def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6,
-               fmi_version: int = 2, quiet: bool = False) -> list[Path]:
+               fmi_version: int = 2, quiet: bool = False, status_shim: bool = True) -> list[Path]:
     """Build the FMUs into out_dir; return their paths [plant, controller, reference, markers,
     voltage] (SasaMarkers and SasaVoltage: issue 6).
 
@@ -340,6 +357,10 @@ def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6
     fmi_version: 2 (pythonfmu, the default) or 3 (FMI 3.0 co-simulation with pythonfmu3, from the
     same interface descriptions and shell logic; see :mod:`sasa.fmi.shells3`). Write FMI 3.0
     FMUs to their own directory: the file names are the same.
+    status_shim: FMI 2.0 only: compile the status shim (:mod:`sasa.fmi.native`) once and make it
+    each FMU's linux64 binary, so that invalid parameters and non-finite inputs return fmi2Error.
+    Without a C compiler the FMUs are built without it, with a warning on stderr (errors are then
+    fmi2Fatal / fmi2Discard, see :mod:`sasa.fmi.shells`); False builds without it on purpose.
     """
     if fmi_version not in (2, 3) or isinstance(fmi_version, bool):
         raise ValueError(f"fmi_version = {fmi_version!r}: allowed 2 or 3")
@@ -357,6 +378,16 @@ def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6
         from pythonfmu.builder import FmuBuilder
         build_options = dict(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         postprocess = postprocess_model_description
+
+    shim = None
+    if fmi_version == 2 and status_shim:
+        try:
+            shim = native.compile_status_shim()
+        except native.ShimUnavailable as e:
+            print(f"warning: building the FMI 2.0 FMUs without the status shim ({e}): an invalid "
+                  "parameter will make fmi2ExitInitializationMode return fmi2Fatal and a "
+                  "non-finite input make fmi2DoStep return fmi2Discard, instead of fmi2Error",
+                  file=sys.stderr)
 
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -393,7 +424,8 @@ def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6
                                                 dir=out_dir)
                 os.close(fd)
                 try:
-                    _rewrite_zip(raw, Path(tmp_name), _interface(component, dims), postprocess)
+                    _rewrite_zip(raw, Path(tmp_name), _interface(component, dims), postprocess,
+                                 shim=shim)
                     os.chmod(tmp_name, 0o644)
                     os.replace(tmp_name, final)
                 finally:
@@ -401,8 +433,10 @@ def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6
                         os.unlink(tmp_name)
                 results.append(final)
                 if not quiet:
+                    extra = "" if fmi_version == 3 else (", status shim" if shim else
+                                                         ", WITHOUT the status shim")
                     print(f"built {final} (FMI {fmi_version}.0, N={N}, n={n}, M={M}, module {mod}, "
-                          f"package {pkg})")
+                          f"package {pkg}{extra})")
     finally:
         # the builder imports the staged scripts and package; forget them (the stage is gone)
         sys.path[:] = saved_path

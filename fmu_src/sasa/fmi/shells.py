@@ -35,30 +35,52 @@ Timing semantics (measured by ``tests/test_fmus.py``)
   ``controller.doStep(t_k, h)``, gets voltages without delay too, but the controller states are
   then advanced with the inputs at the end of the interval instead of its start.
 
-Errors (what pythonfmu 0.7.0 allows, measured)
-----------------------------------------------
-pythonfmu turns any exception raised in a shell method into **fmi2Fatal** (its C++ layer throws
-its ``fatal_error``; no Python path leads to fmi2Error: return values of
-``exit_initialization_mode`` and of the setters are ignored), after delivering the messages the
-shell queued with :meth:`log`, followed by "Fatal py exception encountered ... unknown error".
-A ``do_step`` that returns False becomes **fmi2Discard**. Its exception handler also releases
-its references to the slave class, instance and log queue without forgetting them, so the next
-fmi2Reset / fmi2FreeInstance frees live objects and the host crashes (segfault after two or
-three errors, measured): :meth:`SasaShell._fail` takes one ownerless extra reference to each
-before raising, which balances that release (60 error/reset/free cycles measured clean). With
-that, the instance stays readable after the error and ``fmi2Reset`` re-creates the Python
-object, so it can be initialised again. Hence:
+Errors (measured)
+-----------------
+pythonfmu 0.7.0 alone cannot return fmi2Error: its C++ layer turns any exception raised in a
+shell method into **fmi2Fatal** (after delivering the queued :meth:`log` messages, followed by
+"Fatal py exception encountered ... unknown error"), ignores the return values of
+``exit_initialization_mode`` and of the setters, and makes a ``do_step`` returning False
+**fmi2Discard**. So the FMI 2.0 FMUs' linux64 binary is the **status shim**
+(:mod:`sasa.fmi.native`, ``status_shim.c``): it forwards every FMI call to pythonfmu's library
+(``binaries/linux64/<modelIdentifier>_pythonfmu.so``) and returns the worse of pythonfmu's status
+and the status the shell reported during the call through the shim's
+``sasa_shim_report_status`` (a thread-local, reset before each call; :meth:`ShellLogic._fail`
+and :meth:`ShellLogic._report_error`). The shell then logs, reports fmi2Error and returns
+normally: pythonfmu's exception path is not taken, and the messages are delivered as for any
+normal return. With the shim:
 
 * an invalid parameter: fmi2ExitInitializationMode logs (status fmi2Error, category
-  logStatusError) "invalid parameter <name> = <value>: allowed <range>" and returns fmi2Fatal;
-  fmi2Reset and a new initialisation work;
-* a NaN or infinite input: doStep logs the input name and value (fmi2Error) and returns
-  fmi2Discard without advancing the state: set finite inputs and step again, or reset;
-* an exception in the physics during a step: logged, fmi2Discard, state unchanged;
-* setting a fixed parameter after initialisation: ignored, with an fmi2Warning message.
+  logStatusError) "invalid parameter <name> = <value>: allowed <range>" and returns
+  **fmi2Error**; the instance is not initialised (a doStep returns fmi2Error); its variables
+  stay readable; fmi2Reset and a new initialisation work, and so does fmi2FreeInstance
+  (tests/test_fmus.py: 150 error/reset and error/free cycles in one process);
+* a NaN or infinite input: doStep logs the input name and value and returns **fmi2Error**
+  without advancing the state (outputs unchanged). As the FMI 2.0 state machine allows after
+  fmi2Error: read variables, fmi2SetFMUstate a state got before, fmi2Reset or free. (The shell
+  does not refuse a further step with finite inputs, but a conforming master does not rely on
+  that);
+* a doStep before a successful initialisation, or with a step size that is not finite and > 0:
+  logged, **fmi2Error**, state unchanged;
+* an exception in the physics during a step: logged, **fmi2Discard** (the step was not done:
+  last successful time t), state unchanged;
+* a failing fmi2GetFMUstate / fmi2SetFMUstate: logged, fmi2Error;
+* setting a fixed parameter after initialisation: ignored, with an fmi2Warning message (the
+  call returns fmi2OK).
+
+Fallback, when the shell finds no shim in the call (an FMU built without a C compiler, a host
+that loaded a copy of the binary from elsewhere, the FMI 3.0 shells of :mod:`sasa.fmi.shells3`):
+:meth:`ShellLogic._fail` raises and the call returns **fmi2Fatal** (invalid parameter, state
+errors); doStep's errors return **fmi2Discard**; the messages are the same. pythonfmu's exception
+handler also releases its references to the slave class, instance and log queue without
+forgetting them, so the next fmi2Reset / fmi2FreeInstance would free live objects and crash the
+host (segfault after two or three errors, measured): before raising, :meth:`ShellLogic._fail`
+takes one ownerless extra reference to each, which balances that release (60 error/reset/free
+cycles measured clean; one abort, "corrupted double-linked list", seen in about 20 such runs).
 
 pythonfmu forwards log messages only when the instance was created with ``loggingOn = true`` or
-after ``fmi2SetDebugLogging(true)``; with logging off even the error messages are dropped.
+after ``fmi2SetDebugLogging(true)``; with logging off even the error messages are dropped (the
+statuses are the same).
 Its logger takes each message as a printf format, so '%' is escaped.
 
 pythonfmu's loader also releases one reference to the slave script's module globals at every
@@ -86,6 +108,7 @@ from pythonfmu.fmi2slave import Fmi2Slave
 from pythonfmu.variables import Boolean, Integer, Real
 
 from ..params import ControlGains, ParameterError, Patch, PointMass, SasaParams
+from . import native
 from .interface import INTERFACES, Interface
 # Import the whole physics package now, eagerly: every FMU embeds its own copy of the package
 # under the same name, pythonfmu FMUs share sys.modules, and a master may delete the directory an
@@ -207,16 +230,30 @@ class ShellLogic:
         text = f"{self.COMPONENT} '{self.instance_name}': {msg}".replace("%", "%%")
         self.log(text, self._LOG_ERROR)
 
-    def _fail(self, msg: str):
-        """Log msg at fmi2Error and raise: pythonfmu 0.7.0 then returns fmi2Fatal (see module doc).
+    def _report_error(self) -> bool:
+        """Make the FMI call in progress return fmi2Error, if the backend can (see module doc).
 
-        pythonfmu 0.7.0's exception handler (``handle_py_exception`` -> ``cleanPyObject``)
-        releases its references to the slave class, the slave instance and its log queue without
-        forgetting them; fmi2Reset or fmi2FreeInstance releases them a second time, which frees
-        live objects and crashes the host. Before raising, take one extra (never released)
-        reference to each, so that the spurious release is balanced.
+        True: the status is recorded (the FMI 2.0 status shim is in the call), the caller returns
+        normally. False: no such channel (FMU without the shim, FMI 3.0), fall back to
+        pythonfmu's statuses (raise -> fatal, do_step False -> discard).
+        """
+        return False
+
+    def _fail(self, msg: str) -> None:
+        """Log msg at fmi2Error and make the call fail (see module doc, "Errors").
+
+        With the status shim the call then returns fmi2Error and _fail returns normally: the
+        caller must return at once, leaving its state as it was. Without it, _fail raises
+        :class:`ShellError` and pythonfmu 0.7.0 returns fmi2Fatal. Its exception handler
+        (``handle_py_exception`` -> ``cleanPyObject``) releases its references to the slave
+        class, the slave instance and its log queue without forgetting them; fmi2Reset or
+        fmi2FreeInstance releases them a second time, which frees live objects and crashes the
+        host. Before raising, take one extra (never released) reference to each, so that the
+        spurious release is balanced.
         """
         self._error(msg)
+        if self._report_error():
+            return
         _ghost_ref(self)
         _ghost_ref(type(self))
         _ghost_ref(self.log_queue)
@@ -232,11 +269,11 @@ class ShellLogic:
             self._build()
         except ParameterError as e:
             name = _fmi_name(e.field)
-            self._fail(f"invalid parameter {name} = {e.value!r}: allowed {e.allowed}")
+            return self._fail(f"invalid parameter {name} = {e.value!r}: allowed {e.allowed}")
         except ShellError:
             raise
         except Exception as e:  # noqa: BLE001 -- report anything the physics raises
-            self._fail(f"initialisation failed: {type(e).__name__}: {e}")
+            return self._fail(f"initialisation failed: {type(e).__name__}: {e}")
         self._ready = True
         self._built_params = self._param_tuple()
 
@@ -256,12 +293,16 @@ class ShellLogic:
         return tuple(v[i] for i in self._param_vrs)
 
     def do_step(self, current_time: float, step_size: float) -> bool:
+        # an error of the caller (no valid initialisation, bad step, non-finite input): fmi2Error
+        # with the status shim, else fmi2Discard; the state is left unchanged
         if not self._ready:
             self._error("doStep before a successful initialisation: call fmi2Reset and "
                         "initialise with valid parameters")
+            self._report_error()
             return False
         if not (step_size > 0 and math.isfinite(step_size)):
             self._error(f"communication step size {step_size!r}: allowed a finite value > 0 s")
+            self._report_error()
             return False
         values = self._values
         for vr in self._input_vrs:
@@ -269,6 +310,7 @@ class ShellLogic:
             if not math.isfinite(x):
                 self._error(f"non-finite input {self.iface.variables[vr].name} = {x!r} at "
                             f"t = {current_time!r} s: step rejected, state unchanged")
+                self._report_error()
                 return False
         try:
             self._step(current_time, step_size)
@@ -336,6 +378,7 @@ class ShellLogic:
                     "hidden": self._hidden_get() if self._ready else None}
         except Exception as e:  # noqa: BLE001
             self._fail(f"fmi2GetFMUstate failed: {type(e).__name__}: {e}")
+            return {"error": f"fmi2GetFMUstate failed: {type(e).__name__}: {e}"}
 
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         try:
@@ -402,6 +445,16 @@ class SasaShell(ShellLogic, Fmi2Slave):
 
     _LOG_ERROR = Fmi2Status.error
     _LOG_WARNING = Fmi2Status.warning
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        # the status shim the host loaded for this FMU (None: built without it, or not loaded
+        # from this FMU's directory): see sasa.fmi.native
+        self._status_reporter = native.status_reporter(self.resources, type(self).__name__)
+
+    def _report_error(self) -> bool:
+        report = self._status_reporter
+        return report is not None and report(native.ERROR)
 
     def _make_variable(self, spec, getter, setter):
         return _TYPES[spec.type](

@@ -17,7 +17,9 @@ per-component ``*Logic`` mixins) on pythonfmu3's ``Fmi3Slave``; only the backend
 * FMU state (fmi3GetFMUState / fmi3SerializeFMUState) is the shared state capture.
 
 Timing semantics, validation and errors are those of the FMI 2.0 shells (module doc of
-:mod:`sasa.fmi.shells`), with fmi3 in place of fmi2 in the status names.
+:mod:`sasa.fmi.shells`), with fmi3 in place of fmi2 in the status names; the FMI 3.0 FMUs have no
+status shim, so errors take the fallback there (fmi3Fatal for an invalid parameter, fmi3Discard
+for a non-finite input).
 """
 from __future__ import annotations
 
