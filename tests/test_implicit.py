@@ -1,7 +1,8 @@
 """The stiff-loop master (algorithm = "implicit", sasa.cosim.implicit) on the paper's slew: stable
 and close to the continuous-controller monolithic reference at a 1 ms step where the explicit
-Gauss-Seidel master diverges; second-order convergence in the step; the exact linear analysis
-(sasa.stability, scheme "implicit") predicts where it is stable."""
+Gauss-Seidel master diverges; second-order convergence in the step; the first-order hold of the
+voltages (V_rate) is ten times more accurate than the held mean; the exact linear analysis
+(sasa.stability, schemes "implicit" and "implicit-hold") predicts where each is stable."""
 from __future__ import annotations
 
 import dataclasses
@@ -83,19 +84,42 @@ def test_implicit_master_converges_at_second_order_in_the_step(slew, reference):
     assert d2 < 2e-6
 
 
-def test_linear_analysis_predicts_where_the_implicit_master_is_stable(slew):
-    """The analysis says: stable at 1 ms, unstable at 5 ms (for every theta in [1/2, 1]);
-    the master agrees."""
+def test_the_voltage_ramp_beats_the_held_mean_on_tracking(fmu_dir):
+    """Tracking (cfg 1, delta 0.5), first 1.2 s at 2 ms: the first-order hold of the voltages
+    (the default) is within 1e-6 rad of the continuous loop, the held mean is not."""
+    from sasa.cosim.reference import monolithic_reference
+    from sasa.cosim.scenario import load_scenario
+    sc = load_scenario(ROOT / "scenarios" / "paper" / "tracking_cfg1_delta0.5.toml", build_dir=fmu_dir)
+    ref = monolithic_reference(sc, np.round(np.arange(round(HORIZON / 0.01) + 1) * 0.01, 12))
+    ramp, _ = _run(sc, 2e-3, "implicit")
+    hold, _ = _run(sc, 2e-3, "implicit", input_rates=False)
+    d_ramp, d_hold = _dev(ramp, ref), _dev(hold, ref)
+    print(f"tracking, 2 ms: ramp {d_ramp:.3e} rad, held mean {d_hold:.3e} rad")
+    assert ramp.ok and hold.ok
+    assert d_ramp < 1e-6 < d_hold and d_hold > 5 * d_ramp
+
+
+def test_linear_analysis_predicts_where_the_implicit_master_is_stable(slew, reference):
+    """The analysis says: with the held mean stable at 1 ms and unstable at 5 ms; with the ramp
+    (the default) stable at 5 and 10 ms. The master agrees: the held mean diverges at 5 ms, the
+    ramp stays bounded at 10 ms (100 Hz; the step slew's first 10 ms are then one exchange, so
+    the error is large: 2.7e-4 rad of the 1e-3 rad slew, measured)."""
     from sasa.params import ControlGains
     from sasa.stability import SasaStability
 
     c = slew.instances["controller"].parameters
     st = SasaStability(gains=ControlGains(c["lambda_theta"], c["K_theta"], c["K_xi"], c["delta"]))
-    assert st.spectral_radius(1e-3, "implicit", theta=0.5) < 1
-    assert st.spectral_radius(5e-3, "implicit", theta=0.5) > 1
-    r, _ = _run(_lifted(slew), 5e-3, "implicit", horizon=1.0)
-    print(f"5 ms: {r.status} ({r.error})")
+    assert st.spectral_radius(1e-3, "implicit-hold", theta=0.5) < 1
+    assert st.spectral_radius(5e-3, "implicit-hold", theta=0.5) > 1
+    assert st.spectral_radius(5e-3, "implicit") < 1
+    assert st.spectral_radius(1e-2, "implicit") < 1
+    r, _ = _run(_lifted(slew), 5e-3, "implicit", horizon=1.0, input_rates=False)
+    print(f"5 ms, held mean: {r.status} ({r.error})")
     assert not r.ok
+    r, _ = _run(_lifted(slew), 1e-2, "implicit")
+    d = _dev(r, reference)
+    print(f"10 ms, ramp: {r.status}, max |theta - theta_ref| = {d:.3e} rad")
+    assert r.ok and d < 5e-4
 
 
 def test_implicit_options_are_validated(slew):

@@ -37,9 +37,12 @@ over [t_k, t_k+1]:
 * ``"jacobi"``: every FMU steps from the values exchanged at t_k; the plant holds the voltages read
   at the end of the previous step, V_k = L(y_{k-1}, e_k): one step of extra delay (the state then
   includes V).
-* ``"implicit"``: the master :mod:`sasa.cosim.implicit` with weight theta: the plant holds
-  U_k = (1 - theta) L(y_k, e_k) + theta L(y_{k+1}, e_{k+1}), the controller advances with its
-  inputs held at (1 - theta) y_k + theta y_{k+1}; the coupling equations are solved (here exactly).
+* ``"implicit"``: the master :mod:`sasa.cosim.implicit` as it runs by default: the plant ramps
+  its voltages from V_k = L(y_k, e_k) to V_{k+1} = L(y_{k+1}, e_{k+1}) over the step (first-order
+  hold through ``V_rate``, :func:`foh`), the controller advances with its inputs held at
+  (1 - theta) y_k + theta y_{k+1}; the coupling equations are solved (here exactly).
+* ``"implicit-hold"``: the same master with ``input_rates = false``: the plant holds
+  U_k = (1 - theta) L(y_k, e_k) + theta L(y_{k+1}, e_{k+1}).
 
 Structural invariants
 ---------------------
@@ -70,7 +73,8 @@ from .dynamics import EquationsOfMotion, linearised
 from .model import StructuralModel
 from .params import ControlGains, SasaParams
 
-SCHEMES = ("sampled", "gauss-seidel", "gauss-seidel-controller-first", "jacobi", "implicit")
+SCHEMES = ("sampled", "gauss-seidel", "gauss-seidel-controller-first", "jacobi", "implicit",
+           "implicit-hold")
 GAIN_NAMES = ("lambda_theta", "K_theta", "K_xi")
 
 
@@ -88,9 +92,22 @@ def zoh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray]
     return ex[:n, :n], ex[:n, n:]
 
 
+def foh(A: np.ndarray, B: np.ndarray, T: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Exact first-order-hold discretisation: y1 = Ad y0 + B0 u0 + B1 u1 for an input ramping
+    linearly from u0 to u1 over T (B0 = T phi1 B - T phi2 B, B1 = T phi2 B), from one expm."""
+    n, m = A.shape[0], B.shape[1]
+    big = np.zeros((n + 2 * m, n + 2 * m))
+    big[:n, :n] = A * T
+    big[:n, n:n + m] = B * T
+    big[n:n + m, n + m:] = np.eye(m)
+    ex = expm(big)
+    P1B, P2B = ex[:n, n:n + m], ex[:n, n + m:]     # T phi1(AT) B and T phi2(AT) B
+    return ex[:n, :n], P1B - P2B, P2B
+
+
 def closed_loop_matrix(Ad: np.ndarray, Bd: np.ndarray, Ly: np.ndarray, Le: np.ndarray,
                        F: np.ndarray, G: np.ndarray, scheme: str = "gauss-seidel",
-                       theta: float = 0.5) -> np.ndarray:
+                       theta: float = 0.5, Bd1: np.ndarray | None = None) -> np.ndarray:
     """Phi of one communication step for a discretised plant (Ad, Bd) and a linear controller.
 
     Controller: output V = Ly y + Le e, state update e+ = F e + G y_in (y_in: the inputs held over
@@ -123,6 +140,21 @@ def closed_loop_matrix(Ad: np.ndarray, Bd: np.ndarray, Ly: np.ndarray, Le: np.nd
         P[ny + ne:, ny:ny + ne] = Le @ F
         return P
     if scheme == "implicit":
+        # first-order hold: y1 = Ad y + Bd U0 + Bd1 U1 with U0 = Ly y + Le e (the law at t_k),
+        # U1 = Ly y1 + Le e1, e1 = F e + G ((1-th) y + th y1): solve for U1.
+        if Bd1 is None:
+            raise ValueError("scheme 'implicit' (first-order hold) needs Bd1 (see foh)")
+        th = float(theta)
+        Bd1 = np.asarray(Bd1, float).reshape(ny, nu)
+        U0 = np.hstack([Ly, Le])
+        S = np.eye(nu) - Ly @ Bd1 - th * Le @ G @ Bd1
+        Ry = Ly @ Ad + (1 - th) * Le @ G + th * Le @ G @ Ad
+        R = np.hstack([Ry, Le @ F]) + (Ly @ Bd + th * Le @ G @ Bd) @ U0
+        U1 = np.linalg.solve(S, R)
+        Y = np.hstack([Ad, np.zeros((ny, ne))]) + Bd @ U0 + Bd1 @ U1
+        E = np.hstack([(1 - th) * G, F]) + th * G @ Y
+        return np.vstack([Y, E])
+    if scheme == "implicit-hold":
         th = float(theta)
         # U = (1-th) (Ly y + Le e) + th (Ly y1 + Le e1), y1 = Ad y + Bd U,
         # e1 = F e + G ((1-th) y + th y1): solve the linear coupling equations for U.
@@ -248,8 +280,11 @@ class LinearLoop:
 
     def phi(self, T: float, scheme: str = "gauss-seidel", theta: float = 0.5) -> np.ndarray:
         """The one-step matrix Phi(T) of ``scheme``."""
-        Ad, Bd = zoh(self.A, self.B, T)
         F, G = self.advance(T)
+        if scheme == "implicit":
+            Ad, B0, B1 = foh(self.A, self.B, T)
+            return closed_loop_matrix(Ad, B0, self.Ly, self.Le, F, G, scheme, theta, Bd1=B1)
+        Ad, Bd = zoh(self.A, self.B, T)
         return closed_loop_matrix(Ad, Bd, self.Ly, self.Le, F, G, scheme, theta)
 
     def invariants(self, T: float, scheme: str = "gauss-seidel") -> np.ndarray:

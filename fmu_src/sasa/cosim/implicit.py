@@ -20,24 +20,30 @@ What is made implicit
 ---------------------
 Instances step in the Gauss-Seidel order; a connection whose source steps later (a "tear"
 connection: controller.V -> plant.V when the plant goes first) has an unknown end value z =
-source(t_k+1). Over [t_k, t_k+1] every connected Real input is held at the theta-weighted value
-(1 - theta) source(t_k) + theta source(t_k+1) (z for tear connections), and after its doStep an
-instance gets its inputs at their end values (source(t_k+1), or z) before its outputs are read,
-so that a direct-feedthrough output (the controller's V) is the law at t_k+1. The coupling equation
-is r(z) = z - source(t_k+1; z) = 0. With theta = 1 the plant holds V(t_k+1) (implicit Euler in
-the coupling); theta = 1/2 holds the mean of V(t_k) and V(t_k+1), and the controller integrates
-its states with its inputs held at their mean (trapezoidal: second order on the slow part of the
-response). For the SASA loop the only unknowns are the n patch voltages.
+source(t_k+1). The coupling equation is r(z) = z - source(t_k+1; z) = 0. Over [t_k, t_k+1]:
 
-Accuracy limits (measured: README "Stiff-loop master")
-------------------------------------------------------
-The plant FMU holds V constant over a communication step; the continuous controller's V(t) is not
-constant. On the slow part of the response the theta = 1/2 coupling is second order, but the beam
-modes (27, 100, 230 Hz) and the cancellation terms of the law (2 delta E eta, the reference beam
-motion) make V vary within a millisecond, and for steps of several milliseconds the held V cannot
-follow them: the exact linear analysis (``sasa.stability``, scheme "implicit") shows this coupling,
-for every theta in [1/2, 1], stable up to about 2 ms with the paper gains and unstable in bands
-beyond (5 ms, 10 ms, 25 ms, 50 ms). So this master reaches steps of about 1-2 ms, not 100 Hz.
+* an input X that has a rate companion input (``X_rate``: ``V[1]`` -> ``V_rate[1]``, the
+  SasaPlant convention, :func:`sasa.cosim.scenario.rate_input_name`) is **ramped**: X = source(t_k)
+  and X_rate = (end - source(t_k)) / h, end = z for a tear connection (first-order hold; option
+  ``input_rates``, default true);
+* every other connected Real input is held at the theta-weighted value
+  (1 - theta) source(t_k) + theta end (the controller integrates its states with its inputs held
+  at their mean for theta = 1/2: trapezoidal on the slow part of the response).
+
+After its doStep an instance gets its inputs at their end values before its outputs are read, so
+that a direct-feedthrough output (the controller's V) is the law at t_k+1. For the SASA loop the
+only unknowns are the n patch voltages.
+
+Accuracy and stability (measured: README "Stiff-loop master")
+-------------------------------------------------------------
+The continuous controller's V(t) varies within a millisecond (beam modes at 27, 100, 230 Hz,
+the cancellation terms 2 delta E eta). Holding the mean of V(t_k) and V(t_k+1) cannot follow
+that: the exact linear analysis (``sasa.stability``, scheme "implicit-hold") finds that coupling
+stable only up to about 2 ms, unstable in bands beyond; the ramp (scheme "implicit") is stable at
+every period checked up to 50 ms, and on tracking about ten times more accurate (max |theta -
+theta_ref| over 10 s at 2 ms: 9.6e-7 rad against 1.1e-5). What is left is second order in the
+step and largest in the first few steps, where the continuous loop has its fast transient
+(time constant m_s / (K_theta l), tens of microseconds) and a step reference jumps.
 
 Algorithm per macro step k
 --------------------------
@@ -51,8 +57,8 @@ Algorithm per macro step k
    recomputed at the current step.
 4. Bounds, non-finite values and peaks are checked on the accepted values only.
 
-Options (``[simulation.options]``): ``theta`` (default 0.5), ``tol`` (absolute, in the units of
-the tear variables, default 1e-6), ``max_iter`` (default 8), ``predictor`` (default 2),
+Options (``[simulation.options]``): ``theta`` (default 0.5), ``input_rates`` (default true),
+``tol`` (absolute, in the units of the tear variables, default 1e-6), ``max_iter`` (default 8), ``predictor`` (default 2),
 ``fd_step`` (relative finite-difference step, default 1e-6, times max(1, |z|)). Every instance must
 step at the macro step (no multi-rate). Counters (passes, Newton iterations, Jacobians, rollbacks)
 are left in ``cosim.implicit_stats``.
@@ -66,32 +72,41 @@ import time
 import numpy as np
 
 from .master import Algorithm, RunFailure, register_algorithm
+from .scenario import rate_input_name
 
 
 class _Plan:
     """What one instance needs per pass: its Real inputs (value reference, source values array and
-    index, source snapshot name, tear index or -1) and the master's non-Real input plans."""
+    index, source snapshot name, tear index or -1, index into the rate inputs or -1), the value
+    references of those rate inputs, and the master's non-Real input plans."""
 
     def __init__(self, rt):
         self.rt = rt
         self.items: list[tuple] = []
+        self.rate_vrs: list[int] = []
         self.other: list = []
         self.vrs = None
         self.held = None
         self.end = None
         self.n = 0
+        self.nr = 0
 
     def finish(self) -> None:
         n = self.n = len(self.items)
         self.vrs = (ctypes.c_uint * n)(*[it[0] for it in self.items])
         self.held = (ctypes.c_double * n)()
         self.end = (ctypes.c_double * n)()
+        nr = self.nr = len(self.rate_vrs)
+        self.rvrs = (ctypes.c_uint * nr)(*self.rate_vrs)
+        self.rates = (ctypes.c_double * nr)()
+        self.zero_rates = (ctypes.c_double * nr)()
 
 
 @register_algorithm
 class Implicit(Algorithm):
     name = "implicit"
-    option_types = {"theta": float, "tol": float, "max_iter": int, "predictor": int, "fd_step": float}
+    option_types = {"theta": float, "tol": float, "max_iter": int, "predictor": int, "fd_step": float,
+                    "input_rates": bool}
 
     def __init__(self, cosim, **options):
         super().__init__(cosim, **options)
@@ -100,6 +115,7 @@ class Implicit(Algorithm):
         self.max_iter = int(options.get("max_iter", 8))
         self.predictor = int(options.get("predictor", 2))
         self.fd_step = float(options.get("fd_step", 1e-6))
+        self.input_rates = bool(options.get("input_rates", True))
         cs = cosim
         if not 0.0 <= self.theta <= 1.0:
             raise RunFailure(None, cs.start, f"implicit: option theta = {self.theta!r}: allowed 0 <= theta <= 1")
@@ -115,6 +131,7 @@ class Implicit(Algorithm):
         self.tear: list[tuple] = []       # (source rt, index in its Real fetch array)
         tear_index: dict[tuple[str, int], int] = {}
         plans = {rt.name: _Plan(rt) for rt in cs.order}
+        connected = {(c.dst, c.dst_var) for c in cs.sc.connections}
         for c in cs.sc.connections:
             src, dst = by[c.src], by[c.dst]
             if c.type != "Real":
@@ -127,12 +144,19 @@ class Implicit(Algorithm):
                     tear_index[key] = len(self.tear)
                     self.tear.append((src, j))
                 tz = tear_index[key]
-            vr = cs.sc.instances[c.dst].variables[c.dst_var].vr
-            plans[c.dst].items.append((vr, src.fetch_vals["Real"], j, c.src, tz))
+            dvars = cs.sc.instances[c.dst].variables
+            vr = dvars[c.dst_var].vr
+            ri = -1
+            rate = dvars.get(rate_input_name(c.dst_var))
+            if (self.input_rates and rate is not None and rate.causality == "input"
+                    and rate.type == "Real" and (c.dst, rate.name) not in connected):
+                ri = len(plans[c.dst].rate_vrs)
+                plans[c.dst].rate_vrs.append(rate.vr)
+            plans[c.dst].items.append((vr, src.fetch_vals["Real"], j, c.src, tz, ri))
         for rt in cs.order:
             p = plans[rt.name]
             p.finish()
-            p.other = [e for e in rt.input_plan if e[0] != rt.slave.fmi2SetReal]
+            p.other = [e for e in rt.input_plan if e[0] is not rt.set_real]
         self.plans = [plans[rt.name] for rt in cs.order]
         self.nz = len(self.tear)
         self.prev: dict[str, list[float]] = {}
@@ -174,20 +198,26 @@ class Implicit(Algorithm):
             t0 = time.perf_counter()
             c = rt.slave.component
             if p.n:
-                held, end = p.held, p.end
-                for i, (_, src_vals, j, src_name, tz) in enumerate(p.items):
+                held, end, rates = p.held, p.end, p.rates
+                for i, (_, src_vals, j, src_name, tz, ri) in enumerate(p.items):
                     cur = z[tz] if tz >= 0 else src_vals[j]
                     a = prev[src_name][j]
-                    held[i] = a + th * (cur - a)
+                    if ri >= 0:                  # first-order hold: from a to cur over the step
+                        held[i] = a
+                        rates[ri] = (cur - a) / h
+                    else:
+                        held[i] = a + th * (cur - a)
                     end[i] = cur
-                rt.slave.fmi2SetReal(c, p.vrs, p.n, held)
+                rt.set_real(c, p.vrs, p.n, held)
+                if p.nr:
+                    rt.set_real(c, p.rvrs, p.nr, rates)
             for setter, vrs, vals, n, gather in p.other:
                 for i, (src, j) in enumerate(gather):
                     vals[i] = src[j]
                 setter(c, vrs, n, vals)
-            rt.slave.fmi2DoStep(c, t, h, 1)
+            rt.do_step(c, t, h, 1)
             if p.n:
-                rt.slave.fmi2SetReal(c, p.vrs, p.n, p.end)
+                rt.set_real(c, p.vrs, p.n, p.end)
             rt.fetch()
             rt.time_spent += time.perf_counter() - t0
         cs.current = None

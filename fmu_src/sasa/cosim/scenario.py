@@ -241,6 +241,14 @@ def default_build_dir(scenario_path: Path) -> Path:
     return project_root(scenario_path) / "build"
 
 
+def rate_input_name(name: str) -> str:
+    """The input that carries the rate of input ``name`` over a communication step (first-order
+    hold): ``V[1]`` -> ``V_rate[1]``, ``x`` -> ``x_rate`` (the SasaPlant convention). A scenario
+    need not set it; the implicit master ramps the input through it."""
+    base, sep, idx = name.partition("[")
+    return f"{base}_rate{sep}{idx}"
+
+
 def _is_bare_name(value: str) -> bool:
     return "/" not in value and "\\" not in value and not value.lower().endswith(".fmu")
 
@@ -601,9 +609,13 @@ class _Validator:
                     raise self.err(key, f"input {n} is connected ({connected[(iname, vname)]})",
                                    "values for unconnected inputs only")
                 inputs[(iname, vname)] = self.typed_value(v, instances[iname].variables[vname], key)
+        # the rate companion of a connected input (plant.V_rate[1] of plant.V[1]) belongs to the
+        # master: 0 (the start value, a zero-order hold) unless an algorithm ramps the input
+        companions = {(i, rate_input_name(v)) for (i, v) in connected}
         for inst in instances.values():
             for var in inst.inputs():
-                if (inst.name, var.name) not in connected and (inst.name, var.name) not in inputs:
+                if ((inst.name, var.name) not in connected and (inst.name, var.name) not in inputs
+                        and (inst.name, var.name) not in companions):
                     raise self.err("inputs", f"input {inst.name}.{var.name} is neither connected nor given a value",
                                    f"a connection \"... -> {inst.name}.{var.name}\" or "
                                    f"\"{inst.name}.{var.name}\" = value under [inputs]")

@@ -32,6 +32,7 @@ UNITS: dict[str, dict[str, int]] = {
     "m": {"m": 1},
     "m/s": {"m": 1, "s": -1},
     "V": {"kg": 1, "m": 2, "s": -3, "A": -1},
+    "V/s": {"kg": 1, "m": 2, "s": -4, "A": -1},
     "N": {"kg": 1, "m": 1, "s": -2},
     "J": {"kg": 1, "m": 2, "s": -2},
     "kg": {"kg": 1},
@@ -312,8 +313,9 @@ def plant_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
     v: list[VarSpec] = []
     for i in range(n):
         v.append(VarSpec(f"V[{i + 1}]", "input", "continuous", unit="V", start=0.0,
-                         description=f"voltage on PZT patch {i + 1} of both beams "
-                                     "(held over each communication step) [V]"))
+                         description=f"voltage on PZT patch {i + 1} of both beams at the start "
+                                     f"of each communication step (held, or ramped by "
+                                     f"V_rate[{i + 1}]) [V]"))
     out = [("theta", "rad", "bus attitude"), ("theta_dot", "rad/s", "bus angular rate")]
     for name, unit, desc in out:
         v.append(VarSpec(name, "output", "continuous", unit=unit, description=f"{desc} [{unit}]"))
@@ -355,6 +357,11 @@ def plant_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
     v.append(VarSpec("clamped", "parameter", "fixed", "Boolean", None,
                      "bus held fixed (theta = theta_dot = 0): the cantilever test of Sec. V.A",
                      False, Range(choices=(False, True))))
+    for i in range(n):   # appended last, as above
+        v.append(VarSpec(f"V_rate[{i + 1}]", "input", "continuous", unit="V/s", start=0.0,
+                         description=f"rate of V[{i + 1}] over the communication step: the plant "
+                                     f"applies V[{i + 1}] + V_rate[{i + 1}] (t - t_k) (first-order "
+                                     "hold); 0 holds V constant (zero-order hold) [V/s]"))
     return Interface("SasaPlant", "Spacecraft bus with two flexible composite beams with PZT patches "
                      "(Nakka et al.), integrated internally (communication-step independent)",
                      v, dict(N=N, n=n, M=M))

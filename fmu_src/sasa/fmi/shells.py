@@ -18,7 +18,8 @@ Timing semantics (measured by ``tests/test_fmus.py``)
   fmi2ExitInitializationMode at the experiment start time, after ``doStep(t, h)`` at ``t + h``.
   No inputs.
 * **SasaPlant** -- ``doStep(t, h)`` integrates from t to t + h with the inputs ``V[i]`` held
-  (zero-order hold), then the outputs are the state at t + h. The outputs never depend directly
+  (zero-order hold), or ramped as V[i] + V_rate[i] (t' - t) when a master sets ``V_rate[i]``
+  (first-order hold: the implicit master does), then the outputs are the state at t + h. The outputs never depend directly
   on the inputs (ModelStructure: ``dependencies=""``), so setting ``V`` does not change them.
 * **SasaController** -- direct feedthrough: its outputs are a function of its *current* inputs
   and its states (eta_r, eta_r_dot). They are recomputed lazily: setting an input marks them
@@ -541,7 +542,7 @@ def model_params_from(shell: ShellLogic) -> tuple[SasaParams, np.ndarray]:
 
 
 class PlantLogic(ShellLogic):
-    """SasaPlant: :class:`sasa.plant.Plant` stepped with V held over each communication step."""
+    """SasaPlant: :class:`sasa.plant.Plant` stepped with V held (or ramped) over each communication step."""
 
     COMPONENT = "SasaPlant"
 
@@ -557,6 +558,7 @@ class PlantLogic(ShellLogic):
                          self.group("eta_0"), self.group("eta_dot_0"))
         iface = self.iface
         self._V_slice = iface.group_slice("V")
+        self._rate_slice = iface.group_slice("V_rate")
         # the outputs, in Plant.output_vector's order, as value references
         order = [iface.by_name[k] if k in iface.by_name else None
                  for k in (*self.plant.OUTPUT_ORDER, "angular_momentum")]
@@ -579,7 +581,9 @@ class PlantLogic(ShellLogic):
                 v[vr] = x
 
     def _step(self, t: float, h: float) -> None:
-        self.plant.do_step(self._values[self._V_slice], h)
+        v = self._values
+        rate = v[self._rate_slice]
+        self.plant.do_step(v[self._V_slice], h, rate if any(rate) else None)
         self._publish()
 
     def _hidden_get(self) -> dict:
