@@ -125,3 +125,38 @@ def test_linear_analysis_predicts_where_the_implicit_master_is_stable(slew, refe
 def test_implicit_options_are_validated(slew):
     r, _ = _run(slew, 1e-3, "implicit", horizon=0.01, theta=1.5)
     assert not r.ok and "theta" in r.error
+
+
+def test_adaptive_refinement_meets_1e6_on_the_slew_at_a_10ms_macro_step(slew, reference):
+    """adaptive = true: each 10 ms macro step is split into 2**level substeps, starting fine
+    (the continuous loop's fast transient at t = 0) and coarsening while the voltages' first-order
+    hold stays accurate. Fixed 1 ms steps are 4.8e-6 rad off on this slew; adaptive 10 ms is within 1e-6."""
+    r, st = _run(slew, 1e-2, "implicit", adaptive=True)
+    d = _dev(r, reference)
+    print(f"adaptive 10 ms: max |theta - theta_ref| = {d:.3e} rad, {st}")
+    assert r.ok and d < 1e-6
+    assert st["finest_level"] == 6 and st["substeps"] < 4 * r.steps   # mostly whole 10 ms steps
+
+
+def test_adaptive_refinement_rejects_and_refines_at_a_late_reference_step(fmu_dir):
+    """A slew that starts at t = 0.5 s: by then the master has coarsened to whole 10 ms steps; the
+    jump of theta_d makes the interpolation error of that macro step exceed v_tol, so it is rolled
+    back and redone finer. Within 1e-6 rad of the continuous loop; fixed 10 ms steps are not."""
+    from sasa.cosim.reference import monolithic_reference
+    from sasa.cosim.scenario import load_scenario
+    sc = load_scenario(ROOT / "scenarios" / "paper" / "slewing_cfg1_delta0.5.toml", build_dir=fmu_dir)
+    ref_inst = sc.instances["reference"]
+    sc = dataclasses.replace(sc, instances={**sc.instances, "reference": dataclasses.replace(
+        ref_inst, parameters={**ref_inst.parameters, "start_time": 0.5})})
+    ref = monolithic_reference(sc, np.round(np.arange(round(HORIZON / 0.01) + 1) * 0.01, 12))
+    r, st = _run(sc, 1e-2, "implicit", adaptive=True)
+    fixed, _ = _run(sc, 1e-2, "implicit")
+    d, d_fixed = _dev(r, ref), _dev(fixed, ref)
+    print(f"late slew: adaptive {d:.3e} rad, fixed 10 ms {d_fixed:.3e} rad, {st}")
+    assert st["rejected"] >= 1
+    assert r.ok and d < 1e-6 < d_fixed
+
+
+def test_adaptive_options_are_validated(slew):
+    r, _ = _run(slew, 1e-2, "implicit", horizon=0.02, adaptive=True, v_tol=-1.0)
+    assert not r.ok and "v_tol" in r.error

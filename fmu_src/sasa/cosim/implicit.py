@@ -57,11 +57,28 @@ Algorithm per macro step k
    recomputed at the current step.
 4. Bounds, non-finite values and peaks are checked on the accepted values only.
 
+Adaptive substeps (``adaptive = true``)
+---------------------------------------
+The coupling error is made where the voltages bend within a step: the continuous loop's fast
+transient (time constant m_s / (K_theta l), tens of microseconds) at the start, and wherever the
+reference jumps. With ``adaptive = true`` each macro step (the scenario's step: the output grid)
+is run as 2**level equal substeps. After every substep the interpolation error of the first-order
+hold is estimated from the last three accepted tear values, e = h^2 |z''| / 8 (second divided
+difference); if a macro step's largest e exceeds ``v_tol`` [units of the tear variables, V], the
+whole macro step is rolled back (every instance's FMU state) and redone ceil(log4(e / v_tol))
+levels finer; the next macro step runs one level coarser when e stayed below v_tol / 8. The run
+starts at ``max_level`` (no curvature estimate before three values), later macro steps at
+``start_level`` or wherever the control left it. Measured (README "Stiff-loop master"): the 100 s
+tracking run at a 10 ms macro step is within 1.2e-7 rad of the continuous loop with about 2 %
+extra substeps.
+
 Options (``[simulation.options]``): ``theta`` (default 0.5), ``input_rates`` (default true),
 ``tol`` (absolute, in the units of the tear variables, default 1e-6), ``max_iter`` (default 8), ``predictor`` (default 2),
-``fd_step`` (relative finite-difference step, default 1e-6, times max(1, |z|)). Every instance must
+``fd_step`` (relative finite-difference step, default 1e-6, times max(1, |z|)), ``adaptive``
+(default false), ``v_tol`` (default 1e-2), ``max_level`` (default 6), ``start_level`` (default
+max_level). Every instance must
 step at the macro step (no multi-rate). Counters (passes, Newton iterations, Jacobians, rollbacks)
-are left in ``cosim.implicit_stats``.
+(and substeps, rejected macro steps, finest level) are left in ``cosim.implicit_stats``.
 """
 from __future__ import annotations
 
@@ -85,6 +102,8 @@ class _Plan:
         self.items: list[tuple] = []
         self.rate_vrs: list[int] = []
         self.other: list = []
+        self.affected = True     # its pass depends on the tear values (re-run in every pass)
+        self.feedthrough = True  # an output depends on an input (end values set after doStep)
         self.vrs = None
         self.held = None
         self.end = None
@@ -93,20 +112,38 @@ class _Plan:
 
     def finish(self) -> None:
         n = self.n = len(self.items)
-        self.vrs = (ctypes.c_uint * n)(*[it[0] for it in self.items])
-        self.held = (ctypes.c_double * n)()
-        self.end = (ctypes.c_double * n)()
         nr = self.nr = len(self.rate_vrs)
-        self.rvrs = (ctypes.c_uint * nr)(*self.rate_vrs)
-        self.rates = (ctypes.c_double * nr)()
-        self.zero_rates = (ctypes.c_double * nr)()
+        self.vrs = (ctypes.c_uint * n)(*[it[0] for it in self.items])
+        # held values then rates, set in one call
+        self.vrs_all = (ctypes.c_uint * (n + nr))(*[it[0] for it in self.items], *self.rate_vrs)
+        self.held = (ctypes.c_double * (n + nr))()
+        self.end = (ctypes.c_double * n)()
+
+
+def _h_key(h: float) -> float:
+    """A substep size as a dictionary key: equal up to the round-off of t_k+1 - t_k."""
+    return float(f"{h:.10g}")
+
+
+def _has_feedthrough(md) -> bool:
+    """Whether an output of the FMU depends directly on an input (ModelStructure; True when
+    the FMU does not say)."""
+    outs = getattr(md, "outputs", None) if md is not None else None
+    if not outs:
+        return True
+    for u in outs:
+        deps = u.dependencies
+        if deps is None or any(getattr(d, "causality", "input") == "input" for d in deps):
+            return True
+    return False
 
 
 @register_algorithm
 class Implicit(Algorithm):
     name = "implicit"
     option_types = {"theta": float, "tol": float, "max_iter": int, "predictor": int, "fd_step": float,
-                    "input_rates": bool}
+                    "input_rates": bool, "adaptive": bool, "v_tol": float, "max_level": int,
+                    "start_level": int}
 
     def __init__(self, cosim, **options):
         super().__init__(cosim, **options)
@@ -116,7 +153,14 @@ class Implicit(Algorithm):
         self.predictor = int(options.get("predictor", 2))
         self.fd_step = float(options.get("fd_step", 1e-6))
         self.input_rates = bool(options.get("input_rates", True))
+        self.adaptive = bool(options.get("adaptive", False))
+        self.v_tol = float(options.get("v_tol", 1e-2))
+        self.max_level = int(options.get("max_level", 6))
+        self.start_level = int(options.get("start_level", self.max_level))   # after the first step
         cs = cosim
+        if self.adaptive and not (self.v_tol > 0 and 0 <= self.start_level <= self.max_level <= 20):
+            raise RunFailure(None, cs.start, "implicit: options v_tol > 0 and 0 <= start_level <= "
+                                             "max_level <= 20 required with adaptive = true")
         if not 0.0 <= self.theta <= 1.0:
             raise RunFailure(None, cs.start, f"implicit: option theta = {self.theta!r}: allowed 0 <= theta <= 1")
         if self.predictor not in (0, 1, 2):
@@ -157,17 +201,30 @@ class Implicit(Algorithm):
             p = plans[rt.name]
             p.finish()
             p.other = [e for e in rt.input_plan if e[0] is not rt.set_real]
+            p.feedthrough = _has_feedthrough(cs.sc.instances[rt.name].model_description)
+        # instances whose pass depends on z: a tear input, or any input from such an instance;
+        # the others (the reference trajectory) step once per macro step and are never rolled back
+        affected = {name: any(it[4] >= 0 for it in p.items) for name, p in plans.items()}
+        changed = True
+        while changed:
+            changed = False
+            for c in cs.sc.connections:
+                if affected[c.src] and not affected[c.dst]:
+                    affected[c.dst] = changed = True
+        for name, p in plans.items():
+            p.affected = affected[name]
         self.plans = [plans[rt.name] for rt in cs.order]
+        self.rolled = [p.rt for p in self.plans if p.affected]
         self.nz = len(self.tear)
         self.prev: dict[str, list[float]] = {}
-        self.history: list[np.ndarray] = []
-        self.J: np.ndarray | None = None
-        self.Jinv: np.ndarray | None = None
+        self.history: list[tuple[float, np.ndarray]] = []   # accepted (time, z), last three
+        self.Jinv_by_h: dict[float, np.ndarray] = {}          # interface Jacobians, per substep
+        self.level = self.start_level if self.adaptive else 0   # 2**level substeps per macro step
         self.stats = {"passes": 0, "newton": 0, "jacobians": 0, "rollbacks": 0, "accepted_first": 0,
-                      "max_residual": 0.0}
+                      "max_residual": 0.0, "substeps": 0, "rejected": 0, "finest_level": self.level}
         cs.implicit_stats = self.stats
         self._snapshot()
-        self.history.append(self._tear_values())
+        self.history.append((cs.start, self._tear_values()))
 
     # -- helpers ---------------------------------------------------------------------------
     def _snapshot(self) -> None:
@@ -178,45 +235,64 @@ class Implicit(Algorithm):
     def _tear_values(self) -> np.ndarray:
         return np.array([src.fetch_vals["Real"][j] for src, j in self.tear])
 
-    def _predict(self) -> np.ndarray:
+    def _predict(self, t: float) -> np.ndarray:
+        """Extrapolate the accepted tear values to t (polynomial of degree ``predictor``)."""
         h = self.history
-        if self.predictor == 0 or len(h) == 1:
-            return h[-1].copy()
-        if self.predictor == 1 or len(h) == 2:
-            return 2 * h[-1] - h[-2]
-        return 3 * h[-1] - 3 * h[-2] + h[-3]
+        deg = min(self.predictor, len(h) - 1)
+        if deg == 0:
+            return h[-1][1].copy()
+        pts = h[-deg - 1:]
+        if not self.adaptive:        # equal steps: the classic weights
+            return 2 * h[-1][1] - h[-2][1] if deg == 1 else 3 * h[-1][1] - 3 * h[-2][1] + h[-3][1]
+        z = np.zeros_like(h[-1][1])
+        for i, (ti, zi) in enumerate(pts):       # Lagrange extrapolation on the actual times
+            w = 1.0
+            for j, (tj, _) in enumerate(pts):
+                if j != i:
+                    w *= (t - tj) / (ti - tj)
+            z += w * zi
+        return z
 
-    def _pass(self, k: int, z: np.ndarray) -> np.ndarray:
+    def _interpolation_error(self) -> float:
+        """h^2 |z''| / 8 over the last substep: how far the tear values' first-order hold can be
+        from a smooth signal through the last three accepted values (second divided difference)."""
+        if len(self.history) < 3:
+            return 0.0
+        (t0, z0), (t1, z1), (t2, z2) = self.history[-3:]
+        dd = 2.0 * ((z2 - z1) / (t2 - t1) - (z1 - z0) / (t1 - t0)) / (t2 - t0)
+        return float(np.abs(dd).max()) * (t2 - t1) ** 2 / 8.0
+
+    def _pass(self, t: float, h: float, z: np.ndarray, first: bool = False) -> np.ndarray:
+        """Step the instances over [t, t + h] with tear values z (``first``: also those that
+        do not depend on z); returns the residual r = z - source(t + h)."""
         cs = self.cosim
-        t = cs.time(k)
-        h = cs.time(k + 1) - t
         th = self.theta
         prev = self.prev
         for p in self.plans:
+            if not (first or p.affected):
+                continue
             rt = p.rt
             cs.current = rt
             t0 = time.perf_counter()
             c = rt.slave.component
             if p.n:
-                held, end, rates = p.held, p.end, p.rates
+                held, end, n = p.held, p.end, p.n
                 for i, (_, src_vals, j, src_name, tz, ri) in enumerate(p.items):
                     cur = z[tz] if tz >= 0 else src_vals[j]
                     a = prev[src_name][j]
                     if ri >= 0:                  # first-order hold: from a to cur over the step
                         held[i] = a
-                        rates[ri] = (cur - a) / h
+                        held[n + ri] = (cur - a) / h
                     else:
                         held[i] = a + th * (cur - a)
                     end[i] = cur
-                rt.set_real(c, p.vrs, p.n, held)
-                if p.nr:
-                    rt.set_real(c, p.rvrs, p.nr, rates)
+                rt.set_real(c, p.vrs_all, n + p.nr, held)
             for setter, vrs, vals, n, gather in p.other:
                 for i, (src, j) in enumerate(gather):
                     vals[i] = src[j]
                 setter(c, vrs, n, vals)
             rt.do_step(c, t, h, 1)
-            if p.n:
+            if p.n and p.feedthrough:
                 rt.set_real(c, p.vrs, p.n, p.end)
             rt.fetch()
             rt.time_spent += time.perf_counter() - t0
@@ -224,21 +300,21 @@ class Implicit(Algorithm):
         self.stats["passes"] += 1
         return z - self._tear_values()
 
-    def _save(self) -> list:
-        return [rt.slave.getFMUstate() for rt in self.cosim.order]
+    def _save(self, instances=None) -> list:
+        return [(rt, rt.slave.getFMUstate()) for rt in (self.rolled if instances is None else instances)]
 
     def _restore(self, states: list) -> None:
-        for rt, s in zip(self.cosim.order, states):
+        for rt, s in states:
             self.cosim.current = rt
             rt.slave.setFMUstate(s)
         self.cosim.current = None
         self.stats["rollbacks"] += 1
 
     def _free(self, states: list) -> None:
-        for rt, s in zip(self.cosim.order, states):
+        for rt, s in states:
             rt.slave.freeFMUstate(s)
 
-    def _jacobian(self, k: int, z: np.ndarray, r: np.ndarray, states: list) -> None:
+    def _jacobian(self, t: float, h: float, z: np.ndarray, r: np.ndarray, states: list) -> np.ndarray:
         nz = self.nz
         J = np.empty((nz, nz))
         for j in range(nz):
@@ -246,58 +322,103 @@ class Implicit(Algorithm):
             zz = z.copy()
             zz[j] += d
             self._restore(states)
-            J[:, j] = (self._pass(k, zz) - r) / d
-        self.J = J
-        self.Jinv = np.linalg.inv(J)
+            J[:, j] = (self._pass(t, h, zz) - r) / d
+        Jinv = self.Jinv_by_h[_h_key(h)] = np.linalg.inv(J)
         self.stats["jacobians"] += 1
+        return Jinv
+
+    # -- one substep ------------------------------------------------------------------------
+    def _substep(self, t: float, h: float) -> None:
+        """Advance every instance over [t, t + h], the coupling equations solved to ``tol``."""
+        self.stats["substeps"] += 1
+        if self.nz == 0:                      # no loop: a plain Gauss-Seidel step
+            self._pass(t, h, np.zeros(0), first=True)
+            self._snapshot()
+            return
+        states = self._save()
+        try:
+            z = self._predict(t + h)
+            r = self._pass(t, h, z, first=True)
+            rn = float(np.abs(r).max())
+            if rn <= self.tol:
+                self.stats["accepted_first"] += 1
+            else:
+                Jinv = self.Jinv_by_h.get(_h_key(h))
+                if Jinv is None:
+                    Jinv = self._jacobian(t, h, z, r, states)
+                it = 0
+                while rn > self.tol:
+                    if it >= self.max_iter:
+                        raise RunFailure(None, t + h,
+                                         f"implicit coupling did not converge in {self.max_iter} iterations "
+                                         f"(max |r| = {rn:.3e} > tol = {self.tol:g})")
+                    z = z - Jinv @ r
+                    self._restore(states)
+                    r_new = self._pass(t, h, z)
+                    self.stats["newton"] += 1
+                    rn_new = float(np.abs(r_new).max())
+                    if rn_new > self.tol and rn_new > 0.5 * rn:
+                        self._restore(states)      # poor contraction: fresh Jacobian here
+                        r_new = self._pass(t, h, z)
+                        Jinv = self._jacobian(t, h, z, r_new, states)
+                        self._restore(states)
+                        r_new = self._pass(t, h, z)
+                        rn_new = float(np.abs(r_new).max())
+                    r, rn = r_new, rn_new
+                    it += 1
+            self.stats["max_residual"] = max(self.stats["max_residual"], rn)
+        finally:
+            self._free(states)
+        self.history.append((t + h, self._tear_values()))
+        if len(self.history) > 3:
+            del self.history[0]
+        self._snapshot()
 
     # -- one macro step ---------------------------------------------------------------------
     def step(self, k: int) -> None:
         cs = self.cosim
-        if self.nz == 0:                      # no loop: a plain Gauss-Seidel step
-            states = None
-            self._pass(k, np.zeros(0))
+        t0, t1 = cs.time(k), cs.time(k + 1)
+        if not self.adaptive:
+            self._substep(t0, t1 - t0)
         else:
-            states = self._save()
-            try:
-                z = self._predict()
-                r = self._pass(k, z)
-                rn = float(np.abs(r).max())
-                if rn <= self.tol:
-                    self.stats["accepted_first"] += 1
-                else:
-                    if self.Jinv is None:
-                        self._jacobian(k, z, r, states)
-                    it = 0
-                    while rn > self.tol:
-                        if it >= self.max_iter:
-                            raise RunFailure(None, cs.time(k + 1),
-                                             f"implicit coupling did not converge in {self.max_iter} iterations "
-                                             f"(max |r| = {rn:.3e} > tol = {self.tol:g})")
-                        z = z - self.Jinv @ r
-                        self._restore(states)
-                        r_new = self._pass(k, z)
-                        self.stats["newton"] += 1
-                        rn_new = float(np.abs(r_new).max())
-                        if rn_new > self.tol and rn_new > 0.5 * rn:
-                            self._restore(states)      # poor contraction: fresh Jacobian here
-                            r_new = self._pass(k, z)
-                            self._jacobian(k, z, r_new, states)
-                            self._restore(states)
-                            r_new = self._pass(k, z)
-                            rn_new = float(np.abs(r_new).max())
-                        r, rn = r_new, rn_new
-                        it += 1
-                self.stats["max_residual"] = max(self.stats["max_residual"], rn)
-            finally:
-                self._free(states)
-            self.history.append(self._tear_values())
-            if len(self.history) > 3:
-                del self.history[0]
-        t1 = cs.time(k + 1)
+            self._adaptive_step(t0, t1)
         for rt in cs.order:
             rt.n_steps += 1
             cs.current = rt
             cs.check(rt, t1)
         cs.current = None
-        self._snapshot()
+
+    def _adaptive_step(self, t0: float, t1: float) -> None:
+        """The macro step as 2**level equal substeps; redone finer while the interpolation error
+        of the tear values exceeds v_tol, one level coarser next time when it is 8 times below."""
+        if len(self.history) < 3:     # no curvature estimate yet (the start): begin finest
+            self.level = self.max_level
+        while True:
+            m = 2 ** self.level
+            redo = self.level < self.max_level
+            start = self._save(self.cosim.order) if redo else []
+            history, prev = list(self.history), {k: list(v) for k, v in self.prev.items()}
+            try:
+                err = 0.0
+                for i in range(m):
+                    ts = t0 + (t1 - t0) * i / m
+                    te = t1 if i == m - 1 else t0 + (t1 - t0) * (i + 1) / m
+                    self._substep(ts, te - ts)
+                    err = max(err, self._interpolation_error())
+                    if redo and err > self.v_tol:
+                        break
+                if redo and err > self.v_tol:
+                    self._restore(start)
+                    self.history, self.prev = history, prev
+                    for rt in self.cosim.order:   # the outputs at t0 again
+                        rt.fetch()
+                    self.stats["rejected"] += 1
+                    up = max(1, math.ceil(math.log(err / self.v_tol, 4)))
+                    self.level = min(self.max_level, self.level + up)
+                    continue
+                if err < self.v_tol / 8 and self.level > 0:
+                    self.level -= 1
+                self.stats["finest_level"] = max(self.stats["finest_level"], self.level)
+                return
+            finally:
+                self._free(start)

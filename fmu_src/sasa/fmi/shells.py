@@ -375,7 +375,7 @@ class ShellLogic:
     def _get_fmu_state(self) -> dict[str, Any]:
         try:
             return {"component": self.COMPONENT, "values": list(self._values), "ready": self._ready,
-                    "dirty": self._dirty, "time": self._time,
+                    "dirty": self._dirty, "time": self._time, "params": self._built_params,
                     "hidden": self._hidden_get() if self._ready else None}
         except Exception as e:  # noqa: BLE001
             self._fail(f"fmi2GetFMUstate failed: {type(e).__name__}: {e}")
@@ -397,7 +397,12 @@ class ShellLogic:
     def _restore(self, state: dict[str, Any]) -> None:
         self._values[:] = list(state["values"])
         ready = bool(state["ready"])
-        if ready and (not self._ready or self._built_params != self._param_tuple()):
+        # the physics needs rebuilding only if the state's parameters differ from those it was
+        # built with; a state this instance saved carries that very tuple (checked by identity)
+        saved = state.get("params")
+        same = self._ready and saved is not None and (
+            saved is self._built_params or tuple(saved) == self._built_params)
+        if ready and not same and (not self._ready or self._built_params != self._param_tuple()):
             self._build()
             self._built_params = self._param_tuple()
         self._ready = ready
