@@ -41,8 +41,12 @@ def main() -> None:
     print(f"controller evaluation (compute):           "
           f"{per_call_us(lambda: ctl.compute(y[0], y[5], y[1:5], y[6:], 1e-3, 0.0, 0.0), 20000):8.1f} us")
     print(f"controller state advance (advance 1 ms):   {per_call_us(lambda: ctl.advance(1e-3), 20000):8.1f} us")
-    print(f"plant step 1e-3 s (one ETDRK4 substep):    {per_call_us(lambda: st.step(y, V, 1e-3), 5000):8.1f} us")
-    print(f"plant step 1e-2 s (ten ETDRK4 substeps):   {per_call_us(lambda: st.step(y, V, 1e-2), 1000):8.1f} us")
+    backend = "compiled kernel" if st.uses_kernel else "numpy (no compiled kernel)"
+    print(f"plant step 1e-3 s (one ETDRK4 substep):    {per_call_us(lambda: st.step(y, V, 1e-3), 5000):8.1f} us  [{backend}]")
+    print(f"plant step 1e-2 s (ten ETDRK4 substeps):   {per_call_us(lambda: st.step(y, V, 1e-2), 1000):8.1f} us  [{backend}]")
+    if st.uses_kernel:
+        sn = PlantStepper(model, 1e-3, use_kernel=False)
+        print(f"plant step 1e-2 s, numpy stepper:          {per_call_us(lambda: sn.step(y, V, 1e-2), 200):8.1f} us")
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)
         for delta in (1.0, 0.5):
