@@ -3,8 +3,7 @@
 The C file repeats the stepper's ETDRK4 / ETD2RK substeps of Eqs. 56-58 line for line; the numpy
 code in :mod:`sasa.stepper` stays the reference and the fallback. The shared library is named
 after a hash of the C source (``_stepper_kernel-<hash>.so`` beside it), so a stale library is
-never loaded. :func:`load` finds it, or compiles it with the system C compiler (``cc``, or
-``$CC``) when it is missing and the package directory (or ``$SASA_CACHE_DIR``, default
+never loaded. :func:`load` finds it, or compiles it with the system C compiler (:func:`sasa.ccompiler.find_compiler`) when it is missing and the package directory (or ``$SASA_CACHE_DIR``, default
 ``~/.cache/sasa``) is writable; without a compiler it returns None and the stepper runs in numpy.
 ``SASA_NO_KERNEL=1`` forces the numpy path. ``python -m sasa.stepper_kernel`` compiles it (the
 Makefile's setup does).
@@ -14,11 +13,12 @@ from __future__ import annotations
 import ctypes
 import hashlib
 import os
-import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from .ccompiler import find_compiler
 
 SOURCE = Path(__file__).with_name("stepper_kernel.c")
 CFLAGS = ("-O2", "-std=c99", "-shared", "-fPIC")
@@ -55,16 +55,16 @@ def compile_kernel(dest_dir: Path | None = None) -> Path:
     depend on where the package lives (byte-identical FMU rebuilds). Raises RuntimeError if no
     compiler is found or the compilation fails.
     """
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
-    if not cc:
-        raise RuntimeError("no C compiler (cc, gcc or $CC) found to build the plant kernel")
+    cc = find_compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler ($CC, cc, gcc or clang) found to build the plant kernel")
     dest_dir = Path(dest_dir) if dest_dir is not None else SOURCE.parent
     dest_dir.mkdir(parents=True, exist_ok=True)
     target = dest_dir / library_name()
     fd, tmp = tempfile.mkstemp(suffix=".so", dir=dest_dir)
     os.close(fd)
     try:
-        proc = subprocess.run([cc, *CFLAGS, SOURCE.name, "-o", tmp, "-lm"], cwd=SOURCE.parent,
+        proc = subprocess.run([*cc, *CFLAGS, SOURCE.name, "-o", tmp, "-lm"], cwd=SOURCE.parent,
                               capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"compiling {SOURCE.name} failed:\n{proc.stderr}")

@@ -23,13 +23,14 @@ from __future__ import annotations
 
 import ctypes
 import os
-import shlex
 import shutil
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
 from typing import Callable
+
+from ..ccompiler import find_compiler
 
 SHIM_SOURCE = Path(__file__).with_name("status_shim.c")
 SHIM_PLATFORM = "linux64"
@@ -61,21 +62,6 @@ def fmi2_header_dir() -> Path:
     if not (d / "fmi2Functions.h").is_file():
         raise ShimUnavailable(f"no fmi2Functions.h in {d}")
     return d
-
-
-def find_compiler() -> list[str] | None:
-    """The C compiler command: $CC if set, else the first of cc, gcc, clang on PATH (or None)."""
-    cc = os.environ.get("CC", "").strip()
-    if cc:
-        cmd = shlex.split(cc)
-        if shutil.which(cmd[0]):
-            return cmd
-        return None
-    for name in ("cc", "gcc", "clang"):
-        path = shutil.which(name)
-        if path:
-            return [path]
-    return None
 
 
 def compile_status_shim() -> bytes:
