@@ -224,6 +224,38 @@ def test_reference_outputs_are_the_trajectory_profile(fmu_dir, profile, params):
 # ---------------------------------------------------------------------------------------------
 # Plant
 
+def test_plant_input_derivatives_ramp_the_voltages_like_v_rate(fmu_dir):
+    """canInterpolateInputs: fmi2SetRealInputDerivatives(V[i], order 1) ramps V[i] over the step
+    (the status shim writes it to V_rate[i]): bit-identical to setting V_rate, different from a
+    hold; other orders and inputs without a rate input are refused with fmi2Error and a message."""
+    from fmpy.fmi1 import FMICallException
+    md = read_model_description(str(fmu_dir / "SasaPlant.fmu"))
+    assert md.coSimulation.canInterpolateInputs
+    a = fmu(fmu_dir, "SasaPlant", "derivatives").init()
+    b = fmu(fmu_dir, "SasaPlant", "rates").init()
+    c = fmu(fmu_dir, "SasaPlant", "held").init()
+    for k in range(20):
+        V, rate = 100.0 * math.sin(k), 2e3 * math.cos(k)
+        for f in (a, b, c):
+            f.set(**{"V[1]": V})
+        a.slave.setRealInputDerivatives([a.vr["V[1]"]], [1], [rate])
+        b.set(**{"V_rate[1]": rate})
+        for f in (a, b, c):
+            f.step(k * 1e-2, 1e-2)
+    assert a.get(*PLANT_OUT) == b.get(*PLANT_OUT)
+    assert a.get("theta") != c.get("theta")
+    with pytest.raises(FMICallException) as exc:
+        a.slave.setRealInputDerivatives([a.vr["V[1]"]], [2], [1.0])
+    assert exc.value.status == 3
+    assert any("order 2" in m and "allowed order 1" in m for m in a.errors()), a.messages
+    with pytest.raises(FMICallException) as exc:
+        a.slave.setRealInputDerivatives([a.vr["theta"]], [1], [1.0])
+    assert exc.value.status == 3
+    assert any("not an input that can be interpolated" in m for m in a.errors()), a.messages
+    for f in (a, b, c):
+        f.close()
+
+
 def test_plant_fmu_reproduces_the_physics_core_bit_for_bit(fmu_dir):
     p = fmu(fmu_dir, "SasaPlant").init(theta_dot_0=1e-4, **{"eta_0[1]": 1e-4})
     markers = [v.start for v in plant_interface() if v.group == "marker_position"]

@@ -180,7 +180,8 @@ def _serialise(root: ET.Element) -> bytes:
     return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
 
 
-def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None = None) -> bytes:
+def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None = None,
+                                  interpolate_inputs: bool = False) -> bytes:
     """Add units, UnitDefinitions, ranges, ModelStructure and capability flags to pythonfmu's XML."""
     root = ET.fromstring(xml)
     root.attrib.pop("generationDateAndTime", None)
@@ -191,6 +192,8 @@ def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None
     cs.set("canGetAndSetFMUstate", "true")
     cs.set("canSerializeFMUstate", "true")
     cs.set("canHandleVariableCommunicationStepSize", "true")
+    if interpolate_inputs:   # fmi2SetRealInputDerivatives through the status shim's rate table
+        cs.set("canInterpolateInputs", "true")
 
     mv = root.find("ModelVariables")
     svs = mv.findall("ScalarVariable")
@@ -324,21 +327,41 @@ def _install_shim(entries: dict[str, bytes], model_identifier: str, shim: bytes)
     entries[binary] = shim
 
 
+def rate_input_pairs(iface: Interface) -> list[tuple[int, int]]:
+    """(value reference of an input, value reference of its rate input) for every input X with
+    an input X_rate (``V[1]`` and ``V_rate[1]``: the first-order hold of SasaPlant)."""
+    pairs = []
+    for vr, spec in enumerate(iface):
+        if spec.causality != "input" or spec.type != "Real":
+            continue
+        base, sep, idx = spec.name.partition("[")
+        rate = iface.by_name.get(f"{base}_rate{sep}{idx}")
+        if rate is not None and iface.variables[rate].causality == "input":
+            pairs.append((vr, rate))
+    return pairs
+
+
 def _rewrite_zip(src: Path, dst_tmp: Path, iface: Interface,
                  postprocess=postprocess_model_description, shim: bytes | None = None) -> None:
     with zipfile.ZipFile(src) as zin:
         entries = {i.filename: zin.read(i.filename) for i in zin.infolist() if not i.is_dir()}
+    extra = {}
     if shim is not None:
         _install_shim(entries, iface.model_name, shim)
+        pairs = rate_input_pairs(iface)
+        if pairs:   # the shim maps fmi2SetRealInputDerivatives onto the rate inputs
+            entries["resources/sasa_input_rates.txt"] = "".join(
+                f"{a} {b}\n" for a, b in pairs).encode()
+            extra["interpolate_inputs"] = True
     md = entries.pop("modelDescription.xml")
     h = hashlib.sha256()
     for name in sorted(entries):
         h.update(name.encode())
         h.update(hashlib.sha256(entries[name]).digest())
-    provisional = postprocess(md, iface, guid="{00000000-0000-0000-0000-000000000000}")
+    provisional = postprocess(md, iface, guid="{00000000-0000-0000-0000-000000000000}", **extra)
     h.update(provisional)
     guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, h.hexdigest())) + "}"
-    entries["modelDescription.xml"] = postprocess(md, iface, guid=guid)
+    entries["modelDescription.xml"] = postprocess(md, iface, guid=guid, **extra)
     with zipfile.ZipFile(dst_tmp, "w", zipfile.ZIP_DEFLATED) as zout:
         for name in ["modelDescription.xml"] + sorted(n for n in entries if n != "modelDescription.xml"):
             info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)

@@ -21,6 +21,13 @@
  * progress on the calling thread, and 0 otherwise (no call in progress, e.g. another copy of the
  * library than the one the host loaded): the slave then falls back to pythonfmu's own statuses.
  *
+ * Input derivatives: fmi2SetRealInputDerivatives (order 1) is mapped onto the FMU's rate inputs
+ * (SasaPlant: the derivative of V[i] is written to V_rate[i]), read at the first fmi2Instantiate
+ * from <resources>/sasa_input_rates.txt (lines "<valueReference of the input> <valueReference of
+ * its rate input>", written by sasa.fmi.build; the modelDescription then says
+ * canInterpolateInputs="true"). A derivative holds, like any input, until it is set again. Other
+ * orders, or an input without a rate input, give fmi2Error with a logged message.
+ *
  * Prototypes: the FMI 2.0 standard headers (fmi2Functions.h, as shipped with FMPy).
  * Build: cc -O2 -shared -fPIC -fvisibility=hidden -I<fmi2 headers> status_shim.c -ldl -s
  * (sasa.fmi.native.compile_status_shim).
@@ -151,6 +158,149 @@ FMI2_Export int sasa_shim_version(void) { return SASA_SHIM_VERSION; }
         return status;                                                                             \
     }
 
+/* ---- instances: the host's logger, for the shim's own messages -------------------------------- */
+
+typedef struct instance_entry {
+    fmi2Component c;
+    fmi2CallbackLogger logger;
+    fmi2ComponentEnvironment env;
+    char name[128];
+    struct instance_entry *next;
+} instance_entry;
+
+static instance_entry *instances;
+static pthread_mutex_t instances_lock = PTHREAD_MUTEX_INITIALIZER;
+
+static void remember_instance(fmi2Component c, fmi2String name, const fmi2CallbackFunctions *f) {
+    instance_entry *e;
+    if (c == NULL || f == NULL || f->logger == NULL || (e = calloc(1, sizeof *e)) == NULL) {
+        return;
+    }
+    e->c = c;
+    e->logger = f->logger;
+    e->env = f->componentEnvironment;
+    snprintf(e->name, sizeof e->name, "%s", name ? name : "");
+    pthread_mutex_lock(&instances_lock);
+    e->next = instances;
+    instances = e;
+    pthread_mutex_unlock(&instances_lock);
+}
+
+static void forget_instance(fmi2Component c) {
+    instance_entry **p, *e;
+    pthread_mutex_lock(&instances_lock);
+    for (p = &instances; *p != NULL; p = &(*p)->next) {
+        if ((*p)->c == c) {
+            e = *p;
+            *p = e->next;
+            free(e);
+            break;
+        }
+    }
+    pthread_mutex_unlock(&instances_lock);
+}
+
+static void log_error(fmi2Component c, const char *message) {
+    instance_entry *e;
+    fmi2CallbackLogger logger = NULL;
+    fmi2ComponentEnvironment env = NULL;
+    char name[128] = "";
+    pthread_mutex_lock(&instances_lock);
+    for (e = instances; e != NULL; e = e->next) {
+        if (e->c == c) {
+            logger = e->logger;
+            env = e->env;
+            snprintf(name, sizeof name, "%s", e->name);
+            break;
+        }
+    }
+    pthread_mutex_unlock(&instances_lock);
+    if (logger != NULL) {
+        /* the message is the format itself (hosts such as FMPy do not expand varargs): '%' -> '%%' */
+        char text[512];
+        size_t k = 0;
+        for (; *message != '\0' && k + 2 < sizeof text; ++message) {
+            if (*message == '%') {
+                text[k++] = '%';
+            }
+            text[k++] = *message;
+        }
+        text[k] = '\0';
+        logger(env, name, fmi2Error, "logStatusError", text);
+    }
+}
+
+/* ---- input derivatives -> rate inputs ------------------------------------------------------- */
+
+#define MAX_RATE_PAIRS 1024
+static fmi2ValueReference rate_of_input[MAX_RATE_PAIRS][2]; /* (input, its rate input) */
+static int n_rate_pairs = -1;                                /* -1: table not read yet */
+static pthread_mutex_t rates_lock = PTHREAD_MUTEX_INITIALIZER;
+
+/* The path of a file:// URI (RFC 8089: file:///p, file:/p, file://localhost/p), %XX decoded. */
+static int uri_to_path(const char *uri, char *out, size_t size) {
+    const char *p = uri;
+    size_t k = 0;
+    if (strncmp(p, "file://localhost/", 17) == 0) {
+        p += 16;
+    } else if (strncmp(p, "file:///", 8) == 0) {
+        p += 7;
+    } else if (strncmp(p, "file:/", 6) == 0) {
+        p += 5;
+    } else {
+        return 0;
+    }
+    while (*p != '\0' && k + 1 < size) {
+        if (p[0] == '%' && p[1] != '\0' && p[2] != '\0') {
+            char hex[3] = {p[1], p[2], '\0'};
+            out[k++] = (char)strtol(hex, NULL, 16);
+            p += 3;
+        } else {
+            out[k++] = *p++;
+        }
+    }
+    out[k] = '\0';
+    return *p == '\0';
+}
+
+static void read_rate_table(fmi2String resource_uri) {
+    char dir[PATH_MAX], path[PATH_MAX + 32];
+    FILE *f;
+    unsigned long a, b;
+    size_t n;
+    pthread_mutex_lock(&rates_lock);
+    if (n_rate_pairs >= 0 || resource_uri == NULL || !uri_to_path(resource_uri, dir, sizeof dir)) {
+        pthread_mutex_unlock(&rates_lock);
+        return;
+    }
+    n = strlen(dir);
+    while (n > 0 && dir[n - 1] == '/') {
+        dir[--n] = '\0';
+    }
+    snprintf(path, sizeof path, "%s/sasa_input_rates.txt", dir);
+    n_rate_pairs = 0;
+    if ((f = fopen(path, "r")) != NULL) {
+        while (n_rate_pairs < MAX_RATE_PAIRS && fscanf(f, "%lu %lu", &a, &b) == 2) {
+            rate_of_input[n_rate_pairs][0] = (fmi2ValueReference)a;
+            rate_of_input[n_rate_pairs][1] = (fmi2ValueReference)b;
+            ++n_rate_pairs;
+        }
+        fclose(f);
+    }
+    pthread_mutex_unlock(&rates_lock);
+}
+
+static int rate_input(fmi2ValueReference vr, fmi2ValueReference *rate) {
+    int i;
+    for (i = 0; i < n_rate_pairs; ++i) {
+        if (rate_of_input[i][0] == vr) {
+            *rate = rate_of_input[i][1];
+            return 1;
+        }
+    }
+    return 0;
+}
+
 /* ---- FMI 2.0: common functions ------------------------------------------------------------- */
 
 const char *fmi2GetTypesPlatform(void) {
@@ -183,10 +333,15 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         --call_depth;
         reported_status = saved_status;
     }
+    if (c != NULL) {
+        read_rate_table(fmuResourceLocation);
+        remember_instance(c, instanceName, functions);
+    }
     return c;
 }
 
 void fmi2FreeInstance(fmi2Component c) {
+    forget_instance(c);
     ENTER
     target.fmi2FreeInstance(c);
     --call_depth;
@@ -246,10 +401,47 @@ FORWARD(fmi2GetDirectionalDerivative,
 
 /* ---- FMI 2.0: co-simulation ------------------------------------------------------------------ */
 
-FORWARD(fmi2SetRealInputDerivatives,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer order[],
-         const fmi2Real value[]),
-        (c, vr, nvr, order, value))
+/* The first derivative of input vr[i] is written to its rate input (see the top of this file). */
+fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                       const fmi2Integer order[], const fmi2Real value[]) {
+    fmi2ValueReference stack_vrs[64], *rates = stack_vrs;
+    fmi2Status status;
+    char msg[256];
+    size_t i;
+    if (nvr == 0) {
+        return fmi2OK;
+    }
+    if (nvr > sizeof stack_vrs / sizeof stack_vrs[0] &&
+        (rates = malloc(nvr * sizeof *rates)) == NULL) {
+        return fmi2Error;
+    }
+    for (i = 0; i < nvr; ++i) {
+        if (order[i] != 1 || !rate_input(vr[i], &rates[i])) {
+            if (order[i] != 1) {
+                snprintf(msg, sizeof msg, "fmi2SetRealInputDerivatives: order %d of value reference "
+                         "%u: allowed order 1 (first-order hold)", (int)order[i], (unsigned)vr[i]);
+            } else {
+                snprintf(msg, sizeof msg, "fmi2SetRealInputDerivatives: value reference %u is not "
+                         "an input that can be interpolated (allowed: the inputs with a rate input, "
+                         "e.g. V[i] of SasaPlant)", (unsigned)vr[i]);
+            }
+            log_error(c, msg);
+            if (rates != stack_vrs) {
+                free(rates);
+            }
+            return fmi2Error;
+        }
+    }
+    {
+        ENTER
+        status = target.fmi2SetReal(c, rates, nvr, value);
+        LEAVE(status)
+    }
+    if (rates != stack_vrs) {
+        free(rates);
+    }
+    return status;
+}
 FORWARD(fmi2GetRealOutputDerivatives,
         (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer order[],
          fmi2Real value[]),
