@@ -160,3 +160,27 @@ def test_adaptive_refinement_rejects_and_refines_at_a_late_reference_step(fmu_di
 def test_adaptive_options_are_validated(slew):
     r, _ = _run(slew, 1e-2, "implicit", horizon=0.02, adaptive=True, v_tol=-1.0)
     assert not r.ok and "v_tol" in r.error
+
+
+def test_the_ramp_goes_through_input_derivatives_or_the_rate_inputs_alike(fmu_dir, tmp_path_factory):
+    """With the status shim the plant declares canInterpolateInputs and the master ramps V with
+    fmi2SetRealInputDerivatives; without it (no shim: canInterpolateInputs false) through the
+    V_rate inputs. Both give bit-identical runs."""
+    from fmpy import read_model_description
+    from sasa.cosim.master import Cosimulation
+    from sasa.cosim.scenario import load_scenario
+    from sasa.fmi.build import build_fmus
+    plain = tmp_path_factory.mktemp("fmus_no_shim")
+    build_fmus(plain, quiet=True, status_shim=False)
+    assert read_model_description(str(fmu_dir / "SasaPlant.fmu")).coSimulation.canInterpolateInputs
+    assert not read_model_description(str(plain / "SasaPlant.fmu")).coSimulation.canInterpolateInputs
+    runs = []
+    for d, how in ((fmu_dir, "input derivatives"), (plain, "rate inputs")):
+        sc = load_scenario(ROOT / "scenarios" / "stiff" / "slewing_cfg1_delta0.5.toml", build_dir=d)
+        sc = dataclasses.replace(sc, stop=0.2, n_steps=20)
+        cs = Cosimulation(sc, progress=False)
+        r = cs.run()
+        assert r.ok, r.error
+        assert cs.implicit_stats["ramped"] == {"plant": how}
+        runs.append(r.column("plant.theta"))
+    np.testing.assert_array_equal(runs[0], runs[1])

@@ -22,10 +22,12 @@ Instances step in the Gauss-Seidel order; a connection whose source steps later 
 connection: controller.V -> plant.V when the plant goes first) has an unknown end value z =
 source(t_k+1). The coupling equation is r(z) = z - source(t_k+1; z) = 0. Over [t_k, t_k+1]:
 
-* an input X that has a rate companion input (``X_rate``: ``V[1]`` -> ``V_rate[1]``, the
-  SasaPlant convention, :func:`sasa.cosim.scenario.rate_input_name`) is **ramped**: X = source(t_k)
-  and X_rate = (end - source(t_k)) / h, end = z for a tear connection (first-order hold; option
-  ``input_rates``, default true);
+* an input X of an FMU that declares ``canInterpolateInputs`` is **ramped** the FMI way:
+  X = source(t_k) and fmi2SetRealInputDerivatives(X, order 1) = (end - source(t_k)) / h, end = z
+  for a tear connection (first-order hold; option ``input_rates``, default true); an FMU without
+  that flag but with a rate companion input (``X_rate``: ``V[1]`` -> ``V_rate[1]``, the SasaPlant
+  convention, :func:`sasa.cosim.scenario.rate_input_name`; the plant built without the status
+  shim) gets the same ramp through X_rate (``implicit_stats["ramped"]`` says which);
 * every other connected Real input is held at the theta-weighted value
   (1 - theta) source(t_k) + theta end (the controller integrates its states with its inputs held
   at their mean for theta = 1/2: trapezoidal on the slow part of the response).
@@ -94,13 +96,16 @@ from .scenario import rate_input_name
 
 class _Plan:
     """What one instance needs per pass: its Real inputs (value reference, source values array and
-    index, source snapshot name, tear index or -1, index into the rate inputs or -1), the value
-    references of those rate inputs, and the master's non-Real input plans."""
+    index, source snapshot name, tear index or -1, index into the ramped inputs or -1), how the
+    ramps are set (``deriv``: fmi2SetRealInputDerivatives of the inputs themselves, for an FMU
+    with canInterpolateInputs; else its rate inputs ``rate_vrs``), and the master's non-Real
+    input plans."""
 
     def __init__(self, rt):
         self.rt = rt
         self.items: list[tuple] = []
         self.rate_vrs: list[int] = []
+        self.deriv = False
         self.other: list = []
         self.affected = True     # its pass depends on the tear values (re-run in every pass)
         self.feedthrough = True  # an output depends on an input (end values set after doStep)
@@ -118,11 +123,22 @@ class _Plan:
         self.vrs_all = (ctypes.c_uint * (n + nr))(*[it[0] for it in self.items], *self.rate_vrs)
         self.held = (ctypes.c_double * (n + nr))()
         self.end = (ctypes.c_double * n)()
+        if self.deriv:        # the ramped inputs' derivatives, set in one call
+            self.vrs_all = self.vrs
+            self.dvrs = (ctypes.c_uint * nr)(*self.rate_vrs)
+            self.orders = (ctypes.c_int * nr)(*([1] * nr))
+            self.dvals = (ctypes.c_double * nr)()
 
 
 def _h_key(h: float) -> float:
     """A substep size as a dictionary key: equal up to the round-off of t_k+1 - t_k."""
     return float(f"{h:.10g}")
+
+
+def _can_interpolate(md) -> bool:
+    """Whether an FMI 2.0 FMU declares canInterpolateInputs (fmi2SetRealInputDerivatives)."""
+    cs = getattr(md, "coSimulation", None) if md is not None else None
+    return bool(getattr(cs, "canInterpolateInputs", False)) and getattr(md, "fmiVersion", "") == "2.0"
 
 
 def _has_feedthrough(md) -> bool:
@@ -191,11 +207,16 @@ class Implicit(Algorithm):
             dvars = cs.sc.instances[c.dst].variables
             vr = dvars[c.dst_var].vr
             ri = -1
+            plan = plans[c.dst]
             rate = dvars.get(rate_input_name(c.dst_var))
-            if (self.input_rates and rate is not None and rate.causality == "input"
+            if self.input_rates and _can_interpolate(cs.sc.instances[c.dst].model_description):
+                plan.deriv = True            # the FMI way: fmi2SetRealInputDerivatives(vr, 1)
+                ri = len(plan.rate_vrs)
+                plan.rate_vrs.append(vr)
+            elif (self.input_rates and rate is not None and rate.causality == "input"
                     and rate.type == "Real" and (c.dst, rate.name) not in connected):
-                ri = len(plans[c.dst].rate_vrs)
-                plans[c.dst].rate_vrs.append(rate.vr)
+                ri = len(plan.rate_vrs)      # the X_rate convention
+                plan.rate_vrs.append(rate.vr)
             plans[c.dst].items.append((vr, src.fetch_vals["Real"], j, c.src, tz, ri))
         for rt in cs.order:
             p = plans[rt.name]
@@ -222,6 +243,8 @@ class Implicit(Algorithm):
         self.level = self.start_level if self.adaptive else 0   # 2**level substeps per macro step
         self.stats = {"passes": 0, "newton": 0, "jacobians": 0, "rollbacks": 0, "accepted_first": 0,
                       "max_residual": 0.0, "substeps": 0, "rejected": 0, "finest_level": self.level}
+        self.stats["ramped"] = {p.rt.name: ("input derivatives" if p.deriv else "rate inputs")
+                                for p in self.plans if p.nr}
         cs.implicit_stats = self.stats
         self._snapshot()
         self.history.append((cs.start, self._tear_values()))
@@ -277,16 +300,21 @@ class Implicit(Algorithm):
             c = rt.slave.component
             if p.n:
                 held, end, n = p.held, p.end, p.n
+                rates, off = (p.dvals, 0) if p.deriv else (held, n)
                 for i, (_, src_vals, j, src_name, tz, ri) in enumerate(p.items):
                     cur = z[tz] if tz >= 0 else src_vals[j]
                     a = prev[src_name][j]
                     if ri >= 0:                  # first-order hold: from a to cur over the step
                         held[i] = a
-                        held[n + ri] = (cur - a) / h
+                        rates[off + ri] = (cur - a) / h
                     else:
                         held[i] = a + th * (cur - a)
                     end[i] = cur
-                rt.set_real(c, p.vrs_all, n + p.nr, held)
+                if p.deriv:
+                    rt.set_real(c, p.vrs, n, held)
+                    rt.set_input_derivatives(c, p.dvrs, p.nr, p.orders, p.dvals)
+                else:
+                    rt.set_real(c, p.vrs_all, n + p.nr, held)
             for setter, vrs, vals, n, gather in p.other:
                 for i, (src, j) in enumerate(gather):
                     vals[i] = src[j]

@@ -158,11 +158,11 @@ def fast_call(slave, name: str) -> Callable:
     Calls the ctypes function directly and raises FMPy's ``FMICallException`` for a status above
     fmi2Warning, as FMPy does, for about 1.5 us less per call (the master makes several per
     instance and step). Slaves without FMPy's function table (the FMI 3 adapter) and slaves with
-    an FMI call logger keep FMPy's method.
+    an FMI call logger keep FMPy's method (None if they have none).
     """
     funcs = getattr(slave, "_functions", None)
     if not funcs or name not in funcs or getattr(slave, "fmiCallLogger", None) is not None:
-        return getattr(slave, name)
+        return getattr(slave, name, None)
     from fmpy.fmi1 import FMICallException
     f = funcs[name]
 
@@ -188,6 +188,7 @@ class RuntimeInstance:
         self.slave = slave
         self.do_step = fast_call(slave, "fmi2DoStep")
         self.set_real = fast_call(slave, "fmi2SetReal")
+        self.set_input_derivatives = fast_call(slave, "fmi2SetRealInputDerivatives")
         self.mult = spec.mult
         self.logs = logs
         self.time_spent = 0.0  # s inside this FMU's set/doStep/get calls
