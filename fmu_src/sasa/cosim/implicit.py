@@ -77,7 +77,7 @@ extra substeps.
 Options (``[simulation.options]``): ``theta`` (default 0.5), ``input_rates`` (default true),
 ``tol`` (absolute, in the units of the tear variables, default 1e-6), ``max_iter`` (default 8), ``predictor`` (default 2),
 ``fd_step`` (relative finite-difference step, default 1e-6, times max(1, |z|)), ``adaptive``
-(default false), ``v_tol`` (default 1e-2), ``max_level`` (default 6), ``start_level`` (default
+(default false), ``v_tol`` (default 1e-3), ``max_level`` (default 6), ``start_level`` (default
 max_level). Every instance must
 step at the macro step (no multi-rate). Counters (passes, Newton iterations, Jacobians, rollbacks)
 (and substeps, rejected macro steps, finest level) are left in ``cosim.implicit_stats``.
@@ -170,7 +170,7 @@ class Implicit(Algorithm):
         self.fd_step = float(options.get("fd_step", 1e-6))
         self.input_rates = bool(options.get("input_rates", True))
         self.adaptive = bool(options.get("adaptive", False))
-        self.v_tol = float(options.get("v_tol", 1e-2))
+        self.v_tol = float(options.get("v_tol", 1e-3))
         self.max_level = int(options.get("max_level", 6))
         self.start_level = int(options.get("start_level", self.max_level))   # after the first step
         cs = cosim
