@@ -71,8 +71,8 @@ whole macro step is rolled back (every instance's FMU state) and redone ceil(log
 levels finer; the next macro step runs one level coarser when e stayed below v_tol / 8. The run
 starts at ``max_level`` (no curvature estimate before three values), later macro steps at
 ``start_level`` or wherever the control left it. Measured (README "Stiff-loop master"): the 100 s
-tracking run at a 10 ms macro step is within 1.2e-7 rad of the continuous loop with about 2 %
-extra substeps.
+tracking run at a 10 ms macro step is within 5e-8 rad of the continuous loop with about 2 %
+extra substeps, every paper scenario within 4.1e-7 rad over its whole run.
 
 Options (``[simulation.options]``): ``theta`` (default 0.5), ``input_rates`` (default true),
 ``tol`` (absolute, in the units of the tear variables, default 1e-6), ``max_iter`` (default 8), ``predictor`` (default 2),
