@@ -157,6 +157,24 @@ def test_master_runs_the_fmi3_fmus_and_agrees_with_the_fmi2_run(fmu3_dir, fmu_di
     assert np.array_equal(r3.data, r2.data)      # bit-identical through the FMI 3 arrays
 
 
+def test_implicit_adaptive_master_on_fmi3_fmus_agrees_with_fmi2_bit_for_bit(fmu3_dir, fmu_dir):
+    """The stiff-loop scenario (implicit, voltage ramps, adaptive substeps), first 0.2 s: the FMI 3
+    plant is ramped through its V_rate array elements, the FMI 2 plant through
+    fmi2SetRealInputDerivatives; the runs are identical."""
+    import dataclasses
+    from sasa.cosim.master import Cosimulation
+    from sasa.cosim.scenario import load_scenario
+    runs = {}
+    for d, how in ((fmu3_dir, "rate inputs"), (fmu_dir, "input derivatives")):
+        sc = load_scenario(ROOT / "scenarios" / "stiff" / "slewing_cfg1_delta0.5.toml", build_dir=d)
+        cs = Cosimulation(dataclasses.replace(sc, stop=0.2, n_steps=20), progress=False)
+        r = cs.run()
+        assert r.ok, r.error
+        assert cs.implicit_stats["ramped"] == {"plant": how}
+        runs[how] = r.data
+    assert np.array_equal(runs["rate inputs"], runs["input derivatives"])
+
+
 def test_fmi3_array_elements_set_one_at_a_time_agree_with_fmi2(fmu3_dir, fmu_dir):
     """Parameters that are single elements of FMI 3 arrays (eta_0[2], drive[2], a Boolean
     array) reach the FMU through the adapter's read-modify-write of the whole array."""

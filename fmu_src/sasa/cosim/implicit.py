@@ -214,7 +214,7 @@ class Implicit(Algorithm):
                 ri = len(plan.rate_vrs)
                 plan.rate_vrs.append(vr)
             elif (self.input_rates and rate is not None and rate.causality == "input"
-                    and rate.type == "Real" and (c.dst, rate.name) not in connected):
+                    and rate.value_type == "Real" and (c.dst, rate.name) not in connected):
                 ri = len(plan.rate_vrs)      # the X_rate convention
                 plan.rate_vrs.append(rate.vr)
             plans[c.dst].items.append((vr, src.fetch_vals["Real"], j, c.src, tz, ri))
