@@ -103,6 +103,8 @@ class SasaController:
         self.twoA = 2.0 * model.A
         self.twoE = 2.0 * model.E
         self.input_matrix = model.input_matrix()
+        self._twoA_Cpinv = self.twoA @ self.C_pinv      # 2A eta_r_ddot per unit of Eq. 66's rhs
+        self._KxiDf = gains.K_xi * model.D_f
         n = model.n
         self.eta_r = np.zeros(n)
         self.eta_r_dot = np.zeros(n)
@@ -137,17 +139,18 @@ class SasaController:
         s_theta = u.theta_dot - thr_d
         s_eta = u.eta_dot - eta_r_dot
         rhs = g.K_theta * m.l * s_theta - m11 * thr_dd - c11 * thr_d
-        eta_r_ddot = self.C_pinv * (rhs - float(c12 @ eta_r_dot))      # Eq. 66, minimum norm
-        tau = (self.twoC * thr_dd + self.twoA @ eta_r_ddot - 2.0 * Se * (u.theta_dot * thr_d)  # Eq. 67
-               + g.delta * (self.twoE @ (u.eta + m.mu * u.eta_dot)) - g.K_xi * (m.D_f @ s_eta))
+        a_r = rhs - float(c12 @ eta_r_dot)
+        eta_r_ddot = self.C_pinv * a_r                                   # Eq. 66, minimum norm
+        tau = (self.twoC * thr_dd + self._twoA_Cpinv * a_r - 2.0 * Se * (u.theta_dot * thr_d)  # Eq. 67
+               + g.delta * (self.twoE @ (u.eta + m.mu * u.eta_dot)) - self._KxiDf @ s_eta)
         V_ls = self.allocation @ tau                                     # Eqs. 63-65
-        V = np.clip(V_ls, -self.V_max, self.V_max)
+        V = np.minimum(np.maximum(V_ls, -self.V_max), self.V_max)       # the +-V_max limit
         # V_L = (1/2) q_s^T M q_s with M of Eq. 56
         lyap = 0.5 * (m11 * s_theta * s_theta + 2.0 * s_theta * float(self.twoC @ s_eta)
                       + float(s_eta @ (self.twoA @ s_eta)))
         return ControlOutput(V=V, V_ls=V_ls, tau=tau, tau_applied=self.input_matrix @ V,
                              theta_r_dot=thr_d, theta_r_ddot=thr_dd, s_theta=s_theta, s_eta=s_eta,
-                             eta_r_ddot=eta_r_ddot, saturated=bool(np.any(np.abs(V_ls) > self.V_max)),
+                             eta_r_ddot=eta_r_ddot, saturated=float(np.abs(V_ls).max()) > self.V_max,
                              lyapunov=lyap)
 
     # -- stateful use (FMU) ------------------------------------------------------------------
@@ -163,6 +166,11 @@ class SasaController:
         self._last = ControlInputs(float(theta), float(theta_dot), np.array(eta, dtype=float),
                                    np.array(eta_dot, dtype=float), float(theta_d),
                                    float(theta_d_dot), float(theta_d_ddot))
+
+    @property
+    def held_inputs(self) -> ControlInputs | None:
+        """The inputs remembered by :meth:`compute` / :meth:`hold_inputs` (None before any)."""
+        return self._last
 
     def advance(self, h: float) -> None:
         """Integrate (eta_r, eta_r_dot) over h [s] with the last inputs held, exactly.

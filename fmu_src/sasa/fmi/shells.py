@@ -620,8 +620,21 @@ class ControllerLogic(ShellLogic):
         self._V_sl, self._tau_sl = iface.group_slice("V"), iface.group_slice("tau")
         self._scal = {k: iface.by_name[k] for k in ("theta_r_dot", "s_theta", "lyapunov")}
         self._sat = iface.by_name["saturated"]
+        self._held_current = False   # the controller holds exactly the current input values
         self._ready = True  # _refresh needs it; exit_initialization_mode sets it anyway
         self._refresh()
+
+    def _set(self, vrs, values, kind):
+        super()._set(vrs, values, kind)
+        self._held_current = False
+
+    def _hold_current_inputs(self) -> None:
+        """Give the controller the current input values (held by advance, used by the law)."""
+        v, i = self._values, self._in
+        self.controller.hold_inputs(v[i["theta"]], v[i["theta_dot"]], np.array(v[self._eta_sl]),
+                                    np.array(v[self._eta_dot_sl]), v[i["theta_d"]],
+                                    v[i["theta_d_dot"]], v[i["theta_d_ddot"]])
+        self._held_current = True
 
     def _inputs_finite(self) -> bool:
         v = self._values
@@ -633,7 +646,7 @@ class ControllerLogic(ShellLogic):
         if not self._ready:
             return
         v = self._values
-        if not self._inputs_finite():
+        if not self._held_current and not self._inputs_finite():
             bad = [self.iface.variables[i].name for i in self._input_vrs if not math.isfinite(v[i])]
             self._error(f"non-finite inputs {', '.join(bad)}: outputs set to NaN")
             v[self._V_sl] = [math.nan] * (self._V_sl.stop - self._V_sl.start)
@@ -641,10 +654,10 @@ class ControllerLogic(ShellLogic):
             for vr in self._scal.values():
                 v[vr] = math.nan
             return
-        i = self._in
-        out = self.controller.compute(v[i["theta"]], v[i["theta_dot"]],
-                                      np.array(v[self._eta_sl]), np.array(v[self._eta_dot_sl]),
-                                      v[i["theta_d"]], v[i["theta_d_dot"]], v[i["theta_d_ddot"]])
+        if not self._held_current:
+            self._hold_current_inputs()
+        ctl = self.controller
+        out = ctl.law(ctl.held_inputs, ctl.eta_r_dot)
         v[self._V_sl] = out.V.tolist()
         v[self._tau_sl] = out.tau.tolist()
         v[self._scal["theta_r_dot"]] = float(out.theta_r_dot)
@@ -653,11 +666,8 @@ class ControllerLogic(ShellLogic):
         v[self._sat] = bool(out.saturated)
 
     def _step(self, t: float, h: float) -> None:
-        if self._dirty:        # inputs set since the last evaluation: advance() holds these
-            v, i = self._values, self._in
-            self.controller.hold_inputs(v[i["theta"]], v[i["theta_dot"]], np.array(v[self._eta_sl]),
-                                        np.array(v[self._eta_dot_sl]), v[i["theta_d"]],
-                                        v[i["theta_d_dot"]], v[i["theta_d_ddot"]])
+        if not self._held_current:     # inputs set since they were last held: advance() holds these
+            self._hold_current_inputs()
         self.controller.advance(h)
         self._dirty = True     # states moved: outputs are recomputed at the next get
 
@@ -666,6 +676,7 @@ class ControllerLogic(ShellLogic):
 
     def _hidden_set(self, hidden: dict) -> None:
         self.controller.set_state(np.asarray(hidden["controller"], dtype=float))
+        self._held_current = False     # hold the restored input values again when needed
 
 
 # ============================================================================================
