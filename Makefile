@@ -39,6 +39,7 @@ test: setup
 bench: build
 	$(PY) benchmarks/bench_physics.py
 	$(PY) benchmarks/bench_fmus.py --fmus build
+	$(PY) benchmarks/bench_stiff.py --all --fmus build
 
 clean:
 	rm -rf build results

@@ -59,6 +59,8 @@ def setup_from_scenario(path: Path) -> dict:
     alg = sim.get("algorithm", "gauss-seidel")
     theta = float(sim.get("options", {}).get("theta", 0.5))
     scheme = {"jacobi": "jacobi", "implicit": "implicit"}.get(alg, "gauss-seidel")
+    if alg == "implicit" and not sim.get("options", {}).get("input_rates", True):
+        scheme = "implicit-hold"        # the held mean instead of the voltage ramp
     if alg not in ("jacobi", "implicit", "gauss-seidel"):
         notes.append(f"algorithm {alg!r} not modelled: analysed as gauss-seidel")
     return {"params": params, "gains": gains, "drive": drive, "period": period, "scheme": scheme,
@@ -96,7 +98,7 @@ def analyse(setup: dict, period: float, schemes: list[str], gain_search: bool = 
         lp = st.loop()
         iv = stable_intervals(lambda T: lp.spectral_radius(T, s, th), 1e-6, 1.0)
         tmax = iv[0][1] if iv and iv[0][0] == 1e-6 else 0.0
-        row = {"scheme": s + (f" (theta={th:g})" if s == "implicit" else ""),
+        row = {"scheme": s + (f" (theta={th:g})" if s.startswith("implicit") else ""),
                "rho": st.spectral_radius(period, s, theta=th), "T_max": tmax,
                "windows": [w for w in iv if w[0] > 1e-6][:4]}
         if gain_search:
