@@ -92,7 +92,7 @@ _TRIED = False
 def load(compile_if_missing: bool = True) -> ctypes.CDLL | None:
     """The kernel library (compiled on first use if needed), or None: numpy fallback."""
     global _LIB, _TRIED
-    if _LIB is not None or (_TRIED and not compile_if_missing):
+    if _LIB is not None or _TRIED:     # one attempt per process: no compiler run per plant
         return _LIB
     if os.environ.get("SASA_NO_KERNEL", "") not in ("", "0"):
         return None
