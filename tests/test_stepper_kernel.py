@@ -107,3 +107,15 @@ def test_kernel_and_numpy_agree_with_a_ramp():
         V, rate = np.array([100.0 * np.sin(k), 20.0]), np.array([3e3 * np.cos(k), -1e3])
         a, b = fast.step(a, V, 1e-2, rate), ref.step(b, V, 1e-2, rate)
     assert np.max(np.abs(a - b) / (np.abs(b) + np.abs(b).max() * 1e-6)) < 1e-10
+
+
+def test_sasa_no_kernel_forces_the_numpy_stepper():
+    import os
+    import subprocess
+    import sys
+    code = ("from sasa.galerkin import galerkin_model; from sasa.params import table1; "
+            "from sasa.stepper import PlantStepper; "
+            "print(PlantStepper(galerkin_model(table1(), 4)).uses_kernel)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
+                         env={**os.environ, "SASA_NO_KERNEL": "1"}).stdout.strip()
+    assert out == "False"
