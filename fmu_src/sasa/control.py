@@ -96,7 +96,7 @@ class SasaController:
         if drive.shape != (model.n_patches,):
             raise ParameterError("drive", drive.tolist(), f"{model.n_patches} booleans, one per patch")
         self.model, self.gains, self.drive, self.V_max = model, gains, drive, float(V_max)
-        self.S = model.A - model.B
+        self.S = model.S
         self.twoC = 2.0 * model.C
         self.C_pinv = self.twoC / (self.twoC @ self.twoC)   # Moore-Penrose inverse of the row 2C
         self.allocation = allocation_matrix(model, drive)

@@ -27,8 +27,7 @@ def mass_matrix(model: StructuralModel, eta: np.ndarray) -> np.ndarray:
     """M(eta) = [[m11, 2C], [2C^T, 2A]], m11 = J0 + 2 eta^T (A - B) eta [kg m^2 ...] (Eq. 56)."""
     n = model.n
     M = np.empty((n + 1, n + 1))
-    S = model.A - model.B
-    M[0, 0] = model.J0 + 2.0 * eta @ S @ eta
+    M[0, 0] = model.J0 + 2.0 * eta @ model.S @ eta
     M[0, 1:] = M[1:, 0] = 2.0 * model.C
     M[1:, 1:] = 2.0 * model.A
     return M
@@ -38,8 +37,7 @@ def coriolis_matrix(model: StructuralModel, eta: np.ndarray, theta_dot: float,
                     eta_dot: np.ndarray) -> np.ndarray:
     """C_g = [[2 eta_dot^T S eta, 2 theta_dot eta^T S], [-2 S eta theta_dot, 0]], S = A - B (Eq. 57)."""
     n = model.n
-    S = model.A - model.B
-    Se = S @ eta
+    Se = model.S @ eta
     Cg = np.zeros((n + 1, n + 1))
     Cg[0, 0] = 2.0 * eta_dot @ Se
     Cg[0, 1:] = 2.0 * theta_dot * Se
@@ -51,7 +49,7 @@ def mass_matrix_rate(model: StructuralModel, eta: np.ndarray, eta_dot: np.ndarra
     """dM/dt = [[4 eta_dot^T S eta, 0], [0, 0]] (time derivative of Eq. 56)."""
     n = model.n
     Md = np.zeros((n + 1, n + 1))
-    Md[0, 0] = 4.0 * eta_dot @ (model.A - model.B) @ eta
+    Md[0, 0] = 4.0 * eta_dot @ model.S @ eta
     return Md
 
 
@@ -85,7 +83,7 @@ class EquationsOfMotion:
     def __init__(self, model: StructuralModel):
         self.model = model
         n = self.n = model.n
-        self.S = model.A - model.B
+        self.S = model.S
         self.twoE = 2.0 * model.E
         self.mu = model.mu
         self.b = model.bearing_friction
@@ -201,7 +199,7 @@ def admissible_deflection_bound(model: StructuralModel) -> float:
     centrifugal foreshortening B outweighs A in stiff directions), so the envelope is
     |eta|^2 < m_s / (2 |lambda_min(A - B)|); +inf if A - B is positive semidefinite.
     """
-    lam = float(np.linalg.eigvalsh(model.A - model.B).min())
+    lam = float(np.linalg.eigvalsh(model.S).min())
     if lam >= 0:
         return float("inf")
     return float(np.sqrt(bus_inertia_with_free_beams(model) / (2.0 * -lam)))
