@@ -90,6 +90,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+from ..fmi.interface import rate_input_name
 from .fmi3 import scalar_variables
 
 __all__ = [
@@ -239,14 +240,6 @@ def project_root(scenario_path: Path) -> Path:
 
 def default_build_dir(scenario_path: Path) -> Path:
     return project_root(scenario_path) / "build"
-
-
-def rate_input_name(name: str) -> str:
-    """The input that carries the rate of input ``name`` over a communication step (first-order
-    hold): ``V[1]`` -> ``V_rate[1]``, ``x`` -> ``x_rate`` (the SasaPlant convention). A scenario
-    need not set it; the implicit master ramps the input through it."""
-    base, sep, idx = name.partition("[")
-    return f"{base}_rate{sep}{idx}"
 
 
 def _is_bare_name(value: str) -> bool:

@@ -37,7 +37,7 @@ from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from . import native
-from .interface import INTERFACES, UNITS, Interface, fmi3_variables
+from .interface import INTERFACES, UNITS, Interface, fmi3_variables, rate_input_name
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]          # .../fmu_src/sasa
 EXCLUDED = {"cosim", "campaign", "cli.py", "__pycache__", "build.py"}
@@ -334,8 +334,7 @@ def rate_input_pairs(iface: Interface) -> list[tuple[int, int]]:
     for vr, spec in enumerate(iface):
         if spec.causality != "input" or spec.type != "Real":
             continue
-        base, sep, idx = spec.name.partition("[")
-        rate = iface.by_name.get(f"{base}_rate{sep}{idx}")
+        rate = iface.by_name.get(rate_input_name(spec.name))
         if rate is not None and iface.variables[rate].causality == "input":
             pairs.append((vr, rate))
     return pairs

@@ -308,6 +308,15 @@ def reference_interface() -> Interface:
     return Interface("SasaReference", "SASA desired attitude profile (sine, step, smooth slew)", v)
 
 
+def rate_input_name(name: str) -> str:
+    """The input that carries the rate of input ``name`` over a communication step (first-order
+    hold): ``V[1]`` -> ``V_rate[1]``, ``x`` -> ``x_rate`` (the SasaPlant convention: the status
+    shim maps fmi2SetRealInputDerivatives onto these inputs, the implicit master ramps through
+    them)."""
+    base, sep, idx = name.partition("[")
+    return f"{base}_rate{sep}{idx}"
+
+
 def plant_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
     """SasaPlant.fmu: bus + two flexible composite beams with PZT patches."""
     v: list[VarSpec] = []
@@ -358,7 +367,7 @@ def plant_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                      "bus held fixed (theta = theta_dot = 0): the cantilever test of Sec. V.A",
                      False, Range(choices=(False, True))))
     for i in range(n):   # appended last, as above
-        v.append(VarSpec(f"V_rate[{i + 1}]", "input", "continuous", unit="V/s", start=0.0,
+        v.append(VarSpec(rate_input_name(f"V[{i + 1}]"), "input", "continuous", unit="V/s", start=0.0,
                          description=f"rate of V[{i + 1}] over the communication step: the plant "
                                      f"applies V[{i + 1}] + V_rate[{i + 1}] (t - t_k) (first-order "
                                      "hold); 0 holds V constant (zero-order hold) [V/s]"))
