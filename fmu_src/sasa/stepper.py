@@ -113,19 +113,17 @@ class PlantStepper:
 
     def _prepare_kernel(self, lib) -> None:
         """Contiguous copies of the constants of g, in the layout of ``sasa_plant_terms``."""
-        eom, n = self.eom, self._n
-        G = np.zeros((n + 1, eom.G.shape[1]))
-        G[1:] = eom.G
+        eom, n, p = self.eom, self._n, self._Bacc.shape[1]
         keep = {"S": eom.S, "Minv_t": self._Minv_t, "Minv_e": self._Minv_e, "w": eom.w,
-                "lin_row": self._lin_row, "Bacc": eom.M0inv @ G, "bw": eom.w @ G}
+                "lin_row": self._lin_row, "Bacc": self._Bacc, "bw": self._bw}
         self._kernel_arrays = {k: np.ascontiguousarray(v, dtype=float) for k, v in keep.items()}
-        terms = stepper_kernel.PlantTerms(n=n, p=G.shape[1], clamped=int(self.model.clamped),
+        terms = stepper_kernel.PlantTerms(n=n, p=p, clamped=int(self.model.clamped),
                                           **{k: _ptr(v) for k, v in self._kernel_arrays.items()})
         self._kernel_terms = terms
         self._kernel_terms_ref = ctypes.byref(terms)
         self._ybuf = np.zeros(2 * n + 2)
-        self._Vbuf = np.zeros(G.shape[1])
-        self._Rbuf = np.zeros(G.shape[1])
+        self._Vbuf = np.zeros(p)
+        self._Rbuf = np.zeros(p)
         self._kernel = lib.sasa_plant_substeps
 
     def _prepare_nonlinear(self) -> None:
@@ -141,6 +139,12 @@ class PlantStepper:
         self._lin_row[1:n + 1] = -we
         self._lin_row[n + 1] = -eom.b * w[0]
         self._lin_row[n + 2:] = -eom.mu * we
+        # the voltage forcing per volt: accelerations M0^-1 [0; G] and w . [0; G] (a clamped
+        # model's M0^-1 has a zero bus row: no bus acceleration)
+        G = np.zeros((n + 1, eom.G.shape[1]))
+        G[1:] = eom.G
+        self._Bacc = Minv @ G
+        self._bw = w @ G
 
     def _nonlinear(self, y: np.ndarray, GV_acc: np.ndarray, wGV: float) -> np.ndarray:
         """g(y, V) = f(y, V) - L y: the voltage forcing and the nonlinear remainder (Eqs. 56-58).
@@ -179,12 +183,7 @@ class PlantStepper:
 
     def _forcing(self, V: np.ndarray) -> tuple[np.ndarray, float]:
         """(M0^-1 [0; G V], w . [0; G V]): the linear response to the voltages V [V]."""
-        GV = np.zeros(self._n + 1)
-        GV[1:] = self.eom.G @ V
-        GV_acc = self.eom.M0inv @ GV
-        if self.model.clamped:
-            GV_acc[0] = 0.0
-        return GV_acc, float(self.eom.w @ GV)
+        return self._Bacc @ V, float(self._bw @ V)
 
     def step(self, y: np.ndarray, V: np.ndarray, h: float,
              V_rate: np.ndarray | None = None) -> np.ndarray:

@@ -89,7 +89,7 @@ _LIB: ctypes.CDLL | None = None
 _TRIED = False
 
 
-def load(compile_if_missing: bool = True) -> ctypes.CDLL | None:
+def load() -> ctypes.CDLL | None:
     """The kernel library (compiled on first use if needed), or None: numpy fallback."""
     global _LIB, _TRIED
     if _LIB is not None or _TRIED:     # one attempt per process: no compiler run per plant
@@ -98,7 +98,7 @@ def load(compile_if_missing: bool = True) -> ctypes.CDLL | None:
         return None
     _TRIED = True
     path = find_library()
-    if path is None and compile_if_missing:
+    if path is None:
         for d in (SOURCE.parent, _cache_dir()):
             try:
                 path = compile_kernel(d)
