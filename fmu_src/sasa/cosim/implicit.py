@@ -119,12 +119,12 @@ class _Plan:
         n = self.n = len(self.items)
         nr = self.nr = len(self.rate_vrs)
         self.vrs = (ctypes.c_uint * n)(*[it[0] for it in self.items])
-        # held values then rates, set in one call
-        self.vrs_all = (ctypes.c_uint * (n + nr))(*[it[0] for it in self.items], *self.rate_vrs)
-        self.held = (ctypes.c_double * (n + nr))()
         self.end = (ctypes.c_double * n)()
-        if self.deriv:        # the ramped inputs' derivatives, set in one call
-            self.vrs_all = self.vrs
+        if not self.deriv:    # held values then rate inputs, set in one call
+            self.vrs_all = (ctypes.c_uint * (n + nr))(*[it[0] for it in self.items], *self.rate_vrs)
+            self.held = (ctypes.c_double * (n + nr))()
+        else:                 # held values, then the ramped inputs' derivatives in one call
+            self.held = (ctypes.c_double * n)()
             self.dvrs = (ctypes.c_uint * nr)(*self.rate_vrs)
             self.orders = (ctypes.c_int * nr)(*([1] * nr))
             self.dvals = (ctypes.c_double * nr)()
@@ -217,7 +217,7 @@ class Implicit(Algorithm):
                     and rate.value_type == "Real" and (c.dst, rate.name) not in connected):
                 ri = len(plan.rate_vrs)      # the X_rate convention
                 plan.rate_vrs.append(rate.vr)
-            plans[c.dst].items.append((vr, src.fetch_vals["Real"], j, c.src, tz, ri))
+            plan.items.append((vr, src.fetch_vals["Real"], j, c.src, tz, ri))
         for rt in cs.order:
             p = plans[rt.name]
             p.finish()

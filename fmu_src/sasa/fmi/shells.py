@@ -399,10 +399,11 @@ class ShellLogic:
         ready = bool(state["ready"])
         # the physics needs rebuilding only if the state's parameters differ from those it was
         # built with; a state this instance saved carries that very tuple (checked by identity)
-        saved = state.get("params")
-        same = self._ready and saved is not None and (
-            saved is self._built_params or tuple(saved) == self._built_params)
-        if ready and not same and (not self._ready or self._built_params != self._param_tuple()):
+        params = state.get("params")
+        if params is None:              # a state without them: the restored parameter values
+            params = self._param_tuple()
+        if ready and (not self._ready or (params is not self._built_params
+                                          and tuple(params) != self._built_params)):
             self._build()
             self._built_params = self._param_tuple()
         self._ready = ready
@@ -565,10 +566,9 @@ class PlantLogic(ShellLogic):
         self._V_slice = iface.group_slice("V")
         self._rate_slice = iface.group_slice("V_rate")
         # the outputs, in Plant.output_vector's order, as value references
-        order = [iface.by_name[k] if k in iface.by_name else None
-                 for k in (*self.plant.OUTPUT_ORDER, "angular_momentum")]
         vrs: list[int] = []
-        for k, vr in zip((*self.plant.OUTPUT_ORDER, "angular_momentum"), order):
+        for k in (*self.plant.OUTPUT_ORDER, "angular_momentum"):
+            vr = iface.by_name.get(k)
             sl = iface.group_slice(k) if vr is None else slice(vr, vr + 1)
             vrs.extend(range(sl.start, sl.stop))
         contiguous = vrs == list(range(vrs[0], vrs[0] + len(vrs)))
