@@ -31,8 +31,9 @@ paper: build
 	ls scenarios/paper/*.toml | xargs -P $(JOBS) -n 1 $(SASA) run --no-build --out results
 	$(SASA) report results
 
-## test: set up and run the test suite
+## test: set up and run the test suite (scripts/install-system-deps adds valgrind where it can)
 test: setup
+	@scripts/install-system-deps || echo "make test: valgrind missing: its memory-safety tests will skip"
 	$(PY) -m pytest -q
 
 ## bench: print the performance figures quoted in the README

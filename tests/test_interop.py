@@ -116,10 +116,9 @@ def test_c_host_runs_the_fmus_and_matches_the_sasa_master(scenario, master_run, 
     any non-Python host needs for pythonfmu FMUs and nothing more: libpython preloaded
     (LD_PRELOAD) and PYTHONPATH naming the site-packages with numpy/scipy.
 
-    Such a host may abort in free() at exit after numpy was imported, after everything is written
-    (FMI-NOTES): so the test judges the run by the CSV (complete, every row, and the host's final
-    "sasa_host: done" line), and accepts a non-zero exit only after that line. Measured: bit-equal
-    to the master (0 rad difference) and exit status 0."""
+    Such a host used to abort in free() at exit now and then (pythonfmu's exit-time fault, issue
+    12, repaired in the FMUs): the run must end with the host's "sasa_host: done" line and exit
+    status 0. Measured: bit-equal to the master (0 rad difference)."""
     from sasa.cosim.chost import build_host, host_env, run_host, write_plan
     from sasa.cosim.results import read_csv
 
@@ -131,8 +130,7 @@ def test_c_host_runs_the_fmus_and_matches_the_sasa_master(scenario, master_run, 
     p = run_host(exe, plan, out, timeout=300)
     print(f"C host exit status {p.returncode}; stderr tail: {p.stderr[-300:]!r}")
     assert out.is_file(), p.stderr[-3000:]
-    if p.returncode != 0:  # the documented abort at exit, after the results were complete
-        assert "sasa_host: done" in p.stderr, p.stderr[-3000:]
+    assert p.returncode == 0 and "sasa_host: done" in p.stderr, p.stderr[-3000:]
     columns, data = read_csv(out)
     assert columns == master_run.columns
     names = ["plant.theta", "plant.theta_dot", "plant.tip_deflection", "controller.V[1]", "reference.theta_d"]

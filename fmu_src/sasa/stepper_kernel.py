@@ -92,12 +92,15 @@ _TRIED = False
 def load() -> ctypes.CDLL | None:
     """The kernel library (compiled on first use if needed), or None: numpy fallback."""
     global _LIB, _TRIED
-    if _LIB is not None or _TRIED:     # one attempt per process: no compiler run per plant
-        return _LIB
     if os.environ.get("SASA_NO_KERNEL", "") not in ("", "0"):
         return None
+    if _LIB is not None or _TRIED:     # one attempt per process: no compiler run per plant
+        return _LIB
     _TRIED = True
-    path = find_library()
+    try:
+        path = find_library()
+    except OSError:        # the source is gone (an FMU's extraction directory was removed)
+        return None
     if path is None:
         for d in (SOURCE.parent, _cache_dir()):
             try:

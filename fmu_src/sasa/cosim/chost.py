@@ -10,8 +10,10 @@ What the host process needs for pythonfmu FMUs (they carry no interpreter, FMI-N
 * libpython preloaded: ``LD_PRELOAD=<LIBDIR>/libpython3.11.so.1.0`` (:func:`host_env`);
 * ``PYTHONPATH`` with the site-packages holding numpy and scipy (the sasa physics is embedded in
   each FMU's resources/, sasa itself is not needed);
-* it may abort in free() at exit after all results are written (numpy in an embedded
-  interpreter): judge a run by its CSV (and the "sasa_host: done" line), not only its exit code.
+* nothing else: the abort in free() at exit seen before was pythonfmu's exit-time fault, which
+  the FMUs now repair themselves (:func:`sasa.fmi.native.make_exit_safe`); measured 2026-12-15:
+  six runs of the interop scenario exited 0, and under valgrind memcheck one run showed no invalid
+  read, write or free.
 
 Command line::
 

@@ -16,6 +16,9 @@ binary next to the instance's ``resources/`` directory, opened with ``RTLD_NOLOA
 fresh copy) and returns a function ``report(status) -> bool``; True means the status will be
 returned by the FMI call in progress on this thread, False (or no reporter at all) that the
 caller must fall back to pythonfmu's own statuses (exception -> fmi2Fatal, False -> fmi2Discard).
+Run time, exit safety: :func:`make_exit_safe` repairs pythonfmu's (and pythonfmu3's) teardown
+for one FMU binary in this process; every shell calls it when it is created (see its docstring).
+
 This module is embedded in the FMUs (the shells import it); the compiler part is only used by
 :mod:`sasa.fmi.build`.
 """
@@ -37,9 +40,13 @@ SHIM_PLATFORM = "linux64"
 """The only FMU platform the shim is built for (pythonfmu's win64 binary stays as it is)."""
 TARGET_SUFFIX = "_pythonfmu"
 """pythonfmu's library in the FMU: binaries/linux64/<modelIdentifier>_pythonfmu.so."""
-CFLAGS = ("-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-pthread", "-s", "-Wall")
+CFLAGS = ("-O2", "-shared", "-fPIC", "-fvisibility=hidden", "-pthread", "-s", "-Wall",
+          "-Wl,-z,nodelete")
 """Fixed compiler flags: no -g, stripped (-s): the output names neither the source path nor a
-time stamp (the GNU build-id is a hash of the content)."""
+time stamp (the GNU build-id is a hash of the content). ``-z nodelete``: a host's dlclose never
+unmaps the shim, so the pythonfmu library it opened (and never closes) stays reachable."""
+BINARY_PLATFORMS = ("linux64", "x86_64-linux")
+"""The Linux binary folders of FMI 2.0 and FMI 3.0 FMUs."""
 
 # FMI status values (fmi2Status) a shell reports
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
@@ -148,3 +155,82 @@ def _dlclose(lib: ctypes.CDLL) -> None:
         _ctypes.dlclose(lib._handle)
     except Exception:  # noqa: BLE001 - keeping the reference is harmless
         pass
+
+
+# --------------------------------------------------------------------------------------------
+# run time: exit safety of pythonfmu's library
+
+_EXIT_SAFE: set[str] = set()
+"""Real paths of the libraries :func:`make_exit_safe` has handled in this process."""
+
+
+def pythonfmu_libraries(resources, model_identifier: str) -> list[Path]:
+    """The files that may hold pythonfmu's C++ library for an FMU extracted with ``resources``.
+
+    FMI 2.0 with the status shim: ``binaries/linux64/<id>_pythonfmu.so``; FMI 2.0 without it:
+    ``binaries/linux64/<id>.so``; FMI 3.0 (pythonfmu3): ``binaries/x86_64-linux/<id>.so``.
+    """
+    if not resources:
+        return []
+    root = Path(resources).parent / "binaries"
+    names = (f"{model_identifier}{TARGET_SUFFIX}.so", f"{model_identifier}.so")
+    return [root / plat / name for plat in BINARY_PLATFORMS for name in names
+            if (root / plat / name).is_file()]
+
+
+def make_exit_safe(resources, model_identifier: str) -> bool:
+    """Make pythonfmu's exit-time teardown of this FMU's binary safe; True if it was done.
+
+    pythonfmu 0.7.0 and pythonfmu3 0.3.4 keep the interpreter guard in a namespace-scope
+    ``std::shared_ptr<PyState> pyState`` and reset it again from a library destructor
+    (``__attribute__((destructor))`` -> ``finalizePythonInterpreter``). At process exit the C++
+    exit handlers destroy the shared_ptr first (freeing the PyState); ``_dl_fini`` then runs the
+    destructor, which reads and may release the freed block again: an invalid read under
+    valgrind on every run, and now and then heap corruption ("corrupted double-linked list").
+
+    The repair, for each pythonfmu library of this FMU loaded in this process (found with
+    ``RTLD_NOLOAD``, never loaded here):
+
+    1. the library is pinned (``RTLD_NODELETE``): no dlclose can unmap it before exit;
+    2. its exported ``finalizePythonInterpreter`` is registered with ``__cxa_atexit``. This
+       registration comes after the library's static constructors registered the shared_ptr's
+       destructor, and exit handlers run last-in first-out, so at exit ``pyState.reset()`` runs
+       first, while the PyState is alive: it releases it once and leaves the pointer null. The
+       shared_ptr's destructor and the library destructor then find null and do nothing.
+
+    Run while an instance is being created (from the shell's ``__init__``, inside
+    fmi2Instantiate / fmi3InstantiateCoSimulation), once per library and process. Harmless
+    where there is nothing to repair (no such library, or a library without the symbol).
+    ``SASA_EXIT_REPAIR=0`` in the environment turns the repair off (to show the fault, e.g.
+    under valgrind: tests/test_host_safety.py).
+    """
+    if not sys.platform.startswith("linux") or not hasattr(os, "RTLD_NOLOAD"):
+        return False
+    if os.environ.get("SASA_EXIT_REPAIR", "1") == "0":   # diagnostics: see the fault unrepaired
+        return False
+    done = False
+    for path in pythonfmu_libraries(resources, model_identifier):
+        real = os.path.realpath(path)
+        if real in _EXIT_SAFE:
+            done = True
+            continue
+        try:
+            lib = ctypes.CDLL(real, mode=os.RTLD_NOLOAD | os.RTLD_NODELETE | os.RTLD_NOW)
+        except OSError:
+            continue   # not loaded in this process (e.g. the shim's neighbour of another copy)
+        try:
+            fn = lib.finalizePythonInterpreter
+        except AttributeError:
+            _dlclose(lib)   # not pythonfmu's library (the status shim exports no such name)
+            continue
+        fn_addr = ctypes.cast(fn, ctypes.c_void_p).value
+        libc = ctypes.CDLL(None)
+        cxa_atexit = libc.__cxa_atexit
+        cxa_atexit.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
+        cxa_atexit.restype = ctypes.c_int
+        # dso_handle NULL: run at exit only (the library is pinned, so its code is still mapped)
+        if cxa_atexit(fn_addr, None, None) == 0:
+            _EXIT_SAFE.add(real)
+            done = True
+        _dlclose(lib)   # the pin (RTLD_NODELETE) outlives this reference
+    return done

@@ -77,7 +77,9 @@ handler also releases its references to the slave class, instance and log queue 
 forgetting them, so the next fmi2Reset / fmi2FreeInstance would free live objects and crash the
 host (segfault after two or three errors, measured): before raising, :meth:`ShellLogic._fail`
 takes one ownerless extra reference to each, which balances that release (60 error/reset/free
-cycles measured clean; one abort, "corrupted double-linked list", seen in about 20 such runs).
+cycles measured clean; one abort, "corrupted double-linked list", was seen in about 20 such runs:
+that was pythonfmu's exit-time fault, repaired by :func:`sasa.fmi.native.make_exit_safe`; under
+valgrind these cycles show no memory error in the FMU, tests/test_host_safety.py).
 
 pythonfmu forwards log messages only when the instance was created with ``loggingOn = true`` or
 after ``fmi2SetDebugLogging(true)``; with logging off even the error messages are dropped (the
@@ -116,7 +118,13 @@ from .interface import INTERFACES, Interface
 # earlier FMU was extracted to (sasa.cosim.master does at teardown). A module first imported
 # lazily afterwards (sasa.fem for the first fem plant, sasa.sensing for the first SasaMarkers)
 # would then not be found (measured: "No module named sasa_fmu_<hash>.fem").
-from .. import control, fem, galerkin, plant, sensing, trajectory  # noqa: F401,E402
+from .. import control, fem, galerkin, plant, sensing, stepper_kernel, trajectory  # noqa: F401,E402
+
+# For the same reason, load the compiled plant kernel now (from this FMU's copy, which exists
+# while the first FMU of this package is being instantiated): a later SasaPlant of another
+# extraction finds it loaded. Measured: SasaController then SasaPlant in one process, the first
+# extraction removed in between, failed with FileNotFoundError of .../stepper_kernel.c.
+stepper_kernel.load()
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CAUSALITY = {c.name: c for c in Fmi2Causality}
@@ -174,6 +182,9 @@ class ShellLogic:
         if module is not None:
             _MODULE_DICT_REFS.append(vars(module))
         super().__init__(**kwargs)
+        # pythonfmu's library would read freed memory at process exit: repair that for this
+        # FMU's binary, now that the library is loaded (sasa.fmi.native.make_exit_safe)
+        native.make_exit_safe(getattr(self, "resources", None), type(self).__name__)
         iface = self.interface()
         self.iface = iface
         self.description = iface.description
