@@ -1,5 +1,6 @@
-"""Scenario validation: every invalid-scenario rule gives one clear message (file, key, what is
-allowed), exit status 2, no traceback, and nothing written."""
+"""Scenario validation: every invalid-scenario rule gives a clear message (file, key, what is
+allowed), exit status 2, no traceback, and nothing written; every problem of a file is reported
+(issue 16), and the algorithm's options are checked before anything runs."""
 from __future__ import annotations
 
 import pytest
@@ -164,3 +165,80 @@ def test_dotted_keys_in_inputs_are_accepted(fmus, tmp_path):
     text = loop_text(fmus).replace('"ctrl.r" = 1.0', "ctrl.r = 1.0")
     sc = load_scenario(write(tmp_path / "dotted.toml", text))
     assert sc.inputs[("ctrl", "r")] == 1.0
+
+
+# -- algorithm options are checked when the scenario is validated (issue 16) ----------------------
+
+def _with_options(fmus, algorithm: str, options: str) -> str:
+    return loop_text(fmus, algorithm).replace(
+        f'algorithm = "{algorithm}"', f'algorithm = "{algorithm}"\noptions = {{ {options} }}')
+
+
+# (algorithm, options, the key named, a fragment of the allowed range)
+BAD_OPTIONS = [
+    ("implicit", "theta = 7.5", "simulation.options.theta", "0 <= theta <= 1"),
+    ("implicit", "tol = 0.0", "simulation.options.tol", "tol > 0"),
+    ("implicit", "max_iter = 0", "simulation.options.max_iter", "an integer >= 1"),
+    ("implicit", "predictor = 3", "simulation.options.predictor", "0, 1 or 2"),
+    ("implicit", "fd_step = -1e-6", "simulation.options.fd_step", "fd_step > 0"),
+    ("implicit", "input_rates = 1", "simulation.options.input_rates", "true or false"),
+    ("implicit", 'adaptive = "yes"', "simulation.options.adaptive", "true or false"),
+    ("implicit", "v_tol = 0.0", "simulation.options.v_tol", "v_tol > 0"),
+    ("implicit", "max_level = 21", "simulation.options.max_level", "0 <= max_level <= 20"),
+    ("implicit", "start_level = -1", "simulation.options.start_level", "0 <= start_level"),
+    ("implicit", "start_level = 7, max_level = 6", "simulation.options.start_level",
+     "0 <= start_level <= max_level"),
+    ("implicit", "theta = inf", "simulation.options.theta", "0 <= theta <= 1"),
+    ("implicit", "thta = 0.5", "simulation.options.thta", "theta, tol, max_iter"),
+    ("gauss-seidel", "theta = 0.5", "simulation.options.theta", "none"),
+    ("jacobi", "tol = 1e-6", "simulation.options.tol", "none"),
+]
+
+
+@pytest.mark.parametrize("algorithm,options,key,allowed", BAD_OPTIONS,
+                         ids=[f"{a}-{o}" for a, o, _, _ in BAD_OPTIONS])
+def test_sasa_validate_refuses_an_invalid_algorithm_option_naming_it(fmus, tmp_path, capsys,
+                                                                    algorithm, options, key,
+                                                                    allowed):
+    path = write(tmp_path / "opt.toml", _with_options(fmus, algorithm, options))
+    assert main(["validate", str(path), "--no-build"]) == 2
+    err = capsys.readouterr().err
+    assert key in err and f"allowed: {allowed}" in err and "Traceback" not in err, err
+
+
+def test_every_implicit_option_has_a_refusal_case():
+    from sasa.cosim.algorithms import ALGORITHMS
+    named = {key.rsplit(".", 1)[1] for a, _, key, _ in BAD_OPTIONS if a == "implicit"}
+    assert set(ALGORITHMS["implicit"].options) <= named
+    assert set(ALGORITHMS) == {"gauss-seidel", "jacobi", "implicit"}
+
+
+def test_valid_implicit_options_pass_validation(fmus, tmp_path):
+    text = _with_options(fmus, "implicit", "theta = 0.5, tol = 1e-6, max_iter = 8, predictor = 2, "
+                         "fd_step = 1e-6, input_rates = true, adaptive = true, v_tol = 1e-3, "
+                         "max_level = 6, start_level = 4")
+    sc = load_scenario(write(tmp_path / "ok.toml", text))
+    assert sc.algorithm == "implicit" and sc.options["start_level"] == 4
+
+
+def test_implicit_refuses_multi_rate_instances_at_validation(fmus, tmp_path, capsys):
+    text = loop_text(fmus, "implicit").replace("[instances.ctrl.parameters]",
+                                              "step = 0.02\n[instances.ctrl.parameters]")
+    path = write(tmp_path / "multi.toml", text)
+    assert main(["validate", str(path), "--no-build"]) == 2
+    err = capsys.readouterr().err
+    assert "instances.ctrl.step" in err and "multi-rate" in err, err
+
+
+def test_validation_reports_every_problem_not_only_the_first(fmus, tmp_path, capsys):
+    text = (loop_text(fmus).replace("k = 3.0", "kp = 3.0")
+            .replace('"plant.x -> ctrl.x"', '"plant.xx -> ctrl.x"')
+            + '\n[bounds]\n"plant.x" = [1.0]\n')
+    path = write(tmp_path / "three.toml", text)
+    with pytest.raises(ScenarioError) as ei:
+        load_scenario(path)
+    keys = [p.key for p in ei.value.problems]
+    assert keys == ["instances.ctrl.parameters.kp", "connections[0]", 'bounds."plant.x"'], keys
+    assert main(["validate", str(path), "--no-build"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"error: {path}: 3 problems:") and err.count("\n") == 4, err

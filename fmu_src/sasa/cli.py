@@ -33,11 +33,9 @@ import argparse  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from sasa.errors import BuildError, SasaError  # noqa: E402
+
 __all__ = ["main"]
-
-
-class BuildError(Exception):
-    pass
 
 
 def _build(out_dir: Path, quiet: bool = False, **kw) -> list[Path]:
@@ -57,11 +55,11 @@ def _auto_build(build_dir: Path) -> None:
 
 
 def _load(paths: list[str], args) -> list:
-    from sasa.cosim.scenario import load_scenario
+    from sasa.cosim.loader import load_run_spec
 
     build = None if args.no_build else _auto_build
     bd = Path(args.build_dir) if args.build_dir else None
-    return [load_scenario(p, build_dir=bd, build_missing=build) for p in paths]
+    return [load_run_spec(p, build_dir=bd, build_missing=build) for p in paths]
 
 
 def cmd_build(args) -> int:
@@ -167,7 +165,6 @@ def cmd_crosscheck(args) -> int:
 def cmd_sweep(args) -> int:
     """Exit 0 when every planned run is recorded (whatever passed), 1 without Dask or a cluster."""
     from sasa.campaign import load_campaign, run_campaign
-    from sasa.campaign.runner import MissingDependency
 
     build = None if args.no_build else _auto_build
     bd = Path(args.build_dir) if args.build_dir else None
@@ -177,9 +174,6 @@ def cmd_sweep(args) -> int:
         outcome = run_campaign(campaign, out, workers=args.workers, scheduler=args.scheduler,
                                progress=False if args.no_progress else None, retry_failed=args.retry_failed,
                                fresh=args.fresh, plots=not args.no_plot, build_dir=bd)
-    except MissingDependency as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
     except KeyboardInterrupt:
         print(f"sasa sweep: interrupted; the runs finished so far are in {out / 'runs.csv'} "
               "(run the same command again to resume)", file=sys.stderr)
@@ -261,24 +255,12 @@ def _parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sasa.cosim.scenario import ScenarioError
-
     args = _parser().parse_args(argv)
     try:
         return args.func(args)
-    except ScenarioError as e:
+    except SasaError as e:   # invalid input: 2; a failed build, run or missing tool: 1
         print(f"error: {e}", file=sys.stderr)
-        return 2
-    except BuildError as e:
-        print(f"error: {e}", file=sys.stderr)
-        return 1
-    except Exception as e:
-        from sasa.campaign.spec import CampaignError
-
-        if isinstance(e, CampaignError):
-            print(f"error: {e}", file=sys.stderr)
-            return 2
-        raise
+        return e.exit_status
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -12,11 +12,15 @@ import math
 from dataclasses import dataclass, field, replace
 from typing import Iterable
 
+from .errors import SasaError
+
 ACTUATOR_READINGS = ("composite", "literal")
 
 
-class ParameterError(ValueError):
+class ParameterError(SasaError, ValueError):
     """An invalid model or controller parameter: names the field, its value and the allowed range."""
+
+    exit_status = 2
 
     def __init__(self, field_name: str, value: object, allowed: str):
         self.field = field_name

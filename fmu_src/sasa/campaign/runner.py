@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+from ..errors import MissingDependency
 from .spec import Campaign, CampaignError, Run, evaluate
 from .table import FIXED_HEAD, FIXED_TAIL, RunTable
 
@@ -47,10 +48,6 @@ __all__ = ["run_campaign", "CampaignOutcome", "MissingDependency", "table_column
 
 DISTRIBUTED_HINT = ("sasa sweep needs Dask distributed, an optional dependency: "
                     "pip install 'sasa[distributed]' (or pip install 'dask[distributed]')")
-
-
-class MissingDependency(RuntimeError):
-    pass
 
 
 def _import_distributed():

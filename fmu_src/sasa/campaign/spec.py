@@ -55,6 +55,8 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ..errors import FileError
+
 __all__ = ["CampaignError", "Parameter", "Criterion", "Campaign", "Run", "load_campaign",
            "metric_columns", "evaluate"]
 
@@ -64,14 +66,8 @@ _PARAM_KEYS = ("target", "values", "range", "num", "spacing", "distribution", "l
 _DISTRIBUTIONS = ("uniform", "normal")
 
 
-class CampaignError(Exception):
+class CampaignError(FileError):
     """An invalid campaign (file, key, problem) or results that do not belong to it."""
-
-    def __init__(self, path: Path | str, key: str, problem: str, allowed: str | None = None):
-        msg = f"{path}: {key}: {problem}" if key else f"{path}: {problem}"
-        if allowed:
-            msg += f" (allowed: {allowed})"
-        super().__init__(msg)
 
 
 def _num(v: Any) -> bool:

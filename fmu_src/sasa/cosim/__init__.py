@@ -4,5 +4,3 @@ This layer knows FMUs only through FMI (FMPy): any FMI 2.0 co-simulation FMU can
 component's place. The one sasa-specific import is ``sasa.fmi.build.build_fmus``, made lazily to
 build missing standard FMUs.
 """
-
-from . import implicit as _implicit  # noqa: E402,F401  registers algorithm "implicit" (issue 5)

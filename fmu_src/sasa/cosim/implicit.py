@@ -90,8 +90,9 @@ import time
 
 import numpy as np
 
-from .master import Algorithm, RunFailure, register_algorithm
+from ..errors import Problem, RunFailure
 from ..fmi.interface import rate_input_name
+from .algorithm import Algorithm, Option, positive
 
 
 class _Plan:
@@ -154,38 +155,54 @@ def _has_feedthrough(md) -> bool:
     return False
 
 
-@register_algorithm
 class Implicit(Algorithm):
     name = "implicit"
-    option_types = {"theta": float, "tol": float, "max_iter": int, "predictor": int, "fd_step": float,
-                    "input_rates": bool, "adaptive": bool, "v_tol": float, "max_level": int,
-                    "start_level": int}
+    options = {
+        "theta": Option(float, 0.5, "0 <= theta <= 1", lambda v: 0.0 <= v <= 1.0),
+        "tol": Option(float, 1e-6, "tol > 0 [V]", positive),
+        "max_iter": Option(int, 8, "an integer >= 1", lambda v: v >= 1),
+        "predictor": Option(int, 2, "0, 1 or 2", lambda v: v in (0, 1, 2)),
+        "fd_step": Option(float, 1e-6, "fd_step > 0 [V]", positive),
+        "input_rates": Option(bool, True, "true or false"),
+        "adaptive": Option(bool, False, "true or false"),
+        "v_tol": Option(float, 1e-3, "v_tol > 0 [V]", positive),
+        "max_level": Option(int, 6, "0 <= max_level <= 20", lambda v: 0 <= v <= 20),
+        "start_level": Option(int, None, "0 <= start_level <= max_level (default max_level)",
+                              lambda v: 0 <= v <= 20),
+    }
+
+    @classmethod
+    def check_relations(cls, values: dict) -> list[Problem]:
+        start, top = values["start_level"], values["max_level"]
+        if start is not None and start > top:
+            return [Problem("simulation.options.start_level",
+                            f"start_level = {start!r} is above max_level = {top!r}",
+                            "0 <= start_level <= max_level")]
+        return []
+
+    @classmethod
+    def check_scenario(cls, instance_mults: dict[str, int]) -> list[Problem]:
+        multi = [name for name, m in instance_mults.items() if m != 1]
+        if multi:
+            return [Problem(f"instances.{multi[0]}.step", "the implicit algorithm steps every "
+                            f"instance at the macro step (multi-rate: {', '.join(multi)})",
+                            "no instance step, or one equal to simulation.step")]
+        return []
 
     def __init__(self, cosim, **options):
         super().__init__(cosim, **options)
-        self.theta = float(options.get("theta", 0.5))
-        self.tol = float(options.get("tol", 1e-6))
-        self.max_iter = int(options.get("max_iter", 8))
-        self.predictor = int(options.get("predictor", 2))
-        self.fd_step = float(options.get("fd_step", 1e-6))
-        self.input_rates = bool(options.get("input_rates", True))
-        self.adaptive = bool(options.get("adaptive", False))
-        self.v_tol = float(options.get("v_tol", 1e-3))
-        self.max_level = int(options.get("max_level", 6))
-        self.start_level = int(options.get("start_level", self.max_level))   # after the first step
+        o = self.option_dict
+        self.theta = o["theta"]
+        self.tol = o["tol"]
+        self.max_iter = o["max_iter"]
+        self.predictor = o["predictor"]
+        self.fd_step = o["fd_step"]
+        self.input_rates = o["input_rates"]
+        self.adaptive = o["adaptive"]
+        self.v_tol = o["v_tol"]
+        self.max_level = o["max_level"]
+        self.start_level = self.max_level if o["start_level"] is None else o["start_level"]
         cs = cosim
-        if self.adaptive and not (self.v_tol > 0 and 0 <= self.start_level <= self.max_level <= 20):
-            raise RunFailure(None, cs.start, "implicit: options v_tol > 0 and 0 <= start_level <= "
-                                             "max_level <= 20 required with adaptive = true")
-        if not 0.0 <= self.theta <= 1.0:
-            raise RunFailure(None, cs.start, f"implicit: option theta = {self.theta!r}: allowed 0 <= theta <= 1")
-        if self.predictor not in (0, 1, 2):
-            raise RunFailure(None, cs.start, f"implicit: option predictor = {self.predictor!r}: allowed 0, 1 or 2")
-        if self.max_iter < 1 or not self.tol > 0:
-            raise RunFailure(None, cs.start, "implicit: options max_iter >= 1 and tol > 0 required")
-        multi = [rt.name for rt in cs.instances if rt.mult != 1]
-        if multi:
-            raise RunFailure(None, cs.start, f"implicit: multi-rate instances are not supported ({', '.join(multi)})")
         pos = {rt.name: i for i, rt in enumerate(cs.order)}
         by = cs.by_name
         self.tear: list[tuple] = []       # (source rt, index in its Real fetch array)

@@ -20,7 +20,8 @@ Initialisation
     (``Cosimulation(scenario, pool=...)``) the instances come from the pool, already instantiated
     (or fmi2Reset), and go back to it at the end instead of being freed (campaigns, issue 8).
 
-Algorithms (:data:`ALGORITHMS`, selected by ``simulation.algorithm``)
+Algorithms (:data:`sasa.cosim.algorithms.ALGORITHMS`, selected by ``simulation.algorithm``;
+:mod:`sasa.cosim.algorithm` and :mod:`sasa.cosim.implicit`)
     ``gauss-seidel``: instances step one after the other in the Gauss-Seidel order; before its
         doStep an instance's inputs are set from the freshest outputs (those of instances already
         stepped in this macro step are already at ``t_{k+1}``). Outputs are read right after each
@@ -44,9 +45,11 @@ Failure
     (with the FMU's last log messages); the rows recorded so far are kept, plus for a non-finite
     value or a bound violation the row at the failing time (holding the offending value).
 
-Another algorithm (issue 5's "implicit") plugs in by subclassing :class:`Algorithm` and adding
-it to :data:`ALGORITHMS` (``register_algorithm``); it gets the runtime instances, whose ``slave``
-attribute is the FMPy ``FMU2Slave`` (for getFMUstate/setFMUstate), and the helpers below.
+Another algorithm (as :class:`sasa.cosim.implicit.Implicit`) plugs in by subclassing
+:class:`sasa.cosim.algorithm.Algorithm` (its options declared there, checked at validation) and
+registering it (:func:`sasa.cosim.algorithms.register_algorithm`); it gets the runtime
+instances, whose ``slave`` attribute is the FMPy ``FMU2Slave`` (for getFMUstate/setFMUstate),
+and the helpers below.
 """
 
 from __future__ import annotations
@@ -66,6 +69,9 @@ from typing import Any, Callable, ClassVar
 
 import numpy as np
 
+from ..errors import RunFailure
+from .algorithm import Algorithm, GaussSeidel, Jacobi
+from .algorithms import ALGORITHMS, register_algorithm
 from .fmi3 import FMU3Adapter, is_fmi3
 from .scenario import Instance, Scenario
 
@@ -114,18 +120,6 @@ def logging_callbacks(logs: dict) -> tuple:
     except Exception:  # pragma: no cover - FMPy without the proxy: messages unformatted
         pass
     return cb, logger
-
-
-class RunFailure(Exception):
-    """A run stopped: instance, time, cause."""
-
-    def __init__(self, instance: str | None, t: float, cause: str, add_row: bool = False):
-        self.instance = instance
-        self.t = t
-        self.cause = cause
-        self.add_row = add_row
-        where = f"instance {instance!r}" if instance else "the master"
-        super().__init__(f"{where} failed at t = {t:.9g} s: {cause}")
 
 
 # ----------------------------------------------------------------------------------------------
@@ -251,85 +245,6 @@ class RuntimeInstance:
         c = self.slave.component
         for getter, vrs, vals, n in self.fetch_plan:
             getter(c, vrs, n, vals)
-
-
-# ----------------------------------------------------------------------------------------------
-# algorithms
-
-
-class Algorithm:
-    """A fixed-step coupling algorithm: ``step(k)`` advances every instance from t_k to t_{k+1}.
-
-    ``option_types`` declares the keys allowed under ``[simulation.options]`` (name -> type).
-    """
-
-    name: ClassVar[str] = ""
-    option_types: ClassVar[dict[str, type]] = {}
-
-    def __init__(self, cosim: "Cosimulation", **options):
-        self.cosim = cosim
-        self.options = options
-
-    def step(self, k: int) -> None:  # pragma: no cover - interface
-        raise NotImplementedError
-
-
-class GaussSeidel(Algorithm):
-    name = "gauss-seidel"
-
-    def step(self, k: int) -> None:
-        cs = self.cosim
-        t = cs.time(k)
-        for rt in cs.order:
-            if k % rt.mult == 0:
-                cs.current = rt
-                t0 = time.perf_counter()
-                rt.set_inputs()
-                rt.do_step(rt.slave.component, t, cs.step_size(rt, k), 1)
-                rt.fetch()
-                rt.time_spent += time.perf_counter() - t0
-                rt.n_steps += 1
-                cs.check(rt, cs.time(k + 1))
-        cs.current = None
-
-
-class Jacobi(Algorithm):
-    name = "jacobi"
-
-    def step(self, k: int) -> None:
-        cs = self.cosim
-        t = cs.time(k)
-        due = [rt for rt in cs.instances if k % rt.mult == 0]
-        for rt in due:
-            cs.current = rt
-            t0 = time.perf_counter()
-            rt.set_inputs()
-            rt.time_spent += time.perf_counter() - t0
-        for rt in due:
-            cs.current = rt
-            t0 = time.perf_counter()
-            rt.do_step(rt.slave.component, t, cs.step_size(rt, k), 1)
-            rt.time_spent += time.perf_counter() - t0
-            rt.n_steps += 1
-        k1 = k + 1
-        last = k1 == cs.n_steps
-        for rt in cs.instances:
-            if k1 % rt.mult == 0 or last:
-                cs.current = rt
-                t0 = time.perf_counter()
-                rt.fetch()
-                rt.time_spent += time.perf_counter() - t0
-                cs.check(rt, cs.time(k1))
-        cs.current = None
-
-
-ALGORITHMS: dict[str, type[Algorithm]] = {GaussSeidel.name: GaussSeidel, Jacobi.name: Jacobi}
-
-
-def register_algorithm(cls: type[Algorithm]) -> type[Algorithm]:
-    """Make an Algorithm subclass selectable as ``simulation.algorithm = cls.name``."""
-    ALGORITHMS[cls.name] = cls
-    return cls
 
 
 # ----------------------------------------------------------------------------------------------
@@ -667,8 +582,6 @@ class Cosimulation:
                 self._initialize()
             except FMICallException as e:
                 raise self._fmi_failure(e, sc.start, "during initialisation: ")
-            except RunFailure:
-                raise
             rows.append(self._row(sc.start))
             init_time = time.perf_counter() - t_init0
             alg = ALGORITHMS[sc.algorithm](self, **sc.options)

@@ -3,8 +3,9 @@
 A scenario is a TOML file (Python's ``tomllib``) that names FMU instances, their parameters, the
 connections between them, the time grid, what to record, the metrics and the bounds of a run.
 It is validated completely before anything runs, against the modelDescription.xml of every FMU
-(read with ``fmpy.read_model_description``; nothing is instantiated). The first problem found is
-raised as one :class:`ScenarioError` whose message names the file, the key and what is allowed.
+(read with ``fmpy.read_model_description``; nothing is instantiated), and the algorithm's options
+against their ranges. Every problem found is raised in one :class:`ScenarioError` whose message
+names the file and, per problem, the key and what is allowed.
 
 Format
 ------
@@ -25,7 +26,7 @@ Format
     step = 1e-5                # communication step h [s], > 0; (stop - start) a multiple of it
     algorithm = "gauss-seidel" # or "jacobi" (see sasa.cosim.master.ALGORITHMS); default gauss-seidel
     order = ["reference", "plant", "controller"]   # optional Gauss-Seidel order (all instances)
-    # [simulation.options]     # options of the algorithm (Algorithm.option_types); none so far
+    # [simulation.options]     # options of the algorithm (sasa.cosim.algorithm.Option), checked here
 
     [output]
     record = ["plant.theta", "controller.V"]   # default: every output of every instance
@@ -82,6 +83,7 @@ scenario file that holds a ``pyproject.toml``, else the current directory.
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
 import re
@@ -90,7 +92,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
+from ..errors import FileError
 from ..fmi.interface import rate_input_name
+from .algorithms import ALGORITHMS
 from .fmi3 import scalar_variables
 
 __all__ = [
@@ -117,18 +121,9 @@ _FMI3_VALUE_TYPES = {"Float64": "Real", "Int32": "Integer"}
 _STEP_RTOL = 1e-9
 
 
-class ScenarioError(Exception):
-    """An invalid scenario: one message naming the file, the key and what is allowed."""
-
-    def __init__(self, path: Path | str, key: str, problem: str, allowed: str | None = None):
-        self.path = str(path)
-        self.key = key
-        self.problem = problem
-        self.allowed = allowed
-        msg = f"{self.path}: {key}: {problem}" if key else f"{self.path}: {problem}"
-        if allowed:
-            msg += f" (allowed: {allowed})"
-        super().__init__(msg)
+class ScenarioError(FileError):
+    """An invalid scenario: every problem found, each naming the file, the key and what is
+    allowed (:class:`sasa.errors.FileError`)."""
 
 
 @dataclass(frozen=True)
@@ -363,6 +358,8 @@ class _Validator:
         if not isinstance(value, str) or "." not in value:
             raise self.err(key, f"expected \"instance.variable\", got {value!r}")
         iname, vname = value.split(".", 1)
+        if iname in getattr(self, "failed_instances", ()):
+            raise _Skip(value)   # the instance itself is already reported invalid
         if iname not in instances:
             raise self.err(key, f"unknown instance {iname!r} in {value!r}", _fmt_keys(instances))
         inst = instances[iname]
@@ -398,7 +395,7 @@ class _Validator:
             raise self.err(key, f"unknown FMU: no file {p}", "a path to a .fmu file, relative to the scenario file")
         return p
 
-    def load_instance(self, name: str, table: Any, base_step: float) -> Instance:
+    def load_instance(self, name: str, table: Any, base_step: float | None) -> Instance:
         where = f"instances.{name}"
         if not _NAME_RE.match(name):
             raise self.err(where, f"bad instance name {name!r}", "letters, digits and underscore, not starting with a digit")
@@ -431,6 +428,8 @@ class _Validator:
             h = self.number(table, "step", where)
             if h <= 0:
                 raise self.err(f"{where}.step", f"must be > 0, got {h!r}")
+            if base_step is None:
+                raise _Skip(where)   # simulation.step is already reported invalid
             mult = round(h / base_step)
             if mult < 1 or abs(mult * base_step - h) > _STEP_RTOL * h:
                 raise self.err(f"{where}.step", f"{h!r} is not an integer multiple of simulation.step = {base_step!r}",
@@ -488,120 +487,194 @@ class _Validator:
             raise ScenarioError(path, "", f"not valid TOML: {e}")
         return self.validate(doc)
 
+    # -- the document, one method per table -------------------------------------------------
+
+    @contextlib.contextmanager
+    def collecting(self):
+        """Record the problems a block raises and go on (every problem is reported)."""
+        try:
+            yield
+        except ScenarioError as e:
+            self.problems.extend(e.problems)
+        except _Skip:
+            pass
+
     def validate(self, doc: dict) -> Scenario:
-        """Validate a parsed scenario document (what the TOML file holds) against the FMUs."""
-        path = self.path
-        self.check_keys(doc, _TOP_KEYS, "")
+        """Validate a parsed scenario document (what the TOML file holds) against the FMUs.
+
+        Every table is checked and every problem found is raised together in one
+        :class:`ScenarioError`; a check that depends on a part already found invalid (e.g. a
+        connection to an instance whose FMU is missing) is skipped rather than reported twice.
+        """
+        self.problems: list = []
+        self.failed_instances: set[str] = set()
+        with self.collecting():
+            self.check_keys(doc, _TOP_KEYS, "")
+        description = self.table_description(doc)
+        timing = self.table_simulation(doc)
+        instances = self.table_instances(doc, timing)
+        order = self.simulation_order(doc, instances)
+        connections, connected = self.table_connections(doc, instances)
+        inputs = self.table_inputs(doc, instances, connected)
+        every, record = self.table_output(doc, instances)
+        metrics = self.table_metrics(doc, instances, record)
+        bounds = self.table_bounds(doc, instances)
+        if timing is not None:
+            alg_cls = self.algorithms[timing["algorithm"]]
+            self.problems += alg_cls.check_scenario({n: i.mult for n, i in instances.items()})
+        if self.problems:
+            raise ScenarioError(self.path, problems=self.problems)
+        return Scenario(self.path, description, timing["start"], timing["stop"], timing["step"],
+                        timing["n_steps"], timing["algorithm"], timing["options"], order, instances,
+                        tuple(connections), inputs, tuple(dict.fromkeys(record)), every, metrics,
+                        bounds)
+
+    def table_description(self, doc: dict) -> str:
         description = doc.get("description", "")
         if not isinstance(description, str):
-            raise self.err("description", f"must be a string, got {description!r}")
+            with self.collecting():
+                raise self.err("description", f"must be a string, got {description!r}")
+            return ""
+        return description
 
-        # [simulation]
+    def table_simulation(self, doc: dict) -> dict | None:
+        """[simulation]: the time grid, the algorithm and its options (None if invalid)."""
+        problems_before = len(self.problems)
         sim = doc.get("simulation")
+        with self.collecting():
+            if not isinstance(sim, dict):
+                raise self.err("simulation", "missing [simulation] table" if sim is None else "must be a table",
+                               "a [simulation] table with stop and step")
+            self.check_keys(sim, _SIM_KEYS, "simulation")
         if not isinstance(sim, dict):
-            raise self.err("simulation", "missing [simulation] table" if sim is None else "must be a table",
-                           "a [simulation] table with stop and step")
-        self.check_keys(sim, _SIM_KEYS, "simulation")
-        start = self.number(sim, "start", "simulation", 0.0)
-        stop = self.number(sim, "stop", "simulation")
-        step = self.number(sim, "step", "simulation")
-        if step <= 0:
-            raise self.err("simulation.step", f"must be > 0, got {step!r}", "a communication step > 0 s")
-        if stop <= start:
-            raise self.err("simulation.stop", f"stop = {stop!r} is not after start = {start!r}", "stop > start")
-        n_steps = round((stop - start) / step)
-        if n_steps < 1 or abs(n_steps * step - (stop - start)) > 1e-6 * step:
-            raise self.err("simulation.step", f"stop - start = {stop - start!r} is not an integer multiple of step = {step!r}",
-                           "a step that divides stop - start")
-        algorithm = sim.get("algorithm", "gauss-seidel")
-        if algorithm not in self.algorithms:
-            raise self.err("simulation.algorithm", f"unknown algorithm {algorithm!r}", _fmt_keys(self.algorithms))
-        alg_cls = self.algorithms[algorithm]
-        options = sim.get("options", {})
-        if not isinstance(options, dict):
-            raise self.err("simulation.options", "must be a table")
-        allowed_opts = getattr(alg_cls, "option_types", {})
-        for k, v in options.items():
-            if k not in allowed_opts:
-                raise self.err(f"simulation.options.{_qkey(k)}", f"unknown option of algorithm {algorithm!r}",
-                               _fmt_keys(allowed_opts) or "none")
-            typ = allowed_opts[k]
-            ok = _is_number(v) if typ is float else (isinstance(v, typ) and not (typ is int and isinstance(v, bool)))
-            if not ok:
-                raise self.err(f"simulation.options.{_qkey(k)}", f"must be {typ.__name__}, got {v!r}")
+            return None
+        out: dict[str, Any] = {}
+        with self.collecting():
+            start = self.number(sim, "start", "simulation", 0.0)
+            stop = self.number(sim, "stop", "simulation")
+            step = self.number(sim, "step", "simulation")
+            if step <= 0:
+                raise self.err("simulation.step", f"must be > 0, got {step!r}", "a communication step > 0 s")
+            if stop <= start:
+                raise self.err("simulation.stop", f"stop = {stop!r} is not after start = {start!r}", "stop > start")
+            n_steps = round((stop - start) / step)
+            if n_steps < 1 or abs(n_steps * step - (stop - start)) > 1e-6 * step:
+                raise self.err("simulation.step", f"stop - start = {stop - start!r} is not an integer multiple of step = {step!r}",
+                               "a step that divides stop - start")
+            out.update(start=start, stop=stop, step=step, n_steps=n_steps)
+        with self.collecting():
+            algorithm = sim.get("algorithm", "gauss-seidel")
+            if algorithm not in self.algorithms:
+                raise self.err("simulation.algorithm", f"unknown algorithm {algorithm!r}", _fmt_keys(self.algorithms))
+            options = sim.get("options", {})
+            if not isinstance(options, dict):
+                raise self.err("simulation.options", "must be a table")
+            self.problems += self.algorithms[algorithm].check_options(options)
+            out.update(algorithm=algorithm, options=dict(options))
+        if len(self.problems) > problems_before or len(out) < 6:
+            return None
+        return out
 
-        # [instances]
+    def table_instances(self, doc: dict, timing: dict | None) -> dict[str, Instance]:
+        """[instances.NAME]: each FMU, its step and parameters (the valid ones)."""
         insts = doc.get("instances")
-        if not isinstance(insts, dict) or not insts:
-            raise self.err("instances", "missing: no [instances.NAME] table", "one [instances.NAME] table per FMU instance")
         instances: dict[str, Instance] = {}
+        if not isinstance(insts, dict) or not insts:
+            with self.collecting():
+                raise self.err("instances", "missing: no [instances.NAME] table", "one [instances.NAME] table per FMU instance")
+            return instances
+        base_step = timing["step"] if timing else None
+        start = timing["start"] if timing else 0.0
         for name, table in insts.items():
-            instances[name] = self.load_instance(name, table, step)
-            inst = instances[name]
-            tool = getattr(inst.model_description, "generationTool", None) or ""
-            if inst.fmi_version == "3.0" and tool.startswith("PythonFMU3") and start != 0.0:
-                # pythonfmu3 0.3.4's fmi3EnterInitializationMode drops startTime (its
-                # setup_experiment is never called): such an FMU always starts at t = 0
-                raise self.err(f"instances.{name}.fmu", f"{inst.fmu.name} is an FMI 3.0 FMU built by "
-                               f"{tool}, which ignores the start time; simulation.start = {start!r}",
-                               "simulation.start = 0 with pythonfmu3 FMUs")
+            self.failed_instances.add(name)
+            with self.collecting():
+                inst = self.load_instance(name, table, base_step)
+                tool = getattr(inst.model_description, "generationTool", None) or ""
+                if inst.fmi_version == "3.0" and tool.startswith("PythonFMU3") and start != 0.0:
+                    # pythonfmu3 0.3.4's fmi3EnterInitializationMode drops startTime (its
+                    # setup_experiment is never called): such an FMU always starts at t = 0
+                    raise self.err(f"instances.{name}.fmu", f"{inst.fmu.name} is an FMI 3.0 FMU built by "
+                                   f"{tool}, which ignores the start time; simulation.start = {start!r}",
+                                   "simulation.start = 0 with pythonfmu3 FMUs")
+                instances[name] = inst
+                self.failed_instances.discard(name)
+        return instances
 
-        order = sim.get("order")
-        if order is not None:
+    def simulation_order(self, doc: dict, instances: dict[str, Instance]) -> tuple[str, ...] | None:
+        sim = doc.get("simulation")
+        order = sim.get("order") if isinstance(sim, dict) else None
+        if order is None:
+            return None
+        names = [*instances, *self.failed_instances]
+        with self.collecting():
             if (not isinstance(order, list) or any(not isinstance(o, str) for o in order)
-                    or sorted(order) != sorted(instances)):
+                    or sorted(order) != sorted(names)):
                 raise self.err("simulation.order", f"must list every instance exactly once, got {order!r}",
-                               f"a permutation of [{', '.join(instances)}]")
-            order = tuple(order)
+                               f"a permutation of [{', '.join(names)}]")
+            return tuple(order)
+        return None
 
-        # connections
+    def table_connections(self, doc: dict, instances: dict[str, Instance]):
+        """connections: each "a.x -> b.y" (vector names expanded); also {input: its text}."""
         conns_raw = doc.get("connections", [])
-        if not isinstance(conns_raw, list):
-            raise self.err("connections", "must be an array of \"a.x -> b.y\" strings")
         connections: list[Connection] = []
         connected: dict[tuple[str, str], str] = {}
+        if not isinstance(conns_raw, list):
+            with self.collecting():
+                raise self.err("connections", "must be an array of \"a.x -> b.y\" strings")
+            return connections, connected
         for i, c in enumerate(conns_raw):
-            key = f"connections[{i}]"
-            if not isinstance(c, str) or c.count("->") != 1:
-                raise self.err(key, f"expected \"instance.output -> instance.input\", got {c!r}")
-            lhs, rhs = (s.strip() for s in c.split("->"))
-            srcs = self.qualified(lhs, key, instances)
-            dsts = self.qualified(rhs, key, instances)
-            if len(srcs) != len(dsts):
-                raise self.err(key, f"{lhs} has {len(srcs)} element(s) but {rhs} has {len(dsts)}", "equal sizes")
-            for s, d in zip(srcs, dsts):
-                si, sv = s.split(".", 1)
-                di, dv = d.split(".", 1)
-                svar, dvar = instances[si].variables[sv], instances[di].variables[dv]
-                if svar.causality != "output":
-                    raise self.err(key, f"source {s} has causality {svar.causality!r}", "an output as source")
-                if dvar.causality != "input":
-                    raise self.err(key, f"target {d} has causality {dvar.causality!r}", "an input as target")
-                if svar.value_type != dvar.value_type:
-                    raise self.err(key, f"type mismatch: {s} is {svar.type}, {d} is {dvar.type}", "equal types")
-                if (di, dv) in connected:
-                    raise self.err(key, f"input {d} is already connected ({connected[(di, dv)]})",
-                                   "one connection per input")
-                connected[(di, dv)] = c
-                connections.append(Connection(si, sv, di, dv, svar.value_type))
+            with self.collecting():
+                self.connection(f"connections[{i}]", c, instances, connections, connected)
+        return connections, connected
 
-        # [inputs]
+    def connection(self, key: str, c: Any, instances, connections, connected) -> None:
+        if not isinstance(c, str) or c.count("->") != 1:
+            raise self.err(key, f"expected \"instance.output -> instance.input\", got {c!r}")
+        lhs, rhs = (s.strip() for s in c.split("->"))
+        srcs = self.qualified(lhs, key, instances)
+        dsts = self.qualified(rhs, key, instances)
+        if len(srcs) != len(dsts):
+            raise self.err(key, f"{lhs} has {len(srcs)} element(s) but {rhs} has {len(dsts)}", "equal sizes")
+        for s, d in zip(srcs, dsts):
+            si, sv = s.split(".", 1)
+            di, dv = d.split(".", 1)
+            svar, dvar = instances[si].variables[sv], instances[di].variables[dv]
+            if svar.causality != "output":
+                raise self.err(key, f"source {s} has causality {svar.causality!r}", "an output as source")
+            if dvar.causality != "input":
+                raise self.err(key, f"target {d} has causality {dvar.causality!r}", "an input as target")
+            if svar.value_type != dvar.value_type:
+                raise self.err(key, f"type mismatch: {s} is {svar.type}, {d} is {dvar.type}", "equal types")
+            if (di, dv) in connected:
+                raise self.err(key, f"input {d} is already connected ({connected[(di, dv)]})",
+                               "one connection per input")
+            connected[(di, dv)] = c
+            connections.append(Connection(si, sv, di, dv, svar.value_type))
+
+    def table_inputs(self, doc: dict, instances: dict[str, Instance], connected) -> dict:
+        """[inputs]: values of unconnected inputs; every input connected or given a value."""
         inputs_raw = doc.get("inputs", {})
-        if not isinstance(inputs_raw, dict):
-            raise self.err("inputs", "must be a table of \"instance.variable\" = value")
         inputs: dict[tuple[str, str], Any] = {}
+        if not isinstance(inputs_raw, dict):
+            with self.collecting():
+                raise self.err("inputs", "must be a table of \"instance.variable\" = value")
+            inputs_raw = {}
         for q, val in _flatten(inputs_raw):
-            key = f'inputs."{q}"'
-            names = self.qualified(q, key, instances, causality=("input",))
-            vals = val if isinstance(val, list) and len(names) > 1 else [val] * len(names)
-            if len(vals) != len(names):
-                raise self.err(key, f"{len(vals)} values for {len(names)} inputs", "one value, or one per element")
-            for n, v in zip(names, vals):
-                iname, vname = n.split(".", 1)
-                if (iname, vname) in connected:
-                    raise self.err(key, f"input {n} is connected ({connected[(iname, vname)]})",
-                                   "values for unconnected inputs only")
-                inputs[(iname, vname)] = self.typed_value(v, instances[iname].variables[vname], key)
+            with self.collecting():
+                key = f'inputs."{q}"'
+                names = self.qualified(q, key, instances, causality=("input",))
+                vals = val if isinstance(val, list) and len(names) > 1 else [val] * len(names)
+                if len(vals) != len(names):
+                    raise self.err(key, f"{len(vals)} values for {len(names)} inputs", "one value, or one per element")
+                for n, v in zip(names, vals):
+                    iname, vname = n.split(".", 1)
+                    if (iname, vname) in connected:
+                        raise self.err(key, f"input {n} is connected ({connected[(iname, vname)]})",
+                                       "values for unconnected inputs only")
+                    inputs[(iname, vname)] = self.typed_value(v, instances[iname].variables[vname], key)
+        if self.problems:   # a connection or value was refused: "not connected" would mislead
+            return inputs
         # the rate companion of a connected input (plant.V_rate[1] of plant.V[1]) belongs to the
         # master: 0 (the start value, a zero-order hold) unless an algorithm ramps the input
         companions = {(i, rate_input_name(v)) for (i, v) in connected}
@@ -609,84 +682,119 @@ class _Validator:
             for var in inst.inputs():
                 if ((inst.name, var.name) not in connected and (inst.name, var.name) not in inputs
                         and (inst.name, var.name) not in companions):
-                    raise self.err("inputs", f"input {inst.name}.{var.name} is neither connected nor given a value",
-                                   f"a connection \"... -> {inst.name}.{var.name}\" or "
-                                   f"\"{inst.name}.{var.name}\" = value under [inputs]")
+                    with self.collecting():
+                        raise self.err("inputs", f"input {inst.name}.{var.name} is neither connected nor given a value",
+                                       f"a connection \"... -> {inst.name}.{var.name}\" or "
+                                       f"\"{inst.name}.{var.name}\" = value under [inputs]")
+        return inputs
 
-        # [output]
+    def table_output(self, doc: dict, instances: dict[str, Instance]) -> tuple[int, list[str]]:
+        """[output]: what to record and how often."""
         output = doc.get("output", {})
+        every, record = 1, []
         if not isinstance(output, dict):
-            raise self.err("output", "must be a table")
-        self.check_keys(output, _OUTPUT_KEYS, "output")
-        every = output.get("every", 1)
-        if not isinstance(every, int) or isinstance(every, bool) or every < 1:
-            raise self.err("output.every", f"must be an integer >= 1, got {every!r}")
+            with self.collecting():
+                raise self.err("output", "must be a table")
+            output = {}
+        with self.collecting():
+            self.check_keys(output, _OUTPUT_KEYS, "output")
+        e = output.get("every", 1)
+        if not isinstance(e, int) or isinstance(e, bool) or e < 1:
+            with self.collecting():
+                raise self.err("output.every", f"must be an integer >= 1, got {e!r}")
+        else:
+            every = e
         if "record" in output:
             rec = output["record"]
             if not isinstance(rec, list):
-                raise self.err("output.record", "must be an array of \"instance.variable\" strings")
-            record: list[str] = []
+                with self.collecting():
+                    raise self.err("output.record", "must be an array of \"instance.variable\" strings")
+                rec = []
             for i, r in enumerate(rec):
-                record += self.qualified(r, f"output.record[{i}]", instances)
+                with self.collecting():
+                    record += self.qualified(r, f"output.record[{i}]", instances)
         else:
             record = [f"{inst.name}.{v.name}" for inst in instances.values() for v in inst.outputs()
                       if v.value_type in _CONNECTABLE]
+        return every, record
 
-        # [metrics]
+    def table_metrics(self, doc: dict, instances: dict[str, Instance], record: list[str]) -> Metrics:
+        """[metrics]: the signals the metrics and plots use (added to ``record``)."""
         mt = doc.get("metrics", {})
         if not isinstance(mt, dict):
-            raise self.err("metrics", "must be a table")
-        self.check_keys(mt, _METRIC_KEYS, "metrics")
+            with self.collecting():
+                raise self.err("metrics", "must be a table")
+            return Metrics()
+        with self.collecting():
+            self.check_keys(mt, _METRIC_KEYS, "metrics")
         kind = mt.get("kind")
         if kind is not None and kind not in _METRIC_KINDS:
-            raise self.err("metrics.kind", f"unknown kind {kind!r}", _fmt_keys(_METRIC_KINDS))
+            with self.collecting():
+                raise self.err("metrics.kind", f"unknown kind {kind!r}", _fmt_keys(_METRIC_KINDS))
+            kind = None
 
         def one(k: str) -> str | None:
             if k not in mt:
                 return None
-            names = self.qualified(mt[k], f"metrics.{k}", instances, expand=False)
-            return names[0]
+            with self.collecting():
+                return self.qualified(mt[k], f"metrics.{k}", instances, expand=False)[0]
+            return None
 
         voltages: list[str] = []
         vraw = mt.get("voltages", [])
         if isinstance(vraw, str):
             vraw = [vraw]
         if not isinstance(vraw, list):
-            raise self.err("metrics.voltages", "must be an array of \"instance.variable\" strings")
+            with self.collecting():
+                raise self.err("metrics.voltages", "must be an array of \"instance.variable\" strings")
+            vraw = []
         for i, v in enumerate(vraw):
-            voltages += self.qualified(v, f"metrics.voltages[{i}]", instances)
+            with self.collecting():
+                voltages += self.qualified(v, f"metrics.voltages[{i}]", instances)
         v_limit = None
         if "v_limit" in mt:
-            v_limit = self.number(mt, "v_limit", "metrics")
-            if v_limit <= 0:
-                raise self.err("metrics.v_limit", f"must be > 0, got {v_limit!r}")
+            with self.collecting():
+                v_limit = self.number(mt, "v_limit", "metrics")
+                if v_limit <= 0:
+                    v_limit = None
+                    raise self.err("metrics.v_limit", f"must be > 0, got {mt['v_limit']!r}")
         tags = mt.get("tags", {})
         if not isinstance(tags, dict):
-            raise self.err("metrics.tags", "must be a table of key = value")
+            with self.collecting():
+                raise self.err("metrics.tags", "must be a table of key = value")
+            tags = {}
         metrics = Metrics(kind, one("attitude"), one("desired"), tuple(voltages), one("tip"), one("saturated"),
                           v_limit, dict(tags))
-        if kind is not None and not (metrics.attitude and metrics.desired):
-            raise self.err("metrics", f"kind = {kind!r} needs attitude and desired signals", "attitude = ..., desired = ...")
-        for s in metrics.signals():
-            if s not in record:
-                record.append(s)
+        if kind is not None and not (metrics.attitude and metrics.desired) and not self.problems:
+            with self.collecting():
+                raise self.err("metrics", f"kind = {kind!r} needs attitude and desired signals", "attitude = ..., desired = ...")
+        for sig in metrics.signals():
+            if sig not in record:
+                record.append(sig)
+        return metrics
 
-        # [bounds]
+    def table_bounds(self, doc: dict, instances: dict[str, Instance]) -> dict[str, tuple[float, float]]:
+        """[bounds]: "instance.variable" = [low, high] (leaving it fails the run)."""
         braw = doc.get("bounds", {})
-        if not isinstance(braw, dict):
-            raise self.err("bounds", "must be a table of \"instance.variable\" = [low, high]")
         bounds: dict[str, tuple[float, float]] = {}
+        if not isinstance(braw, dict):
+            with self.collecting():
+                raise self.err("bounds", "must be a table of \"instance.variable\" = [low, high]")
+            return bounds
         for q, val in _flatten(braw):
-            key = f'bounds."{q}"'
-            names = self.qualified(q, key, instances)
-            if (not isinstance(val, list) or len(val) != 2 or not all(_is_number(x) for x in val)
-                    or not val[0] <= val[1]):
-                raise self.err(key, f"must be [low, high] with low <= high, got {val!r}")
-            for n in names:
-                bounds[n] = (float(val[0]), float(val[1]))
+            with self.collecting():
+                key = f'bounds."{q}"'
+                names = self.qualified(q, key, instances)
+                if (not isinstance(val, list) or len(val) != 2 or not all(_is_number(x) for x in val)
+                        or not val[0] <= val[1]):
+                    raise self.err(key, f"must be [low, high] with low <= high, got {val!r}")
+                for n in names:
+                    bounds[n] = (float(val[0]), float(val[1]))
+        return bounds
 
-        return Scenario(path, description, start, stop, step, n_steps, algorithm, dict(options), order,
-                        instances, tuple(connections), inputs, tuple(dict.fromkeys(record)), every, metrics, bounds)
+
+class _Skip(Exception):
+    """A check that depends on a part already reported invalid (not reported again)."""
 
 
 def _variable_list_vars(variables: Iterable[Variable], causality: tuple[str, ...] | None, limit: int = 40) -> str:
@@ -703,17 +811,13 @@ def _variable_list(inst: Instance, causality: tuple[str, ...] | None) -> str:
 
 def load_scenario(path: Path | str, build_dir: Path | None = None,
                   build_missing: Callable[[Path], None] | None = None) -> Scenario:
-    """Read and validate a scenario file; raise ScenarioError on the first problem.
+    """Read and validate a scenario file (TOML); raise ScenarioError with every problem found.
 
     ``build_dir`` overrides where bare FMU names are looked up; ``build_missing(build_dir)`` is called
     (once) when a bare-named FMU is missing and one of :data:`STANDARD_FMUS` is not built yet.
+    An SSP package (``.ssp``) is read by :func:`sasa.cosim.ssp.load_ssp`;
+    :func:`sasa.cosim.loader.load_run_spec` takes either.
     """
-    from .master import ALGORITHMS
-
-    if Path(path).suffix.lower() == ".ssp":  # an SSP package exported by `sasa export-ssp` (issue 7)
-        from .ssp import load_ssp
-
-        return load_ssp(path, build_missing=build_missing)
     return _Validator(Path(path), build_dir, build_missing, ALGORITHMS).run()
 
 
@@ -721,6 +825,4 @@ def load_scenario_doc(doc: dict, path: Path | str, build_dir: Path | None = None
                       build_missing: Callable[[Path], None] | None = None) -> Scenario:
     """Validate an already parsed scenario document; ``path`` names it in messages and resolves
     relative FMU paths (used for SSP packages, :mod:`sasa.cosim.ssp`)."""
-    from .master import ALGORITHMS
-
     return _Validator(Path(path), build_dir, build_missing, ALGORITHMS).validate(doc)

@@ -18,7 +18,7 @@
 The SSD validates against the SSP 1.0 XML schemas (FMPy ships them: fmpy/ssp/schema, used by
 :func:`validate_ssd`).
 
-``sasa run FILE.ssp`` (:func:`load_ssp`, via :func:`sasa.cosim.scenario.load_scenario`) reads a
+``sasa run FILE.ssp`` (:func:`load_ssp`, via :func:`sasa.cosim.loader.load_run_spec`) reads a
 package back into a :class:`~sasa.cosim.scenario.Scenario`: the SSD is authoritative for the
 components, parameter values, input values and connections; the sasa annotation, when present,
 supplies the rest (without it: step from the OSP annotation, Jacobi, every output recorded). The
@@ -36,6 +36,8 @@ from pathlib import Path
 from typing import Callable
 
 from lxml import etree
+
+from .scenario import ScenarioError, load_scenario_doc
 
 __all__ = ["export_ssp", "validate_ssd", "load_ssp", "read_default_experiment", "SSD_NAME", "NS"]
 
@@ -264,8 +266,6 @@ def _typed(el) -> object:
 
 def ssp_document(ssp: Path | str) -> tuple[dict, Path]:
     """The scenario document (as a TOML file would hold it) of an SSP package, and its base dir."""
-    from .scenario import ScenarioError
-
     ssp = Path(ssp)
     try:
         base = ssp if ssp.is_dir() else (ssp.parent if ssp.suffix.lower() == ".ssd" else _extract(ssp))
@@ -332,8 +332,6 @@ def ssp_document(ssp: Path | str) -> tuple[dict, Path]:
 
 def load_ssp(ssp: Path | str, build_missing: Callable[[Path], None] | None = None):
     """Read an SSP package into a validated Scenario (see the module docstring)."""
-    from .scenario import load_scenario_doc
-
     ssp = Path(ssp)
     doc, base = ssp_document(ssp)
     sc = load_scenario_doc(doc, base / f"{ssp.stem}.ssp.toml")

@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import Callable
 
 from ..ccompiler import find_compiler
+from ..errors import SasaError
 
 SHIM_SOURCE = Path(__file__).with_name("status_shim.c")
 SHIM_PLATFORM = "linux64"
@@ -55,7 +56,7 @@ OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 # --------------------------------------------------------------------------------------------
 # build time
 
-class ShimUnavailable(RuntimeError):
+class ShimUnavailable(SasaError, RuntimeError):
     """The shim cannot be built here (no C compiler, no FMI headers, a failing compiler)."""
 
 

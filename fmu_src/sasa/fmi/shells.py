@@ -110,6 +110,7 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 from pythonfmu.fmi2slave import Fmi2Slave
 from pythonfmu.variables import Boolean, Integer, Real
 
+from ..errors import SasaError
 from ..params import ControlGains, ParameterError, Patch, PointMass, SasaParams
 from . import native
 from .interface import INTERFACES, Interface
@@ -141,7 +142,7 @@ _MODULE_DICT_REFS: list = []
 """References to the FMU script modules' globals (see SasaShell.__init__)."""
 
 
-class ShellError(RuntimeError):
+class ShellError(SasaError, RuntimeError):
     """Raised (after logging) to make pythonfmu return an error status."""
 
 
