@@ -60,7 +60,7 @@ def main(argv=None) -> int:
     path = ROOT / "scenarios" / "paper" / f"{a.scenario}.toml"
     base = load_scenario(path, build_dir=Path(a.fmus))
     horizon = a.horizon or (base.stop - base.start)
-    s = setup_from_scenario(path)
+    s = setup_from_scenario(path, build_dir=Path(a.fmus))
     T_max = SasaStability(params=s["params"], gains=s["gains"], drive=s["drive"]).largest_stable_period("gauss-seidel")
     n = math.ceil(horizon / (0.98 * T_max))
     print(f"# {a.scenario}, horizon {horizon:g} s; Gauss-Seidel T_max = {T_max:.4g} s (sasa.stability)", flush=True)

@@ -220,13 +220,13 @@ def test_cosimulation_is_bounded_inside_and_diverges_outside_the_predicted_bound
 EXPERIMENT = sorted((Path(__file__).resolve().parents[1] / "scenarios" / "experiment").glob("*.toml"))
 
 
-def test_experiment_scenarios_are_stable_at_100_hz_and_the_paper_experiment_gains_are_not():
+def test_experiment_scenarios_are_stable_at_100_hz_and_the_paper_experiment_gains_are_not(fmu_dir):
     from sasa.cosim.stability_cli import setup_from_scenario
     from sasa.params import ControlGains as G
 
     assert len(EXPERIMENT) == 10
     for p in EXPERIMENT:
-        s = setup_from_scenario(p)
+        s = setup_from_scenario(p, build_dir=fmu_dir)
         st = SasaStability(params=s["params"], gains=s["gains"], drive=s["drive"])
         rho = st.spectral_radius(s["period"], s["scheme"])
         paper = G(s["gains"].lambda_theta, 0.25 if p.stem.startswith("slewing_cfg1") else 0.5, 0.5,

@@ -89,3 +89,46 @@ def test_no_import_cycle_in_the_sasa_package_deferred_imports_included():
     assert "sasa.cosim.scenario" in edges and "sasa.cosim.algorithms" in edges["sasa.cosim.scenario"]
     cycle = find_cycle(edges)
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
+
+
+def test_one_default_in_the_interface_changes_the_fmu_the_reference_and_stability_together(
+        tmp_path):
+    """A copy of the package whose interface gives the beam's Young's modulus E_b twice its
+    Table 1 default: the plant FMU, the monolithic reference and ``sasa stability`` all use it (they read
+    parameters through sasa.fmi.reader), and the FMU still agrees with the reference."""
+    import json
+    import os
+    import shutil
+    import subprocess
+    import sys
+
+    script = Path(__file__).with_name("hosts") / "one_default.py"
+    src = tmp_path / "src"
+    shutil.copytree(PACKAGE, src / "sasa", ignore=shutil.ignore_patterns("__pycache__", "*.so"))
+    iface = src / "sasa" / "fmi" / "interface.py"
+    text = iface.read_text()
+    old = '_par("E_b", p.E_b, '
+    assert text.count(old) == 1
+    iface.write_text(text.replace(old, '_par("E_b", 2 * p.E_b, '))
+
+    def run(pythonpath: str | None, build: Path) -> dict:
+        env = {**os.environ, "OPENBLAS_NUM_THREADS": "1"}
+        if pythonpath:
+            env["PYTHONPATH"] = pythonpath
+        p = subprocess.run([sys.executable, str(script), str(build)], capture_output=True,
+                           text=True, timeout=900, env=env, cwd=tmp_path)
+        assert p.returncode == 0, p.stderr[-3000:]
+        return json.loads(p.stdout.strip().splitlines()[-1])
+
+    base = run(None, tmp_path / "base")
+    doubled = run(str(src), tmp_path / "doubled")
+    print("base:", base, "\ndoubled:", doubled)
+    from sasa.params import table1
+    assert base["stability_E_b"] == table1().E_b
+    assert doubled["stability_E_b"] == 2 * table1().E_b
+    assert doubled["stability_rho"] != base["stability_rho"]
+    # the FMU and the reference move together, away from the base run
+    for r in (base, doubled):
+        assert abs(r["fmu_theta"] - r["reference_theta"]) < 2e-7, r   # README: 1.1e-7 (slews)
+    assert abs(doubled["fmu_theta"] - base["fmu_theta"]) > 10 * abs(
+        base["fmu_theta"] - base["reference_theta"]), (base, doubled)

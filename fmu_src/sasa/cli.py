@@ -33,25 +33,11 @@ import argparse  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from sasa.errors import BuildError, SasaError  # noqa: E402
+from sasa.cosim.autobuild import auto_build as _auto_build  # noqa: E402
+from sasa.cosim.autobuild import build_standard_fmus as _build  # noqa: E402
+from sasa.errors import SasaError  # noqa: E402
 
 __all__ = ["main"]
-
-
-def _build(out_dir: Path, quiet: bool = False, **kw) -> list[Path]:
-    try:
-        from sasa.fmi.build import build_fmus
-    except ImportError as e:
-        raise BuildError(f"cannot build the standard FMUs: sasa.fmi.build is not available ({e})")
-    try:
-        return build_fmus(out_dir=Path(out_dir), quiet=quiet, **kw)
-    except Exception as e:
-        raise BuildError(f"building the FMUs into {out_dir} failed: {type(e).__name__}: {e}")
-
-
-def _auto_build(build_dir: Path) -> None:
-    print(f"sasa: building missing FMUs into {build_dir} ...", file=sys.stderr)
-    _build(build_dir, quiet=True)
 
 
 def _load(paths: list[str], args) -> list:

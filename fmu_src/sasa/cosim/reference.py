@@ -1,8 +1,10 @@
 """The physics core's monolithic reference for a scenario of the standard sasa FMUs.
 
-A verification tool, not part of the master: it reads the controller and reference parameters of
-a loaded scenario and runs :func:`sasa.simulate.simulate_closed_loop` with the continuous
-controller, so co-simulation results can be compared with it (tests, benchmarks).
+A verification tool, not part of the master: it reads the plant, controller and reference
+parameters of a loaded scenario through the FMUs' one parameter reader (:mod:`sasa.fmi.reader`:
+the interface defaults, overridden by the scenario's values) and runs
+:func:`sasa.simulate.simulate_closed_loop` with the continuous controller, so co-simulation
+results can be compared with it (tests, benchmarks).
 """
 from __future__ import annotations
 
@@ -10,35 +12,43 @@ import warnings
 
 import numpy as np
 
+from ..control import SasaController
+from ..dynamics import EquationsOfMotion
+from ..fmi import reader
+from ..galerkin import galerkin_model
+from ..simulate import simulate_closed_loop
+
+
+def scenario_values(sc, name: str, component: str) -> dict:
+    """Every parameter of instance ``name`` (a ``component`` FMU): defaults and the scenario's."""
+    inst = sc.instances[name]
+    return reader.component_values(component, inst.parameters, **reader.sizes_of(inst.variables))
+
 
 def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
                          reference: str = "reference", plant: str = "plant"):
     """Continuous-controller closed loop of scenario ``sc`` at times ``t_eval`` [s].
 
-    The plant must be the Table 1 Galerkin plant (no plant parameters set): anything else is refused.
+    The plant must be a Galerkin plant starting at rest and free (SasaPlant's
+    ``discretisation = 0``, zero initial state, ``clamped = false``); anything else is refused.
     Returns a :class:`sasa.simulate.ClosedLoopResult`.
     """
-    from ..control import SasaController
-    from ..dynamics import EquationsOfMotion
-    from ..galerkin import galerkin_model
-    from ..params import ControlGains, table1
-    from ..simulate import simulate_closed_loop
-    from ..trajectory import Trajectory
-
-    if sc.instances[plant].parameters:
-        raise ValueError(f"monolithic_reference models the Table 1 plant; instance {plant!r} sets "
-                         f"{sorted(sc.instances[plant].parameters)}")
-    c = sc.instances[controller].parameters
-    r = sc.instances[reference].parameters
-    model = galerkin_model(table1(), 4)
-    gains = ControlGains(lambda_theta=c["lambda_theta"], K_theta=c["K_theta"], K_xi=c["K_xi"],
-                         delta=c["delta"])
-    drive = [bool(c.get("drive[1]", True)), bool(c.get("drive[2]", False))]
-    ctl = SasaController(model, gains, drive, c.get("V_max", 200.0))
-    traj = Trajectory(profile=r.get("profile", 0), amplitude=r.get("amplitude", 1e-3),
-                      frequency=r.get("frequency", 0.02), start_time=r.get("start_time", 0.0),
-                      duration=r.get("duration", 10.0))
+    pv = scenario_values(sc, plant, "SasaPlant")
+    cv = scenario_values(sc, controller, "SasaController")
+    rv = scenario_values(sc, reference, "SasaReference")
+    o = reader.plant_options(pv)
+    at_rest = (o["theta_0"] == 0 and o["theta_dot_0"] == 0 and not o["eta_0"].any()
+               and not o["eta_dot_0"].any())
+    if o["discretisation"] != "galerkin" or o["clamped"] or not at_rest:
+        raise ValueError(f"monolithic_reference models a free Galerkin plant starting at rest; "
+                         f"instance {plant!r} has discretisation {o['discretisation']!r}, "
+                         f"clamped {o['clamped']}, initial state at rest: {at_rest}")
+    N = reader.sizes_of(sc.instances[plant].variables)["N"]
+    plant_params, _ = reader.model_params(pv)
+    ctrl_params, _ = reader.model_params(cv)
+    ctl = SasaController(galerkin_model(ctrl_params, N), reader.control_gains(cv),
+                         reader.drive_mask(cv), ctrl_params.V_max)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)   # Radau's finite-difference Jacobian
-        return simulate_closed_loop(EquationsOfMotion(model), ctl, traj, float(t_eval[-1]),
-                                    t_eval=t_eval)
+        return simulate_closed_loop(EquationsOfMotion(galerkin_model(plant_params, N)), ctl,
+                                    reader.trajectory(rv), float(t_eval[-1]), t_eval=t_eval)

@@ -1,9 +1,12 @@
 """``sasa stability [SCENARIO] [--period T] [--gains ...] [--out DIR]``: the sampled-loop analysis of
 :mod:`sasa.stability` for a scenario file's controller, plant parameters and coupling.
 
-From a scenario (read as TOML; no FMU is needed): the controller instance (``fmu`` naming
-SasaController) gives lambda_theta, K_theta, K_xi, delta, drive[i]; the plant instance
-(SasaPlant) its scalar model parameters (l, w, t_b, ..., mu; others are reported and ignored);
+From a scenario (validated against its FMUs as ``sasa validate`` does; missing standard FMUs are
+built unless ``--no-build``), read with the FMUs' parameter reader (:mod:`sasa.fmi.reader`): the
+controller instance (an FMU with model identifier SasaController) gives lambda_theta, K_theta,
+K_xi, delta, drive[i]; the plant instance (SasaPlant) its model parameters (patches, actuator
+reading, bearing friction and marker masses included; a finite-element or clamped plant is
+analysed as the free Galerkin model of its parameters, with a note);
 ``simulation.algorithm`` and ``order`` the coupling scheme (both Gauss-Seidel orderings give the
 same loop; ``implicit`` with its ``theta`` option); the controller's period is its instance step
 (or ``simulation.step``). Without a scenario: Table 1, the paper's simulation gains, patch 1.
@@ -18,48 +21,52 @@ from __future__ import annotations
 
 import math
 import sys
-import tomllib
 from dataclasses import replace
 from pathlib import Path
 
-_MODEL_SCALARS = ("l", "w", "t_b", "t_p", "E_b", "E_p", "rho_b", "rho_p", "d31", "r", "J_theta", "mu")
-_GAINS = ("lambda_theta", "K_theta", "K_xi", "delta")
+from ..errors import SasaError
+from ..fmi import reader
+from .algorithms import ALGORITHMS
+from .autobuild import auto_build
+from .loader import load_run_spec
+from .reference import scenario_values
 
+def setup_from_scenario(path: Path, build_dir: Path | None = None,
+                        build_missing=None) -> dict:
+    """params, gains, drive, period and scheme (+ theta) of a scenario file, and notes.
 
-def setup_from_scenario(path: Path) -> dict:
-    """params, gains, drive, period and scheme (+ theta) of a scenario file, and notes."""
-    from ..params import ControlGains, SasaParams
-
-    doc = tomllib.loads(Path(path).read_text())
-    sim = doc.get("simulation", {})
-    insts = doc.get("instances", {})
-    notes: list[str] = []
-
-    def kind(t):
-        return Path(str(t.get("fmu", ""))).stem
-
-    ctrl = next((n for n, t in insts.items() if kind(t) == "SasaController"), None)
-    plant = next((n for n, t in insts.items() if kind(t) == "SasaPlant"), None)
+    The scenario is validated as ``sasa validate`` does (:func:`sasa.cosim.loader.load_run_spec`,
+    against the FMUs: ``build_dir``, ``build_missing`` as there), and its values are read with the
+    FMUs' parameter reader (:mod:`sasa.fmi.reader`), so the analysis models what the FMUs compute.
+    """
+    sc = load_run_spec(path, build_dir=build_dir, build_missing=build_missing)
+    by_kind = {}
+    for name, inst in sc.instances.items():
+        by_kind.setdefault(inst.model_identifier, name)
+    ctrl, plant = by_kind.get("SasaController"), by_kind.get("SasaPlant")
     if ctrl is None or plant is None:
         raise ValueError(f"{path}: needs a SasaController and a SasaPlant instance")
-    cp = insts[ctrl].get("parameters", {})
-    pp = insts[plant].get("parameters", {})
-    model = {k: float(v) for k, v in pp.items() if k in _MODEL_SCALARS}
-    ignored = [k for k in pp if k not in _MODEL_SCALARS and k != "V_max"]
-    if ignored:
-        notes.append(f"plant parameters not modelled by the analysis (ignored): {', '.join(ignored)}")
-    params = SasaParams(**model)
-    d = ControlGains()
-    gains = ControlGains(**{k: float(cp.get(k, getattr(d, k))) for k in _GAINS})
-    drive = tuple(bool(cp.get(f"drive[{i}]", i == 1)) for i in range(1, params.n_patches + 1))
-    step = float(sim["step"])
-    period = float(insts[ctrl].get("step", step))
-    if float(insts[plant].get("step", step)) != step:
+    notes: list[str] = []
+    pv = scenario_values(sc, plant, "SasaPlant")
+    cv = scenario_values(sc, ctrl, "SasaController")
+    params, _ = reader.model_params(pv)
+    o = reader.plant_options(pv)
+    if o["discretisation"] != "galerkin" or o["clamped"]:
+        notes.append(f"the plant ({o['discretisation']}, clamped {o['clamped']}) is analysed as "
+                     "the free Galerkin model of its parameters")
+    if reader.model_params(cv)[0] != params:
+        notes.append("the controller's own model parameters differ from the plant's: the "
+                     "analysis uses the plant's for both")
+    gains = reader.control_gains(cv)
+    drive = tuple(reader.drive_mask(cv))
+    period = sc.instances[ctrl].mult * sc.step
+    if sc.instances[plant].mult != 1:
         notes.append("the plant steps slower than the macro step: analysed at the controller's period")
-    alg = sim.get("algorithm", "gauss-seidel")
-    theta = float(sim.get("options", {}).get("theta", 0.5))
+    alg = sc.algorithm
+    options = ALGORITHMS[alg].option_values(sc.options) if alg in ALGORITHMS else {}
+    theta = float(options.get("theta", 0.5))
     scheme = {"jacobi": "jacobi", "implicit": "implicit"}.get(alg, "gauss-seidel")
-    if alg == "implicit" and not sim.get("options", {}).get("input_rates", True):
+    if alg == "implicit" and not options.get("input_rates", True):
         scheme = "implicit-hold"        # the held mean instead of the voltage ramp
     if alg not in ("jacobi", "implicit", "gauss-seidel"):
         notes.append(f"algorithm {alg!r} not modelled: analysed as gauss-seidel")
@@ -135,13 +142,18 @@ def cmd_stability(args) -> int:
 
     try:
         if args.scenario:
-            setup = setup_from_scenario(Path(args.scenario))
+            build = None if args.no_build else auto_build
+            setup = setup_from_scenario(Path(args.scenario),
+                                        build_dir=Path(args.build_dir) if args.build_dir else None,
+                                        build_missing=build)
         else:
             setup = {"params": SasaParams(), "gains": ControlGains(), "drive": (True, False),
                      "period": 5e-5, "scheme": "gauss-seidel", "theta": 0.5, "notes": []}
         if args.gains:
             setup["gains"] = parse_gains(args.gains, setup["gains"])
-    except (ValueError, KeyError, OSError, tomllib.TOMLDecodeError) as e:
+    except SasaError:
+        raise   # the sasa command reports it (an invalid scenario: exit 2)
+    except (ValueError, KeyError, OSError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
     period = args.period or setup["period"]
@@ -169,4 +181,6 @@ def add_parser(sub) -> None:
     s.add_argument("--scheme", choices=SCHEMES, help="one coupling scheme (default: the scenario's, gauss-seidel, jacobi)")
     s.add_argument("--no-gain-search", action="store_true", help="skip the largest-stable-gain searches (faster)")
     s.add_argument("--out", default="results/stability", help="output directory (default: results/stability)")
+    s.add_argument("--build-dir", help="where bare FMU names are looked up (default: <project>/build)")
+    s.add_argument("--no-build", action="store_true", help="do not build missing standard FMUs")
     s.set_defaults(func=cmd_stability)

@@ -111,8 +111,8 @@ from pythonfmu.fmi2slave import Fmi2Slave
 from pythonfmu.variables import Boolean, Integer, Real
 
 from ..errors import SasaError
-from ..params import ControlGains, ParameterError, Patch, PointMass, SasaParams
-from . import native
+from ..params import ParameterError, SasaParams
+from . import native, reader
 from .interface import INTERFACES, Interface
 # Import the whole physics package now, eagerly: every FMU embeds its own copy of the package
 # under the same name, pythonfmu FMUs share sys.modules, and a master may delete the directory an
@@ -232,6 +232,10 @@ class ShellLogic:
 
     def value(self, name: str):
         return self._values[self.iface.by_name[name]]
+
+    def named_values(self) -> dict[str, Any]:
+        """Every variable's current value by name (for :mod:`sasa.fmi.reader`)."""
+        return {spec.name: self._values[vr] for vr, spec in enumerate(self.iface)}
 
     def group(self, name: str) -> np.ndarray:
         sl = self.iface.group_slice(name)
@@ -513,12 +517,7 @@ class ReferenceLogic(ShellLogic):
     COMPONENT = "SasaReference"
 
     def _build(self) -> None:
-        from ..trajectory import Trajectory
-        self.trajectory = Trajectory(profile=int(self.value("profile")),
-                                     amplitude=self.value("amplitude"),
-                                     frequency=self.value("frequency"),
-                                     start_time=self.value("start_time"),
-                                     duration=self.value("duration"))
+        self.trajectory = reader.trajectory(self.named_values())
         self._evaluate(self._time)
 
     def _evaluate(self, t: float) -> None:
@@ -532,31 +531,9 @@ class ReferenceLogic(ShellLogic):
 
 # ============================================================================================
 def model_params_from(shell: ShellLogic) -> tuple[SasaParams, np.ndarray]:
-    """SasaParams from the model-parameter variables of a shell, and the marker positions [m]."""
-    val, grp = shell.value, shell.group
-    l = val("l")
-    starts, ends = grp("patch_start"), grp("patch_end")
-    for i, (a, b) in enumerate(zip(starts, ends), start=1):
-        if not a < b:
-            raise ParameterError(f"patch_end[{i}]", float(b), f"> patch_start[{i}] = {a:g} m")
-        if not b <= l:
-            raise ParameterError(f"patch_end[{i}]", float(b), f"<= l = {l:g} m")
-    pos, mass = grp("marker_position"), grp("marker_mass")
-    for k, x in enumerate(pos, start=1):
-        if not 0.0 < x <= l:
-            raise ParameterError(f"marker_position[{k}]", float(x), f"(0, l = {l:g}] m")
-    m_b = val("m_b")
-    params = SasaParams(
-        l=l, w=val("w"), t_b=val("t_b"), t_p=val("t_p"), E_b=val("E_b"), E_p=val("E_p"),
-        rho_b=val("rho_b"), rho_p=val("rho_p"), d31=val("d31"), r=val("r"),
-        J_theta=val("J_theta"), mu=val("mu"), V_max=val("V_max"),
-        patches=tuple(Patch(float(a), float(b)) for a, b in zip(starts, ends)),
-        point_masses=tuple(PointMass(float(x), float(m)) for x, m in zip(pos, mass) if m > 0),
-        m_b_override=(m_b if m_b > 0 else None),
-        actuator=("composite", "literal")[int(val("actuator_reading"))],
-        bearing_friction=val("bearing_friction"),
-    )
-    return params, pos
+    """SasaParams from the model-parameter variables of a shell, and the marker positions [m]
+    (:func:`sasa.fmi.reader.model_params`)."""
+    return reader.model_params(shell.named_values())
 
 
 class PlantLogic(ShellLogic):
@@ -566,14 +543,13 @@ class PlantLogic(ShellLogic):
 
     def _build(self) -> None:
         from ..plant import Plant
-        params, pos = model_params_from(self)
-        disc = ("galerkin", "fem")[int(self.value("discretisation"))]
-        self.plant = Plant(params, N=self.N, discretisation=disc,
-                           fem_modes=int(self.value("fem_modes")),
-                           fem_elements=int(self.value("fem_elements")),
-                           marker_positions=pos, clamped=bool(self.value("clamped")))
-        self.plant.reset(self.value("theta_0"), self.value("theta_dot_0"),
-                         self.group("eta_0"), self.group("eta_dot_0"))
+        values = self.named_values()
+        params, pos = reader.model_params(values)
+        o = reader.plant_options(values)
+        self.plant = Plant(params, N=self.N, discretisation=o["discretisation"],
+                           fem_modes=o["fem_modes"], fem_elements=o["fem_elements"],
+                           marker_positions=pos, clamped=o["clamped"])
+        self.plant.reset(o["theta_0"], o["theta_dot_0"], o["eta_0"], o["eta_dot_0"])
         iface = self.iface
         self._V_slice = iface.group_slice("V")
         self._rate_slice = iface.group_slice("V_rate")
@@ -619,10 +595,10 @@ class ControllerLogic(ShellLogic):
     def _build(self) -> None:
         from ..control import SasaController
         from ..galerkin import galerkin_model
-        params, _ = model_params_from(self)
-        gains = ControlGains(lambda_theta=self.value("lambda_theta"), K_theta=self.value("K_theta"),
-                             K_xi=self.value("K_xi"), delta=self.value("delta"))
-        drive = [bool(x) for x in self._values[self.iface.group_slice("drive")]]
+        values = self.named_values()
+        params, _ = reader.model_params(values)
+        gains = reader.control_gains(values)
+        drive = reader.drive_mask(values)
         model = galerkin_model(params, self.N)
         self.controller = SasaController(model, gains, drive, params.V_max)
         iface = self.iface
