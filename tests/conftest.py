@@ -1,4 +1,8 @@
-"""Shared fixtures: the FMUs are built once per test session (sasa.fmi.build.build_fmus)."""
+"""Shared fixtures: the sasa FMUs (sasa.fmi.build.build_fmus) and the toy FMUs (tests/fmus) are
+built once per test session; every FMU instance a test creates is freed before the process exits.
+
+Markers: ``slow`` (a test that takes more than about 20 s: valgrind, many processes, whole
+builds); ``pytest -m "not slow"`` leaves them out (CI runs them all)."""
 from __future__ import annotations
 
 import os
@@ -8,6 +12,14 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: see sasa/__i
 from pathlib import Path
 
 import pytest
+
+
+@pytest.fixture(scope="session")
+def fmus(tmp_path_factory) -> dict[str, Path]:
+    """The toy FMUs of tests/fmus (a first-order plant, a P controller, a failing FMU), by name."""
+    from fmus.toyfmus import build_toy_fmus
+
+    return build_toy_fmus(tmp_path_factory)
 
 
 @pytest.fixture(scope="session")

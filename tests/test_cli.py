@@ -12,12 +12,6 @@ from pathlib import Path
 import pytest
 
 from cosim_helpers import failing_text, loop_text, write
-from fmus.toyfmus import build_toy_fmus
-
-
-@pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    return build_toy_fmus(tmp_path_factory)
 
 
 def sasa(*args, cwd=None):

@@ -130,6 +130,7 @@ def memcheck(fmu_dir, fmu3_dir, fmu_noshim_dir, tmp_path_factory) -> dict[str, t
         return dict(ex.map(run, runs))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", ["fmi2", "fmi3"])
 def test_fmu_lifecycles_under_valgrind_have_no_memory_error_in_the_fmus(memcheck, version):
     p, found, counts = memcheck[version]
@@ -139,6 +140,7 @@ def test_fmu_lifecycles_under_valgrind_have_no_memory_error_in_the_fmus(memcheck
                        f"{counts}):\n" + "\n".join(found[:10]))
 
 
+@pytest.mark.slow
 def test_error_reset_free_cycles_under_valgrind_have_no_memory_error_in_the_fmus(memcheck):
     """With the status shim (fmi2Error) and without it (fmi2Fatal / fmi2Discard: the no-compiler
     fallback, whose shell balances pythonfmu's spurious reference releases)."""
@@ -149,6 +151,7 @@ def test_error_reset_free_cycles_under_valgrind_have_no_memory_error_in_the_fmus
                        f"{counts}):\n" + "\n".join(found[:10]))
 
 
+@pytest.mark.slow
 def test_valgrind_check_finds_the_exit_fault_when_the_repair_is_off(memcheck):
     """The control: without sasa.fmi.native.make_exit_safe, pythonfmu's library destructor reads
     the freed PyState block at exit, as issue 12 reported."""
@@ -161,6 +164,7 @@ def test_valgrind_check_finds_the_exit_fault_when_the_repair_is_off(memcheck):
 # --------------------------------------------------------------------------------------------
 # many fresh processes
 
+@pytest.mark.slow
 def test_200_lifecycles_in_fresh_processes_under_load_all_exit_with_status_0(fmu_dir, fmu3_dir):
     jobs = [(fmi, d / f"{c}.fmu") for _ in range(20) for fmi, d in ((2, fmu_dir), (3, fmu3_dir))
             for c in COMPONENTS]
@@ -212,6 +216,7 @@ def test_de_bruijn_sequence_covers_every_ordered_pair():
     assert len(seq) == 26 and sorted(pairs) == sorted(itertools.product(range(5), repeat=2))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("version", [2, 3])
 def test_simulate_fmu_on_every_ordered_pair_in_one_process(fmu_dir, fmu3_dir, version):
     """fmpy.simulate_fmu removes each run's extraction directory; the next FMU (of the same build,
@@ -224,6 +229,7 @@ def test_simulate_fmu_on_every_ordered_pair_in_one_process(fmu_dir, fmu3_dir, ve
     assert p.stdout.count("run ok") == len(order), p.stdout
 
 
+@pytest.mark.slow
 def test_two_builds_from_different_sources_in_one_process_each_run_their_own_code(
         fmu_dir, tmp_path):
     """A second build from a copy of the package whose reference profile is doubled: loaded in

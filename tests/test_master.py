@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 
 from cosim_helpers import failing_text, loop_text, write
-from fmus.toyfmus import build_toy_fmus
 from sasa.cosim.master import gauss_seidel_order, run_scenario
 from sasa.cosim.metrics import error_metrics, settling_time
 from sasa.cosim.report import claims
@@ -17,11 +16,6 @@ from sasa.cosim.results import read_csv, write_run
 from sasa.cosim.scenario import load_scenario
 
 A, K, R, X0, H, N = 2.0, 3.0, 1.0, 0.5, 0.01, 100
-
-
-@pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    return build_toy_fmus(tmp_path_factory)
 
 
 def _alpha_beta(h=H):

@@ -6,14 +6,8 @@ from __future__ import annotations
 import pytest
 
 from cosim_helpers import loop_text, write
-from fmus.toyfmus import build_toy_fmus
 from sasa.cli import main
 from sasa.cosim.scenario import ScenarioError, load_scenario
-
-
-@pytest.fixture(scope="session")
-def fmus(tmp_path_factory):
-    return build_toy_fmus(tmp_path_factory)
 
 
 def test_valid_loop_scenario_loads(fmus, tmp_path):

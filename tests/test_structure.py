@@ -10,6 +10,8 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
+import pytest
+
 import sasa
 
 PACKAGE = Path(sasa.__file__).resolve().parent
@@ -91,6 +93,7 @@ def test_no_import_cycle_in_the_sasa_package_deferred_imports_included():
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
+@pytest.mark.slow
 def test_one_default_in_the_interface_changes_the_fmu_the_reference_and_stability_together(
         tmp_path):
     """A copy of the package whose interface gives the beam's Young's modulus E_b twice its

@@ -53,11 +53,6 @@ def mass_matrix_rate(model: StructuralModel, eta: np.ndarray, eta_dot: np.ndarra
     return Md
 
 
-def generalized_force(model: StructuralModel, V: np.ndarray) -> np.ndarray:
-    """Q = 2 Phi diag(c) V, generalised force of the patch voltages on eta (Eq. 63)."""
-    return model.input_matrix() @ np.asarray(V, dtype=float)
-
-
 def angular_momentum(model: StructuralModel, y: np.ndarray) -> float:
     """z1 = m11 theta_dot + 2 C eta_dot, total angular momentum [kg m^2/s] (Eq. 30)."""
     n = model.n

@@ -9,7 +9,7 @@ laboratory set, from their public MATLAB code; MODEL.md section 1).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass
 from typing import Iterable
 
 from .errors import SasaError
@@ -137,11 +137,6 @@ class SasaParams:
     @property
     def n_patches(self) -> int:
         return len(self.patches)
-
-    def with_(self, **changes) -> "SasaParams":
-        """A copy with some fields changed (validated again)."""
-        return replace(self, **changes)
-
 
 def _as_patch(p: Patch | Iterable[float]) -> Patch:
     if isinstance(p, Patch):

@@ -90,10 +90,6 @@ class Plant:
         self.y = np.zeros(2 * n + 2)
         self.t = 0.0
 
-    @property
-    def n_state(self) -> int:
-        return self.y.size
-
     def reset(self, theta: float = 0.0, theta_dot: float = 0.0,
               eta: Sequence[float] | None = None, eta_dot: Sequence[float] | None = None) -> None:
         """Initial state; eta, eta_dot [m, m/s] are Galerkin amplitudes (mapped for a FE plant)."""

@@ -305,19 +305,6 @@ class LinearLoop:
         """Spectral radius of Phi(T) without the structural invariants (< 1: stable)."""
         return self.spectrum(T, scheme, theta).rho
 
-    def continuous_eigenvalues(self) -> np.ndarray:
-        """Eigenvalues of the continuous closed loop [y', e'] (T -> 0 limit), invariants included."""
-        ny, ne = self.A.shape[0], self.Le.shape[1]
-        h = 1e-9
-        F, G = self.advance(h)
-        Ac = np.zeros((ny + ne, ny + ne))
-        Ac[:ny, :ny] = self.A + self.B @ self.Ly
-        Ac[:ny, ny:] = self.B @ self.Le
-        Ac[ny:, :ny] = G / h
-        Ac[ny:, ny:] = (F - np.eye(ne)) / h
-        return np.linalg.eigvals(Ac)
-
-
 def first_order_loop(a: float, b: float, k: float) -> LinearLoop:
     """x' = -a x + b u, u = -k x (static, no controller state): the hand-computable case."""
     return LinearLoop(A=np.array([[-a]]), B=np.array([[b]]), Ly=np.array([[-k]]),

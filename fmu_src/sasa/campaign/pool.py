@@ -120,9 +120,6 @@ class InstancePool:
         except Exception:
             pass
 
-    def idle_count(self) -> int:
-        return sum(len(v) for v in self._idle.values())
-
     def close(self) -> None:
         """Free every idle instance and delete the extracted directories."""
         for slaves in self._idle.values():

@@ -57,7 +57,6 @@ from __future__ import annotations
 import collections
 import ctypes
 import math
-import os
 import shutil
 import sys
 import tempfile
@@ -65,7 +64,7 @@ import time
 from ctypes import byref
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, ClassVar
+from typing import Any, Callable
 
 import numpy as np
 

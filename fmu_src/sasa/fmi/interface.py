@@ -1,4 +1,4 @@
-"""Interface descriptions of the three SASA FMUs: one list of variable specs per component.
+"""Interface descriptions of the five SASA FMUs: one list of variable specs per component.
 
 A :class:`VarSpec` says everything the FMU exposes about one scalar variable: name, causality,
 variability, type, unit, description, start value and, for parameters, the allowed range. The

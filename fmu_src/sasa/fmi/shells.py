@@ -453,16 +453,6 @@ class ShellLogic:
     def _hidden_set(self, hidden: dict) -> None:
         pass
 
-    def _write(self, group: str, values) -> None:
-        """Write an output (scalar name or array group) into the value table."""
-        vr = self.iface.by_name.get(group)
-        if vr is not None:
-            self._values[vr] = values if isinstance(values, bool) else float(values)
-        else:
-            sl = self.iface.group_slice(group)
-            self._values[sl] = [float(x) for x in values]
-
-
 class SasaShell(ShellLogic, Fmi2Slave):
     """FMI 2.0 (pythonfmu) backend of :class:`ShellLogic`."""
 
