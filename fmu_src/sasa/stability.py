@@ -44,6 +44,22 @@ over [t_k, t_k+1]:
 * ``"implicit-hold"``: the same master with ``input_rates = false``: the plant holds
   U_k = (1 - theta) L(y_k, e_k) + theta L(y_{k+1}, e_{k+1}).
 
+The sampled-data realisation (:class:`sasa.sampled.SampledController`, the mean voltage of a
+prediction of the controller's model over the period) is a discrete controller of its own,
+V_k = Ky y_k + Ke e_k (+ Kv V_{k-1} with delay compensation), e_{k+1} = Fy y_k + Fe e_k (+ Fv
+V_{k-1}); its matrices are central differences of the implementation's own
+:meth:`~sasa.sampled.SampledController.predict` at rest (linear plus quadratic there: exact to
+round-off). Its orderings (:func:`sampled_data_matrix`):
+
+* ``"sampled-data"``: Gauss-Seidel, either order: the plant holds over [t_k, t_k+1] the sample
+  taken from y_k. Plant first this is the ideal sampled loop at once; controller first the
+  controller's state runs one sample ahead from the start on, which changes the initial state but
+  not Phi (the FMU commits a sample's prediction at its next doStep, :mod:`sasa.sampled`).
+* ``"sampled-data-jacobi"``: the sample from y_k reaches the plant one period late (held over
+  [t_k+1, t_k+2]), with ``sample_delay = 0`` (no compensation).
+* ``"sampled-data-jacobi-compensated"``: the same host with ``sample_delay = 1``: the controller
+  first propagates y_k over one period under the voltage the plant holds meanwhile.
+
 Structural invariants
 ---------------------
 The voltages act on the beams only (an internal torque), so the total angular momentum
@@ -73,8 +89,11 @@ from .dynamics import EquationsOfMotion, linearised
 from .model import StructuralModel
 from .params import ControlGains, SasaParams
 
+SAMPLED_DATA_SCHEMES = ("sampled-data", "sampled-data-jacobi", "sampled-data-jacobi-compensated")
+"""The sampled-data realisation (:mod:`sasa.sampled`) in the orderings a host offers (see
+:func:`sampled_data_matrix`)."""
 SCHEMES = ("sampled", "gauss-seidel", "gauss-seidel-controller-first", "jacobi", "implicit",
-           "implicit-hold")
+           "implicit-hold") + SAMPLED_DATA_SCHEMES
 GAIN_NAMES = ("lambda_theta", "K_theta", "K_xi")
 
 
@@ -166,6 +185,49 @@ def closed_loop_matrix(Ad: np.ndarray, Bd: np.ndarray, Ly: np.ndarray, Le: np.nd
         E = np.hstack([(1 - th) * G, F]) + th * G @ Y
         return np.vstack([Y, E])
     raise ValueError(f"scheme = {scheme!r}: allowed one of {SCHEMES}")
+
+
+def sampled_data_matrix(Ad: np.ndarray, Bd: np.ndarray, K: np.ndarray, F: np.ndarray,
+                        scheme: str = "sampled-data") -> np.ndarray:
+    """Phi of one period for a discretised plant (Ad, Bd) under a discrete controller
+    [V; e+] = [K; F] [y; e; V_held] (K (nu, ny+ne+nu), F (ne, ny+ne+nu); the V_held columns are 0
+    without delay compensation). State [y, e] for "sampled-data", [y, e, V] (V: the voltage the
+    plant holds over the period) for the Jacobi schemes."""
+    ny, nu = Bd.shape
+    ne = F.shape[0]
+    Ky, Ke, Kv = K[:, :ny], K[:, ny:ny + ne], K[:, ny + ne:]
+    Fy, Fe, Fv = F[:, :ny], F[:, ny:ny + ne], F[:, ny + ne:]
+    if scheme == "sampled-data":
+        return np.vstack([np.hstack([Ad + Bd @ Ky, Bd @ Ke]), np.hstack([Fy, Fe])])
+    if scheme in ("sampled-data-jacobi", "sampled-data-jacobi-compensated"):
+        return np.vstack([np.hstack([Ad, np.zeros((ny, ne)), Bd]),
+                          np.hstack([Fy, Fe, Fv]),
+                          np.hstack([Ky, Ke, Kv])])
+    raise ValueError(f"scheme = {scheme!r}: allowed one of {SAMPLED_DATA_SCHEMES}")
+
+
+def sampled_data_linearisation(sc, ny: int, to_galerkin: np.ndarray | None = None
+                               ) -> tuple[np.ndarray, np.ndarray]:
+    """(K, F) of a :class:`sasa.sampled.SampledController` about rest: central differences of
+    its predict over [y (plant coordinates, ny), eta_r_dot, V_held] (V_held only if sc.delay)."""
+    N = sc.N
+    n = (ny - 2) // 2
+    P = np.eye(n) if to_galerkin is None else np.asarray(to_galerkin, float)
+    nu = sc.np
+    nv = nu if sc.delay else 0
+    zero_r = np.zeros(N)
+
+    def f(x: np.ndarray) -> np.ndarray:
+        y = x[:ny]
+        u = ControlInputs(float(y[0]), float(y[n + 1]), P @ y[1:n + 1], P @ y[n + 2:], 0.0, 0.0, 0.0)
+        o = sc.predict(u, x[ny:ny + N], zero_r, x[ny + N:] if nv else None)
+        return np.concatenate([o.V_ls, o.eta_r_dot])
+
+    scale = np.concatenate([[1e-3], np.full(n, 1e-5), [1e-1], np.full(n, 1e-3), np.full(N, 1e-3),
+                            np.ones(nv)])
+    J = _fd_jacobian(f, np.zeros(ny + N + nv), 1e-6 * scale)
+    J = np.hstack([J, np.zeros((J.shape[0], nu - nv))])     # V_held columns 0 without compensation
+    return J[:nu], J[nu:]
 
 
 def left_null_space(M: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
@@ -415,8 +477,10 @@ def sasa_loop(plant_model: StructuralModel, controller: SasaController,
 class SasaStability:
     """Stability analysis of the SASA loop for one parameter set, plant size and controller setup.
 
-    params: physical parameters (plant and controller share them); gains; N Galerkin functions;
-    drive: which patches the controller drives; point: (y0, eta_r_dot0, reference) or None (rest).
+    params: physical parameters of the plant (and of the controller's model unless
+    controller_params is given); gains; N Galerkin functions; drive: which patches the controller
+    drives; point: (y0, eta_r_dot0, reference) or None (rest). The sampled-data schemes
+    (SAMPLED_DATA_SCHEMES) are analysed about rest only.
     """
 
     params: SasaParams = field(default_factory=SasaParams)
@@ -425,16 +489,22 @@ class SasaStability:
     drive: Sequence[bool] = (True, False)
     point: tuple | None = None
 
+    controller_params: SasaParams | None = None
+
     def __post_init__(self):
         from .galerkin import galerkin_model
         self.model = galerkin_model(self.params, self.N)
+        self.controller_model = (self.model if self.controller_params is None
+                                 else galerkin_model(self.controller_params, self.N))
         self._loops: dict[ControlGains, LinearLoop] = {}
+        self._sampled: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
+        self._plant_ss: tuple[np.ndarray, np.ndarray] | None = None
 
     def loop(self, gains: ControlGains | None = None) -> LinearLoop:
         g = gains or self.gains
         lp = self._loops.get(g)
         if lp is None:
-            ctrl = SasaController(self.model, g, self.drive, self.params.V_max)
+            ctrl = SasaController(self.controller_model, g, self.drive, self.params.V_max)
             y0, e0, ref = self.point if self.point else (None, None, None)
             lp = self._loops[g] = sasa_loop(self.model, ctrl, y0, e0, ref)
         return lp
@@ -442,8 +512,45 @@ class SasaStability:
     def with_gain(self, name: str, value: float) -> ControlGains:
         return replace(self.gains, **{name: float(value)})
 
+    def sampled_data_phi(self, T: float, scheme: str = "sampled-data",
+                         gains: ControlGains | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(Phi, W) of the sampled-data realisation at period T [s] in ``scheme`` (one of
+        SAMPLED_DATA_SCHEMES): the exact one-period map about rest and its invariants."""
+        from .sampled import SampledController
+        g = gains or self.gains
+        delay = 1 if scheme == "sampled-data-jacobi-compensated" else 0
+        key = (g, float(T), delay)
+        KF = self._sampled.get(key)
+        if KF is None:
+            ctrl = SasaController(self.controller_model, g, self.drive, self.params.V_max)
+            KF = sampled_data_linearisation(SampledController(ctrl, T, delay), 2 * self.model.n + 2)
+            if len(self._sampled) > 512:
+                self._sampled.clear()
+            self._sampled[key] = KF
+        if self._plant_ss is None:
+            self._plant_ss = linearised(self.model).state_space()
+        A, B = self._plant_ss
+        Ad, Bd = zoh(A, B, T)
+        K, F = KF
+        Phi = sampled_data_matrix(Ad, Bd, K, F, scheme)
+        ny, ne, nu = A.shape[0], F.shape[0], B.shape[1]
+        Wp = self.loop(g).W
+        Pc = left_null_space(np.hstack([F[:, ny:ny + ne] - np.eye(ne), F[:, :ny], F[:, ny + ne:]]))
+        W = np.zeros((Wp.shape[0] + Pc.shape[0], Phi.shape[0]))
+        W[:Wp.shape[0], :ny] = Wp
+        W[Wp.shape[0]:, ny:ny + ne] = Pc[:, :ne]
+        return Phi, W
+
+    def spectrum(self, T: float, scheme: str = "gauss-seidel", gains: ControlGains | None = None,
+                 theta: float = 0.5) -> Spectrum:
+        if scheme in SAMPLED_DATA_SCHEMES:
+            return reduced_spectrum(*self.sampled_data_phi(T, scheme, gains))
+        return self.loop(gains).spectrum(T, scheme, theta)
+
     def spectral_radius(self, T: float, scheme: str = "gauss-seidel",
                         gains: ControlGains | None = None, theta: float = 0.5) -> float:
+        if scheme in SAMPLED_DATA_SCHEMES:
+            return self.spectrum(T, scheme, gains).rho
         return self.loop(gains).spectral_radius(T, scheme, theta)
 
     def largest_stable_period(self, scheme: str = "gauss-seidel", gains: ControlGains | None = None,
@@ -451,8 +558,8 @@ class SasaStability:
                               rtol: float = 1e-4) -> float:
         """Largest T such that the loop is stable for every period in [T_min, T] (inf if stable up
         to T_max; 0 if unstable at T_min)."""
-        lp = self.loop(gains)
-        return largest_stable(lambda T: lp.spectral_radius(T, scheme, theta), T_min, T_max, rtol)
+        return largest_stable(lambda T: self.spectral_radius(T, scheme, gains, theta), T_min, T_max,
+                              rtol)
 
     def stable_gain_intervals(self, name: str | Sequence[str], T: float,
                               scheme: str = "gauss-seidel", lo: float = 1e-5, hi: float = 1e2,
@@ -481,8 +588,7 @@ class SasaStability:
 
     def sweep_period(self, periods: Sequence[float], scheme: str = "gauss-seidel",
                      gains: ControlGains | None = None, theta: float = 0.5) -> np.ndarray:
-        lp = self.loop(gains)
-        return np.array([lp.spectral_radius(T, scheme, theta) for T in periods])
+        return np.array([self.spectral_radius(T, scheme, gains, theta) for T in periods])
 
 
 def stable_intervals(rho: Callable[[float], float], lo: float, hi: float, rtol: float = 1e-4,

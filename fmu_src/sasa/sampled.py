@@ -1,0 +1,254 @@
+"""Sampled-data realisation of the SASA law: predict over the period, hold the mean voltage.
+
+A fixed-step host samples the controller's inputs every T and holds its output over the period.
+Holding the continuous law's voltage V(t_k) (today's zero-order hold, :mod:`sasa.control`) is
+stable only for T of order 1 / |pole| with the pole near -K_theta l / m_s (MODEL.md section 6):
+about 7.5e-5 s with the paper's gains. This module realises the same law as a sampled-data
+controller in the sense of emulation with an exact discrete-time model of the controller's own
+closed loop (Nesic & Teel 2004; Chen & Francis 1995, ch. 3; Franklin, Powell & Workman, ch. 6):
+
+1. the measured state y_k is the initial state of the controller's model (its own Galerkin model,
+   the one the law cancels with);
+2. over [t_k, t_k + T] the continuous law drives that model (Eqs. 34-37, 66-67 with the
+   least-squares allocation 63-65, unclipped), the desired attitude extrapolated with its held
+   acceleration, and eta_r, eta_r_dot advance along this prediction (Eq. 66);
+3. the output is the prediction's mean voltage (1/T) int V dt, clipped to +-V_max, which the host
+   holds; the controller states take the prediction's end values.
+
+As T -> 0 the mean voltage tends to V(t_k) and the state update to today's: the realisation
+reduces to the continuous law (:func:`SampledController` tests this limit).
+
+Integration of the prediction: exponential Euler with ``substeps`` equal steps. Write the
+closed-loop prediction as x' = M x + n(x), M its Jacobian at rest (precomputed once) and n the
+nonlinear remainder (quadratic at rest: the Coriolis, m11(eta) terms of Eqs. 56-57 and the law's
+matching terms). One step h is x <- e^{Mh} x + h phi1(Mh) n(x) with e^{Mh}, h phi1(Mh) from one
+matrix exponential at initialisation. The linear part, which carries the fast pole, is integrated
+exactly, so the linear analysis of :mod:`sasa.stability` is exact for this implementation; the
+nonlinear remainder costs one law and one equations-of-motion evaluation per substep.
+
+Delay compensation (``delay = 1``, for a Jacobi host that applies the output one period late):
+before the prediction, the measured state is propagated over one period through the controller's
+model under the voltage the plant holds meanwhile (the controller's previous output), by the same
+exponential scheme. Timing semantics of the stateful object (what the FMU does):
+
+* :meth:`SampledController.evaluate` (an output read) computes the prediction from the current
+  inputs and the committed states and remembers it as pending;
+* :meth:`SampledController.commit` (doStep) makes the pending prediction's end the states, and its
+  mean voltage the voltage the plant holds now (used by the delay compensation).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from .control import ControlInputs, SasaController
+from .dynamics import EquationsOfMotion
+from .params import ParameterError
+
+
+@dataclass(frozen=True)
+class SampledOutput:
+    """One sample: V mean voltage clipped to +-V_max [V], V_ls unclipped mean [V], tau mean control
+    signal (Eq. 67) [N], saturated (|V_ls| > V_max), theta_r_dot [rad/s], s_theta [rad/s] and
+    lyapunov [J] of the law at the sample instant, eta_r [m], eta_r_dot [m/s] at the period's end."""
+
+    V: np.ndarray
+    V_ls: np.ndarray
+    tau: np.ndarray
+    saturated: bool
+    theta_r_dot: float
+    s_theta: float
+    lyapunov: float
+    eta_r: np.ndarray
+    eta_r_dot: np.ndarray
+
+
+def _fd_jacobian(f, n: int, steps: np.ndarray) -> np.ndarray:
+    cols = []
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = steps[j]
+        cols.append((f(e) - f(-e)) / (2 * steps[j]))
+    return np.array(cols).T
+
+
+def _etd_matrices(M: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """(e^{Mh}, h phi1(Mh)) from one matrix exponential of [[M h, I h], [0, 0]]."""
+    n = M.shape[0]
+    big = np.zeros((2 * n, 2 * n))
+    big[:n, :n] = M * h
+    big[:n, n:] = np.eye(n) * h
+    ex = expm(big)
+    return ex[:n, :n], ex[:n, n:]
+
+
+class SampledController:
+    """The SASA law realised at sample period T [s] (see the module docstring).
+
+    controller: the continuous law over the controller's own model (its gains, drive, V_max);
+    period: T > 0 [s]; delay: 0 (the output is held from the instant the inputs were measured:
+    Gauss-Seidel in either order) or 1 (held one period later: Jacobi); substeps: exponential
+    Euler steps per period (>= 1).
+    """
+
+    def __init__(self, controller: SasaController, period: float, delay: int = 0,
+                 substeps: int = 1):
+        if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
+            raise ParameterError("sample_period", period, "a finite value > 0 s")
+        if delay not in (0, 1):
+            raise ParameterError("sample_delay", delay, "0 or 1 samples")
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ParameterError("substeps", substeps, "an integer >= 1")
+        self.law = controller
+        self.period, self.delay, self.substeps = float(period), int(delay), int(substeps)
+        m = controller.model
+        self.eom = EquationsOfMotion(m)
+        N, npat = m.n, m.n_patches
+        self.N, self.np = N, npat
+        ny = 2 * N + 2
+        # closed-loop prediction state: [y (ny), eta_r_dot (N), eta_r (N), d (3), int V, int tau]
+        self._sl = {"y": slice(0, ny), "e": slice(ny, ny + N), "r": slice(ny + N, ny + 2 * N),
+                    "d": slice(ny + 2 * N, ny + 2 * N + 3),
+                    "iV": slice(ny + 2 * N + 3, ny + 2 * N + 3 + npat),
+                    "iT": slice(ny + 2 * N + 3 + npat, ny + 3 * N + 3 + npat)}
+        self.nx = ny + 3 * N + 3 + npat
+        scale = np.concatenate([[1e-3], np.full(N, 1e-5), [1e-1], np.full(N, 1e-3),
+                                np.full(N, 1e-3), np.full(N, 1e-5), [1e-3, 1e-2, 1e-1],
+                                np.ones(npat), np.ones(N)]) * 1e-6
+        self.Mcl = _fd_jacobian(self._f_only, self.nx, scale)
+        h = self.period / self.substeps
+        self.E, self.P = _etd_matrices(self.Mcl, h)
+        # open-loop propagation (delay compensation): [y, d, V held]
+        self.nz = ny + 3 + npat
+        zscale = np.concatenate([scale[:ny], scale[self._sl["d"]], np.full(npat, 1e-6)])
+        self.Mol = _fd_jacobian(self._f_open, self.nz, zscale)
+        self.Eo, self.Po = _etd_matrices(self.Mol, h)
+        self.reset()
+
+    # -- the continuous closed loop of the prediction -----------------------------------------
+    def _inputs(self, x: np.ndarray) -> ControlInputs:
+        N = self.N
+        d = x[self._sl["d"]]
+        return ControlInputs(float(x[0]), float(x[N + 1]), x[1:N + 1], x[N + 2:2 * N + 2],
+                             float(d[0]), float(d[1]), float(d[2]))
+
+    def _f(self, x: np.ndarray):
+        """x' of the prediction: the controller's model under the unclipped law (Eqs. 56-58 with
+        Eqs. 34-35, 66-67, 63-65), eta_r' = eta_r_dot, the desired attitude with held
+        acceleration, and the integrals of V and tau."""
+        s = self._sl
+        out = self.law.law(self._inputs(x), x[s["e"]])
+        dx = np.empty(self.nx)
+        dx[s["y"]] = self.eom.rhs(0.0, x[s["y"]], out.V_ls)
+        dx[s["e"]] = out.eta_r_ddot
+        dx[s["r"]] = x[s["e"]]
+        d = x[s["d"]]
+        dx[s["d"]] = (d[1], d[2], 0.0)
+        dx[s["iV"]] = out.V_ls
+        dx[s["iT"]] = out.tau
+        return dx, out
+
+    def _f_open(self, z: np.ndarray):
+        ny = 2 * self.N + 2
+        d = z[ny:ny + 3]
+        dz = np.zeros(self.nz)
+        dz[:ny] = self.eom.rhs(0.0, z[:ny], z[ny + 3:])
+        dz[ny:ny + 3] = (d[1], d[2], 0.0)
+        return dz
+
+    def _f_only(self, x: np.ndarray) -> np.ndarray:
+        return self._f(x)[0]
+
+    # -- one sample ------------------------------------------------------------------------------
+    def predict(self, u: ControlInputs, eta_r_dot: np.ndarray, eta_r: np.ndarray,
+                V_held: np.ndarray | None = None) -> SampledOutput:
+        """The sample from measured inputs u and controller states (eta_r_dot, eta_r), without
+        changing this object's state. V_held: the voltage the plant holds over the coming period
+        (delay = 1 only; None at the first sample, which is applied at once)."""
+        N, ny, s = self.N, 2 * self.N + 2, self._sl
+        y = np.concatenate([[u.theta], u.eta, [u.theta_dot], u.eta_dot])
+        d = np.array([u.theta_d, u.theta_d_dot, u.theta_d_ddot])
+        if self.delay and V_held is not None:
+            z = np.concatenate([y, d, V_held])
+            for _ in range(self.substeps):
+                z = self.Eo @ z + self.Po @ (self._f_open(z) - self.Mol @ z)
+            y, d = z[:ny], z[ny:ny + 3]
+        x = np.zeros(self.nx)
+        x[s["y"]], x[s["e"]], x[s["r"]], x[s["d"]] = y, eta_r_dot, eta_r, d
+        first = None
+        for _ in range(self.substeps):
+            fx, out = self._f(x)
+            if first is None:
+                first = out
+            x = self.E @ x + self.P @ (fx - self.Mcl @ x)
+        T = self.period
+        V_ls = x[s["iV"]] / T
+        Vmax = self.law.V_max
+        return SampledOutput(V=np.minimum(np.maximum(V_ls, -Vmax), Vmax), V_ls=V_ls,
+                             tau=x[s["iT"]] / T, saturated=bool(np.abs(V_ls).max() > Vmax),
+                             theta_r_dot=first.theta_r_dot, s_theta=first.s_theta,
+                             lyapunov=first.lyapunov, eta_r=x[s["r"]].copy(),
+                             eta_r_dot=x[s["e"]].copy())
+
+    # -- stateful use (FMU) ----------------------------------------------------------------------
+    def reset(self) -> None:
+        """States to 0, no held voltage, nothing pending."""
+        self.eta_r = np.zeros(self.N)
+        self.eta_r_dot = np.zeros(self.N)
+        self.V_held: np.ndarray | None = None
+        self.pending: SampledOutput | None = None
+
+    def evaluate(self, u: ControlInputs) -> SampledOutput:
+        """The output for inputs u (an output read); remembered as the pending sample."""
+        self.pending = self.predict(u, self.eta_r_dot, self.eta_r, self.V_held)
+        return self.pending
+
+    def commit(self, u: ControlInputs | None = None) -> None:
+        """End of a period (doStep): the pending sample's end states become the states and its
+        voltage the held one. With nothing pending, the sample is taken from u first."""
+        if self.pending is None:
+            if u is None:
+                raise ValueError("commit without a pending sample needs the inputs u")
+            self.evaluate(u)
+        p = self.pending
+        self.eta_r, self.eta_r_dot, self.V_held = p.eta_r, p.eta_r_dot, p.V
+        self.pending = None
+
+    def get_state(self) -> np.ndarray:
+        """[eta_r, eta_r_dot, has V_held, V_held, has pending, pending eta_r, eta_r_dot, V, V_ls,
+        tau, saturated, theta_r_dot, s_theta, lyapunov] as floats (FMU state)."""
+        N, npat = self.N, self.np
+        Vh = self.V_held if self.V_held is not None else np.full(npat, np.nan)
+        p = self.pending
+        if p is None:
+            pend = np.full(2 * N + 2 * npat + N + 4, np.nan)
+        else:
+            pend = np.concatenate([p.eta_r, p.eta_r_dot, p.V, p.V_ls, p.tau,
+                                   [float(p.saturated), p.theta_r_dot, p.s_theta, p.lyapunov]])
+        return np.concatenate([self.eta_r, self.eta_r_dot, [float(self.V_held is not None)], Vh,
+                               [float(p is not None)], pend])
+
+    def set_state(self, st: np.ndarray) -> None:
+        N, npat = self.N, self.np
+        st = np.asarray(st, dtype=float)
+        self.eta_r, self.eta_r_dot = st[:N].copy(), st[N:2 * N].copy()
+        k = 2 * N
+        self.V_held = st[k + 1:k + 1 + npat].copy() if st[k] == 1.0 else None
+        k += 1 + npat
+        if st[k] == 1.0:
+            q = st[k + 1:]
+            a = 0
+            def take(m):  # noqa: E306
+                nonlocal a
+                a += m
+                return q[a - m:a].copy()
+            r, e, V, Vls, tau = take(N), take(N), take(npat), take(npat), take(N)
+            sat, trd, sth, lyap = take(4)
+            self.pending = SampledOutput(V=V, V_ls=Vls, tau=tau, saturated=bool(sat),
+                                         theta_r_dot=float(trd), s_theta=float(sth),
+                                         lyapunov=float(lyap), eta_r=r, eta_r_dot=e)
+        else:
+            self.pending = None
