@@ -420,6 +420,15 @@ def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                          "paper configuration 1)", i == 0, Range(choices=(False, True))))
     # the controller's own copy of the model (V_max is shared with the control parameters)
     v += model_parameters(n, M)
+    # issue 13, appended so that every earlier value reference stays as it was
+    v.append(_par("sample_period", 0.0, "s", "0: the continuous law, its states advanced with the "
+                  "inputs held (zero-order hold); > 0: the sampled-data realisation at this period "
+                  "(the mean voltage of the law run on the controller's model over the period, "
+                  "sasa.sampled), to be equal to the communication step", NON_NEGATIVE))
+    v.append(_enum("sample_delay", 0, ("the host applies V from the instant the inputs were "
+                                      "measured (Gauss-Seidel, either order)",
+                                      "one period later (Jacobi): predict over it first"),
+                   "periods between the measurement and the application of V (sample_period > 0)"))
     return Interface("SasaController", "SASA nonlinear attitude controller (Nakka et al., Eqs. 34-37, "
                      "66-67) with voltage allocation and saturation", v, dict(N=N, n=n, M=M))
 

@@ -613,6 +613,11 @@ class ControllerLogic(ShellLogic):
         drive = [bool(x) for x in self._values[self.iface.group_slice("drive")]]
         model = galerkin_model(params, self.N)
         self.controller = SasaController(model, gains, drive, params.V_max)
+        self.sampled = None
+        if self.value("sample_period") > 0:
+            from ..sampled import SampledController
+            self.sampled = SampledController(self.controller, self.value("sample_period"),
+                                             int(self.value("sample_delay")))
         iface = self.iface
         self._in = {k: iface.by_name[k] for k in
                     ("theta", "theta_dot", "theta_d", "theta_d_dot", "theta_d_ddot")}
@@ -657,7 +662,10 @@ class ControllerLogic(ShellLogic):
         if not self._held_current:
             self._hold_current_inputs()
         ctl = self.controller
-        out = ctl.law(ctl.held_inputs, ctl.eta_r_dot)
+        if self.sampled is not None:      # a sample: the mean voltage of the prediction
+            out = self.sampled.evaluate(ctl.held_inputs)
+        else:
+            out = ctl.law(ctl.held_inputs, ctl.eta_r_dot)
         v[self._V_sl] = out.V.tolist()
         v[self._tau_sl] = out.tau.tolist()
         v[self._scal["theta_r_dot"]] = float(out.theta_r_dot)
@@ -666,16 +674,33 @@ class ControllerLogic(ShellLogic):
         v[self._sat] = bool(out.saturated)
 
     def _step(self, t: float, h: float) -> None:
+        if self.sampled is not None:
+            T = self.sampled.period
+            if abs(h - T) > 1e-9 * T:
+                raise ValueError(f"communication step {h!r} s differs from sample_period = {T!r} s "
+                                 "(the sampled-data realisation predicts over exactly one period)")
+            # the period ends: the states take the end of the prediction last output (sampled
+            # from the current inputs if no output was read since the last step)
+            if self.sampled.pending is None and not self._held_current:
+                self._hold_current_inputs()
+            self.sampled.commit(self.controller.held_inputs)
+            self._dirty = True
+            return
         if not self._held_current:     # inputs set since they were last held: advance() holds these
             self._hold_current_inputs()
         self.controller.advance(h)
         self._dirty = True     # states moved: outputs are recomputed at the next get
 
     def _hidden_get(self) -> dict:
-        return {"controller": self.controller.get_state()}
+        h = {"controller": self.controller.get_state()}
+        if self.sampled is not None:
+            h["sampled"] = self.sampled.get_state()
+        return h
 
     def _hidden_set(self, hidden: dict) -> None:
         self.controller.set_state(np.asarray(hidden["controller"], dtype=float))
+        if self.sampled is not None:
+            self.sampled.set_state(np.asarray(hidden["sampled"], dtype=float))
         self._held_current = False     # hold the restored input values again when needed
 
 
