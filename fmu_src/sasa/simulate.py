@@ -56,10 +56,14 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
                          t_final: float, y0: np.ndarray | None = None,
                          sample_period: float | None = None, to_galerkin: np.ndarray | None = None,
                          t_eval: np.ndarray | None = None, rtol: float = 1e-10,
-                         atol: float = 1e-14, method: str = "Radau") -> ClosedLoopResult:
+                         atol: float = 1e-14, method: str = "Radau",
+                         sampled=None) -> ClosedLoopResult:
     """Run plant ``eom`` under ``controller`` tracking ``trajectory`` from 0 to t_final [s].
 
     sample_period None: continuous controller. Otherwise zero-order hold at that period [s].
+    sampled: a :class:`sasa.sampled.SampledController` over ``controller`` (its period is the
+    sample period; sample_period must be None or equal): the sampled-data realisation, the plant
+    holding each sample's mean voltage over the period that follows its measurement (delay 0).
     to_galerkin maps plant coordinates to the controller's (identity for a Galerkin plant).
     t_eval: output times (default: 1001 points, or the sampling instants for a sampled run).
     method: the solve_ivp method (the loop is stiff: a pole near -K_theta l / m_s). Radau at
@@ -71,6 +75,13 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
     P = np.eye(n) if to_galerkin is None else to_galerkin
     y0 = np.zeros(2 * n + 2) if y0 is None else np.asarray(y0, dtype=float)
     controller.reset()
+    if sampled is not None:
+        if sampled.delay != 0:
+            raise ValueError("sampled.delay = 1 needs a host that applies V one period late")
+        if sample_period is not None and sample_period != sampled.period:
+            raise ValueError(f"sample_period = {sample_period!r} differs from sampled.period")
+        sample_period = sampled.period
+        sampled.reset()
     t0 = time.perf_counter()
     if sample_period is None:
         def f(t, z):
@@ -102,9 +113,14 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
         y, nfev = y0.copy(), 0
         for k in range(steps + 1):
             u = _measure(y, n, P, trajectory, ts[k])
-            out = controller.compute(u.theta, u.theta_dot, u.eta, u.eta_dot, u.theta_d,
-                                     u.theta_d_dot, u.theta_d_ddot)
-            Y[k], Vs[k], ER[k], sat[k] = y, out.V, controller.eta_r_dot, out.saturated
+            if sampled is not None:
+                out = sampled.evaluate(u)
+                er = sampled.eta_r_dot
+            else:
+                out = controller.compute(u.theta, u.theta_dot, u.eta, u.eta_dot, u.theta_d,
+                                         u.theta_d_dot, u.theta_d_ddot)
+                er = controller.eta_r_dot
+            Y[k], Vs[k], ER[k], sat[k] = y, out.V, er, out.saturated
             if k == steps:
                 break
             V = out.V
@@ -114,7 +130,10 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
                 raise RuntimeError(f"monolithic reference failed at t = {ts[k]}: {sol.message}")
             nfev += sol.nfev
             y = sol.y[:, -1]
-            controller.advance(sample_period)
+            if sampled is not None:
+                sampled.commit()
+            else:
+                controller.advance(sample_period)
         res = ClosedLoopResult(t=ts, y=Y, theta_d=np.array([trajectory(t)[0] for t in ts]), V=Vs,
                                eta_r_dot=ER, saturated=sat, nfev=nfev)
         if t_eval is not None:

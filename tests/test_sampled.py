@@ -1,0 +1,169 @@
+"""The sampled-data realisation of the SASA law (issue 13): sasa.sampled and its exact linear
+analysis in sasa.stability, checked against independent integrations and nonlinear simulation."""
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from sasa.control import ControlInputs, SasaController
+from sasa.dynamics import EquationsOfMotion
+from sasa.galerkin import galerkin_model
+from sasa.params import ControlGains, ParameterError, table1
+from sasa.plant import Plant
+from sasa.sampled import SampledController
+from sasa.stability import SasaStability
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "scenarios" / "experiment"))
+from generate import PAPER as EXPERIMENT  # noqa: E402
+
+SIMULATION = {("cfg1", 1.0): 1, ("cfg1", 0.5): 1, ("cfg1", 0.0): 1, ("cfg2", 0.5): 2, ("cfg2", 0.0): 2}
+CASES = ([(f"simulation cfg{c} delta {d:g}", ControlGains(3.0, 0.5, 0.5, d), c)
+          for (_, d), c in SIMULATION.items()]
+         + [(f"experiment {k} cfg{c} delta {d:g}", ControlGains(lam, kt, kx, d), c)
+            for (k, c, d), (lam, kt, kx) in EXPERIMENT.items()])
+
+P = table1()
+MODEL = galerkin_model(P, 4)
+
+
+def controller(gains: ControlGains = ControlGains(), config: int = 1) -> SasaController:
+    return SasaController(MODEL, gains, (True, config == 2), P.V_max)
+
+
+@pytest.mark.parametrize("name,gains,config", CASES, ids=[c[0] for c in CASES])
+def test_spectral_radius_below_one_at_5_10_20_ms_for_every_paper_case(name, gains, config):
+    st = SasaStability(gains=gains, drive=(True, config == 2))
+    for T in (5e-3, 1e-2, 2e-2):
+        rho = st.spectral_radius(T, "sampled-data")
+        assert rho < 1.0, (name, T, rho)
+        # the delay-compensating controller in a Jacobi host is the same loop
+        rho_j = st.spectral_radius(T, "sampled-data-jacobi-compensated")
+        assert abs(rho_j - rho) < 1e-9, (name, T, rho, rho_j)
+    # today's zero-order hold with the same gains diverges at 10 ms
+    assert st.spectral_radius(1e-2, "gauss-seidel") > 2.0
+
+
+def test_jacobi_without_compensation_is_unstable_at_5_ms():
+    """One period of extra delay: the reason for sample_delay = 1 in a Jacobi host."""
+    st = SasaStability(gains=ControlGains(3.0, 0.5, 0.5, 1.0))
+    assert st.spectral_radius(5e-3, "sampled-data-jacobi") > 1.1
+
+
+def _reference_prediction(ctrl: SasaController, u: ControlInputs, e0: np.ndarray, T: float):
+    """Mean unclipped voltage and end eta_r_dot of the continuous law run on the controller's model
+    over T, from an independent tight Radau integration (law + equations of motion)."""
+    eom = EquationsOfMotion(ctrl.model)
+    n = ctrl.model.n
+
+    def f(t, z):
+        y, e = z[:2 * n + 2], z[2 * n + 2:3 * n + 2]
+        d = (u.theta_d + u.theta_d_dot * t + 0.5 * u.theta_d_ddot * t * t,
+             u.theta_d_dot + u.theta_d_ddot * t, u.theta_d_ddot)
+        out = ctrl.law(ControlInputs(y[0], y[n + 1], y[1:n + 1], y[n + 2:], *d), e)
+        return np.concatenate([eom.rhs(t, y, out.V_ls), out.eta_r_ddot, out.V_ls])
+
+    z0 = np.concatenate([[u.theta], u.eta, [u.theta_dot], u.eta_dot, e0, np.zeros(2)])
+    sol = solve_ivp(f, (0.0, T), z0, method="Radau", rtol=1e-12, atol=1e-16)
+    z = sol.y[:, -1]
+    return z[-2:] / T, z[2 * n + 2:3 * n + 2]
+
+
+# a state in the middle of a slew (from a 10 ms run at 0.3 s): large rates, 1e-5 m deflections
+MID = ControlInputs(4.0e-4, 1.6e-3, np.array([2.1e-5, -3.0e-6, 8.0e-7, -1.0e-7]),
+                    np.array([-4.0e-5, 6.0e-6, -1.5e-6, 2.0e-7]), 1e-3, 0.0, 0.0)
+
+
+def test_prediction_agrees_with_an_accurate_integration_of_the_same_law():
+    ctrl = controller(ControlGains(3.0, 0.5, 0.5, 0.5))
+    e0 = np.array([1e-4, -2e-5, 3e-6, 0.0])
+    V_ref, e_ref = _reference_prediction(ctrl, MID, e0, 0.01)
+    errs = []
+    for m in (1, 4):
+        o = SampledController(ctrl, 0.01, substeps=m).predict(MID, e0, np.zeros(4))
+        errs.append(abs(o.V_ls[0] - V_ref[0]) / abs(V_ref[0]))
+        assert np.abs(o.eta_r_dot - e_ref).max() <= 1e-4 * np.abs(e_ref).max(), (m, o.eta_r_dot, e_ref)
+    print("relative error of the mean voltage, 1 and 4 substeps:", errs)
+    assert errs[0] < 1e-4 and errs[1] < errs[0]
+
+
+def test_period_to_zero_reduces_to_the_continuous_law():
+    ctrl = controller(ControlGains(3.0, 0.5, 0.5, 0.5))
+    e0 = np.array([1e-4, -2e-5, 3e-6, 0.0])
+    out = ctrl.law(MID, e0)
+    T = 1e-9
+    o = SampledController(ctrl, T).predict(MID, e0, np.zeros(4))
+    assert abs(o.V_ls[0] - out.V_ls[0]) < 1e-4 * abs(out.V_ls[0]), (o.V_ls, out.V_ls)
+    ctrl.reset()
+    ctrl.eta_r_dot = e0.copy()
+    ctrl.hold_inputs(MID.theta, MID.theta_dot, MID.eta, MID.eta_dot, MID.theta_d, MID.theta_d_dot,
+                     MID.theta_d_ddot)
+    ctrl.advance(T)
+    de_zoh, de = ctrl.eta_r_dot - e0, o.eta_r_dot - e0
+    assert np.abs(de - de_zoh).max() < 1e-4 * np.abs(de_zoh).max(), (de, de_zoh)
+
+
+def _sampled_loop(sc: SampledController, y0: np.ndarray, steps: int, theta_d=lambda t: (0.0, 0.0, 0.0)):
+    """The ideal sampled loop (what a Gauss-Seidel host with the plant first runs), the plant
+    being sasa.plant.Plant on the controller's parameters."""
+    plant = Plant(P, 4)
+    plant.y = y0.copy()
+    n = 4
+    ys, Vs = [y0.copy()], []
+    sc.reset()
+    for k in range(steps):
+        y = plant.y
+        u = ControlInputs(y[0], y[n + 1], y[1:n + 1], y[n + 2:], *theta_d(k * sc.period))
+        o = sc.evaluate(u)
+        plant.do_step(o.V, sc.period)
+        sc.commit()
+        ys.append(plant.y.copy())
+        Vs.append(o.V)
+    return np.array(ys), np.array(Vs)
+
+
+def test_linear_analysis_predicts_the_nonlinear_sampled_loop():
+    """Phi^k x0 of sasa.stability against the nonlinear loop from a small initial state."""
+    T = 0.01
+    g = ControlGains(3.0, 0.5, 0.5, 0.5)
+    st = SasaStability(gains=g)
+    Phi, _ = st.sampled_data_phi(T, "sampled-data")
+    y0 = np.zeros(10)
+    y0[0], y0[1], y0[5] = -1e-6, 2e-9, 1e-7      # theta [rad], eta_1 [m], theta_dot [rad/s]
+    ys, _ = _sampled_loop(SampledController(controller(g), T), y0, 200)
+    x = np.concatenate([y0, np.zeros(4)])
+    lin = [x[:10]]
+    for _ in range(200):
+        x = Phi @ x
+        lin.append(x[:10])
+    lin = np.array(lin)
+    dev = np.abs(ys[:, 0] - lin[:, 0]).max() / np.abs(lin[:, 0]).max()
+    print("max |theta_nonlinear - theta_linear| / max |theta|:", dev)
+    assert dev < 1e-5
+
+
+def test_state_round_trip_and_commit_semantics():
+    sc = SampledController(controller(), 0.01)
+    a = sc.evaluate(MID)
+    s0 = sc.get_state()
+    sc.commit()
+    s1 = sc.get_state()
+    assert np.array_equal(sc.eta_r_dot, a.eta_r_dot) and np.array_equal(sc.V_held, a.V)
+    b = sc.evaluate(MID)
+    sc.set_state(s0)            # back before the commit: the same pending sample
+    np.testing.assert_array_equal(sc.pending.V, a.V)
+    sc.commit()
+    np.testing.assert_array_equal(sc.get_state(), s1)
+    assert not np.array_equal(b.eta_r_dot, a.eta_r_dot)    # the states moved on between samples
+
+
+@pytest.mark.parametrize("bad", [0.0, -0.01, math.nan, math.inf])
+def test_bad_period_names_the_field(bad):
+    with pytest.raises(ParameterError) as exc:
+        SampledController(controller(), bad)
+    assert "sample_period" in str(exc.value)
