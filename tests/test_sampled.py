@@ -85,19 +85,52 @@ def test_prediction_agrees_with_an_accurate_integration_of_the_same_law():
     V_ref, e_ref = _reference_prediction(ctrl, MID, e0, 0.01)
     errs = []
     for m in (1, 4):
-        o = SampledController(ctrl, 0.01, substeps=m).predict(MID, e0, np.zeros(4))
+        o = SampledController(ctrl, 0.01, substeps=m, hold="mean").predict(MID, e0, np.zeros(4))
         errs.append(abs(o.V_ls[0] - V_ref[0]) / abs(V_ref[0]))
         assert np.abs(o.eta_r_dot - e_ref).max() <= 1e-4 * np.abs(e_ref).max(), (m, o.eta_r_dot, e_ref)
     print("relative error of the mean voltage, 1 and 4 substeps:", errs)
     assert errs[0] < 1e-4 and errs[1] < errs[0]
 
 
-def test_period_to_zero_reduces_to_the_continuous_law():
+def test_held_voltage_lands_the_models_attitude_on_the_prediction():
+    """hold = "theta": the controller's model under the held voltage (independent Radau
+    integration) ends the period at the prediction's theta(t_k + T)."""
+    ctrl = controller(ControlGains(3.0, 0.5, 0.5, 1.0))
+    e0 = np.array([1e-4, -2e-5, 3e-6, 0.0])
+    T = 0.01
+    eom = EquationsOfMotion(ctrl.model)
+    n = 4
+    y0 = np.concatenate([[MID.theta], MID.eta, [MID.theta_dot], MID.eta_dot])
+    sc = SampledController(ctrl, T, substeps=4)
+    o = sc.predict(MID, e0, np.zeros(4))
+
+    def run(V):
+        return solve_ivp(lambda t, y: eom.rhs(t, y, V), (0, T), y0, method="Radau", rtol=1e-12,
+                         atol=1e-16).y[:, -1]
+
+    # the prediction's end attitude, from the same law integrated accurately
+    def f(t, z):
+        y, e = z[:2 * n + 2], z[2 * n + 2:]
+        out = ctrl.law(ControlInputs(y[0], y[n + 1], y[1:n + 1], y[n + 2:], 1e-3, 0.0, 0.0), e)
+        return np.concatenate([eom.rhs(t, y, out.V_ls), out.eta_r_ddot])
+    pred = solve_ivp(f, (0, T), np.concatenate([y0, e0]), method="Radau", rtol=1e-12,
+                     atol=1e-16).y[:, -1]
+    theta_held = run(o.V_ls)[0]
+    theta_mean = run(SampledController(ctrl, T, substeps=4, hold="mean").predict(MID, e0, np.zeros(4)).V_ls)[0]
+    step = abs(pred[0] - MID.theta)
+    print("attitude miss over the period: theta hold", theta_held - pred[0], "mean hold",
+          theta_mean - pred[0], "of a step", step)
+    assert abs(theta_held - pred[0]) < 1e-4 * step
+    assert abs(theta_mean - pred[0]) > 10 * abs(theta_held - pred[0])
+
+
+@pytest.mark.parametrize("hold", ["theta", "mean"])
+def test_period_to_zero_reduces_to_the_continuous_law(hold):
     ctrl = controller(ControlGains(3.0, 0.5, 0.5, 0.5))
     e0 = np.array([1e-4, -2e-5, 3e-6, 0.0])
     out = ctrl.law(MID, e0)
     T = 1e-9
-    o = SampledController(ctrl, T).predict(MID, e0, np.zeros(4))
+    o = SampledController(ctrl, T, hold=hold).predict(MID, e0, np.zeros(4))
     assert abs(o.V_ls[0] - out.V_ls[0]) < 1e-4 * abs(out.V_ls[0]), (o.V_ls, out.V_ls)
     ctrl.reset()
     ctrl.eta_r_dot = e0.copy()

@@ -12,11 +12,21 @@ closed loop (Nesic & Teel 2004; Chen & Francis 1995, ch. 3; Franklin, Powell & W
 2. over [t_k, t_k + T] the continuous law drives that model (Eqs. 34-37, 66-67 with the
    least-squares allocation 63-65, unclipped), the desired attitude extrapolated with its held
    acceleration, and eta_r, eta_r_dot advance along this prediction (Eq. 66);
-3. the output is the prediction's mean voltage (1/T) int V dt, clipped to +-V_max, which the host
-   holds; the controller states take the prediction's end values.
+3. the output is a constant voltage for the host to hold: the prediction's mean voltage
+   (1/T) int V dt, corrected by least squares over the driven patches so that the controller's
+   model under the held voltage ends the period at the prediction's attitude theta(t_k + T)
+   (``hold = "theta"``, the default; ``hold = "mean"`` keeps the plain mean), clipped to
+   +-V_max; the controller states take the prediction's end values.
 
-As T -> 0 the mean voltage tends to V(t_k) and the state update to today's: the realisation
-reduces to the continuous law (:func:`SampledController` tests this limit).
+Why the correction: the prediction's voltage is far from constant over the period (a fast
+transient of the pole above at each sample, then the slow law). Held as its mean, the model does
+not reach the predicted attitude; with the paper's gains, delta = 1, at 10 ms, this leaves a
+tracking error near 0.06 s x theta_d_dot (7.6e-6 rad on the 1 mrad, 0.02 Hz sine, against 5e-9
+rad for the continuous law). Landing theta removes most of it (2.4e-8 rad) and gives slews that
+settle as the continuous law's (tests/test_sampled_fmus.py, README "Sampled-data controller").
+
+As T -> 0 the held voltage tends to V(t_k) and the state update to today's: the realisation
+reduces to the continuous law (tests/test_sampled.py checks this limit).
 
 Integration of the prediction: exponential Euler with ``substeps`` equal steps. Write the
 closed-loop prediction as x' = M x + n(x), M its Jacobian at rest (precomputed once) and n the
@@ -47,6 +57,12 @@ from scipy.linalg import expm
 from .control import ControlInputs, SasaController
 from .dynamics import EquationsOfMotion
 from .params import ParameterError
+
+
+HOLDS = ("theta", "mean")
+"""The held voltage: "mean" the prediction's mean voltage; "theta" that mean corrected (least
+squares over the driven patches) so that the controller's model under the held voltage ends the
+period at the prediction's attitude theta(t_k + T) (see the module docstring)."""
 
 
 @dataclass(frozen=True)
@@ -95,11 +111,13 @@ class SampledController:
     """
 
     def __init__(self, controller: SasaController, period: float, delay: int = 0,
-                 substeps: int = 1):
+                 substeps: int = 1, hold: str = "theta"):
         if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
             raise ParameterError("sample_period", period, "a finite value > 0 s")
         if delay not in (0, 1):
             raise ParameterError("sample_delay", delay, "0 or 1 samples")
+        if hold not in HOLDS:
+            raise ParameterError("hold", hold, f"one of {HOLDS}")
         if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
             raise ParameterError("substeps", substeps, "an integer >= 1")
         self.law = controller
@@ -126,6 +144,18 @@ class SampledController:
         zscale = np.concatenate([scale[:ny], scale[self._sl["d"]], np.full(npat, 1e-6)])
         self.Mol = _fd_jacobian(self._f_open, self.nz, zscale)
         self.Eo, self.Po = _etd_matrices(self.Mol, h)
+        self.hold = hold
+        c = np.zeros(ny)
+        if hold == "theta":
+            c[0] = 1.0
+        self._c = c
+        if hold != "mean":
+            Eo1, Po1 = _etd_matrices(self.Mol, self.period)
+            Bd = Eo1[:ny, ny + 3:]                    # dy(T)/dV held, the model's zero-order hold
+            cB = c @ Bd
+            drive = controller.drive
+            self._cB_pinv = np.zeros(npat)
+            self._cB_pinv[drive] = cB[drive] / (cB[drive] @ cB[drive])
         self.reset()
 
     # -- the continuous closed loop of the prediction -----------------------------------------
@@ -186,6 +216,13 @@ class SampledController:
             x = self.E @ x + self.P @ (fx - self.Mcl @ x)
         T = self.period
         V_ls = x[s["iV"]] / T
+        if self.hold != "mean":
+            # land the functional c y of the held-voltage run where the prediction puts it
+            z = np.concatenate([y, d, V_ls])
+            for _ in range(self.substeps):
+                z = self.Eo @ z + self.Po @ (self._f_open(z) - self.Mol @ z)
+            miss = float(self._c @ (x[s["y"]] - z[:ny]))
+            V_ls = V_ls + self._cB_pinv * miss
         Vmax = self.law.V_max
         return SampledOutput(V=np.minimum(np.maximum(V_ls, -Vmax), Vmax), V_ls=V_ls,
                              tau=x[s["iT"]] / T, saturated=bool(np.abs(V_ls).max() > Vmax),
