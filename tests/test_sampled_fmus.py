@@ -131,3 +131,22 @@ def test_fmi3_build_has_sample_period_and_agrees_with_fmi2(fmu_dir, tmp_path_fac
     r3 = _run(sc3)
     assert np.abs(r2.column("plant.theta")).max() > 1e-4
     assert np.array_equal(r3.data, r2.data)
+
+
+EXPERIMENT = ROOT / "scenarios" / "experiment"
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in EXPERIMENT.glob("*_markers.toml")))
+def test_experiment_gains_at_100_hz_through_the_marker_chain_do_not_diverge(fmu_dir, name):
+    """The paper's experiment gains, 100 Hz, SasaMarkers with the 40 rad/s filter, no noise, on
+    the Galerkin plant: the run completes, the voltage stays far below the 200 V limit and the
+    error over the last half is below the commanded 1 mrad (today's zero-order hold with these
+    gains has spectral radius 2.2-8.6 at 0.01 s)."""
+    sc = load_scenario(EXPERIMENT / f"{name}.toml", build_dir=fmu_dir)
+    assert sc.instances["markers"].parameters["cutoff"] == 40.0
+    r = _run(sc)
+    t, e = r.column("time"), r.column("plant.theta") - r.column("reference.theta_d")
+    V = np.abs(np.column_stack([r.column("controller.V[1]"), r.column("controller.V[2]")])).max()
+    e_half = np.abs(e[t >= t[-1] / 2]).max()
+    print(f"{name}: max|e| last half {e_half:.3e} rad, peak |V| {V:.2f} V")
+    assert V < 100.0 and e_half < 1e-3
