@@ -221,20 +221,31 @@ EXPERIMENT = sorted((Path(__file__).resolve().parents[1] / "scenarios" / "experi
 
 
 def test_experiment_scenarios_are_stable_at_100_hz_and_the_paper_experiment_gains_are_not():
+    """scenarios/experiment (issue 13): the paper's experiment gains with the sampled-data
+    controller at 0.01 s, analysed as such by the CLI setup; the same gains under today's
+    zero-order hold are unstable."""
     from sasa.cosim.stability_cli import setup_from_scenario
-    from sasa.params import ControlGains as G
 
-    assert len(EXPERIMENT) == 10
+    assert len(EXPERIMENT) == 20
     for p in EXPERIMENT:
         s = setup_from_scenario(p)
         st = SasaStability(params=s["params"], gains=s["gains"], drive=s["drive"])
         rho = st.spectral_radius(s["period"], s["scheme"])
-        paper = G(s["gains"].lambda_theta, 0.25 if p.stem.startswith("slewing_cfg1") else 0.5, 0.5,
-                  s["gains"].delta)
-        rho_paper = st.spectral_radius(s["period"], s["scheme"], paper)
-        print(f"{p.stem}: period {s['period']} s, {s['gains']}: rho {rho:.8f}; paper gains rho {rho_paper:.3f}")
-        assert s["period"] == 0.01 and s["scheme"] == "gauss-seidel"
-        assert rho < 1 < rho_paper
+        rho_zoh = st.spectral_radius(s["period"], "gauss-seidel")
+        print(f"{p.stem}: period {s['period']} s, {s['gains']}: rho {rho:.6f}; zero-order hold {rho_zoh:.3f}")
+        assert s["period"] == 0.01 and s["scheme"] == "sampled-data"
+        assert rho < 1 < rho_zoh
+
+
+def test_cli_setup_picks_the_sampled_data_scheme_by_algorithm_and_delay(tmp_path):
+    from sasa.cosim.stability_cli import setup_from_scenario
+
+    base = (Path(__file__).resolve().parents[1] / "scenarios" / "sampled" / "slewing_cfg1_delta1.toml").read_text()
+    jac = base.replace('algorithm = "gauss-seidel"', 'algorithm = "jacobi"')
+    (tmp_path / "j0.toml").write_text(jac)
+    (tmp_path / "j1.toml").write_text(jac.replace("\nsample_period = 0.01 ", "\nsample_delay = 1\nsample_period = 0.01 "))
+    assert setup_from_scenario(tmp_path / "j0.toml")["scheme"] == "sampled-data-jacobi"
+    assert setup_from_scenario(tmp_path / "j1.toml")["scheme"] == "sampled-data-jacobi-compensated"
 
 
 def test_experiment_slew_runs_bounded_through_the_fmus(fmu_dir):
@@ -245,9 +256,9 @@ def test_experiment_slew_runs_bounded_through_the_fmus(fmu_dir):
 
     sc = load_scenario(EXPERIMENT[[p.stem for p in EXPERIMENT].index("slewing_cfg1_delta1")], build_dir=fmu_dir)
     r = run_scenario(sc, progress=False)
+    assert r.ok, r.error
     e = r.column("plant.theta") - r.column("reference.theta_d")
     print(f"slewing_cfg1_delta1 at 100 Hz: {r.status}, |e| {abs(e[0]):.3e} -> {abs(e[-1]):.3e} rad, "
           f"peak V {r.peaks}")
-    assert r.ok, r.error
     assert abs(e[-1]) < abs(e[0])              # the bus moves toward the command
     assert max(v for k, v in r.peaks.items() if k.startswith("controller.V")) < 200.0

@@ -6,7 +6,9 @@ SasaController) gives lambda_theta, K_theta, K_xi, delta, drive[i]; the plant in
 (SasaPlant) its scalar model parameters (l, w, t_b, ..., mu; others are reported and ignored);
 ``simulation.algorithm`` and ``order`` the coupling scheme (both Gauss-Seidel orderings give the
 same loop; ``implicit`` with its ``theta`` option); the controller's period is its instance step
-(or ``simulation.step``). Without a scenario: Table 1, the paper's simulation gains, patch 1.
+(or ``simulation.step``). A controller with ``sample_period > 0`` is analysed as the sampled-data
+realisation (schemes ``sampled-data``, ``sampled-data-jacobi[-compensated]`` by algorithm and
+``sample_delay``). Without a scenario: Table 1, the paper's simulation gains, patch 1.
 
 Prints, per scheme: the spectral radius at the period (structural invariants removed), the
 largest stable period T_max (stable on all of (0, T_max]), the stable windows beyond it up to 1 s,
@@ -63,6 +65,19 @@ def setup_from_scenario(path: Path) -> dict:
         scheme = "implicit-hold"        # the held mean instead of the voltage ramp
     if alg not in ("jacobi", "implicit", "gauss-seidel"):
         notes.append(f"algorithm {alg!r} not modelled: analysed as gauss-seidel")
+    sample_period = float(cp.get("sample_period", 0.0))
+    if sample_period > 0:       # the sampled-data realisation (issue 13)
+        if alg == "jacobi":
+            scheme = ("sampled-data-jacobi-compensated" if int(cp.get("sample_delay", 0)) == 1
+                      else "sampled-data-jacobi")
+        else:
+            scheme = "sampled-data"
+            if alg == "implicit":
+                notes.append("sample_period > 0 under the implicit master: analysed as Gauss-Seidel")
+        if sample_period != period:
+            notes.append(f"sample_period = {sample_period:g} s differs from the step {period:g} s: "
+                         f"analysed at the sample period (the controller refuses other steps)")
+            period = sample_period
     return {"params": params, "gains": gains, "drive": drive, "period": period, "scheme": scheme,
             "theta": theta, "notes": notes}
 
@@ -95,8 +110,7 @@ def analyse(setup: dict, period: float, schemes: list[str], gain_search: bool = 
     th = setup.get("theta", 0.5)
     rows = []
     for s in schemes:
-        lp = st.loop()
-        iv = stable_intervals(lambda T: lp.spectral_radius(T, s, th), 1e-6, 1.0)
+        iv = stable_intervals(lambda T: st.spectral_radius(T, s, theta=th), 1e-6, 1.0)
         tmax = iv[0][1] if iv and iv[0][0] == 1e-6 else 0.0
         row = {"scheme": s + (f" (theta={th:g})" if s.startswith("implicit") else ""),
                "rho": st.spectral_radius(period, s, theta=th), "T_max": tmax,

@@ -116,7 +116,7 @@ from .interface import INTERFACES, Interface
 # earlier FMU was extracted to (sasa.cosim.master does at teardown). A module first imported
 # lazily afterwards (sasa.fem for the first fem plant, sasa.sensing for the first SasaMarkers)
 # would then not be found (measured: "No module named sasa_fmu_<hash>.fem").
-from .. import control, fem, galerkin, plant, sensing, trajectory  # noqa: F401,E402
+from .. import control, fem, galerkin, plant, sampled, sensing, trajectory  # noqa: F401,E402
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CAUSALITY = {c.name: c for c in Fmi2Causality}
