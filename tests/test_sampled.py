@@ -129,16 +129,21 @@ def test_period_to_zero_reduces_to_the_continuous_law(hold):
     ctrl = controller(ControlGains(3.0, 0.5, 0.5, 0.5))
     e0 = np.array([1e-4, -2e-5, 3e-6, 0.0])
     out = ctrl.law(MID, e0)
-    T = 1e-9
+    # first order in T (measured: 1.5e-4 relative at 1e-6 s, 1.5e-5 at 1e-7 s for hold = "theta";
+    # below ~1e-8 s the attitude-landing correction loses digits to round-off)
+    err = {T: abs(SampledController(ctrl, T, hold=hold).predict(MID, e0, np.zeros(4)).V_ls[0]
+                  - out.V_ls[0]) / abs(out.V_ls[0]) for T in (1e-6, 1e-7)}
+    print(hold, err)
+    assert err[1e-7] < 5e-5 and err[1e-7] < err[1e-6] / 5
+    T = 1e-7
     o = SampledController(ctrl, T, hold=hold).predict(MID, e0, np.zeros(4))
-    assert abs(o.V_ls[0] - out.V_ls[0]) < 1e-4 * abs(out.V_ls[0]), (o.V_ls, out.V_ls)
     ctrl.reset()
     ctrl.eta_r_dot = e0.copy()
     ctrl.hold_inputs(MID.theta, MID.theta_dot, MID.eta, MID.eta_dot, MID.theta_d, MID.theta_d_dot,
                      MID.theta_d_ddot)
     ctrl.advance(T)
     de_zoh, de = ctrl.eta_r_dot - e0, o.eta_r_dot - e0
-    assert np.abs(de - de_zoh).max() < 1e-4 * np.abs(de_zoh).max(), (de, de_zoh)
+    assert np.abs(de - de_zoh).max() < 1e-3 * np.abs(de_zoh).max(), (de, de_zoh)
 
 
 def _sampled_loop(sc: SampledController, y0: np.ndarray, steps: int, theta_d=lambda t: (0.0, 0.0, 0.0)):
