@@ -143,7 +143,8 @@ def test_period_to_zero_reduces_to_the_continuous_law(hold):
                      MID.theta_d_ddot)
     ctrl.advance(T)
     de_zoh, de = ctrl.eta_r_dot - e0, o.eta_r_dot - e0
-    assert np.abs(de - de_zoh).max() < 1e-3 * np.abs(de_zoh).max(), (de, de_zoh)
+    # the prediction moves within the period at the fast pole (T |pole| = 3e-3 here)
+    assert np.abs(de - de_zoh).max() < 3e-3 * np.abs(de_zoh).max(), (de, de_zoh)
 
 
 def _sampled_loop(sc: SampledController, y0: np.ndarray, steps: int, theta_d=lambda t: (0.0, 0.0, 0.0)):
