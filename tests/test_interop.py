@@ -284,3 +284,51 @@ def test_crosscheck_package_has_the_cross_check_layout_and_reproduces(fmu_dir, m
     assert d < THETA_TOL
     ctrl_in, data = read_cc_csv(dirs[0] / "SasaController_in.csv")
     assert ctrl_in[:3] == ["time", "theta", "theta_dot"] and "theta_d_ddot" in ctrl_in
+
+
+# -- the sampled-data controller (issue 13) in the third-party hosts ------------------------------
+
+SAMPLED_SCENARIO = ROOT / "scenarios" / "interop" / "slew_100hz_sampled_jacobi.toml"
+
+
+@pytest.fixture(scope="module")
+def sampled_master_run(fmu_dir):
+    """The sasa master on the sampled-data interop scenario: Jacobi at 0.01 s, the paper's gains,
+    sample_delay = 1."""
+    from sasa.cosim.master import run_scenario
+    from sasa.cosim.scenario import load_scenario
+
+    sc = load_scenario(SAMPLED_SCENARIO, build_dir=fmu_dir)
+    assert sc.algorithm == "jacobi" and sc.step == 0.01
+    assert sc.instances["controller"].parameters["sample_delay"] == 1
+    r = run_scenario(sc, progress=False)
+    assert r.ok, r.error
+    return r
+
+
+def test_sampled_interop_scenario_slews_with_the_paper_gains(sampled_master_run):
+    """The paper's simulation gains at 100 Hz in a Jacobi host: the slew completes (today's
+    zero-order hold with these gains has spectral radius 3.6 at 0.01 s, Jacobi)."""
+    r = sampled_master_run
+    th, thd = r.column("plant.theta"), r.column("reference.theta_d")
+    V = np.abs(r.column("controller.V[1]")).max()
+    print(f"theta(10 s) = {th[-1]:.6g} rad (target {thd[-1]:.6g}), max |V| = {V:.4g} V")
+    assert V < 200.0
+    assert abs(th[-1] - thd[-1]) < 0.05 * abs(thd[-1])
+
+
+@needs_libcosim
+def test_libcosim_runs_the_sampled_data_controller_like_the_sasa_master(sampled_master_run, tmp_path, fmu_dir):
+    """libcosim's fixed-step algorithm on the sampled-data scenario agrees with the sasa master's
+    Jacobi run to 1e-9 rad (measured 2.1e-14 rad)."""
+    from sasa.cosim.results import read_csv
+
+    out = tmp_path / "libcosim_sampled.csv"
+    p = subprocess.run([sys.executable, "-m", "sasa.cosim.libcosim", str(SAMPLED_SCENARIO), "--build-dir",
+                        str(fmu_dir), "-o", str(out)], capture_output=True, text=True, env=_env(), timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    columns, data = read_csv(out)
+    names = ["plant.theta", "plant.theta_dot", "controller.V[1]"]
+    diffs, text = _compare(sampled_master_run, columns, data, names, THETA_TOL)
+    print("libcosim vs sasa master (sampled-data, jacobi, 0.01 s):", text)
+    assert diffs["plant.theta"] < THETA_TOL, text
