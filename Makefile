@@ -6,7 +6,7 @@ SASA   := $(VENV)/bin/sasa
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: all setup build paper test bench clean
+.PHONY: all setup build paper test bench clean ecos-deps
 
 ## all: set up, build the FMUs and run every paper scenario into results/ (the main job)
 all: paper
@@ -16,7 +16,17 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --upgrade pip >/dev/null
 	$(PY) -m pip install -e '.[test,interop,distributed,fmi3]'
 	$(PY) -m sasa.stepper_kernel
+	$(MAKE) ecos-deps
 	touch $@
+
+## ecos-deps: what the ecospy wheel needs besides pip (issue 13): the system library libtbb12
+## (apt-get, when missing and apt-get is there) and executable bits on its bundled binaries
+ecos-deps:
+	@if ! ldconfig -p 2>/dev/null | grep -q 'libtbb\.so\.12'; then \
+	  if command -v apt-get >/dev/null 2>&1; then \
+	    apt-get install -y libtbb12 >/dev/null 2>&1 || (apt-get update >/dev/null && apt-get install -y libtbb12 >/dev/null); \
+	  else echo "ecos-deps: libtbb12 missing and no apt-get: the ecospy tests will be skipped"; fi; fi
+	$(PY) -c "from sasa.cosim.ecos import ensure_executables; ensure_executables()"
 
 ## setup: create .venv and install sasa with its dependencies
 setup: $(VENV)/.installed

@@ -332,3 +332,31 @@ def test_libcosim_runs_the_sampled_data_controller_like_the_sasa_master(sampled_
     diffs, text = _compare(sampled_master_run, columns, data, names, THETA_TOL)
     print("libcosim vs sasa master (sampled-data, jacobi, 0.01 s):", text)
     assert diffs["plant.theta"] < THETA_TOL, text
+
+
+def _have_ecos() -> bool:
+    if importlib.util.find_spec("ecospy") is None:
+        return False
+    return subprocess.run(["sh", "-c", "ldconfig -p | grep -q 'libtbb\\.so\\.12'"]).returncode == 0
+
+
+needs_ecos = pytest.mark.skipif(not _have_ecos(), reason="ecospy or libtbb12 missing (`make setup` installs both)")
+
+
+@needs_ecos
+def test_ecos_runs_the_sampled_data_controller_like_the_sasa_master(sampled_master_run, tmp_path, fmu_dir):
+    """Ecos (ecospy) on the sampled-data scenario, in a child process, agrees with the sasa
+    master's Jacobi run to 1e-9 rad (measured 1.1e-12 rad). Ecos steps every model from the
+    values at t_k (Jacobi); it reads the controller's outputs for its recorder after the inputs
+    changed, which the controller answers with a fresh prediction without disturbing the loop."""
+    from sasa.cosim.results import read_csv
+
+    out = tmp_path / "ecos_sampled.csv"
+    p = subprocess.run([sys.executable, "-m", "sasa.cosim.ecos", str(SAMPLED_SCENARIO), "--build-dir",
+                        str(fmu_dir), "-o", str(out)], capture_output=True, text=True, env=_env(), timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    columns, data = read_csv(out)
+    names = ["plant.theta", "plant.theta_dot"]
+    diffs, text = _compare(sampled_master_run, columns, data, names, THETA_TOL)
+    print("Ecos vs sasa master (sampled-data, jacobi, 0.01 s):", text)
+    assert diffs["plant.theta"] < THETA_TOL, text

@@ -2,6 +2,7 @@
 analysis in sasa.stability, checked against independent integrations and nonlinear simulation."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import sys
 from pathlib import Path
@@ -158,9 +159,8 @@ def _sampled_loop(sc: SampledController, y0: np.ndarray, steps: int, theta_d=lam
     for k in range(steps):
         y = plant.y
         u = ControlInputs(y[0], y[n + 1], y[1:n + 1], y[n + 2:], *theta_d(k * sc.period))
-        o = sc.evaluate(u)
+        o = sc.sample(u)
         plant.do_step(o.V, sc.period)
-        sc.commit()
         ys.append(plant.y.copy())
         Vs.append(o.V)
     return np.array(ys), np.array(Vs)
@@ -186,19 +186,24 @@ def test_linear_analysis_predicts_the_nonlinear_sampled_loop():
     assert dev < 1e-5
 
 
-def test_state_round_trip_and_commit_semantics():
+def test_state_round_trip_and_sample_semantics():
     sc = SampledController(controller(), 0.01)
-    a = sc.evaluate(MID)
+    peek = sc.output(MID)                 # before any sample: a fresh prediction, no state change
+    assert not sc.eta_r_dot.any() and sc.last is None
     s0 = sc.get_state()
-    sc.commit()
-    s1 = sc.get_state()
+    a = sc.sample(MID)
+    np.testing.assert_array_equal(a.V, peek.V)
     assert np.array_equal(sc.eta_r_dot, a.eta_r_dot) and np.array_equal(sc.V_held, a.V)
-    b = sc.evaluate(MID)
-    sc.set_state(s0)            # back before the commit: the same pending sample
-    np.testing.assert_array_equal(sc.pending.V, a.V)
-    sc.commit()
+    assert sc.output(MID) is a            # the same inputs: the last sample
+    other = dataclasses.replace(MID, theta=MID.theta + 1e-6)
+    b = sc.output(other)                  # new inputs: a fresh prediction from the moved states
+    assert b is not a and not np.array_equal(b.V, a.V)
+    s1 = sc.get_state()
+    sc.set_state(s0)
+    assert sc.last is None and not sc.eta_r_dot.any()
+    sc.set_state(s1)
     np.testing.assert_array_equal(sc.get_state(), s1)
-    assert not np.array_equal(b.eta_r_dot, a.eta_r_dot)    # the states moved on between samples
+    np.testing.assert_array_equal(sc.output(MID).V, a.V)
 
 
 @pytest.mark.parametrize("bad", [0.0, -0.01, math.nan, math.inf])

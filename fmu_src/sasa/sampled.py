@@ -38,13 +38,20 @@ nonlinear remainder costs one law and one equations-of-motion evaluation per sub
 
 Delay compensation (``delay = 1``, for a Jacobi host that applies the output one period late):
 before the prediction, the measured state is propagated over one period through the controller's
-model under the voltage the plant holds meanwhile (the controller's previous output), by the same
+model under the voltage the plant holds meanwhile (the controller's previous sample), by the same
 exponential scheme. Timing semantics of the stateful object (what the FMU does):
 
-* :meth:`SampledController.evaluate` (an output read) computes the prediction from the current
-  inputs and the committed states and remembers it as pending;
-* :meth:`SampledController.commit` (doStep) makes the pending prediction's end the states, and its
-  mean voltage the voltage the plant holds now (used by the delay compensation).
+* :meth:`SampledController.sample` (doStep) takes the sample of the period from the current
+  inputs: the states move to the end of its prediction, its voltage is remembered as held;
+* :meth:`SampledController.output` (an output read) changes nothing: it returns the last sample
+  while the inputs are those it was taken from, else a fresh prediction from the current inputs
+  (before the first doStep; a host that reads after changing the inputs, e.g. a recorder, sees
+  that without disturbing the loop).
+
+So after doStep(t, h) the output is the sample of the inputs read at that doStep. Gauss-Seidel with
+the plant first: those are y(t + h), and the plant holds the output over the next period; with the
+controller first: y(t), held over [t, t + h]; both are the ideal sampled loop. Jacobi: the output
+reaches the plant one period late, hence ``delay = 1``.
 """
 from __future__ import annotations
 
@@ -232,41 +239,52 @@ class SampledController:
 
     # -- stateful use (FMU) ----------------------------------------------------------------------
     def reset(self) -> None:
-        """States to 0, no held voltage, nothing pending."""
+        """States to 0, no held voltage, no sample taken."""
         self.eta_r = np.zeros(self.N)
         self.eta_r_dot = np.zeros(self.N)
         self.V_held: np.ndarray | None = None
-        self.pending: SampledOutput | None = None
+        self.last: SampledOutput | None = None
+        self._u_last: np.ndarray | None = None
 
-    def evaluate(self, u: ControlInputs) -> SampledOutput:
-        """The output for inputs u (an output read); remembered as the pending sample."""
-        self.pending = self.predict(u, self.eta_r_dot, self.eta_r, self.V_held)
-        return self.pending
+    @staticmethod
+    def _key(u: ControlInputs) -> np.ndarray:
+        return np.concatenate([[u.theta, u.theta_dot], u.eta, u.eta_dot,
+                               [u.theta_d, u.theta_d_dot, u.theta_d_ddot]])
 
-    def commit(self, u: ControlInputs | None = None) -> None:
-        """End of a period (doStep): the pending sample's end states become the states and its
-        voltage the held one. With nothing pending, the sample is taken from u first."""
-        if self.pending is None:
-            if u is None:
-                raise ValueError("commit without a pending sample needs the inputs u")
-            self.evaluate(u)
-        p = self.pending
-        self.eta_r, self.eta_r_dot, self.V_held = p.eta_r, p.eta_r_dot, p.V
-        self.pending = None
+    def sample(self, u: ControlInputs) -> SampledOutput:
+        """Take the sample of the period that starts (doStep): the prediction from inputs u and
+        the states; the states move to its end and its voltage becomes the held one. With
+        delay = 1 the first sample assumes the plant holds meanwhile what :meth:`output` gave
+        before any sample (the uncompensated sample of u)."""
+        V_h = self.V_held
+        if self.delay and V_h is None:
+            V_h = self.predict(u, self.eta_r_dot, self.eta_r, None).V
+        out = self.predict(u, self.eta_r_dot, self.eta_r, V_h)
+        self.eta_r, self.eta_r_dot, self.V_held = out.eta_r, out.eta_r_dot, out.V
+        self.last, self._u_last = out, self._key(u)
+        return out
+
+    def output(self, u: ControlInputs) -> SampledOutput:
+        """The output for inputs u (an output read; no state changes): the last sample if u are
+        its inputs, else a fresh prediction from u and the states (before the first sample, and
+        for a host that reads the outputs after changing the inputs)."""
+        if self.last is not None and np.array_equal(self._key(u), self._u_last):
+            return self.last
+        return self.predict(u, self.eta_r_dot, self.eta_r, self.V_held)
 
     def get_state(self) -> np.ndarray:
-        """[eta_r, eta_r_dot, has V_held, V_held, has pending, pending eta_r, eta_r_dot, V, V_ls,
-        tau, saturated, theta_r_dot, s_theta, lyapunov] as floats (FMU state)."""
+        """[eta_r, eta_r_dot, has V_held, V_held, has last, last inputs (2N + 5), last eta_r,
+        eta_r_dot, V, V_ls, tau, saturated, theta_r_dot, s_theta, lyapunov] as floats (FMU state)."""
         N, npat = self.N, self.np
         Vh = self.V_held if self.V_held is not None else np.full(npat, np.nan)
-        p = self.pending
+        p = self.last
         if p is None:
-            pend = np.full(2 * N + 2 * npat + N + 4, np.nan)
+            tail = np.full(2 * N + 5 + 3 * N + 2 * npat + 4, np.nan)
         else:
-            pend = np.concatenate([p.eta_r, p.eta_r_dot, p.V, p.V_ls, p.tau,
+            tail = np.concatenate([self._u_last, p.eta_r, p.eta_r_dot, p.V, p.V_ls, p.tau,
                                    [float(p.saturated), p.theta_r_dot, p.s_theta, p.lyapunov]])
         return np.concatenate([self.eta_r, self.eta_r_dot, [float(self.V_held is not None)], Vh,
-                               [float(p is not None)], pend])
+                               [float(p is not None)], tail])
 
     def set_state(self, st: np.ndarray) -> None:
         N, npat = self.N, self.np
@@ -275,17 +293,19 @@ class SampledController:
         k = 2 * N
         self.V_held = st[k + 1:k + 1 + npat].copy() if st[k] == 1.0 else None
         k += 1 + npat
-        if st[k] == 1.0:
-            q = st[k + 1:]
-            a = 0
-            def take(m):  # noqa: E306
-                nonlocal a
-                a += m
-                return q[a - m:a].copy()
-            r, e, V, Vls, tau = take(N), take(N), take(npat), take(npat), take(N)
-            sat, trd, sth, lyap = take(4)
-            self.pending = SampledOutput(V=V, V_ls=Vls, tau=tau, saturated=bool(sat),
-                                         theta_r_dot=float(trd), s_theta=float(sth),
-                                         lyapunov=float(lyap), eta_r=r, eta_r_dot=e)
-        else:
-            self.pending = None
+        if st[k] != 1.0:
+            self.last, self._u_last = None, None
+            return
+        q = st[k + 1:]
+        a = 0
+
+        def take(m: int) -> np.ndarray:
+            nonlocal a
+            a += m
+            return q[a - m:a].copy()
+        self._u_last = take(2 * N + 5)
+        r, e, V, Vls, tau = take(N), take(N), take(npat), take(npat), take(N)
+        sat, trd, sth, lyap = take(4)
+        self.last = SampledOutput(V=V, V_ls=Vls, tau=tau, saturated=bool(sat),
+                                  theta_r_dot=float(trd), s_theta=float(sth), lyapunov=float(lyap),
+                                  eta_r=r, eta_r_dot=e)

@@ -114,8 +114,8 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
         for k in range(steps + 1):
             u = _measure(y, n, P, trajectory, ts[k])
             if sampled is not None:
-                out = sampled.evaluate(u)
-                er = sampled.eta_r_dot
+                er = sampled.eta_r_dot          # the state the sample starts from
+                out = sampled.sample(u)
             else:
                 out = controller.compute(u.theta, u.theta_dot, u.eta, u.eta_dot, u.theta_d,
                                          u.theta_d_dot, u.theta_d_ddot)
@@ -130,9 +130,7 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
                 raise RuntimeError(f"monolithic reference failed at t = {ts[k]}: {sol.message}")
             nfev += sol.nfev
             y = sol.y[:, -1]
-            if sampled is not None:
-                sampled.commit()
-            else:
+            if sampled is None:
                 controller.advance(sample_period)
         res = ClosedLoopResult(t=ts, y=Y, theta_d=np.array([trajectory(t)[0] for t in ts]), V=Vs,
                                eta_r_dot=ER, saturated=sat, nfev=nfev)

@@ -52,9 +52,8 @@ V_{k-1}); its matrices are central differences of the implementation's own
 round-off). Its orderings (:func:`sampled_data_matrix`):
 
 * ``"sampled-data"``: Gauss-Seidel, either order: the plant holds over [t_k, t_k+1] the sample
-  taken from y_k. Plant first this is the ideal sampled loop at once; controller first the
-  controller's state runs one sample ahead from the start on, which changes the initial state but
-  not Phi (the FMU commits a sample's prediction at its next doStep, :mod:`sasa.sampled`).
+  taken from y_k (the FMU takes the sample at doStep from the inputs it then has, and outputs it
+  until the inputs change, :mod:`sasa.sampled`): the ideal sampled loop.
 * ``"sampled-data-jacobi"``: the sample from y_k reaches the plant one period late (held over
   [t_k+1, t_k+2]), with ``sample_delay = 0`` (no compensation).
 * ``"sampled-data-jacobi-compensated"``: the same host with ``sample_delay = 1``: the controller

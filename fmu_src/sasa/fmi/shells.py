@@ -662,8 +662,8 @@ class ControllerLogic(ShellLogic):
         if not self._held_current:
             self._hold_current_inputs()
         ctl = self.controller
-        if self.sampled is not None:      # a sample: the mean voltage of the prediction
-            out = self.sampled.evaluate(ctl.held_inputs)
+        if self.sampled is not None:      # the last sample, or a fresh one for new inputs
+            out = self.sampled.output(ctl.held_inputs)
         else:
             out = ctl.law(ctl.held_inputs, ctl.eta_r_dot)
         v[self._V_sl] = out.V.tolist()
@@ -679,11 +679,10 @@ class ControllerLogic(ShellLogic):
             if abs(h - T) > 1e-9 * T:
                 raise ValueError(f"communication step {h!r} s differs from sample_period = {T!r} s "
                                  "(the sampled-data realisation predicts over exactly one period)")
-            # the period ends: the states take the end of the prediction last output (sampled
-            # from the current inputs if no output was read since the last step)
-            if self.sampled.pending is None and not self._held_current:
+            # the sample of the period, from the inputs as they are now (sasa.sampled: timing)
+            if not self._held_current:
                 self._hold_current_inputs()
-            self.sampled.commit(self.controller.held_inputs)
+            self.sampled.sample(self.controller.held_inputs)
             self._dirty = True
             return
         if not self._held_current:     # inputs set since they were last held: advance() holds these
