@@ -74,8 +74,8 @@ period at the prediction's attitude theta(t_k + T) (see the module docstring).""
 
 @dataclass(frozen=True)
 class SampledOutput:
-    """One sample: V mean voltage clipped to +-V_max [V], V_ls unclipped mean [V], tau mean control
-    signal (Eq. 67) [N], saturated (|V_ls| > V_max), theta_r_dot [rad/s], s_theta [rad/s] and
+    """One sample: V the voltage to hold, clipped to +-V_max [V], V_ls before clipping [V], tau the
+    prediction's mean control signal (Eq. 67) [N], saturated (|V_ls| > V_max), theta_r_dot [rad/s], s_theta [rad/s] and
     lyapunov [J] of the law at the sample instant, eta_r [m], eta_r_dot [m/s] at the period's end."""
 
     V: np.ndarray
@@ -156,13 +156,13 @@ class SampledController:
         if hold == "theta":
             c[0] = 1.0
         self._c = c
-        if hold != "mean":
-            Eo1, Po1 = _etd_matrices(self.Mol, self.period)
+        self._cB_pinv = np.zeros(npat)
+        drive = controller.drive
+        if hold != "mean" and drive.any():
+            Eo1, _ = _etd_matrices(self.Mol, self.period)
             Bd = Eo1[:ny, ny + 3:]                    # dy(T)/dV held, the model's zero-order hold
             cB = c @ Bd
-            drive = controller.drive
-            self._cB_pinv = np.zeros(npat)
-            self._cB_pinv[drive] = cB[drive] / (cB[drive] @ cB[drive])
+            self._cB_pinv[drive] = cB[drive] / (cB[drive] @ cB[drive])   # (c Bd)^+ on the drive
         self.reset()
 
     # -- the continuous closed loop of the prediction -----------------------------------------
