@@ -6,7 +6,7 @@ SASA   := $(VENV)/bin/sasa
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: all setup build paper test bench clean
+.PHONY: all setup build paper test bench clean ecos-deps
 
 ## all: set up, build the FMUs and run every paper scenario into results/ (the main job)
 all: paper
@@ -16,7 +16,14 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --upgrade pip >/dev/null
 	$(PY) -m pip install -e '.[test,interop,distributed,fmi3]'
 	$(PY) -m sasa.stepper_kernel
+	$(MAKE) ecos-deps
 	touch $@
+
+## ecos-deps: what the ecospy wheel needs besides pip (issue 13): the system library libtbb12
+## (scripts/install-system-deps: apt-get when missing) and executable bits on its bundled binaries
+ecos-deps:
+	@scripts/install-system-deps libtbb12 || echo "ecos-deps: libtbb12 missing: the ecospy tests will be skipped"
+	$(PY) -c "from sasa.cosim.ecos import ensure_executables; ensure_executables()"
 
 ## setup: create .venv and install sasa with its dependencies
 setup: $(VENV)/.installed

@@ -119,7 +119,8 @@ from .interface import INTERFACES, Interface
 # earlier FMU was extracted to (sasa.cosim.master does at teardown). A module first imported
 # lazily afterwards (sasa.fem for the first fem plant, sasa.sensing for the first SasaMarkers)
 # would then not be found (measured: "No module named sasa_fmu_<hash>.fem").
-from .. import control, fem, galerkin, plant, sensing, stepper_kernel, trajectory  # noqa: F401,E402
+from .. import (control, fem, galerkin, plant, sampled, sensing, stepper_kernel,  # noqa: F401,E402
+               trajectory)
 
 # For the same reason, load the compiled plant kernel now (from this FMU's copy, which exists
 # while the first FMU of this package is being instantiated): a later SasaPlant of another
@@ -591,6 +592,11 @@ class ControllerLogic(ShellLogic):
         drive = reader.drive_mask(values)
         model = galerkin_model(params, self.N)
         self.controller = SasaController(model, gains, drive, params.V_max)
+        self.sampled = None
+        if self.value("sample_period") > 0:
+            from ..sampled import SampledController
+            self.sampled = SampledController(self.controller, self.value("sample_period"),
+                                             int(self.value("sample_delay")))
         iface = self.iface
         self._in = {k: iface.by_name[k] for k in
                     ("theta", "theta_dot", "theta_d", "theta_d_dot", "theta_d_ddot")}
@@ -635,7 +641,10 @@ class ControllerLogic(ShellLogic):
         if not self._held_current:
             self._hold_current_inputs()
         ctl = self.controller
-        out = ctl.law(ctl.held_inputs, ctl.eta_r_dot)
+        if self.sampled is not None:      # the last sample, or a fresh one for new inputs
+            out = self.sampled.output(ctl.held_inputs)
+        else:
+            out = ctl.law(ctl.held_inputs, ctl.eta_r_dot)
         v[self._V_sl] = out.V.tolist()
         v[self._tau_sl] = out.tau.tolist()
         v[self._scal["theta_r_dot"]] = float(out.theta_r_dot)
@@ -644,16 +653,32 @@ class ControllerLogic(ShellLogic):
         v[self._sat] = bool(out.saturated)
 
     def _step(self, t: float, h: float) -> None:
+        if self.sampled is not None:
+            T = self.sampled.period
+            if abs(h - T) > 1e-9 * T:
+                raise ValueError(f"communication step {h!r} s differs from sample_period = {T!r} s "
+                                 "(the sampled-data realisation predicts over exactly one period)")
+            # the sample of the period, from the inputs as they are now (sasa.sampled: timing)
+            if not self._held_current:
+                self._hold_current_inputs()
+            self.sampled.sample(self.controller.held_inputs)
+            self._dirty = True
+            return
         if not self._held_current:     # inputs set since they were last held: advance() holds these
             self._hold_current_inputs()
         self.controller.advance(h)
         self._dirty = True     # states moved: outputs are recomputed at the next get
 
     def _hidden_get(self) -> dict:
-        return {"controller": self.controller.get_state()}
+        h = {"controller": self.controller.get_state()}
+        if self.sampled is not None:
+            h["sampled"] = self.sampled.get_state()
+        return h
 
     def _hidden_set(self, hidden: dict) -> None:
         self.controller.set_state(np.asarray(hidden["controller"], dtype=float))
+        if self.sampled is not None:
+            self.sampled.set_state(np.asarray(hidden["sampled"], dtype=float))
         self._held_current = False     # hold the restored input values again when needed
 
 

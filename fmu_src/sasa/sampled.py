@@ -1,0 +1,311 @@
+"""Sampled-data realisation of the SASA law: predict over the period, hold the mean voltage.
+
+A fixed-step host samples the controller's inputs every T and holds its output over the period.
+Holding the continuous law's voltage V(t_k) (today's zero-order hold, :mod:`sasa.control`) is
+stable only for T of order 1 / |pole| with the pole near -K_theta l / m_s (MODEL.md section 6):
+about 7.5e-5 s with the paper's gains. This module realises the same law as a sampled-data
+controller in the sense of emulation with an exact discrete-time model of the controller's own
+closed loop (Nesic & Teel 2004; Chen & Francis 1995, ch. 3; Franklin, Powell & Workman, ch. 6):
+
+1. the measured state y_k is the initial state of the controller's model (its own Galerkin model,
+   the one the law cancels with);
+2. over [t_k, t_k + T] the continuous law drives that model (Eqs. 34-37, 66-67 with the
+   least-squares allocation 63-65, unclipped), the desired attitude extrapolated with its held
+   acceleration, and eta_r, eta_r_dot advance along this prediction (Eq. 66);
+3. the output is a constant voltage for the host to hold: the prediction's mean voltage
+   (1/T) int V dt, corrected by least squares over the driven patches so that the controller's
+   model under the held voltage ends the period at the prediction's attitude theta(t_k + T)
+   (``hold = "theta"``, the default; ``hold = "mean"`` keeps the plain mean), clipped to
+   +-V_max; the controller states take the prediction's end values.
+
+Why the correction: the prediction's voltage is far from constant over the period (a fast
+transient of the pole above at each sample, then the slow law). Held as its mean, the model does
+not reach the predicted attitude; with the paper's gains, delta = 1, at 10 ms, this leaves a
+tracking error near 0.06 s x theta_d_dot (7.6e-6 rad on the 1 mrad, 0.02 Hz sine, against 5e-9
+rad for the continuous law). Landing theta removes most of it (2.4e-8 rad) and gives slews that
+settle as the continuous law's (tests/test_sampled_fmus.py, README "Sampled-data controller").
+
+As T -> 0 the held voltage tends to V(t_k) and the state update to today's: the realisation
+reduces to the continuous law (tests/test_sampled.py checks this limit).
+
+Integration of the prediction: exponential Euler with ``substeps`` equal steps. Write the
+closed-loop prediction as x' = M x + n(x), M its Jacobian at rest (precomputed once) and n the
+nonlinear remainder (quadratic at rest: the Coriolis, m11(eta) terms of Eqs. 56-57 and the law's
+matching terms). One step h is x <- e^{Mh} x + h phi1(Mh) n(x) with e^{Mh}, h phi1(Mh) from one
+matrix exponential at initialisation. The linear part, which carries the fast pole, is integrated
+exactly, so the linear analysis of :mod:`sasa.stability` is exact for this implementation; the
+nonlinear remainder costs one law and one equations-of-motion evaluation per substep.
+
+Delay compensation (``delay = 1``, for a Jacobi host that applies the output one period late):
+before the prediction, the measured state is propagated over one period through the controller's
+model under the voltage the plant holds meanwhile (the controller's previous sample), by the same
+exponential scheme. Timing semantics of the stateful object (what the FMU does):
+
+* :meth:`SampledController.sample` (doStep) takes the sample of the period from the current
+  inputs: the states move to the end of its prediction, its voltage is remembered as held;
+* :meth:`SampledController.output` (an output read) changes nothing: it returns the last sample
+  while the inputs are those it was taken from, else a fresh prediction from the current inputs
+  (before the first doStep; a host that reads after changing the inputs, e.g. a recorder, sees
+  that without disturbing the loop).
+
+So after doStep(t, h) the output is the sample of the inputs read at that doStep. Gauss-Seidel with
+the plant first: those are y(t + h), and the plant holds the output over the next period; with the
+controller first: y(t), held over [t, t + h]; both are the ideal sampled loop. Jacobi: the output
+reaches the plant one period late, hence ``delay = 1``.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import expm
+
+from .control import ControlInputs, SasaController
+from .dynamics import EquationsOfMotion
+from .params import ParameterError
+
+
+HOLDS = ("theta", "mean")
+"""The held voltage: "mean" the prediction's mean voltage; "theta" that mean corrected (least
+squares over the driven patches) so that the controller's model under the held voltage ends the
+period at the prediction's attitude theta(t_k + T) (see the module docstring)."""
+
+
+@dataclass(frozen=True)
+class SampledOutput:
+    """One sample: V the voltage to hold, clipped to +-V_max [V], V_ls before clipping [V], tau the
+    prediction's mean control signal (Eq. 67) [N], saturated (|V_ls| > V_max), theta_r_dot [rad/s], s_theta [rad/s] and
+    lyapunov [J] of the law at the sample instant, eta_r [m], eta_r_dot [m/s] at the period's end."""
+
+    V: np.ndarray
+    V_ls: np.ndarray
+    tau: np.ndarray
+    saturated: bool
+    theta_r_dot: float
+    s_theta: float
+    lyapunov: float
+    eta_r: np.ndarray
+    eta_r_dot: np.ndarray
+
+
+def _fd_jacobian(f, n: int, steps: np.ndarray) -> np.ndarray:
+    cols = []
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = steps[j]
+        cols.append((f(e) - f(-e)) / (2 * steps[j]))
+    return np.array(cols).T
+
+
+def _etd_matrices(M: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
+    """(e^{Mh}, h phi1(Mh)) from one matrix exponential of [[M h, I h], [0, 0]]."""
+    n = M.shape[0]
+    big = np.zeros((2 * n, 2 * n))
+    big[:n, :n] = M * h
+    big[:n, n:] = np.eye(n) * h
+    ex = expm(big)
+    return ex[:n, :n], ex[:n, n:]
+
+
+class SampledController:
+    """The SASA law realised at sample period T [s] (see the module docstring).
+
+    controller: the continuous law over the controller's own model (its gains, drive, V_max);
+    period: T > 0 [s]; delay: 0 (the output is held from the instant the inputs were measured:
+    Gauss-Seidel in either order) or 1 (held one period later: Jacobi); substeps: exponential
+    Euler steps per period (>= 1).
+    """
+
+    def __init__(self, controller: SasaController, period: float, delay: int = 0,
+                 substeps: int = 1, hold: str = "theta"):
+        if not (isinstance(period, (int, float)) and math.isfinite(period) and period > 0):
+            raise ParameterError("sample_period", period, "a finite value > 0 s")
+        if delay not in (0, 1):
+            raise ParameterError("sample_delay", delay, "0 or 1 samples")
+        if hold not in HOLDS:
+            raise ParameterError("hold", hold, f"one of {HOLDS}")
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or substeps < 1:
+            raise ParameterError("substeps", substeps, "an integer >= 1")
+        self.law = controller
+        self.period, self.delay, self.substeps = float(period), int(delay), int(substeps)
+        m = controller.model
+        self.eom = EquationsOfMotion(m)
+        N, npat = m.n, m.n_patches
+        self.N, self.np = N, npat
+        ny = 2 * N + 2
+        # closed-loop prediction state: [y (ny), eta_r_dot (N), eta_r (N), d (3), int V, int tau]
+        self._sl = {"y": slice(0, ny), "e": slice(ny, ny + N), "r": slice(ny + N, ny + 2 * N),
+                    "d": slice(ny + 2 * N, ny + 2 * N + 3),
+                    "iV": slice(ny + 2 * N + 3, ny + 2 * N + 3 + npat),
+                    "iT": slice(ny + 2 * N + 3 + npat, ny + 3 * N + 3 + npat)}
+        self.nx = ny + 3 * N + 3 + npat
+        scale = np.concatenate([[1e-3], np.full(N, 1e-5), [1e-1], np.full(N, 1e-3),
+                                np.full(N, 1e-3), np.full(N, 1e-5), [1e-3, 1e-2, 1e-1],
+                                np.ones(npat), np.ones(N)]) * 1e-6
+        self.Mcl = _fd_jacobian(self._f_only, self.nx, scale)
+        h = self.period / self.substeps
+        self.E, self.P = _etd_matrices(self.Mcl, h)
+        # open-loop propagation (delay compensation): [y, d, V held]
+        self.nz = ny + 3 + npat
+        zscale = np.concatenate([scale[:ny], scale[self._sl["d"]], np.full(npat, 1e-6)])
+        self.Mol = _fd_jacobian(self._f_open, self.nz, zscale)
+        self.Eo, self.Po = _etd_matrices(self.Mol, h)
+        self.hold = hold
+        c = np.zeros(ny)
+        if hold == "theta":
+            c[0] = 1.0
+        self._c = c
+        self._cB_pinv = np.zeros(npat)
+        drive = controller.drive
+        if hold != "mean" and drive.any():
+            Eo1, _ = _etd_matrices(self.Mol, self.period)
+            Bd = Eo1[:ny, ny + 3:]                    # dy(T)/dV held, the model's zero-order hold
+            cB = c @ Bd
+            self._cB_pinv[drive] = cB[drive] / (cB[drive] @ cB[drive])   # (c Bd)^+ on the drive
+        self.reset()
+
+    # -- the continuous closed loop of the prediction -----------------------------------------
+    def _inputs(self, x: np.ndarray) -> ControlInputs:
+        N = self.N
+        d = x[self._sl["d"]]
+        return ControlInputs(float(x[0]), float(x[N + 1]), x[1:N + 1], x[N + 2:2 * N + 2],
+                             float(d[0]), float(d[1]), float(d[2]))
+
+    def _f(self, x: np.ndarray):
+        """x' of the prediction: the controller's model under the unclipped law (Eqs. 56-58 with
+        Eqs. 34-35, 66-67, 63-65), eta_r' = eta_r_dot, the desired attitude with held
+        acceleration, and the integrals of V and tau."""
+        s = self._sl
+        out = self.law.law(self._inputs(x), x[s["e"]])
+        dx = np.empty(self.nx)
+        dx[s["y"]] = self.eom.rhs(0.0, x[s["y"]], out.V_ls)
+        dx[s["e"]] = out.eta_r_ddot
+        dx[s["r"]] = x[s["e"]]
+        d = x[s["d"]]
+        dx[s["d"]] = (d[1], d[2], 0.0)
+        dx[s["iV"]] = out.V_ls
+        dx[s["iT"]] = out.tau
+        return dx, out
+
+    def _f_open(self, z: np.ndarray):
+        ny = 2 * self.N + 2
+        d = z[ny:ny + 3]
+        dz = np.zeros(self.nz)
+        dz[:ny] = self.eom.rhs(0.0, z[:ny], z[ny + 3:])
+        dz[ny:ny + 3] = (d[1], d[2], 0.0)
+        return dz
+
+    def _f_only(self, x: np.ndarray) -> np.ndarray:
+        return self._f(x)[0]
+
+    # -- one sample ------------------------------------------------------------------------------
+    def predict(self, u: ControlInputs, eta_r_dot: np.ndarray, eta_r: np.ndarray,
+                V_held: np.ndarray | None = None) -> SampledOutput:
+        """The sample from measured inputs u and controller states (eta_r_dot, eta_r), without
+        changing this object's state. V_held: the voltage the plant holds over the coming period
+        (delay = 1 only; None at the first sample, which is applied at once)."""
+        N, ny, s = self.N, 2 * self.N + 2, self._sl
+        y = np.concatenate([[u.theta], u.eta, [u.theta_dot], u.eta_dot])
+        d = np.array([u.theta_d, u.theta_d_dot, u.theta_d_ddot])
+        if self.delay and V_held is not None:
+            z = np.concatenate([y, d, V_held])
+            for _ in range(self.substeps):
+                z = self.Eo @ z + self.Po @ (self._f_open(z) - self.Mol @ z)
+            y, d = z[:ny], z[ny:ny + 3]
+        x = np.zeros(self.nx)
+        x[s["y"]], x[s["e"]], x[s["r"]], x[s["d"]] = y, eta_r_dot, eta_r, d
+        first = None
+        for _ in range(self.substeps):
+            fx, out = self._f(x)
+            if first is None:
+                first = out
+            x = self.E @ x + self.P @ (fx - self.Mcl @ x)
+        T = self.period
+        V_ls = x[s["iV"]] / T
+        if self.hold != "mean":
+            # land the functional c y of the held-voltage run where the prediction puts it
+            z = np.concatenate([y, d, V_ls])
+            for _ in range(self.substeps):
+                z = self.Eo @ z + self.Po @ (self._f_open(z) - self.Mol @ z)
+            miss = float(self._c @ (x[s["y"]] - z[:ny]))
+            V_ls = V_ls + self._cB_pinv * miss
+        Vmax = self.law.V_max
+        return SampledOutput(V=np.minimum(np.maximum(V_ls, -Vmax), Vmax), V_ls=V_ls,
+                             tau=x[s["iT"]] / T, saturated=bool(np.abs(V_ls).max() > Vmax),
+                             theta_r_dot=first.theta_r_dot, s_theta=first.s_theta,
+                             lyapunov=first.lyapunov, eta_r=x[s["r"]].copy(),
+                             eta_r_dot=x[s["e"]].copy())
+
+    # -- stateful use (FMU) ----------------------------------------------------------------------
+    def reset(self) -> None:
+        """States to 0, no held voltage, no sample taken."""
+        self.eta_r = np.zeros(self.N)
+        self.eta_r_dot = np.zeros(self.N)
+        self.V_held: np.ndarray | None = None
+        self.last: SampledOutput | None = None
+        self._u_last: np.ndarray | None = None
+
+    @staticmethod
+    def _key(u: ControlInputs) -> np.ndarray:
+        return np.concatenate([[u.theta, u.theta_dot], u.eta, u.eta_dot,
+                               [u.theta_d, u.theta_d_dot, u.theta_d_ddot]])
+
+    def sample(self, u: ControlInputs) -> SampledOutput:
+        """Take the sample of the period that starts (doStep): the prediction from inputs u and
+        the states; the states move to its end and its voltage becomes the held one. With
+        delay = 1 the first sample assumes the plant holds meanwhile what :meth:`output` gave
+        before any sample (the uncompensated sample of u)."""
+        V_h = self.V_held
+        if self.delay and V_h is None:
+            V_h = self.predict(u, self.eta_r_dot, self.eta_r, None).V
+        out = self.predict(u, self.eta_r_dot, self.eta_r, V_h)
+        self.eta_r, self.eta_r_dot, self.V_held = out.eta_r, out.eta_r_dot, out.V
+        self.last, self._u_last = out, self._key(u)
+        return out
+
+    def output(self, u: ControlInputs) -> SampledOutput:
+        """The output for inputs u (an output read; no state changes): the last sample if u are
+        its inputs, else a fresh prediction from u and the states (before the first sample, and
+        for a host that reads the outputs after changing the inputs)."""
+        if self.last is not None and np.array_equal(self._key(u), self._u_last):
+            return self.last
+        return self.predict(u, self.eta_r_dot, self.eta_r, self.V_held)
+
+    def get_state(self) -> np.ndarray:
+        """[eta_r, eta_r_dot, has V_held, V_held, has last, last inputs (2N + 5), last eta_r,
+        eta_r_dot, V, V_ls, tau, saturated, theta_r_dot, s_theta, lyapunov] as floats (FMU state)."""
+        N, npat = self.N, self.np
+        Vh = self.V_held if self.V_held is not None else np.full(npat, np.nan)
+        p = self.last
+        if p is None:
+            tail = np.full(2 * N + 5 + 3 * N + 2 * npat + 4, np.nan)
+        else:
+            tail = np.concatenate([self._u_last, p.eta_r, p.eta_r_dot, p.V, p.V_ls, p.tau,
+                                   [float(p.saturated), p.theta_r_dot, p.s_theta, p.lyapunov]])
+        return np.concatenate([self.eta_r, self.eta_r_dot, [float(self.V_held is not None)], Vh,
+                               [float(p is not None)], tail])
+
+    def set_state(self, st: np.ndarray) -> None:
+        N, npat = self.N, self.np
+        st = np.asarray(st, dtype=float)
+        self.eta_r, self.eta_r_dot = st[:N].copy(), st[N:2 * N].copy()
+        k = 2 * N
+        self.V_held = st[k + 1:k + 1 + npat].copy() if st[k] == 1.0 else None
+        k += 1 + npat
+        if st[k] != 1.0:
+            self.last, self._u_last = None, None
+            return
+        q = st[k + 1:]
+        a = 0
+
+        def take(m: int) -> np.ndarray:
+            nonlocal a
+            a += m
+            return q[a - m:a].copy()
+        self._u_last = take(2 * N + 5)
+        r, e, V, Vls, tau = take(N), take(N), take(npat), take(npat), take(N)
+        sat, trd, sth, lyap = take(4)
+        self.last = SampledOutput(V=V, V_ls=Vls, tau=tau, saturated=bool(sat),
+                                  theta_r_dot=float(trd), s_theta=float(sth), lyapunov=float(lyap),
+                                  eta_r=r, eta_r_dot=e)
