@@ -1,0 +1,41 @@
+/* SasaVoltage: V_i = a_i u(t - t0) (profile 0, step) or a_i sin(2 pi f (t - t0)) for t >= t0
+ * (profile 1, sine), 0 V before t0; evaluated at the current communication time, in the order of
+ * the operations of sasa.fmi.shells.VoltageLogic (bit-identical). */
+#include <math.h>
+
+#include "sasa_model.h"
+
+const int MODEL_FEEDTHROUGH = 0;
+
+int model_fixed_at_build(ModelInstance *inst, int vr, double value)
+{
+    (void)inst; (void)vr; (void)value;
+    return 0;
+}
+
+void model_refresh(ModelInstance *inst) { inst->x.dirty = 0; }
+void model_inputs_set(ModelInstance *inst) { (void)inst; }
+
+static void evaluate(ModelInstance *inst, double t)
+{
+    ModelData *v = &inst->x.v;
+    for (int i = 0; i < N_PATCH; i++) {
+        if (t < v->start_time) v->V[i] = 0.0;
+        else if (v->profile == 0) v->V[i] = v->amplitude[i];
+        else v->V[i] = v->amplitude[i] * sin(inst->d.omega * (t - v->start_time));
+    }
+    inst->x.s.evaluated = 1;
+}
+
+int model_build(ModelInstance *inst)
+{
+    inst->d.omega = 2.0 * SASA_PI * inst->x.v.frequency;
+    evaluate(inst, inst->x.time);
+    return SASA_OK;
+}
+
+int model_step(ModelInstance *inst, double t, double h)
+{
+    evaluate(inst, t + h);
+    return SASA_OK;
+}
