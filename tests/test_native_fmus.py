@@ -47,7 +47,15 @@ class Fmu:
         self.slave = FMU2Slave(guid=self.md.guid, unzipDirectory=str(unzip),
                                modelIdentifier=self.md.coSimulation.modelIdentifier,
                                instanceName=name)
-        self.slave.instantiate(loggingOn=False)
+        import fmpy.fmi2 as f2
+        self.messages: list[tuple[int, str]] = []
+        self._log = f2.fmi2CallbackLoggerTYPE(
+            lambda env, inst, status, cat, msg: self.messages.append((status, msg.decode())))
+        self._cb = f2.fmi2CallbackFunctions()
+        self._cb.logger = self._log
+        self._cb.allocateMemory = f2.defaultCallbacks.allocateMemory
+        self._cb.freeMemory = f2.defaultCallbacks.freeMemory
+        self.slave.instantiate(loggingOn=True, callbacks=self._cb)
         if init:
             self.initialise(params or {}, start)
 
@@ -95,7 +103,8 @@ def test_validate_and_interface(native_dir, component):
         assert v.description == spec.description
         assert v.unit == spec.unit
         if spec.causality != "output":
-            start = {"Real": float, "Integer": int, "Boolean": bool}[spec.type](v.start)
+            start = {"Real": float, "Integer": int,
+                     "Boolean": lambda x: x in ("true", "1")}[spec.type](v.start)
             assert start == spec.start
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     src = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
@@ -277,3 +286,183 @@ def test_compiled_from_sources_gives_the_same_results(native_dir, tmp_path, comp
         f.free()
         res.append(out)
     assert res[0] == res[1]
+
+
+# ---------------------------------------------------------------------------------------------
+# SasaPlant
+PLANT_OUTPUTS = (["theta", "theta_dot"] + [f"eta[{j}]" for j in range(1, 5)]
+                 + [f"eta_dot[{j}]" for j in range(1, 5)] + ["tip_deflection"]
+                 + [f"marker_deflection[{k}]" for k in range(1, 7)] + ["root_strain",
+                                                                       "angular_momentum"])
+
+
+def _galerkin_from_binary(native_dir, tmp_path, params, N=4):
+    """The C Galerkin matrices (sasa_galerkin in the plant's binary) for SasaParams params."""
+    import ctypes as C
+    with zipfile.ZipFile(_native(native_dir, "SasaPlant")) as z:
+        z.extract("binaries/linux64/SasaPlant.so", tmp_path)
+    lib = C.CDLL(str(tmp_path / "binaries" / "linux64" / "SasaPlant.so"))
+    MP, MM = 16, 64
+    names = "l w t_b t_p E_b E_p rho_b rho_p d31 r J_theta mu V_max".split()
+
+    class P(C.Structure):
+        _fields_ = [(k, C.c_double) for k in names] + [
+            ("n_patch", C.c_int), ("patch_start", C.c_double * MP), ("patch_end", C.c_double * MP),
+            ("n_mass", C.c_int), ("mass_pos", C.c_double * MM), ("mass", C.c_double * MM),
+            ("m_b_override", C.c_double), ("literal", C.c_int), ("bearing_friction", C.c_double)]
+    DP = C.POINTER(C.c_double)
+
+    class G(C.Structure):
+        _fields_ = ([("N", C.c_int), ("n_patch", C.c_int)]
+                    + [(k, DP) for k in "A B D_f E C Phi c".split()] + [("J0", C.c_double)])
+    p = P()
+    for k in names + ["bearing_friction"]:
+        setattr(p, k, getattr(params, k))
+    p.n_patch = len(params.patches)
+    for i, q in enumerate(params.patches):
+        p.patch_start[i], p.patch_end[i] = q.start, q.end
+    p.n_mass = len(params.point_masses)
+    for i, q in enumerate(params.point_masses):
+        p.mass_pos[i], p.mass[i] = q.position, q.mass
+    p.m_b_override = params.m_b_override or 0.0
+    p.literal = params.actuator == "literal"
+    n = p.n_patch
+    arrs = {k: np.zeros(s) for k, s in dict(A=N * N, B=N * N, D_f=N * N, E=N * N, C=N,
+                                             Phi=N * n, c=n).items()}
+    g = G(N=N, n_patch=n, **{k: a.ctypes.data_as(DP) for k, a in arrs.items()})
+    assert lib.sasa_galerkin(C.byref(p), C.byref(g)) == 0
+    return arrs, g.J0
+
+
+@pytest.mark.parametrize("preset", ["table1", "testbed", "literal"])
+def test_plant_galerkin_matrices_match_numpy(native_dir, tmp_path, preset):
+    """The C assembly (comparison functions, Gauss-Legendre quadrature, centrifugal tension,
+    point masses) reproduces sasa.galerkin.galerkin_model to round-off."""
+    from sasa.galerkin import galerkin_model
+    from sasa.params import table1, testbed
+    params = {"table1": table1(), "testbed": testbed(),
+              "literal": table1(actuator="literal", r=0.02, bearing_friction=1e-7)}[preset]
+    model = galerkin_model(params, 4)
+    arrs, J0 = _galerkin_from_binary(native_dir, tmp_path, params)
+    for k in ("A", "B", "D_f", "E", "C", "Phi", "c"):
+        ref = getattr(model, k).reshape(-1)
+        assert np.max(np.abs(arrs[k] - ref)) <= 1e-14 * np.max(np.abs(ref)), k
+    assert abs(J0 - model.J0) <= 1e-14 * model.J0
+
+
+def _plant(native_dir, tmp_path, params=None, name="p"):
+    return Fmu(_native(native_dir, "SasaPlant"), tmp_path, name=name, params=params or {})
+
+
+@pytest.mark.parametrize("h,ramp,clamped", [(0.01, False, False), (5e-5, False, False),
+                                            (0.01, True, False), (0.003, False, True)])
+def test_plant_matches_numpy_plant(native_dir, tmp_path, h, ramp, clamped):
+    """Open loop against sasa.plant.Plant (numpy + stepper kernel). The open-loop attitude is
+    ill-conditioned: perturbing A and C by 2 ulps moves theta by 6e-12 rad after 2 s at 10 ms
+    (measured with the numpy plant alone), so theta is compared to 1e-10 rad here; the closed-loop
+    agreement is tested below."""
+    from sasa.params import table1
+    from sasa.plant import Plant
+    f = _plant(native_dir, tmp_path, {"eta_0[1]": 1e-5, "theta_dot_0": 1e-4, "clamped": clamped},
+               name=f"p{h}{ramp}{clamped}")
+    p = Plant(table1(), 4, clamped=clamped)
+    p.reset(0.0, 1e-4, [1e-5, 0, 0, 0], None)
+    t = 0.0
+    for _ in range(int(round(1.0 / h))):
+        V = np.array([100.0 * math.sin(3.0 * t), -40.0])
+        R = np.array([300.0 * math.cos(3.0 * t), 5.0]) if ramp else None
+        f.slave.setReal([f.vr["V[1]"], f.vr["V[2]"]], V.tolist())
+        if ramp:
+            f.slave.setRealInputDerivatives([f.vr["V[1]"], f.vr["V[2]"]], [1, 1], R.tolist())
+        f.slave.doStep(t, h)
+        p.do_step(V, h, R)
+        t += h
+    got = np.array(f.get(PLANT_OUTPUTS))
+    want = p.output_vector()
+    f.free()
+    assert abs(got[0] - want[0]) <= 1e-10
+    scale = np.maximum(np.abs(want), 1e-12)
+    assert np.all(np.abs(got - want) <= 1e-6 * scale), np.abs(got - want) / scale
+    if clamped:
+        assert got[0] == want[0] == 0.0     # theta held (theta_dot keeps its start value, as in numpy)
+
+
+def test_plant_nonfinite_input_and_rollback(native_dir, tmp_path):
+    f = _plant(native_dir, tmp_path, {"eta_0[2]": 2e-6})
+    vV = [f.vr["V[1]"], f.vr["V[2]"]]
+    f.slave.setReal(vV, [50.0, 0.0])
+    f.slave.doStep(0.0, 0.01)
+    state = f.slave.getFMUstate()
+    ser = f.slave.serializeFMUstate(state)
+    before = f.get(PLANT_OUTPUTS)
+    f.slave.setReal(vV, [float("nan"), 0.0])
+    with pytest.raises(FMICallException) as e:
+        f.slave.doStep(0.01, 0.01)
+    assert e.value.status == 3
+    assert f.get(PLANT_OUTPUTS) == before
+    assert any("non-finite input V[1]" in m for _, m in f.messages)
+    f.slave.setReal(vV, [50.0, -20.0])
+    f.slave.doStep(0.01, 0.01)
+    f.slave.doStep(0.02, 0.0137)
+    after = f.get(PLANT_OUTPUTS)
+    f.slave.setFMUstate(state)
+    assert f.get(PLANT_OUTPUTS) == before
+    f.slave.setReal(vV, [50.0, -20.0])
+    f.slave.doStep(0.01, 0.01)
+    f.slave.doStep(0.02, 0.0137)
+    assert f.get(PLANT_OUTPUTS) == after            # bit-identical rollback
+    s2 = f.slave.deSerializeFMUstate(ser)
+    g = _plant(native_dir, tmp_path, name="other")  # another instance, restored from the bytes
+    g.slave.setFMUstate(s2)
+    g.slave.setReal(vV, [50.0, -20.0])
+    g.slave.doStep(0.01, 0.01)
+    g.slave.doStep(0.02, 0.0137)
+    assert g.get(PLANT_OUTPUTS) == after
+    for s in (state, s2):
+        f.slave.freeFMUstate(s)
+    f.free()
+    g.free()
+
+
+@pytest.mark.parametrize("name,value,text", [
+    ("patch_end[1]", 0.5, "invalid parameter patch_end[1] = 0.5: allowed <= l = 0.297 m"),
+    ("patch_start[2]", 0.05, "allowed no overlap with patches[1]"),
+    ("J_theta", 0.0, "invalid parameter J_theta = 0: allowed finite, > 0 kg.m2"),
+    ("marker_position[3]", 0.4, "invalid parameter marker_position[3] = 0.4"),
+    ("d31", 0.0, "d31 = 0.0: allowed a finite non-zero value"),
+])
+def test_plant_invalid_parameter(native_dir, tmp_path, name, value, text):
+    f = Fmu(_native(native_dir, "SasaPlant"), tmp_path, name="bad", init=False)
+    f.slave.setupExperiment(startTime=0.0)
+    f.slave.enterInitializationMode()
+    f.set(name, value)
+    with pytest.raises(FMICallException) as e:
+        f.slave.exitInitializationMode()
+    assert e.value.status == 3
+    assert any(text in m for _, m in f.messages), f.messages
+    f.slave.reset()
+    f.initialise({})
+    f.slave.doStep(0.0, 0.01)
+    f.free()
+
+
+def test_plant_fem_is_fixed_at_build(native_dir, tmp_path):
+    f = Fmu(_native(native_dir, "SasaPlant"), tmp_path, name="fem", init=False)
+    f.slave.enterInitializationMode()
+    with pytest.raises(FMICallException) as e:
+        f.set("discretisation", 1)
+    assert e.value.status == 3
+    assert any("sasa build" in m and "fixed at build" in m for _, m in f.messages)
+    f.slave.exitInitializationMode()     # still the Galerkin plant
+    f.free()
+
+
+def test_plant_reset_restarts(native_dir, tmp_path):
+    f = _plant(native_dir, tmp_path, {"theta_dot_0": 1e-3})
+    f.slave.doStep(0.0, 0.1)
+    first = f.get(PLANT_OUTPUTS)
+    f.slave.reset()
+    f.initialise({"theta_dot_0": 1e-3})
+    f.slave.doStep(0.0, 0.1)
+    assert f.get(PLANT_OUTPUTS) == first
+    f.free()

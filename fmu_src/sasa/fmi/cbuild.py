@@ -42,6 +42,8 @@ LAYERS = {2: ["fmi2_layer.c"]}
 MODEL_FILES = {
     "SasaReference": ["reference.h", "reference.c"],
     "SasaVoltage": ["voltage.h", "voltage.c"],
+    "SasaPlant": ["plant.h", "plant.c", "galerkin.h", "galerkin.c", "linalg.h", "linalg.c",
+                  "stepper_kernel.h", "stepper_kernel.c"],
 }
 """Hand-written sources of each component (besides the common files and the FMI layer)."""
 

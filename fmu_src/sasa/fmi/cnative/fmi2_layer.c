@@ -14,10 +14,17 @@ typedef struct {
 static void fmi2_log(ModelInstance *inst, int status, const char *category, const char *msg)
 {
     Fmi2Env *env = (Fmi2Env *)inst->fmi_env;
+    char fmt[2048];
+    size_t k = 0;
     if (env->cb.logger == NULL) return;
-    /* the logger takes a printf format: pass the message as an argument */
-    env->cb.logger(env->cb.componentEnvironment, inst->instance_name, (fmi2Status)status, category,
-                   "%s", msg);
+    /* the logger takes the message as a printf format (importers such as FMPy print the format
+     * itself): escape '%' */
+    for (const char *p = msg; *p && k + 2 < sizeof fmt; p++) {
+        if (*p == '%') fmt[k++] = '%';
+        fmt[k++] = *p;
+    }
+    fmt[k] = '\0';
+    env->cb.logger(env->cb.componentEnvironment, inst->instance_name, (fmi2Status)status, category, fmt);
 }
 
 #define INST ((ModelInstance *)c)

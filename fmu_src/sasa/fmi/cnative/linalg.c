@@ -1,0 +1,162 @@
+/* Small dense linear algebra: matrix product, LU solve, inverse, matrix exponential. */
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "linalg.h"
+
+void sasa_matmul(int n, const double *A, const double *B, double *C)
+{
+    for (int i = 0; i < n; i++) {
+        double *c = C + (size_t)i * n;
+        for (int j = 0; j < n; j++) c[j] = 0.0;
+        for (int k = 0; k < n; k++) {
+            const double a = A[(size_t)i * n + k];
+            const double *b = B + (size_t)k * n;
+            if (a == 0.0) continue;
+            for (int j = 0; j < n; j++) c[j] += a * b[j];
+        }
+    }
+}
+
+int sasa_lu_solve(int n, double *A, double *B, int nrhs)
+{
+    for (int k = 0; k < n; k++) {
+        int p = k;
+        double best = fabs(A[(size_t)k * n + k]);
+        for (int i = k + 1; i < n; i++) {
+            double v = fabs(A[(size_t)i * n + k]);
+            if (v > best) { best = v; p = i; }
+        }
+        if (best == 0.0) return 1;
+        if (p != k) {
+            for (int j = 0; j < n; j++) {
+                double t = A[(size_t)k * n + j];
+                A[(size_t)k * n + j] = A[(size_t)p * n + j];
+                A[(size_t)p * n + j] = t;
+            }
+            for (int j = 0; j < nrhs; j++) {
+                double t = B[(size_t)k * nrhs + j];
+                B[(size_t)k * nrhs + j] = B[(size_t)p * nrhs + j];
+                B[(size_t)p * nrhs + j] = t;
+            }
+        }
+        for (int i = k + 1; i < n; i++) {
+            const double f = A[(size_t)i * n + k] / A[(size_t)k * n + k];
+            A[(size_t)i * n + k] = f;
+            for (int j = k + 1; j < n; j++) A[(size_t)i * n + j] -= f * A[(size_t)k * n + j];
+            for (int j = 0; j < nrhs; j++) B[(size_t)i * nrhs + j] -= f * B[(size_t)k * nrhs + j];
+        }
+    }
+    for (int i = n - 1; i >= 0; i--) {
+        for (int j = 0; j < nrhs; j++) {
+            double s = B[(size_t)i * nrhs + j];
+            for (int k = i + 1; k < n; k++) s -= A[(size_t)i * n + k] * B[(size_t)k * nrhs + j];
+            B[(size_t)i * nrhs + j] = s / A[(size_t)i * n + i];
+        }
+    }
+    return 0;
+}
+
+int sasa_inverse(int n, const double *A, double *Ainv)
+{
+    double *LU = malloc(sizeof(double) * (size_t)n * n);
+    int r;
+    if (LU == NULL) return 1;
+    memcpy(LU, A, sizeof(double) * (size_t)n * n);
+    memset(Ainv, 0, sizeof(double) * (size_t)n * n);
+    for (int i = 0; i < n; i++) Ainv[(size_t)i * n + i] = 1.0;
+    r = sasa_lu_solve(n, LU, Ainv, n);
+    free(LU);
+    return r;
+}
+
+static double norm1(int n, const double *A)
+{
+    double best = 0.0;
+    for (int j = 0; j < n; j++) {
+        double s = 0.0;
+        for (int i = 0; i < n; i++) s += fabs(A[(size_t)i * n + j]);
+        if (s > best || isnan(s)) best = s;
+    }
+    return best;
+}
+
+int sasa_expm(int n, const double *A, double *E)
+{
+    static const double b3[] = {120., 60., 12., 1.};
+    static const double b5[] = {30240., 15120., 3360., 420., 30., 1.};
+    static const double b7[] = {17297280., 8648640., 1995840., 277200., 25200., 1512., 56., 1.};
+    static const double b9[] = {17643225600., 8821612800., 2075673600., 302702400., 30270240.,
+                                2162160., 110880., 3960., 90., 1.};
+    static const double b13[] = {64764752532480000., 32382376266240000., 7771770303897600.,
+                                 1187353796428800., 129060195264000., 10559470521600.,
+                                 670442572800., 33522128640., 1323241920., 40840800., 960960.,
+                                 16380., 182., 1.};
+    static const double theta[] = {1.495585217958292e-2, 2.539398330063230e-1,
+                                   9.504178996162932e-1, 2.097847961257068e0};
+    static const int degrees[] = {3, 5, 7, 9};
+    const size_t nn = (size_t)n * n;
+    const double a1 = norm1(n, A);
+    double *w, *As, *A2, *A4, *A6, *U, *V, *T, *P;
+    int s = 0, m = 13, status = 0;
+    const double *b = b13;
+
+    if (!isfinite(a1)) return 1;
+    w = calloc(nn * 8, sizeof(double));
+    if (w == NULL) return 2;
+    As = w; A2 = w + nn; A4 = w + 2 * nn; A6 = w + 3 * nn; U = w + 4 * nn; V = w + 5 * nn;
+    T = w + 6 * nn; P = w + 7 * nn;
+    for (int k = 0; k < 4; k++) {
+        if (a1 <= theta[k]) {
+            m = degrees[k];
+            b = k == 0 ? b3 : k == 1 ? b5 : k == 2 ? b7 : b9;
+            break;
+        }
+    }
+    if (m == 13 && a1 > 5.371920351148152) s = (int)ceil(log2(a1 / 5.371920351148152));
+    {
+        const double scale = ldexp(1.0, -s);
+        for (size_t i = 0; i < nn; i++) As[i] = A[i] * scale;
+    }
+    sasa_matmul(n, As, As, A2);
+    if (m == 13) {
+        sasa_matmul(n, A2, A2, A4);
+        sasa_matmul(n, A4, A2, A6);
+        /* U = A [A6 (b13 A6 + b11 A4 + b9 A2) + b7 A6 + b5 A4 + b3 A2 + b1 I] */
+        for (size_t i = 0; i < nn; i++) T[i] = b[13] * A6[i] + b[11] * A4[i] + b[9] * A2[i];
+        sasa_matmul(n, A6, T, P);
+        for (size_t i = 0; i < nn; i++) P[i] += b[7] * A6[i] + b[5] * A4[i] + b[3] * A2[i];
+        for (int i = 0; i < n; i++) P[(size_t)i * n + i] += b[1];
+        sasa_matmul(n, As, P, U);
+        /* V = A6 (b12 A6 + b10 A4 + b8 A2) + b6 A6 + b4 A4 + b2 A2 + b0 I */
+        for (size_t i = 0; i < nn; i++) T[i] = b[12] * A6[i] + b[10] * A4[i] + b[8] * A2[i];
+        sasa_matmul(n, A6, T, V);
+        for (size_t i = 0; i < nn; i++) V[i] += b[6] * A6[i] + b[4] * A4[i] + b[2] * A2[i];
+        for (int i = 0; i < n; i++) V[(size_t)i * n + i] += b[0];
+    } else {
+        /* U = A sum_k b[2k+1] A^(2k), V = sum_k b[2k] A^(2k) */
+        double *Pk = A4;   /* the current even power */
+        memset(P, 0, sizeof(double) * nn);
+        memset(V, 0, sizeof(double) * nn);
+        for (int i = 0; i < n; i++) { P[(size_t)i * n + i] = b[1]; V[(size_t)i * n + i] = b[0]; }
+        memcpy(Pk, A2, sizeof(double) * nn);
+        for (int k = 1; 2 * k <= m; k++) {
+            for (size_t i = 0; i < nn; i++) { P[i] += b[2 * k + 1] * Pk[i]; V[i] += b[2 * k] * Pk[i]; }
+            if (2 * (k + 1) <= m) {
+                sasa_matmul(n, Pk, A2, T);
+                memcpy(Pk, T, sizeof(double) * nn);
+            }
+        }
+        sasa_matmul(n, As, P, U);
+    }
+    /* (V - U) E = V + U */
+    for (size_t i = 0; i < nn; i++) { T[i] = V[i] - U[i]; E[i] = V[i] + U[i]; }
+    if (sasa_lu_solve(n, T, E, n)) status = 1;
+    for (int k = 0; k < s && !status; k++) {
+        sasa_matmul(n, E, E, T);
+        memcpy(E, T, sizeof(double) * nn);
+    }
+    free(w);
+    return status;
+}

@@ -1,0 +1,17 @@
+/* Small dense linear algebra for the native FMUs (row-major, no BLAS/LAPACK: libm only). */
+#ifndef SASA_LINALG_H
+#define SASA_LINALG_H
+
+/* C = A B, all n x n (C must not alias A or B) */
+void sasa_matmul(int n, const double *A, const double *B, double *C);
+/* solve A X = B in place by LU with partial pivoting: A (n x n) is overwritten by its factors,
+ * B (n x nrhs) by X. Returns 0, or 1 if A is singular. */
+int sasa_lu_solve(int n, double *A, double *B, int nrhs);
+/* Ainv = A^-1 (n x n); returns 0, or 1 if A is singular */
+int sasa_inverse(int n, const double *A, double *Ainv);
+/* E = exp(A), n x n: scaling and squaring with a Pade approximant of degree 3, 5, 7, 9 or 13
+ * (Higham 2005, the algorithm of scipy.linalg.expm before its 2009 refinements). Returns 0, 1 if
+ * A is not finite, 2 if out of memory. */
+int sasa_expm(int n, const double *A, double *E);
+
+#endif

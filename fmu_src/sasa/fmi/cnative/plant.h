@@ -1,0 +1,38 @@
+/* SasaPlant: bus + two composite beams with PZT patches, Galerkin discretisation (N = N_FUN). */
+#ifndef SASA_PLANT_H
+#define SASA_PLANT_H
+
+#define PLANT_M (2 * N_FUN + 2)     /* state size: y = [theta, eta, theta_dot, eta_dot] */
+#define PLANT_CACHE 4               /* step coefficients kept for this many substep sizes */
+
+typedef struct {
+    double t;                       /* plant time [s] (sasa.plant.Plant.t) */
+    double y[PLANT_M];
+} State;
+
+/* the ETDRK4 / ETD2RK matrices of one substep size (sasa.stepper._StepCoefficients) */
+typedef struct {
+    double hs;
+    int valid;
+    double E[PLANT_M * PLANT_M], E2[PLANT_M * PLANT_M], Q2[PLANT_M * PLANT_M];
+    double F1[PLANT_M * PLANT_M], F2[PLANT_M * PLANT_M], F3[PLANT_M * PLANT_M];
+    double P1[PLANT_M * PLANT_M], P2[PLANT_M * PLANT_M];
+} PlantCoefficients;
+
+typedef struct {
+    /* the structural model (sasa.model.StructuralModel) */
+    double A[N_FUN * N_FUN], B[N_FUN * N_FUN], D_f[N_FUN * N_FUN], E[N_FUN * N_FUN];
+    double S[N_FUN * N_FUN];        /* A - B */
+    double C[N_FUN], J0;
+    double Phi[N_FUN * N_PATCH], c[N_PATCH];
+    /* the stepper (sasa.stepper.PlantStepper) */
+    double L[PLANT_M * PLANT_M];
+    double Minv_t[N_FUN + 1], Minv_e[(N_FUN + 1) * N_FUN], w[N_FUN + 1], lin_row[PLANT_M];
+    double Bacc[(N_FUN + 1) * N_PATCH], bw[N_PATCH];
+    PlantCoefficients coef[PLANT_CACHE];
+    int next_coef;
+    /* output maps (sasa.plant.Plant) */
+    double tip_map[N_FUN], marker_map[N_MARK > 0 ? N_MARK * N_FUN : 1], root_strain_map[N_FUN];
+} Derived;
+
+#endif
