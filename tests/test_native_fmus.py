@@ -466,3 +466,107 @@ def test_plant_reset_restarts(native_dir, tmp_path):
     f.slave.doStep(0.0, 0.1)
     assert f.get(PLANT_OUTPUTS) == first
     f.free()
+
+
+# ---------------------------------------------------------------------------------------------
+# SasaController
+CTRL_INPUTS = (["theta", "theta_dot"] + [f"eta[{j}]" for j in range(1, 5)]
+               + [f"eta_dot[{j}]" for j in range(1, 5)] + ["theta_d", "theta_d_dot", "theta_d_ddot"])
+CTRL_OUTPUTS = (["V[1]", "V[2]"] + [f"tau[{j}]" for j in range(1, 5)]
+                + ["theta_r_dot", "s_theta", "lyapunov"])
+
+
+@pytest.mark.parametrize("drive,delta", [((True, False), 0.5), ((True, True), 0.0),
+                                         ((False, True), 1.0)])
+def test_controller_matches_numpy_law(native_dir, tmp_path, drive, delta):
+    """Law (Eqs. 34-35, 66-67), allocation and clipping (63-65) and the exact advance of eta_r
+    against sasa.control.SasaController over a sequence of inputs."""
+    from sasa.control import SasaController
+    from sasa.galerkin import galerkin_model
+    from sasa.params import ControlGains, table1
+    params = {"delta": delta, "drive[1]": drive[0], "drive[2]": drive[1], "lambda_theta": 2.0,
+              "V_max": 150.0}
+    f = Fmu(_native(native_dir, "SasaController"), tmp_path, name=f"c{drive}{delta}", params=params)
+    ctl = SasaController(galerkin_model(table1(), 4), ControlGains(2.0, 0.5, 0.5, delta),
+                         list(drive), 150.0)
+    rng = np.random.default_rng(3)
+    t, h = 0.0, 0.002
+    saturated_seen = False
+    for k in range(300):
+        u = np.concatenate([[1e-3 * math.sin(t), 2e-3 * math.cos(t)], 3e-5 * rng.standard_normal(4),
+                            1e-3 * rng.standard_normal(4), [1e-3, 0.0, 0.0]])
+        if k % 50 == 49:
+            u[1] = 0.5     # a large rate error: the voltages clip
+        f.slave.setReal([f.vr[n] for n in CTRL_INPUTS], u.tolist())
+        got = np.array(f.get(CTRL_OUTPUTS))
+        sat = f.slave.getBoolean([f.vr["saturated"]])[0]
+        out = ctl.compute(u[0], u[1], u[2:6], u[6:10], u[10], u[11], u[12])
+        want = np.concatenate([out.V, out.tau, [out.theta_r_dot, out.s_theta, out.lyapunov]])
+        scale = np.maximum(np.abs(want), 1e-14)
+        assert np.all(np.abs(got - want) <= 1e-9 * scale), (k, got, want)
+        assert bool(sat) == out.saturated
+        saturated_seen |= out.saturated
+        f.slave.doStep(t, h)
+        ctl.advance(h)
+        t += h
+    assert saturated_seen
+    f.free()
+
+
+def test_controller_feedthrough_and_nonfinite(native_dir, tmp_path):
+    f = Fmu(_native(native_dir, "SasaController"), tmp_path, name="ft")
+    vr = f.vr
+    f.slave.setReal([vr["theta_d"]], [1e-3])
+    v1 = f.get(["V[1]"])[0]
+    assert v1 != 0.0                       # direct feedthrough
+    f.slave.setReal([vr["theta"]], [float("nan")])
+    assert math.isnan(f.get(["V[1]"])[0])
+    with pytest.raises(FMICallException) as e:
+        f.slave.doStep(0.0, 1e-3)
+    assert e.value.status == 3
+    f.slave.setReal([vr["theta"]], [0.0])
+    assert f.get(["V[1]"])[0] == v1        # state unchanged by the rejected step
+    f.free()
+
+
+# ---------------------------------------------------------------------------------------------
+# Closed loop against the pythonfmu FMUs (the master, both algorithms)
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _run(scenario: str, build_dir: Path, horizon: float):
+    import dataclasses
+    from sasa.cosim.master import Cosimulation
+    from sasa.cosim.scenario import load_scenario
+    sc = load_scenario(ROOT / "scenarios" / scenario, build_dir=build_dir)
+    n = round(horizon / sc.step)
+    sc = dataclasses.replace(sc, stop=sc.start + n * sc.step, n_steps=n)
+    r = Cosimulation(sc, progress=False).run()
+    assert r.ok, r.error
+    assert all(str(i.fmu).startswith(str(build_dir)) for i in sc.instances.values()) \
+        if isinstance(sc.instances, dict) else True
+    return r
+
+
+def test_gauss_seidel_paper_slew_agrees_with_pythonfmu(native_dir, fmu_dir):
+    """Paper slew (configuration 1, delta 0.5) at 5e-5 s, Gauss-Seidel, first 1 s: theta within
+    1e-12 rad of the pythonfmu FMUs (measured 8.5e-13)."""
+    a = _run("paper/slewing_cfg1_delta0.5.toml", fmu_dir, 1.0)
+    b = _run("paper/slewing_cfg1_delta0.5.toml", native_dir, 1.0)
+    assert np.array_equal(a.column("time"), b.column("time"))
+    assert np.max(np.abs(a.column("plant.theta") - b.column("plant.theta"))) <= 1e-12
+    assert np.max(np.abs(a.column("plant.theta"))) > 3e-4     # the slew moved the bus
+
+
+def test_implicit_master_tracking_agrees_with_pythonfmu(native_dir, fmu_dir):
+    """Implicit master (voltage ramps through fmi2SetRealInputDerivatives, adaptive substeps,
+    FMU-state rollback), 10 ms macro step, first 10 s of the stiff tracking scenario. Measured
+    2.2e-10 rad; the scenario's own round-off sensitivity is of that size: changing J_theta by
+    1e-12 relative (J0 by about 1.3e-15, a few ulps) moves theta by 3.2e-10 rad over the same
+    10 s (native FMUs both times), so 1e-12 rad is not reachable without bit-identical
+    arithmetic. Bound: 1e-9 rad."""
+    a = _run("stiff/tracking_cfg1_delta0.5.toml", fmu_dir, 10.0)
+    b = _run("stiff/tracking_cfg1_delta0.5.toml", native_dir, 10.0)
+    assert np.array_equal(a.column("time"), b.column("time"))
+    assert np.max(np.abs(a.column("plant.theta") - b.column("plant.theta"))) <= 1e-9
+    assert np.max(np.abs(a.column("plant.theta"))) > 5e-4

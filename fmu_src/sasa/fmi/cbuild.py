@@ -44,6 +44,8 @@ MODEL_FILES = {
     "SasaVoltage": ["voltage.h", "voltage.c"],
     "SasaPlant": ["plant.h", "plant.c", "galerkin.h", "galerkin.c", "linalg.h", "linalg.c",
                   "stepper_kernel.h", "stepper_kernel.c"],
+    "SasaController": ["controller.h", "controller.c", "galerkin.h", "galerkin.c", "linalg.h",
+                       "linalg.c"],
 }
 """Hand-written sources of each component (besides the common files and the FMI layer)."""
 
