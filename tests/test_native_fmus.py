@@ -570,3 +570,56 @@ def test_implicit_master_tracking_agrees_with_pythonfmu(native_dir, fmu_dir):
     assert np.array_equal(a.column("time"), b.column("time"))
     assert np.max(np.abs(a.column("plant.theta") - b.column("plant.theta"))) <= 1e-9
     assert np.max(np.abs(a.column("plant.theta"))) > 5e-4
+
+
+# ---------------------------------------------------------------------------------------------
+# Other importers, with no Python in the FMUs: the C host (no LD_PRELOAD, no PYTHONPATH), libcosim
+INTEROP = ROOT / "scenarios" / "interop" / "slew_100hz_jacobi.toml"
+INTEROP_NAMES = ["plant.theta", "plant.theta_dot", "plant.tip_deflection", "controller.V[1]",
+                 "reference.theta_d"]
+
+
+@pytest.fixture(scope="module")
+def native_master_run(native_dir):
+    from sasa.cosim.master import run_scenario
+    from sasa.cosim.scenario import load_scenario
+    sc = load_scenario(INTEROP, build_dir=native_dir)
+    r = run_scenario(sc, progress=False)
+    assert r.ok, r.error
+    return sc, r
+
+
+def test_c_host_runs_native_fmus_without_python(native_master_run, tmp_path):
+    from sasa.cosim.chost import build_host, write_plan
+    from sasa.cosim.results import read_csv
+    sc, r = native_master_run
+    exe = build_host(tmp_path / "sasa_host")
+    plan = write_plan(sc, tmp_path / "work")
+    env = {"PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1"}     # no LD_PRELOAD, no PYTHONPATH
+    out = tmp_path / "c_host.csv"
+    p = subprocess.run([str(exe), str(plan), str(out)], capture_output=True, text=True, env=env,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    columns, data = read_csv(out)
+    assert columns == r.columns
+    for name in INTEROP_NAMES:
+        k = columns.index(name)
+        assert np.array_equal(data[:, k], r.column(name)), name     # bit-equal to the master
+
+
+def test_libcosim_runs_native_fmus(native_master_run, native_dir, tmp_path):
+    pytest.importorskip("libcosimpy")
+    import sys
+    from sasa.cosim.results import read_csv
+    sc, r = native_master_run
+    out = tmp_path / "libcosim.csv"
+    env = {"PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1"}
+    p = subprocess.run([sys.executable, "-m", "sasa.cosim.libcosim", str(INTEROP), "--build-dir",
+                        str(native_dir), "-o", str(out)], capture_output=True, text=True, env=env,
+                       timeout=300)
+    assert p.returncode == 0, p.stderr[-3000:]
+    columns, data = read_csv(out)
+    k = columns.index("plant.theta")
+    # libcosim's time points k * 1e7 ns differ from k * 0.01 s in the last bit (test_interop.py);
+    # it initialises inside its first step: row 0 is not compared
+    assert np.max(np.abs(data[1:, k] - r.column("plant.theta")[1:])) < 1e-12

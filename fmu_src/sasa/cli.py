@@ -67,6 +67,13 @@ def _load(paths: list[str], args) -> list:
 def cmd_build(args) -> int:
     out = args.out if args.out is not None else ("build" if args.fmi == 2 else "build/fmi3")
     paths = _build(Path(out), quiet=args.quiet, N=args.N, n=args.n, M=args.M, fmi_version=args.fmi)
+    if args.fmi == 2 and not args.no_native:   # native C FMUs next to them (issue 14)
+        from sasa.fmi.cbuild import NativeBuildError, build_native_fmus
+        try:
+            paths += build_native_fmus(Path(out) / "native", N=args.N, n=args.n, M=args.M,
+                                       quiet=args.quiet)
+        except NativeBuildError as e:
+            print(f"sasa build: the native FMUs were not built: {e}", file=sys.stderr)
     for p in paths:
         print(p)
     return 0
@@ -200,6 +207,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("-N", type=int, default=4, help="Galerkin functions (default 4)")
     b.add_argument("-n", type=int, default=2, help="patches (default 2)")
     b.add_argument("-M", type=int, default=6, help="markers (default 6)")
+    b.add_argument("--no-native", action="store_true",
+                   help="do not build the native (C) FMUs into <out>/native")
     b.add_argument("--quiet", action="store_true")
     b.set_defaults(func=cmd_build)
 
