@@ -3,6 +3,7 @@ physics and the pythonfmu FMUs."""
 from __future__ import annotations
 
 import math
+import os
 import shutil
 import subprocess
 import zipfile
@@ -623,3 +624,77 @@ def test_libcosim_runs_native_fmus(native_master_run, native_dir, tmp_path):
     # libcosim's time points k * 1e7 ns differ from k * 0.01 s in the last bit (test_interop.py);
     # it initialises inside its first step: row 0 is not compared
     assert np.max(np.abs(data[1:, k] - r.column("plant.theta")[1:])) < 1e-12
+
+
+# ecospy (the Ecos engine; PyPI wheel; needs libtbb12 and executable bits on its bundled programs)
+_ECOS_SCRIPT = '''
+import sys, numpy as np
+from ecospy import EcosSimulation, EcosSimulationStructure
+from sasa.cosim.scenario import load_scenario
+sc = load_scenario(sys.argv[1], build_dir=sys.argv[2])
+ss = EcosSimulationStructure()
+params = {}
+for name, inst in sc.instances.items():
+    ss.add_model(name, str(inst.fmu))
+    params.update({f"{name}::{k}": v for k, v in inst.parameters.items()})
+for c in sc.connections:
+    ss.make_real_connection(f"{c.src}::{c.src_var}", f"{c.dst}::{c.dst_var}")
+ss.add_parameter_set("initial", params)
+sim = EcosSimulation(step_size=sc.step, structure=ss)
+sim.init(parameter_set="initial")
+th = [sim.get_real("plant::theta")]
+for k in range(sc.n_steps):
+    sim.step()
+    th.append(sim.get_real("plant::theta"))
+sim.terminate()
+np.save(sys.argv[3], np.array(th))
+'''
+
+
+def _ecos_binaries():
+    ecospy = pytest.importorskip("ecospy")
+    d = Path(ecospy.__file__).parent / "binaries"
+    import ctypes.util
+    if ctypes.util.find_library("tbb") is None and not Path("/lib/x86_64-linux-gnu/libtbb.so.12").exists():
+        pytest.skip("ecospy needs libtbb12 (apt-get install -y libtbb12)")
+    for exe in ("ecos", "proxyfmu"):
+        p = d / exe
+        if p.exists() and not os.access(p, os.X_OK):
+            p.chmod(0o755)
+    return d
+
+
+def test_ecospy_api_runs_native_fmus(native_master_run, native_dir, tmp_path):
+    """Ecos through ecospy's Python API (its own FMI import, fmi4c), in a child process with no
+    PYTHONPATH to the FMUs: theta within 1e-12 rad of the master (measured 1.1e-13)."""
+    import sys
+    _ecos_binaries()
+    sc, r = native_master_run
+    script = tmp_path / "ecos_run.py"
+    script.write_text(_ECOS_SCRIPT)
+    out = tmp_path / "theta.npy"
+    p = subprocess.run([sys.executable, str(script), str(INTEROP), str(native_dir), str(out)],
+                       capture_output=True, text=True, timeout=300,
+                       env={"PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1"})
+    assert p.returncode == 0, p.stderr[-3000:]
+    theta = np.load(out)
+    assert theta.shape == r.column("plant.theta").shape
+    assert np.max(np.abs(theta - r.column("plant.theta"))) < 1e-12
+
+
+def test_ecos_command_runs_native_fmus(native_dir, tmp_path):
+    """The `ecos` command-line host (which segfaults on pythonfmu FMUs without a preloaded
+    libpython) runs an SSP package of the native FMUs to the end and writes its CSV. (It does
+    not apply the package's inline ParameterBindings, so the values are not compared.)"""
+    import sys
+    d = _ecos_binaries()
+    ssp = tmp_path / "slew.ssp"
+    p = subprocess.run([sys.executable, "-m", "sasa.cli", "export-ssp", str(INTEROP), "--build-dir",
+                        str(native_dir), "-o", str(ssp)], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr[-2000:]
+    p = subprocess.run([str(d / "ecos"), "simulate", "--path", str(ssp), "--stepSize", "0.01",
+                        "--stopTime", "10", "-l", "err"], capture_output=True, text=True,
+                       timeout=300, cwd=tmp_path, env={"PATH": "/usr/bin:/bin"})
+    assert p.returncode == 0, (p.returncode, p.stderr[-2000:])
+    rows = (tmp_path / "slew.csv").read_text().splitlines()
+    assert len(rows) == 1002 and "plant::theta[REAL]" in rows[0]
