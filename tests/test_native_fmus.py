@@ -698,3 +698,47 @@ def test_ecos_command_runs_native_fmus(native_dir, tmp_path):
     assert p.returncode == 0, (p.returncode, p.stderr[-2000:])
     rows = (tmp_path / "slew.csv").read_text().splitlines()
     assert len(rows) == 1002 and "plant::theta[REAL]" in rows[0]
+
+
+# ---------------------------------------------------------------------------------------------
+# SasaMarkers
+@pytest.mark.parametrize("latency,cutoff,h", [(0, 0.0, 0.01), (3, 40.0, 0.01), (1, 10.0, 0.004)])
+def test_markers_match_numpy_estimator(native_dir, tmp_path, latency, cutoff, h):
+    """Eq. 71 least squares, difference rates, low-pass and latency against
+    sasa.sensing.MarkerEstimator with the shell's sampling rule (samples at t0 + k T_s)."""
+    from sasa.fmi.interface import default_marker_positions
+    from sasa.sensing import MarkerEstimator
+    f = Fmu(_native(native_dir, "SasaMarkers"), tmp_path, name=f"m{latency}{cutoff}{h}",
+            params={"latency": latency, "cutoff": cutoff})
+    pos = default_marker_positions(6, 0.297)
+    est = MarkerEstimator(pos, 4, 0.297, sample_period=0.01, latency=latency, cutoff=cutoff)
+    names = ["theta", "theta_dot"] + [f"eta[{j}]" for j in range(1, 5)] + \
+            [f"eta_dot[{j}]" for j in range(1, 5)]
+    ins = ["theta_true"] + [f"marker_deflection[{k}]" for k in range(1, 7)]
+    rng = np.random.default_rng(1)
+    t = 0.0
+    u = np.concatenate([[1e-3], 1e-4 * rng.standard_normal(6)])
+    f.slave.setReal([f.vr[n] for n in ins], u.tolist())
+    est.reset()
+    want = est.sample(u[0], u[1:]).vector()
+    assert np.allclose(f.get(names), want, rtol=1e-12, atol=1e-18)
+    for _ in range(200):
+        u = np.concatenate([[1e-3 * math.cos(3 * t)], 1e-4 * rng.standard_normal(6)])
+        f.slave.setReal([f.vr[n] for n in ins], u.tolist())
+        f.slave.doStep(t, h)
+        while est.n_samples * 0.01 <= t + h + 1e-9 * 0.01:
+            want = est.sample(u[0], u[1:]).vector()
+        t += h
+        got = np.array(f.get(names))
+        assert np.allclose(got, want, rtol=1e-11, atol=1e-15), (got, want)
+    f.free()
+
+
+def test_markers_noise_is_fixed_at_build(native_dir, tmp_path):
+    f = Fmu(_native(native_dir, "SasaMarkers"), tmp_path, name="noise", init=False)
+    f.slave.enterInitializationMode()
+    with pytest.raises(FMICallException) as e:
+        f.set("noise_std", 1e-5)
+    assert e.value.status == 3
+    assert any("fixed at build" in m and "sasa build" in m for _, m in f.messages)
+    f.free()

@@ -46,6 +46,7 @@ MODEL_FILES = {
                   "stepper_kernel.h", "stepper_kernel.c"],
     "SasaController": ["controller.h", "controller.c", "galerkin.h", "galerkin.c", "linalg.h",
                        "linalg.c"],
+    "SasaMarkers": ["markers.h", "markers.c", "galerkin.h", "galerkin.c", "linalg.h", "linalg.c"],
 }
 """Hand-written sources of each component (besides the common files and the FMI layer)."""
 

@@ -160,3 +160,48 @@ int sasa_expm(int n, const double *A, double *E)
     free(w);
     return status;
 }
+
+int sasa_pinv_full_column_rank(int m, int n, const double *A, double *P)
+{
+    double *R = malloc(sizeof(double) * (size_t)m * n), *Q = malloc(sizeof(double) * (size_t)m * m);
+    double *v = malloc(sizeof(double) * (size_t)m), rmax = 0.0;
+    int status = 0;
+    if (R == NULL || Q == NULL || v == NULL || m < n) { status = 1; goto done; }
+    memcpy(R, A, sizeof(double) * (size_t)m * n);
+    for (int i = 0; i < m; i++)
+        for (int j = 0; j < m; j++) Q[(size_t)i * m + j] = i == j;   /* Q^T, built as H_k ... H_1 */
+    for (int k = 0; k < n; k++) {
+        double norm = 0.0, vv = 0.0;
+        for (int i = k; i < m; i++) norm += R[(size_t)i * n + k] * R[(size_t)i * n + k];
+        norm = sqrt(norm);
+        if (norm == 0.0) continue;
+        for (int i = 0; i < m; i++) v[i] = i < k ? 0.0 : R[(size_t)i * n + k];
+        v[k] += R[(size_t)k * n + k] >= 0 ? norm : -norm;
+        for (int i = k; i < m; i++) vv += v[i] * v[i];
+        for (int j = 0; j < n; j++) {          /* R = (I - 2 v v^T / v^T v) R */
+            double s = 0.0;
+            for (int i = k; i < m; i++) s += v[i] * R[(size_t)i * n + j];
+            s *= 2.0 / vv;
+            for (int i = k; i < m; i++) R[(size_t)i * n + j] -= s * v[i];
+        }
+        for (int j = 0; j < m; j++) {          /* Q^T = H_k Q^T */
+            double s = 0.0;
+            for (int i = k; i < m; i++) s += v[i] * Q[(size_t)i * m + j];
+            s *= 2.0 / vv;
+            for (int i = k; i < m; i++) Q[(size_t)i * m + j] -= s * v[i];
+        }
+    }
+    for (int k = 0; k < n; k++) rmax = fmax(rmax, fabs(R[(size_t)k * n + k]));
+    for (int k = 0; k < n; k++)
+        if (!(fabs(R[(size_t)k * n + k]) > m * 2.220446049250313e-16 * rmax)) { status = 1; goto done; }
+    /* P = R1^-1 (Q^T)[:n, :] by back substitution, column by column */
+    for (int j = 0; j < m; j++)
+        for (int i = n - 1; i >= 0; i--) {
+            double s = Q[(size_t)i * m + j];
+            for (int k = i + 1; k < n; k++) s -= R[(size_t)i * n + k] * P[(size_t)k * m + j];
+            P[(size_t)i * m + j] = s / R[(size_t)i * n + i];
+        }
+done:
+    free(R); free(Q); free(v);
+    return status;
+}

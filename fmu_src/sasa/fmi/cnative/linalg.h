@@ -14,4 +14,9 @@ int sasa_inverse(int n, const double *A, double *Ainv);
  * A is not finite, 2 if out of memory. */
 int sasa_expm(int n, const double *A, double *E);
 
+
+
+/* P = A^+ (n x m) of A (m x n, m >= n) of full column rank, by Householder QR: A = Q R,
+ * A^+ = R^-1 Q^T. Returns 0, or 1 if A is rank deficient (|R_ii| <= m eps max|R_jj|). */
+int sasa_pinv_full_column_rank(int m, int n, const double *A, double *P);
 #endif

@@ -1,0 +1,147 @@
+"""Native (C) FMUs against the pythonfmu FMUs, side by side in one run (issue 14).
+
+* plant doStep at 10 ms and controller doStep, through FMPy's low-level FMU2Slave API [us/call];
+* Gauss-Seidel paper tracking (scenarios/paper/tracking_cfg1_delta0.5.toml, 5e-5 s) with the sasa
+  master: the native FMUs over the full horizon, both kinds over a common shorter horizon for
+  the ratio (--gs-common, default 2 s: the pythonfmu run costs about 4 s of wall time per
+  simulated second);
+* implicit-master tracking (scenarios/stiff/tracking_cfg1_delta0.5.toml, 10 ms), full 100 s.
+
+Run: .venv/bin/python benchmarks/bench_native.py [--build build] [--native build/native]
+(FMUs built by `sasa build`; missing ones are built into a temporary directory).
+"""
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import os
+import platform
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _slave(path: Path, name: str):
+    import fmpy
+    from fmpy import read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(str(path))
+    d = fmpy.extract(str(path))
+    s = FMU2Slave(guid=md.guid, unzipDirectory=d, modelIdentifier=md.coSimulation.modelIdentifier,
+                  instanceName=name)
+    s.instantiate()
+    s.setupExperiment(startTime=0.0)
+    s.enterInitializationMode()
+    s.exitInitializationMode()
+    return s, {v.name: v.valueReference for v in md.modelVariables}
+
+
+def per_call_us(fn, n: int) -> float:
+    for _ in range(min(100, n)):
+        fn()
+    t0 = time.perf_counter()
+    for _ in range(n):
+        fn()
+    return (time.perf_counter() - t0) / n * 1e6
+
+
+def plant_dostep_us(path: Path, n: int) -> float:
+    s, vr = _slave(path, "plant")
+    s.setReal([vr["V[1]"]], [20.0])
+    t = [0.0]
+
+    def step():
+        s.doStep(t[0], 0.01)
+        t[0] += 0.01
+    us = per_call_us(step, n)
+    s.terminate()
+    s.freeInstance()
+    return us
+
+
+def controller_dostep_us(path: Path, n: int) -> float:
+    s, vr = _slave(path, "controller")
+    s.setReal([vr["theta_d"], vr["theta"]], [1e-3, 2e-4])
+    t = [0.0]
+
+    def step():
+        s.doStep(t[0], 5e-5)
+        t[0] += 5e-5
+    us = per_call_us(step, n)
+    s.terminate()
+    s.freeInstance()
+    return us
+
+
+def run_scenario_wall(scenario: str, build_dir: Path, horizon: float | None) -> tuple[float, float]:
+    """(wall time [s], final theta [rad]) of a scenario run by the sasa master."""
+    from sasa.cosim.master import Cosimulation
+    from sasa.cosim.scenario import load_scenario
+    sc = load_scenario(ROOT / "scenarios" / scenario, build_dir=build_dir)
+    if horizon is not None:
+        n = round(horizon / sc.step)
+        sc = dataclasses.replace(sc, stop=sc.start + n * sc.step, n_steps=n)
+    t0 = time.perf_counter()
+    r = Cosimulation(sc, progress=False).run()
+    wall = time.perf_counter() - t0
+    if not r.ok:
+        raise RuntimeError(r.error)
+    return wall, float(r.column("plant.theta")[-1])
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--build", type=Path, default=ROOT / "build")
+    ap.add_argument("--native", type=Path, default=ROOT / "build" / "native")
+    ap.add_argument("--gs-common", type=float, default=2.0,
+                    help="horizon [s] of the Gauss-Seidel run made with both kinds of FMUs")
+    ap.add_argument("--gs-native", type=float, default=100.0,
+                    help="horizon [s] of the Gauss-Seidel run with the native FMUs")
+    ap.add_argument("--calls", type=int, default=5000)
+    a = ap.parse_args(argv)
+
+    tmp = Path(tempfile.mkdtemp(prefix="bench_native_"))
+    build, native = a.build, a.native
+    if not (build / "SasaPlant.fmu").exists():
+        from sasa.fmi.build import build_fmus
+        build = tmp / "build"
+        build_fmus(build, quiet=True)
+    if not (native / "SasaPlant.fmu").exists():
+        from sasa.fmi.cbuild import build_native_fmus
+        native = tmp / "native"
+        build_native_fmus(native, quiet=True)
+
+    print(f"# native vs pythonfmu FMUs, {platform.machine()}, {os.cpu_count()} cores, Python "
+          f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M')}")
+    print(f"# pythonfmu: {build}   native: {native}")
+    rows = []
+    for what, fn, n in (("plant doStep 10 ms [us]", plant_dostep_us, a.calls // 5),
+                        ("controller doStep [us]", controller_dostep_us, a.calls)):
+        py = fn(build / ("SasaPlant.fmu" if "plant" in what else "SasaController.fmu"), n)
+        nat = fn(native / ("SasaPlant.fmu" if "plant" in what else "SasaController.fmu"), n)
+        rows.append((what, py, nat))
+    gs = "paper/tracking_cfg1_delta0.5.toml"
+    py_gs, th_py = run_scenario_wall(gs, build, a.gs_common)
+    nat_gs, th_nat = run_scenario_wall(gs, native, a.gs_common)
+    rows.append((f"Gauss-Seidel tracking {a.gs_common:g} s at 5e-5 s, wall [s]", py_gs, nat_gs))
+    nat_full, _ = run_scenario_wall(gs, native, a.gs_native)
+    im = "stiff/tracking_cfg1_delta0.5.toml"
+    py_im, _ = run_scenario_wall(im, build, None)
+    nat_im, _ = run_scenario_wall(im, native, None)
+    rows.append(("implicit-master tracking 100 s at 10 ms, wall [s]", py_im, nat_im))
+    print(f"{'what':58s} {'pythonfmu':>12s} {'native':>12s} {'ratio':>8s}")
+    for what, py, nat in rows:
+        print(f"{what:58s} {py:12.3f} {nat:12.3f} {py / nat:8.1f}")
+    print(f"{'Gauss-Seidel tracking %g s at 5e-5 s, native only, wall [s]' % a.gs_native:58s} "
+          f"{'-':>12s} {nat_full:12.3f}")
+    print(f"# theta at {a.gs_common:g} s: pythonfmu {th_py!r}, native {th_nat!r}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
