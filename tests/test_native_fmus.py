@@ -742,3 +742,58 @@ def test_markers_noise_is_fixed_at_build(native_dir, tmp_path):
     assert e.value.status == 3
     assert any("fixed at build" in m and "sasa build" in m for _, m in f.messages)
     f.free()
+
+
+# ---------------------------------------------------------------------------------------------
+# FMI 3.0: the same model files over fmi3_layer.c
+@pytest.mark.parametrize("component", cbuild.NATIVE_COMPONENTS)
+def test_fmi3_validate_interface_and_binary(native_dir, component, tmp_path):
+    from fmpy.validation import validate_fmu
+    from sasa.fmi.interface import fmi3_variables
+    path = native_dir / "fmi3" / f"{component}.fmu"
+    assert validate_fmu(str(path)) == []
+    md = read_model_description(str(path))
+    vars3 = fmi3_variables(cbuild.interface(component))
+    assert [v.name for v in md.modelVariables] == [v.name for v in vars3] + ["time"]
+    assert [v.valueReference for v in md.modelVariables] == list(range(len(vars3) + 1))
+    with zipfile.ZipFile(path) as z:
+        names = z.namelist()
+        z.extract(f"binaries/x86_64-linux/{component}.so", tmp_path)
+    assert "sources/buildDescription.xml" in names
+    out = subprocess.run(["ldd", str(tmp_path / "binaries" / "x86_64-linux" / f"{component}.so")],
+                         capture_output=True, text=True, check=True).stdout
+    assert "python" not in out and "libm.so.6" in out
+
+
+@pytest.mark.parametrize("scenario,horizon", [("paper/slewing_cfg1_delta0.5.toml", 0.2),
+                                              ("stiff/tracking_cfg1_delta0.5.toml", 3.0)])
+def test_fmi3_bit_identical_to_fmi2(native_dir, scenario, horizon):
+    """The master with the native FMI 3.0 FMUs and with the native FMI 2.0 FMUs: every recorded
+    column bit-identical (Gauss-Seidel at 5e-5 s, and the implicit master)."""
+    a = _run(scenario, native_dir, horizon)
+    b = _run(scenario, native_dir / "fmi3", horizon)
+    assert a.columns == b.columns
+    for c in a.columns:
+        assert np.array_equal(a.column(c), b.column(c)), c
+
+
+def test_fmi3_compiled_from_build_description(native_dir, tmp_path):
+    """Remove binaries/, FMPy builds the FMI 3.0 plant from sources/buildDescription.xml,
+    results bit-identical to the shipped binary."""
+    import sys
+    from fmpy import simulate_fmu
+    os.environ["PATH"] = str(Path(sys.executable).parent) + os.pathsep + os.environ["PATH"]
+    if shutil.which("cmake") is None:
+        pytest.skip("no cmake")
+    src = native_dir / "fmi3" / "SasaPlant.fmu"
+    d = tmp_path / "plant3"
+    fmpy.extract(str(src), str(d))
+    shutil.rmtree(d / "binaries")
+    from fmpy.build import build_platform_binary
+    build_platform_binary(d)
+    kw = dict(stop_time=0.5, output_interval=0.01, start_values={"eta_0": [1e-5, 0, 0, 0]},
+              output=["theta", "tip_deflection"])
+    r1 = simulate_fmu(str(src), **kw)
+    r2 = simulate_fmu(str(d), **kw)
+    assert np.array_equal(r1["tip_deflection"], r2["tip_deflection"])
+    assert np.max(np.abs(r1["tip_deflection"])) > 1e-6

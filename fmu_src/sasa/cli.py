@@ -67,7 +67,7 @@ def _load(paths: list[str], args) -> list:
 def cmd_build(args) -> int:
     out = args.out if args.out is not None else ("build" if args.fmi == 2 else "build/fmi3")
     paths = _build(Path(out), quiet=args.quiet, N=args.N, n=args.n, M=args.M, fmi_version=args.fmi)
-    if args.fmi == 2 and not args.no_native:   # native C FMUs next to them (issue 14)
+    if args.fmi == 2 and not args.no_native:   # native C FMUs: <out>/native, <out>/native/fmi3
         from sasa.fmi.cbuild import NativeBuildError, build_native_fmus
         try:
             paths += build_native_fmus(Path(out) / "native", N=args.N, n=args.n, M=args.M,
@@ -208,7 +208,8 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("-n", type=int, default=2, help="patches (default 2)")
     b.add_argument("-M", type=int, default=6, help="markers (default 6)")
     b.add_argument("--no-native", action="store_true",
-                   help="do not build the native (C) FMUs into <out>/native")
+                   help="do not build the native (C) FMUs into <out>/native (FMI 2.0) and "
+                        "<out>/native/fmi3 (FMI 3.0)")
     b.add_argument("--quiet", action="store_true")
     b.set_defaults(func=cmd_build)
 

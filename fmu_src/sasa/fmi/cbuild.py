@@ -38,7 +38,7 @@ CNATIVE = Path(__file__).resolve().parent / "cnative"
 KERNEL = Path(__file__).resolve().parents[1] / "stepper_kernel.c"
 
 COMMON = ["sasa_model.h", "sasa_common.c"]
-LAYERS = {2: ["fmi2_layer.c"]}
+LAYERS = {2: ["fmi2_layer.c"], 3: ["fmi3_layer.c"]}
 MODEL_FILES = {
     "SasaReference": ["reference.h", "reference.c"],
     "SasaVoltage": ["voltage.h", "voltage.c"],
@@ -233,6 +233,60 @@ def raw_model_description2(iface: Interface, sources: list[str]) -> bytes:
     return ET.tostring(root, encoding="utf-8")
 
 
+def raw_model_description3(iface: Interface) -> bytes:
+    """An FMI 3.0 modelDescription.xml in pythonfmu3's layout (before post-processing): the
+    indexed groups as arrays (interface.fmi3_variables), then the independent variable time."""
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": iface.model_name, "instantiationToken": "{}",
+        "generationTool": "sasa.fmi.cbuild (native C)", "variableNamingConvention": "structured",
+        "description": iface.description, "author": "sasa", "license": "MIT"})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": iface.model_name, "needsExecutionTool": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
+        "canSerializeFMUState": "true", "canHandleVariableCommunicationStepSize": "true"})
+    lc = ET.SubElement(root, "LogCategories")
+    for name, desc in (("logStatusWarning", "Log messages with fmi3Warning status."),
+                       ("logStatusError", "Log messages with fmi3Error status."),
+                       ("logAll", "Log all messages.")):
+        ET.SubElement(lc, "Category", {"name": name, "description": desc})
+    mv = ET.SubElement(root, "ModelVariables")
+    tags = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+    vars3 = fmi3_variables(iface)
+    for k, v3 in enumerate(vars3):
+        spec = v3.spec
+        attrs = {"name": v3.name, "valueReference": str(k), "description": v3.description,
+                 "causality": spec.causality, "variability": spec.variability}
+        if spec.initial:
+            attrs["initial"] = spec.initial
+        starts = [_start_text(iface.variables[p]) for p in v3.positions]
+        if starts[0] is not None:
+            attrs["start"] = " ".join(starts)
+        el = ET.SubElement(mv, tags[spec.type], attrs)
+        if v3.is_array:
+            ET.SubElement(el, "Dimension", {"start": str(len(v3.positions))})
+    ET.SubElement(mv, "Float64", {"name": "time", "valueReference": str(len(vars3)),
+                                  "description": "simulation time [s]", "causality": "independent",
+                                  "variability": "continuous"})
+    ET.SubElement(root, "ModelStructure")
+    return ET.tostring(root, encoding="utf-8")
+
+
+def model_description3(iface: Interface, token: str) -> bytes:
+    from .build import postprocess_model_description3
+    return postprocess_model_description3(raw_model_description3(iface), iface, guid=token)
+
+
+def build_description3(model_identifier: str, sources: list[str]) -> bytes:
+    """sources/buildDescription.xml (FMI 3.0)."""
+    root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    bc = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": model_identifier})
+    fs = ET.SubElement(bc, "SourceFileSet", {"language": "C99"})
+    for s in sources:
+        ET.SubElement(fs, "SourceFile", {"name": s})
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+
+
 def model_description2(iface: Interface, token: str, sources: list[str]) -> bytes:
     from .build import postprocess_model_description, rate_input_pairs
     return postprocess_model_description(raw_model_description2(iface, sources), iface, guid=token,
@@ -294,12 +348,19 @@ def compile_binary(source_dir: Path, out: Path, c_files: list[str]) -> None:
 
 def build_native_fmu(component: str, out_dir: Path, N: int = 4, n: int = 2, M: int = 6,
                      fmi_version: int = 2) -> Path:
-    """Write out_dir/<component>.fmu (native, FMI 2.0) with its sources/ and linux64 binary."""
-    if fmi_version != 2:
-        raise ValueError(f"fmi_version = {fmi_version!r}: native FMUs are FMI 2.0 so far")
+    """Write out_dir/<component>.fmu (native, FMI 2.0 or 3.0) with its sources/ and its linux64
+    (FMI 2.0) or x86_64-linux (FMI 3.0) binary."""
+    if fmi_version not in (2, 3) or isinstance(fmi_version, bool):
+        raise ValueError(f"fmi_version = {fmi_version!r}: allowed 2 or 3")
     iface, token, files = stage_sources(component, N, n, M, fmi_version)
     c_files = sorted(f for f in files if f.endswith(".c"))
-    md = model_description2(iface, token, c_files)
+    if fmi_version == 2:
+        md = model_description2(iface, token, c_files)
+        platform = "linux64"
+    else:
+        md = model_description3(iface, token)
+        files["buildDescription.xml"] = build_description3(component, c_files)
+        platform = "x86_64-linux"
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix="sasa_native_") as tmp:
@@ -310,7 +371,7 @@ def build_native_fmu(component: str, out_dir: Path, N: int = 4, n: int = 2, M: i
         binary = Path(tmp) / f"{component}.so"
         compile_binary(src, binary, c_files)
         entries = {"modelDescription.xml": md,
-                   f"binaries/linux64/{component}.so": binary.read_bytes()}
+                   f"binaries/{platform}/{component}.so": binary.read_bytes()}
         for name, data in files.items():
             entries[f"sources/{name}"] = data
         final = out_dir / f"{component}.fmu"
@@ -333,14 +394,18 @@ def build_native_fmu(component: str, out_dir: Path, N: int = 4, n: int = 2, M: i
 
 
 def build_native_fmus(out_dir: Path = Path("build/native"), N: int = 4, n: int = 2, M: int = 6,
-                      components=NATIVE_COMPONENTS, quiet: bool = False) -> list[Path]:
-    """Build the native FMI 2.0 FMUs of ``components`` into out_dir; return their paths."""
+                      components=NATIVE_COMPONENTS, quiet: bool = False,
+                      fmi_versions=(2, 3)) -> list[Path]:
+    """Build the native FMUs of ``components``: FMI 2.0 into out_dir, FMI 3.0 into
+    out_dir/fmi3 (the same file names); return their paths."""
     paths = []
-    for component in components:
-        p = build_native_fmu(component, out_dir, N, n, M)
-        paths.append(p)
-        if not quiet:
-            print(f"built {p} (native C, FMI 2.0, N={N}, n={n}, M={M})")
+    for version in fmi_versions:
+        d = Path(out_dir) if version == 2 else Path(out_dir) / "fmi3"
+        for component in components:
+            p = build_native_fmu(component, d, N, n, M, fmi_version=version)
+            paths.append(p)
+            if not quiet:
+                print(f"built {p} (native C, FMI {version}.0, N={N}, n={n}, M={M})")
     return paths
 
 

@@ -1,0 +1,770 @@
+/* The FMI 3.0 co-simulation layer shared by every native SASA FMU (over sasa_common.c and the
+ * model file, the same as the FMI 2.0 layer). Variables are sasa.fmi.interface.fmi3_variables:
+ * each indexed group is one array (VARIABLES3), then the independent variable `time`.
+ * Prototypes from the standard header fmi3Functions.h (FMPy's copy; no FMI3_FUNCTION_PREFIX). */
+#include <stdbool.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi3Functions.h"
+#include "sasa_model.h"
+
+#define VR_TIME N_VARIABLES3     /* the independent variable, registered last */
+
+typedef struct {
+    fmi3InstanceEnvironment env;
+    fmi3LogMessageCallback log;
+} Fmi3Env;
+
+static void fmi3_log(ModelInstance *inst, int status, const char *category, const char *msg)
+{
+    Fmi3Env *e = (Fmi3Env *)inst->fmi_env;
+    if (e->log) e->log(e->env, (fmi3Status)status, category, msg);
+}
+
+#define INST ((ModelInstance *)instance)
+
+static fmi3Status not_provided(fmi3Instance instance, const char *function)
+{
+    if (instance) sasa_logf(INST, SASA_ERROR, "%s is not provided by this co-simulation FMU", function);
+    return fmi3Error;
+}
+
+const char *fmi3GetVersion(void) { return fmi3Version; }
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn, size_t nCategories,
+                               const fmi3String categories[])
+{
+    (void)nCategories; (void)categories;
+    if (instance == NULL) return fmi3Error;
+    INST->logging_on = loggingOn;
+    return fmi3OK;
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+    fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
+    fmi3Boolean earlyReturnAllowed, const fmi3ValueReference requiredIntermediateVariables[],
+    size_t nRequiredIntermediateVariables, fmi3InstanceEnvironment instanceEnvironment,
+    fmi3LogMessageCallback logMessage, fmi3IntermediateUpdateCallback intermediateUpdate)
+{
+    ModelInstance *inst;
+    Fmi3Env *e;
+    (void)resourcePath; (void)visible; (void)earlyReturnAllowed; (void)requiredIntermediateVariables;
+    (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
+    if (instantiationToken == NULL || strcmp(instantiationToken, INSTANTIATION_TOKEN) != 0 || eventModeUsed) {
+        if (logMessage)
+            logMessage(instanceEnvironment, fmi3Error, "logStatusError", eventModeUsed ?
+                       MODEL_NAME ": event mode is not supported" :
+                       MODEL_NAME ": the instantiation token does not match this FMU");
+        return NULL;
+    }
+    inst = (ModelInstance *)calloc(1, sizeof *inst);
+    e = (Fmi3Env *)calloc(1, sizeof *e);
+    if (inst == NULL || e == NULL) { free(inst); free(e); return NULL; }
+    e->env = instanceEnvironment;
+    e->log = logMessage;
+    inst->fmi_env = e;
+    inst->log = fmi3_log;
+    inst->fmi_version = 3;
+    inst->logging_on = loggingOn;
+    strncpy(inst->instance_name, instanceName ? instanceName : "", sizeof inst->instance_name - 1);
+    sasa_set_start_values(inst);
+    return inst;
+}
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+    fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+    fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage)
+{
+    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    if (logMessage)
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                   MODEL_NAME ": only co-simulation is supported");
+    return NULL;
+}
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName, fmi3String instantiationToken,
+    fmi3String resourcePath, fmi3Boolean visible, fmi3Boolean loggingOn,
+    fmi3InstanceEnvironment instanceEnvironment, fmi3LogMessageCallback logMessage,
+    fmi3ClockUpdateCallback clockUpdate, fmi3LockPreemptionCallback lockPreemption,
+    fmi3UnlockPreemptionCallback unlockPreemption)
+{
+    (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible; (void)loggingOn;
+    (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
+    if (logMessage)
+        logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+                   MODEL_NAME ": only co-simulation is supported");
+    return NULL;
+}
+
+void fmi3FreeInstance(fmi3Instance instance)
+{
+    if (instance == NULL) return;
+    free(INST->fmi_env);
+    free(instance);
+}
+
+fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined,
+    fmi3Float64 tolerance, fmi3Float64 startTime, fmi3Boolean stopTimeDefined, fmi3Float64 stopTime)
+{
+    (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
+    if (instance == NULL) return fmi3Error;
+    INST->x.time = startTime;
+    INST->in_init = 1;
+    return fmi3OK;
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance instance)
+{
+    if (instance == NULL) return fmi3Error;
+    return (fmi3Status)sasa_exit_initialization(INST);
+}
+
+fmi3Status fmi3EnterStepMode(fmi3Instance instance) { return instance ? fmi3OK : fmi3Error; }
+fmi3Status fmi3Terminate(fmi3Instance instance) { return instance ? fmi3OK : fmi3Error; }
+
+fmi3Status fmi3Reset(fmi3Instance instance)
+{
+    if (instance == NULL) return fmi3Error;
+    sasa_reset(INST);
+    return fmi3OK;
+}
+
+/* the FMI 2.0 value references of FMI 3.0 variable vr3, checked for type */
+static int elements(fmi3Instance instance, fmi3ValueReference vr3, char type, int *first, int *count)
+{
+    if (vr3 >= N_VARIABLES3 || VARIABLES[VARIABLES3[vr3].first].type != type) {
+        sasa_logf(INST, SASA_ERROR, "value reference %u is not a %s variable", (unsigned)vr3,
+                  type == 'R' ? "Float64" : type == 'I' ? "Int32" : "Boolean");
+        return 0;
+    }
+    *first = VARIABLES3[vr3].first;
+    *count = VARIABLES3[vr3].count;
+    return 1;
+}
+
+fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+    size_t nValueReferences, fmi3Float64 values[], size_t nValues)
+{
+    size_t k = 0;
+    if (instance == NULL) return fmi3Error;
+    for (size_t i = 0; i < nValueReferences; i++) {
+        int first, count;
+        if (valueReferences[i] == VR_TIME) {
+            if (k >= nValues) goto short_buffer;
+            values[k++] = INST->x.time;
+            continue;
+        }
+        if (!elements(instance, valueReferences[i], 'R', &first, &count)) return fmi3Error;
+        if (k + (size_t)count > nValues) goto short_buffer;
+        for (int j = 0; j < count; j++)
+            if (sasa_get_real(INST, first + j, &values[k++]) != SASA_OK) return fmi3Error;
+    }
+    return fmi3OK;
+short_buffer:
+    sasa_logf(INST, SASA_ERROR, "fmi3GetFloat64: nValues = %zu is too small", nValues);
+    return fmi3Error;
+}
+
+static fmi3Status get_ints(fmi3Instance instance, const fmi3ValueReference vrs[], size_t nvr,
+                           int32_t *ints, bool *bools, size_t nValues, char type)
+{
+    size_t k = 0;
+    if (instance == NULL) return fmi3Error;
+    for (size_t i = 0; i < nvr; i++) {
+        int first, count;
+        if (!elements(instance, vrs[i], type, &first, &count)) return fmi3Error;
+        if (k + (size_t)count > nValues) {
+            sasa_logf(INST, SASA_ERROR, "nValues = %zu is too small", nValues);
+            return fmi3Error;
+        }
+        for (int j = 0; j < count; j++, k++) {
+            int v;
+            if (sasa_get_int(INST, first + j, &v) != SASA_OK) return fmi3Error;
+            if (ints) ints[k] = v; else bools[k] = v != 0;
+        }
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+    size_t nValueReferences, fmi3Int32 values[], size_t nValues)
+{
+    return get_ints(instance, valueReferences, nValueReferences, values, NULL, nValues, 'I');
+}
+
+fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+    size_t nValueReferences, fmi3Boolean values[], size_t nValues)
+{
+    return get_ints(instance, valueReferences, nValueReferences, NULL, values, nValues, 'B');
+}
+
+static fmi3Status set_values(fmi3Instance instance, const fmi3ValueReference vrs[], size_t nvr,
+                             const double *reals, const int32_t *ints, const bool *bools,
+                             size_t nValues, char type)
+{
+    size_t k = 0;
+    if (instance == NULL) return fmi3Error;
+    for (size_t i = 0; i < nvr; i++) {
+        int first, count;
+        if (type == 'R' && vrs[i] == VR_TIME) {
+            sasa_logf(INST, SASA_ERROR, "time (independent) cannot be set");
+            return fmi3Error;
+        }
+        if (!elements(instance, vrs[i], type, &first, &count)) return fmi3Error;
+        if (k + (size_t)count > nValues) {
+            sasa_logf(INST, SASA_ERROR, "nValues = %zu is too small", nValues);
+            return fmi3Error;
+        }
+        for (int j = 0; j < count; j++, k++) {
+            const double v = reals ? reals[k] : ints ? (double)ints[k] : (double)bools[k];
+            if (sasa_set_value(INST, first + j, v) != SASA_OK) return fmi3Error;
+        }
+    }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+    size_t nValueReferences, const fmi3Float64 values[], size_t nValues)
+{
+    return set_values(instance, valueReferences, nValueReferences, values, NULL, NULL, nValues, 'R');
+}
+
+fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+    size_t nValueReferences, const fmi3Int32 values[], size_t nValues)
+{
+    return set_values(instance, valueReferences, nValueReferences, NULL, values, NULL, nValues, 'I');
+}
+
+fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+    size_t nValueReferences, const fmi3Boolean values[], size_t nValues)
+{
+    return set_values(instance, valueReferences, nValueReferences, NULL, NULL, values, nValues, 'B');
+}
+
+/* ---- FMU state: a copy of the Snapshot (as in fmi2_layer.c) ----------------------------------- */
+typedef struct {
+    char token[40];
+    size_t size;
+} StateHeader;
+
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
+{
+    Snapshot *s;
+    if (instance == NULL || FMUState == NULL) return fmi3Error;
+    s = (Snapshot *)(*FMUState ? *FMUState : malloc(sizeof *s));
+    if (s == NULL) return fmi3Error;
+    *s = INST->x;
+    *FMUState = s;
+    return fmi3OK;
+}
+
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState)
+{
+    if (instance == NULL) return fmi3Error;
+    if (FMUState == NULL) {
+        sasa_logf(INST, SASA_ERROR, "fmi3SetFMUState failed: no state");
+        return fmi3Error;
+    }
+    return (fmi3Status)sasa_restore(INST, (const Snapshot *)FMUState);
+}
+
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState *FMUState)
+{
+    if (instance == NULL) return fmi3Error;
+    if (FMUState) { free(*FMUState); *FMUState = NULL; }
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState, size_t *size)
+{
+    (void)FMUState;
+    if (instance == NULL) return fmi3Error;
+    *size = sizeof(StateHeader) + sizeof(Snapshot);
+    return fmi3OK;
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
+                                 fmi3Byte serializedState[], size_t size)
+{
+    StateHeader h;
+    if (instance == NULL || FMUState == NULL) return fmi3Error;
+    if (size < sizeof h + sizeof(Snapshot)) {
+        sasa_logf(INST, SASA_ERROR, "fmi3SerializeFMUState: buffer of %zu bytes, need %zu", size,
+                  sizeof h + sizeof(Snapshot));
+        return fmi3Error;
+    }
+    memset(&h, 0, sizeof h);
+    strncpy(h.token, INSTANTIATION_TOKEN, sizeof h.token - 1);
+    h.size = sizeof(Snapshot);
+    memcpy(serializedState, &h, sizeof h);
+    memcpy(serializedState + sizeof h, FMUState, sizeof(Snapshot));
+    return fmi3OK;
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
+                                   size_t size, fmi3FMUState *FMUState)
+{
+    StateHeader h;
+    Snapshot *s;
+    if (instance == NULL || FMUState == NULL) return fmi3Error;
+    if (size != sizeof h + sizeof(Snapshot)) {
+        sasa_logf(INST, SASA_ERROR, "cannot deserialise the FMU state: %zu bytes, expected %zu",
+                  size, sizeof h + sizeof(Snapshot));
+        return fmi3Error;
+    }
+    memcpy(&h, serializedState, sizeof h);
+    if (strncmp(h.token, INSTANTIATION_TOKEN, sizeof h.token - 1) != 0 || h.size != sizeof(Snapshot)) {
+        sasa_logf(INST, SASA_ERROR, "cannot deserialise the FMU state: it belongs to another FMU");
+        return fmi3Error;
+    }
+    s = (Snapshot *)(*FMUState ? *FMUState : malloc(sizeof *s));
+    if (s == NULL) return fmi3Error;
+    memcpy(s, serializedState + sizeof h, sizeof *s);
+    *FMUState = s;
+    return fmi3OK;
+}
+
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
+    fmi3Float64 communicationStepSize, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+    fmi3Boolean *eventHandlingNeeded, fmi3Boolean *terminateSimulation, fmi3Boolean *earlyReturn,
+    fmi3Float64 *lastSuccessfulTime)
+{
+    int status;
+    (void)noSetFMUStatePriorToCurrentPoint;
+    if (instance == NULL) return fmi3Error;
+    status = sasa_do_step(INST, currentCommunicationPoint, communicationStepSize);
+    if (eventHandlingNeeded) *eventHandlingNeeded = false;
+    if (terminateSimulation) *terminateSimulation = false;
+    if (earlyReturn) *earlyReturn = false;
+    if (lastSuccessfulTime) *lastSuccessfulTime = INST->x.time;
+    return (fmi3Status)status;
+}
+
+/* ---- not provided (co-simulation without events, clocks or derivatives); exported because
+ * importers resolve every FMI 3.0 function ------------------------------------------------------ */
+fmi3Status fmi3EnterEventMode(fmi3Instance instance)
+{
+    return not_provided(instance, "fmi3EnterEventMode");
+}
+
+fmi3Status fmi3GetFloat32(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3Float32 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3GetFloat32");
+}
+
+fmi3Status fmi3GetInt8(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3Int8 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3GetInt8");
+}
+
+fmi3Status fmi3GetUInt8(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3UInt8 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3GetUInt8");
+}
+
+fmi3Status fmi3GetInt16(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3Int16 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3GetInt16");
+}
+
+fmi3Status fmi3GetUInt16(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3UInt16 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3GetUInt16");
+}
+
+fmi3Status fmi3GetUInt32(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3UInt32 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3GetUInt32");
+}
+
+fmi3Status fmi3GetInt64(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3Int64 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3GetInt64");
+}
+
+fmi3Status fmi3GetUInt64(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3UInt64 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3GetUInt64");
+}
+
+fmi3Status fmi3GetString(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3String values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3GetString");
+}
+
+fmi3Status fmi3GetBinary(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    size_t valueSizes[],
+    fmi3Binary values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3GetBinary");
+}
+
+fmi3Status fmi3GetClock(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3Clock values[])
+{
+    return not_provided(instance, "fmi3GetClock");
+}
+
+fmi3Status fmi3SetFloat32(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3Float32 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3SetFloat32");
+}
+
+fmi3Status fmi3SetInt8(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3Int8 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3SetInt8");
+}
+
+fmi3Status fmi3SetUInt8(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3UInt8 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3SetUInt8");
+}
+
+fmi3Status fmi3SetInt16(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3Int16 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3SetInt16");
+}
+
+fmi3Status fmi3SetUInt16(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3UInt16 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3SetUInt16");
+}
+
+fmi3Status fmi3SetUInt32(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3UInt32 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3SetUInt32");
+}
+
+fmi3Status fmi3SetInt64(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3Int64 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3SetInt64");
+}
+
+fmi3Status fmi3SetUInt64(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3UInt64 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3SetUInt64");
+}
+
+fmi3Status fmi3SetString(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3String values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3SetString");
+}
+
+fmi3Status fmi3SetBinary(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const size_t valueSizes[],
+    const fmi3Binary values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3SetBinary");
+}
+
+fmi3Status fmi3SetClock(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3Clock values[])
+{
+    return not_provided(instance, "fmi3SetClock");
+}
+
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance,
+    fmi3ValueReference valueReference,
+    size_t* nDependencies)
+{
+    return not_provided(instance, "fmi3GetNumberOfVariableDependencies");
+}
+
+fmi3Status fmi3GetVariableDependencies(fmi3Instance instance,
+    fmi3ValueReference dependent,
+    size_t elementIndicesOfDependent[],
+    fmi3ValueReference independents[],
+    size_t elementIndicesOfIndependents[],
+    fmi3DependencyKind dependencyKinds[],
+    size_t nDependencies)
+{
+    return not_provided(instance, "fmi3GetVariableDependencies");
+}
+
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance,
+    const fmi3ValueReference unknowns[],
+    size_t nUnknowns,
+    const fmi3ValueReference knowns[],
+    size_t nKnowns,
+    const fmi3Float64 seed[],
+    size_t nSeed,
+    fmi3Float64 sensitivity[],
+    size_t nSensitivity)
+{
+    return not_provided(instance, "fmi3GetDirectionalDerivative");
+}
+
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance,
+    const fmi3ValueReference unknowns[],
+    size_t nUnknowns,
+    const fmi3ValueReference knowns[],
+    size_t nKnowns,
+    const fmi3Float64 seed[],
+    size_t nSeed,
+    fmi3Float64 sensitivity[],
+    size_t nSensitivity)
+{
+    return not_provided(instance, "fmi3GetAdjointDerivative");
+}
+
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance)
+{
+    return not_provided(instance, "fmi3EnterConfigurationMode");
+}
+
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance)
+{
+    return not_provided(instance, "fmi3ExitConfigurationMode");
+}
+
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3Float64 intervals[],
+    fmi3IntervalQualifier qualifiers[])
+{
+    return not_provided(instance, "fmi3GetIntervalDecimal");
+}
+
+fmi3Status fmi3GetIntervalFraction(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3UInt64 counters[],
+    fmi3UInt64 resolutions[],
+    fmi3IntervalQualifier qualifiers[])
+{
+    return not_provided(instance, "fmi3GetIntervalFraction");
+}
+
+fmi3Status fmi3GetShiftDecimal(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3Float64 shifts[])
+{
+    return not_provided(instance, "fmi3GetShiftDecimal");
+}
+
+fmi3Status fmi3GetShiftFraction(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    fmi3UInt64 counters[],
+    fmi3UInt64 resolutions[])
+{
+    return not_provided(instance, "fmi3GetShiftFraction");
+}
+
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3Float64 intervals[])
+{
+    return not_provided(instance, "fmi3SetIntervalDecimal");
+}
+
+fmi3Status fmi3SetIntervalFraction(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3UInt64 counters[],
+    const fmi3UInt64 resolutions[])
+{
+    return not_provided(instance, "fmi3SetIntervalFraction");
+}
+
+fmi3Status fmi3SetShiftDecimal(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3Float64 shifts[])
+{
+    return not_provided(instance, "fmi3SetShiftDecimal");
+}
+
+fmi3Status fmi3SetShiftFraction(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3UInt64 counters[],
+    const fmi3UInt64 resolutions[])
+{
+    return not_provided(instance, "fmi3SetShiftFraction");
+}
+
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance)
+{
+    return not_provided(instance, "fmi3EvaluateDiscreteStates");
+}
+
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance,
+    fmi3Boolean* discreteStatesNeedUpdate,
+    fmi3Boolean* terminateSimulation,
+    fmi3Boolean* nominalsOfContinuousStatesChanged,
+    fmi3Boolean* valuesOfContinuousStatesChanged,
+    fmi3Boolean* nextEventTimeDefined,
+    fmi3Float64* nextEventTime)
+{
+    return not_provided(instance, "fmi3UpdateDiscreteStates");
+}
+
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance)
+{
+    return not_provided(instance, "fmi3EnterContinuousTimeMode");
+}
+
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
+    fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+    fmi3Boolean* enterEventMode,
+    fmi3Boolean* terminateSimulation)
+{
+    return not_provided(instance, "fmi3CompletedIntegratorStep");
+}
+
+fmi3Status fmi3SetTime(fmi3Instance instance,
+    fmi3Float64 time)
+{
+    return not_provided(instance, "fmi3SetTime");
+}
+
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance,
+    const fmi3Float64 continuousStates[],
+    size_t nContinuousStates)
+{
+    return not_provided(instance, "fmi3SetContinuousStates");
+}
+
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance,
+    fmi3Float64 derivatives[],
+    size_t nContinuousStates)
+{
+    return not_provided(instance, "fmi3GetContinuousStateDerivatives");
+}
+
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance,
+    fmi3Float64 eventIndicators[],
+    size_t nEventIndicators)
+{
+    return not_provided(instance, "fmi3GetEventIndicators");
+}
+
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance,
+    fmi3Float64 continuousStates[],
+    size_t nContinuousStates)
+{
+    return not_provided(instance, "fmi3GetContinuousStates");
+}
+
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance,
+    fmi3Float64 nominals[],
+    size_t nContinuousStates)
+{
+    return not_provided(instance, "fmi3GetNominalsOfContinuousStates");
+}
+
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance,
+    size_t* nEventIndicators)
+{
+    return not_provided(instance, "fmi3GetNumberOfEventIndicators");
+}
+
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance,
+    size_t* nContinuousStates)
+{
+    return not_provided(instance, "fmi3GetNumberOfContinuousStates");
+}
+
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance,
+    const fmi3ValueReference valueReferences[],
+    size_t nValueReferences,
+    const fmi3Int32 orders[],
+    fmi3Float64 values[],
+    size_t nValues)
+{
+    return not_provided(instance, "fmi3GetOutputDerivatives");
+}
+
+fmi3Status fmi3ActivateModelPartition(fmi3Instance instance,
+    fmi3ValueReference clockReference,
+    fmi3Float64 activationTime)
+{
+    return not_provided(instance, "fmi3ActivateModelPartition");
+}
