@@ -797,3 +797,36 @@ def test_fmi3_compiled_from_build_description(native_dir, tmp_path):
     r2 = simulate_fmu(str(d), **kw)
     assert np.array_equal(r1["tip_deflection"], r2["tip_deflection"])
     assert np.max(np.abs(r1["tip_deflection"])) > 1e-6
+
+
+# ---------------------------------------------------------------------------------------------
+# valgrind memcheck over the FMI 2.0 lifecycle (tests/native/lifecycle.c)
+_LIFECYCLE = {   # a Real input (or None), a Real parameter and an invalid value of it
+    "SasaReference": (None, "duration", -1.0),
+    "SasaVoltage": (None, "frequency", -1.0),
+    "SasaPlant": ("V[1]", "patch_end[1]", 0.5),
+    "SasaController": ("theta", "K_theta", 0.0),
+    "SasaMarkers": ("theta_true", "sample_period", 0.0),
+}
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="no valgrind")
+@pytest.mark.parametrize("component", cbuild.NATIVE_COMPONENTS)
+def test_valgrind_lifecycle(native_dir, tmp_path, component):
+    exe = tmp_path / "lifecycle"
+    subprocess.run([cbuild.compiler(), "-O1", "-g", "-std=c99", "-D_GNU_SOURCE",
+                    "-I", str(cbuild.fmi_headers()), str(ROOT / "tests" / "native" / "lifecycle.c"),
+                    "-ldl", "-lm", "-o", str(exe)], check=True)
+    d = tmp_path / component
+    fmpy.extract(str(_native(native_dir, component)), str(d))
+    md = read_model_description(str(d))
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    inp, par, bad = _LIFECYCLE[component]
+    p = subprocess.run(["valgrind", "--error-exitcode=9", "--leak-check=full",
+                        "--errors-for-leak-kinds=definite", str(exe),
+                        str(d / "binaries" / "linux64" / f"{component}.so"), md.guid,
+                        str(vr[inp] if inp else -1), str(vr[par]), repr(bad)],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-4000:]
+    assert "lifecycle ok" in p.stdout
+    assert "ERROR SUMMARY: 0 errors" in p.stderr
