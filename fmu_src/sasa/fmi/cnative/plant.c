@@ -206,10 +206,10 @@ static const PlantCoefficients *coefficients(ModelInstance *inst, double hs)
 {
     Derived *d = &inst->d;
     PlantCoefficients *c;
-    double Z[MS * MS], *e2p = malloc(sizeof(double) * MS * MS * 6);
-    double *p1h, *x2, *x3, *p1, *p2, *p3;
+    double Z[MS * MS], *e2p, *p1h, *x2, *x3, *p1, *p2, *p3;
     for (int k = 0; k < PLANT_CACHE; k++)
-        if (d->coef[k].valid && d->coef[k].hs == hs) { free(e2p); return &d->coef[k]; }
+        if (d->coef[k].valid && d->coef[k].hs == hs) return &d->coef[k];
+    e2p = malloc(sizeof(double) * MS * MS * 6);
     if (e2p == NULL) return NULL;
     p1h = e2p; x2 = p1h + MS * MS; x3 = x2 + MS * MS; p1 = x3 + MS * MS; p2 = p1 + MS * MS; p3 = p2 + MS * MS;
     c = &d->coef[d->next_coef];
