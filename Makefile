@@ -21,14 +21,19 @@ $(VENV)/.installed: pyproject.toml
 ## setup: create .venv and install sasa with its dependencies
 setup: $(VENV)/.installed
 
-## build: write SasaPlant.fmu, SasaController.fmu, SasaReference.fmu into build/
+## build: write the pythonfmu FMUs into build/ and the native (C) ones into build/native/ (FMI 2.0)
+## and build/native/fmi3/ (FMI 3.0)
 build: setup
 	$(SASA) build
 
 ## paper: run the paper's scenarios into results/ (JOBS processes at once) and print the report table
 JOBS ?= 2
+# the FMUs the main job runs: the native (C) ones when `sasa build` made them (a C compiler was
+# found), else the pythonfmu ones
+FMU_DIR = $(if $(wildcard build/native/SasaPlant.fmu),build/native,build)
 paper: build
-	ls scenarios/paper/*.toml | xargs -P $(JOBS) -n 1 $(SASA) run --no-build --out results
+	@echo "sasa: paper scenarios with the $(if $(findstring native,$(FMU_DIR)),native (C),pythonfmu) FMUs of $(FMU_DIR)/"
+	ls scenarios/paper/*.toml | xargs -P $(JOBS) -n 1 $(SASA) run --no-build --build-dir $(FMU_DIR) --out results
 	$(SASA) report results
 
 ## test: set up and run the test suite
