@@ -814,7 +814,7 @@ _LIFECYCLE = {   # a Real input (or None), a Real parameter and an invalid value
 @pytest.mark.parametrize("component", cbuild.NATIVE_COMPONENTS)
 def test_valgrind_lifecycle(native_dir, tmp_path, component):
     exe = tmp_path / "lifecycle"
-    subprocess.run([cbuild.compiler(), "-O1", "-g", "-std=c99", "-D_GNU_SOURCE",
+    subprocess.run([*cbuild.compiler(), "-O1", "-g", "-std=c99", "-D_GNU_SOURCE",
                     "-I", str(cbuild.fmi_headers()), str(ROOT / "tests" / "native" / "lifecycle.c"),
                     "-ldl", "-lm", "-o", str(exe)], check=True)
     d = tmp_path / component

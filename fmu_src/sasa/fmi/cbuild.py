@@ -23,7 +23,6 @@ import argparse
 import hashlib
 import os
 import re
-import shutil
 import subprocess
 import sys
 import tempfile
@@ -306,10 +305,12 @@ def fmi_headers() -> Path:
     return d
 
 
-def compiler() -> str:
-    cc = os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
+def compiler() -> list[str]:
+    """The C compiler command (:func:`sasa.ccompiler.find_compiler`: $CC, cc, gcc or clang)."""
+    from ..ccompiler import find_compiler
+    cc = find_compiler()
     if not cc:
-        raise NativeBuildError("no C compiler (cc or gcc) found")
+        raise NativeBuildError("no C compiler ($CC, cc, gcc or clang) found")
     return cc
 
 
@@ -339,7 +340,7 @@ def stage_sources(component: str, N: int, n: int, M: int, fmi_version: int = 2
 
 def compile_binary(source_dir: Path, out: Path, c_files: list[str]) -> None:
     """cc -O2 -shared -fPIC the sources into out (libm only)."""
-    cmd = [compiler(), OPT, "-shared", "-fPIC", "-std=gnu99", "-Wall", "-Wno-unused-function",
+    cmd = [*compiler(), OPT, "-shared", "-fPIC", "-std=gnu99", "-Wall", "-Wno-unused-function",
            "-I", str(source_dir), "-I", str(fmi_headers()),
            *[str(source_dir / f) for f in c_files], "-o", str(out), "-lm"]
     r = subprocess.run(cmd, capture_output=True, text=True)
