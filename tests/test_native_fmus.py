@@ -830,3 +830,21 @@ def test_valgrind_lifecycle(native_dir, tmp_path, component):
     assert p.returncode == 0, p.stderr[-4000:]
     assert "lifecycle ok" in p.stdout
     assert "ERROR SUMMARY: 0 errors" in p.stderr
+
+
+def test_crosscheck_accepts_native_fmus(native_dir, native_master_run, tmp_path):
+    """`sasa crosscheck` with the native FMUs: the package re-simulates from its files alone
+    (FMPy) to the same references, and the plant reference equals the master's closed loop."""
+    from sasa.cli import main
+    from sasa.cosim.crosscheck import read_cc_csv, simulate_from_files
+    _, r = native_master_run
+    assert main(["crosscheck", "--out", str(tmp_path), "--build-dir", str(native_dir),
+                 "--scenario", str(INTEROP)]) == 0
+    dirs = sorted((tmp_path / "fmus" / "2.0" / "cs" / "linux64" / "sasa").glob("*/*"))
+    assert [d.name for d in dirs] == ["SasaController", "SasaPlant", "SasaReference"]
+    for d in dirs:
+        names, ref = read_cc_csv(d / f"{d.name}_ref.csv")
+        again_names, again = simulate_from_files(d)
+        assert again_names == names and np.array_equal(again, ref)
+    names, ref = read_cc_csv(dirs[1] / "SasaPlant_ref.csv")
+    assert np.max(np.abs(ref[:, names.index("theta")] - r.column("plant.theta"))) < 1e-12
