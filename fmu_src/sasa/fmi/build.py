@@ -40,7 +40,7 @@ from . import native
 from .interface import INTERFACES, UNITS, Interface, fmi3_variables, rate_input_name
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]          # .../fmu_src/sasa
-EXCLUDED = {"cosim", "campaign", "cli.py", "__pycache__", "build.py"}
+EXCLUDED = {"cosim", "campaign", "cli.py", "__pycache__", "build.py", "cbuild.py", "cnative"}
 """Parts of the package the FMUs do not need at run time (co-simulation layer, the builder)."""
 
 SHELLS = {"SasaPlant": "PlantShell", "SasaController": "ControllerShell",

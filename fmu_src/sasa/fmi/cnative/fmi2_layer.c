@@ -88,7 +88,6 @@ fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fm
 fmi2Status fmi2EnterInitializationMode(fmi2Component c)
 {
     if (c == NULL) return fmi2Error;
-    INST->in_init = 1;
     return fmi2OK;
 }
 

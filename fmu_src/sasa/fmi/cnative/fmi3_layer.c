@@ -110,7 +110,6 @@ fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean tolera
     (void)toleranceDefined; (void)tolerance; (void)stopTimeDefined; (void)stopTime;
     if (instance == NULL) return fmi3Error;
     INST->x.time = startTime;
-    INST->in_init = 1;
     return fmi3OK;
 }
 

@@ -45,7 +45,6 @@ void sasa_set_start_values(ModelInstance *inst)
 void sasa_reset(ModelInstance *inst)
 {
     sasa_set_start_values(inst);
-    inst->in_init = 0;
 }
 
 /* interface.Range.contains */
@@ -85,7 +84,6 @@ int sasa_check_ranges(ModelInstance *inst)
 int sasa_exit_initialization(ModelInstance *inst)
 {
     int status;
-    inst->in_init = 0;
     if (sasa_check_ranges(inst)) return SASA_ERROR;
     status = model_build(inst);
     if (status != SASA_OK) return status;

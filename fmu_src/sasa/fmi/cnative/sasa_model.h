@@ -64,7 +64,6 @@ struct ModelInstance {
     Derived d;
     char instance_name[128];
     int logging_on;
-    int in_init;        /* between enterInitializationMode and exitInitializationMode */
     sasa_logger log;    /* the FMI layer's message sink */
     void *fmi_env;      /* the FMI layer's callbacks / environment */
     int fmi_version;
