@@ -848,3 +848,35 @@ def test_crosscheck_accepts_native_fmus(native_dir, native_master_run, tmp_path)
         assert again_names == names and np.array_equal(again, ref)
     names, ref = read_cc_csv(dirs[1] / "SasaPlant_ref.csv")
     assert np.max(np.abs(ref[:, names.index("theta")] - r.column("plant.theta"))) < 1e-12
+
+
+def test_other_sizes_plant_matches_numpy(tmp_path):
+    """Built with N = 3, n = 3, M = 4 (sizes fixed at build, as for the pythonfmu FMUs)."""
+    from sasa.fmi.interface import default_marker_positions, default_patches
+    from sasa.params import Patch, table1
+    from sasa.plant import Plant
+    path = cbuild.build_native_fmu("SasaPlant", tmp_path / "sizes", N=3, n=3, M=4)
+    f = Fmu(path, tmp_path, name="sizes", params={"eta_0[1]": 1e-5})
+    pat = default_patches(3, 0.297)
+    p = Plant(table1(patches=tuple(Patch(a, b) for a, b in pat)), 3,
+              marker_positions=default_marker_positions(4, 0.297))
+    p.reset(0.0, 0.0, [1e-5, 0.0, 0.0], None)
+    t = 0.0
+    for _ in range(100):
+        V = [30.0 * math.sin(5.0 * t), -10.0, 20.0]
+        f.slave.setReal([f.vr[f"V[{i}]"] for i in (1, 2, 3)], V)
+        f.slave.doStep(t, 0.01)
+        p.do_step(np.array(V), 0.01)
+        t += 0.01
+    names = (["theta", "theta_dot"] + [f"eta[{j}]" for j in (1, 2, 3)] + [f"eta_dot[{j}]" for j in (1, 2, 3)]
+             + ["tip_deflection"] + [f"marker_deflection[{k}]" for k in (1, 2, 3, 4)]
+             + ["root_strain", "angular_momentum"])
+    got, want = np.array(f.get(names)), p.output_vector()
+    f.free()
+    assert abs(got[0] - want[0]) <= 1e-10
+    assert np.all(np.abs(got - want) <= 1e-6 * np.maximum(np.abs(want), 1e-12))
+
+
+def test_no_markers_is_refused():
+    with pytest.raises(cbuild.NativeBuildError, match="M >= 1"):
+        cbuild.build_native_fmu("SasaPlant", Path("/nonexistent"), N=4, n=2, M=0)

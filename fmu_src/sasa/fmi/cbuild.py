@@ -325,6 +325,8 @@ def _sources(component: str, fmi_version: int) -> dict[str, bytes]:
 def stage_sources(component: str, N: int, n: int, M: int, fmi_version: int = 2
                   ) -> tuple[Interface, str, dict[str, bytes]]:
     """(interface, instantiation token, {file name: contents}) of a native FMU's sources/."""
+    if M < 1:   # the model files address marker_position / marker_mass (and markers need M >= N)
+        raise NativeBuildError(f"M = {M}: the native FMUs need at least one marker (M >= 1)")
     iface = interface(component, N, n, M)
     files = _sources(component, fmi_version)
     h = hashlib.sha256()
