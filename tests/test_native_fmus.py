@@ -874,7 +874,9 @@ def test_other_sizes_plant_matches_numpy(tmp_path):
     got, want = np.array(f.get(names)), p.output_vector()
     f.free()
     assert abs(got[0] - want[0]) <= 1e-10
-    assert np.all(np.abs(got - want) <= 1e-6 * np.maximum(np.abs(want), 1e-12))
+    assert np.all(np.abs(got[:-1] - want[:-1]) <= 1e-6 * np.maximum(np.abs(want[:-1]), 1e-12))
+    # z1 stays near 0 (no external torque): its terms m11 theta_dot ~ 2e-6 cancel
+    assert abs(got[-1] - want[-1]) <= 1e-12
 
 
 def test_no_markers_is_refused():
