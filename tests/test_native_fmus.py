@@ -882,3 +882,37 @@ def test_other_sizes_plant_matches_numpy(tmp_path):
 def test_no_markers_is_refused():
     with pytest.raises(cbuild.NativeBuildError, match="M >= 1"):
         cbuild.build_native_fmu("SasaPlant", Path("/nonexistent"), N=4, n=2, M=0)
+
+
+_LIFECYCLE3_OUT = {"SasaReference": "theta_d", "SasaVoltage": "V", "SasaPlant": "theta",
+                   "SasaController": "V", "SasaMarkers": "eta"}
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="no valgrind")
+@pytest.mark.parametrize("component", cbuild.NATIVE_COMPONENTS)
+def test_valgrind_lifecycle_fmi3(native_dir, tmp_path, component):
+    from sasa.fmi.interface import fmi3_variables
+    exe = tmp_path / "lifecycle3"
+    subprocess.run([*cbuild.compiler(), "-O1", "-g", "-std=c99", "-D_GNU_SOURCE",
+                    "-I", str(cbuild.fmi_headers()), str(ROOT / "tests" / "native" / "lifecycle3.c"),
+                    "-ldl", "-lm", "-o", str(exe)], check=True)
+    d = tmp_path / component
+    fmpy.extract(str(native_dir / "fmi3" / f"{component}.fmu"), str(d))
+    md = read_model_description(str(d))
+    vars3 = fmi3_variables(cbuild.interface(component))
+    vr3 = {v.name: (k, len(v.positions)) for k, v in enumerate(vars3)}
+    inp, par, bad = _LIFECYCLE[component]
+    if component == "SasaPlant":    # a scalar parameter (patch_end is an array in FMI 3.0)
+        par, bad = "J_theta", 0.0
+    inp = inp.split("[")[0] if inp else None
+    in_vr, in_n = vr3[inp] if inp else (-1, 0)
+    out_vr, out_n = vr3[_LIFECYCLE3_OUT[component]]
+    p = subprocess.run(["valgrind", "--error-exitcode=9", "--leak-check=full",
+                        "--errors-for-leak-kinds=definite", str(exe),
+                        str(d / "binaries" / "x86_64-linux" / f"{component}.so"),
+                        md.instantiationToken, str(in_vr), str(in_n), str(vr3[par][0]),
+                        repr(bad), str(out_vr), str(out_n)],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-4000:]
+    assert "lifecycle ok" in p.stdout
+    assert "ERROR SUMMARY: 0 errors" in p.stderr
