@@ -916,3 +916,39 @@ def test_valgrind_lifecycle_fmi3(native_dir, tmp_path, component):
     assert p.returncode == 0, p.stderr[-4000:]
     assert "lifecycle ok" in p.stdout
     assert "ERROR SUMMARY: 0 errors" in p.stderr
+
+
+@pytest.mark.parametrize("etd2,ramp", [(0, False), (0, True), (1, False), (1, True)])
+def test_column_stored_kernel_bit_identical_to_stepper_kernel(native_dir, tmp_path, etd2, ramp):
+    """plant_kernel.c (matrices stored by columns, the native plant's loop) against
+    stepper_kernel.c (the pythonfmu plant's loop), both in the plant's binary: random terms and
+    step matrices, bit-identical states."""
+    import ctypes as C
+    from sasa.stepper_kernel import PlantTerms, StepMatrices
+    with zipfile.ZipFile(_native(native_dir, "SasaPlant")) as z:
+        z.extract("binaries/linux64/SasaPlant.so", tmp_path)
+    lib = C.CDLL(str(tmp_path / "binaries" / "linux64" / "SasaPlant.so"))
+    n, p, m = 4, 2, 10
+    rng = np.random.default_rng(7 + etd2 + 2 * ramp)
+    P = lambda a: a.ctypes.data_as(C.POINTER(C.c_double))   # noqa: E731
+    arrays = {"S": rng.standard_normal((n, n)), "Minv_t": rng.standard_normal(n + 1),
+              "Minv_e": rng.standard_normal((n + 1, n)), "w": rng.standard_normal(n + 1),
+              "lin_row": rng.standard_normal(m), "Bacc": rng.standard_normal((n + 1, p)),
+              "bw": rng.standard_normal(p)}
+    arrays = {k: np.ascontiguousarray(v * 0.1) for k, v in arrays.items()}
+    terms = PlantTerms(n=n, p=p, clamped=0, **{k: P(v) for k, v in arrays.items()})
+    names = ("E", "E2", "Q2", "F1", "F2", "F3", "P1", "P2")
+    mats = {k: np.ascontiguousarray(0.3 * rng.standard_normal((m, m))) for k in names}
+    mats_t = {k: np.ascontiguousarray(v.T) for k, v in mats.items()}
+    rows = StepMatrices(**{k: P(v) for k, v in mats.items()})
+    cols = StepMatrices(**{k: P(v) for k, v in mats_t.items()})
+    V, R = np.array([3.0, -1.5]), np.array([20.0, 7.0])
+    y0 = 1e-3 * rng.standard_normal(m)
+    ya, yb = y0.copy(), y0.copy()
+    rate = P(R) if ramp else None
+    assert lib.sasa_plant_substeps(C.byref(terms), C.byref(rows), 7, etd2, C.c_double(1e-3), P(V),
+                                   rate, P(ya)) == 0
+    assert lib.sasa_plant_substeps_t(C.byref(terms), C.byref(cols), 7, etd2, C.c_double(1e-3),
+                                     P(V), rate, P(yb)) == 0
+    assert not np.array_equal(ya, y0)
+    assert np.array_equal(ya, yb)

@@ -13,7 +13,7 @@ Everything an FMU declares comes from the interface descriptions of :mod:`sasa.f
 The hand-written C sources are in ``cnative/``: the shared FMI layers (``fmi2_layer.c``), the
 common guards (``sasa_common.c``) and one model file per component. Each FMU carries them in
 ``sources/`` (no FMI headers: they are compiled against FMPy's ``c-code/``); the binary is built
-with the system C compiler, ``-O2``, linked to libm only.
+with the system C compiler, ``-O3`` (see :data:`OPT`), linked to libm only.
 
 Command line: ``python -m sasa.fmi.cbuild [--out build/native] [--N 4] [--n 2] [--M 6]``.
 """
@@ -42,7 +42,7 @@ MODEL_FILES = {
     "SasaReference": ["reference.h", "reference.c"],
     "SasaVoltage": ["voltage.h", "voltage.c"],
     "SasaPlant": ["plant.h", "plant.c", "galerkin.h", "galerkin.c", "linalg.h", "linalg.c",
-                  "stepper_kernel.h", "stepper_kernel.c"],
+                  "stepper_kernel.h", "stepper_kernel.inc", "plant_kernel.c"],
     "SasaController": ["controller.h", "controller.c", "galerkin.h", "galerkin.c", "linalg.h",
                        "linalg.c"],
     "SasaMarkers": ["markers.h", "markers.c", "galerkin.h", "galerkin.c", "linalg.h", "linalg.c"],
@@ -51,9 +51,11 @@ MODEL_FILES = {
 
 NATIVE_COMPONENTS = tuple(MODEL_FILES)
 _ZIP_DATE = (2020, 1, 1, 0, 0, 0)
-OPT = "-O2"
-"""Optimisation of the shipped binaries (FMPy builds sources/ with CMake Release, -O3; measured
-no faster here: plant doStep at 10 ms 7.7 us with -O3 against 7.9 us with -O2)."""
+OPT = "-O3"
+"""Optimisation of the shipped binaries, as FMPy's CMake Release build of sources/: -O3 lets the
+plant's column-stored matrix-vector loops vectorise (plant doStep at 10 ms through FMPy, best of
+15 interleaved rounds: 3.4 us, against 5.0 us at -O2 and 6.2 us for the row-stored loop of
+stepper_kernel.c at -O2). No -ffast-math: the operations and their order are as written."""
 _GUID_NAMESPACE = uuid.UUID("0b5e7c52-3f4c-4d0a-8a51-5a5a0c0ffee1")
 _C_NAME = re.compile(r"^[A-Za-z_]\w*$")
 _C_KEYWORDS = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double",
@@ -317,7 +319,7 @@ def compiler() -> list[str]:
 def _sources(component: str, fmi_version: int) -> dict[str, bytes]:
     files = {}
     for name in COMMON + LAYERS[fmi_version] + MODEL_FILES[component]:
-        src = KERNEL if name == "stepper_kernel.c" else CNATIVE / name
+        src = KERNEL if name == "stepper_kernel.inc" else CNATIVE / name   # included by plant_kernel.c
         files[name] = src.read_bytes()
     return files
 

@@ -5,7 +5,8 @@
  *   M(eta) q_ddot + C_g q_dot + [b theta_dot; 2E (eta + mu eta_dot)] = [0; 2 Phi diag(c) V],
  * integrated by the exponential Runge-Kutta substeps of sasa.stepper (ETDRK4, ETD2RK for substeps
  * <= 1e-4 s; the linear part y' = L y is exact): the step matrices are the phi-functions of hs L,
- * from one augmented matrix exponential, and the substep loop is stepper_kernel.c itself. */
+ * from one augmented matrix exponential, and the substep loop is stepper_kernel.c's, with the
+ * matrices stored by columns (plant_kernel.c, bit-identical). */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -233,6 +234,16 @@ static const PlantCoefficients *coefficients(ModelInstance *inst, double hs)
         c->F2[i] = hs * 2 * (p2[i] - 2 * p3[i]);
         c->F3[i] = hs * (4 * p3[i] - p2[i]);
     }
+    {   /* stored transposed, for sasa_plant_substeps_t */
+        double *mats[8] = {c->E, c->E2, c->Q2, c->F1, c->F2, c->F3, c->P1, c->P2};
+        for (int q = 0; q < 8; q++)
+            for (int i = 0; i < MS; i++)
+                for (int j = i + 1; j < MS; j++) {
+                    const double x = mats[q][i * MS + j];
+                    mats[q][i * MS + j] = mats[q][j * MS + i];
+                    mats[q][j * MS + i] = x;
+                }
+    }
     c->hs = hs;
     c->valid = 1;
     free(e2p);
@@ -259,7 +270,7 @@ int model_step(ModelInstance *inst, double t, double h)
     m.E = c->E; m.E2 = c->E2; m.Q2 = c->Q2; m.F1 = c->F1; m.F2 = c->F2; m.F3 = c->F3;
     m.P1 = c->P1; m.P2 = c->P2;
     for (int i = 0; i < N_PATCH; i++) ramp |= v->V_rate[i] != 0.0;
-    if (sasa_plant_substeps(&terms, &m, k, hs <= ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL,
+    if (sasa_plant_substeps_t(&terms, &m, k, hs <= ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL,
                             inst->x.s.y)) {
         sasa_logf(inst, SASA_DISCARD, "doStep(t = %.17g, h = %.17g) failed: the plant state became "
                   "non-finite; state unchanged", t, h);

@@ -10,7 +10,8 @@ typedef struct {
     double y[PLANT_M];
 } State;
 
-/* the ETDRK4 / ETD2RK matrices of one substep size (sasa.stepper._StepCoefficients) */
+/* the ETDRK4 / ETD2RK matrices of one substep size (sasa.stepper._StepCoefficients), stored
+ * transposed for plant_kernel.c */
 typedef struct {
     double hs;
     int valid;

@@ -1,5 +1,6 @@
-/* Declarations of stepper_kernel.c (sasa/stepper_kernel.c, shipped unchanged in the plant's
- * sources): the plant's ETDRK4 / ETD2RK substep loop, shared with the pythonfmu plant. */
+/* Declarations of the plant's substep loop: stepper_kernel.c (sasa/stepper_kernel.c, the loop of
+ * the pythonfmu plant, shipped unchanged as stepper_kernel.inc) and its column-stored variant in
+ * plant_kernel.c, which the native plant calls. */
 #ifndef SASA_STEPPER_KERNEL_H
 #define SASA_STEPPER_KERNEL_H
 
@@ -23,5 +24,8 @@ typedef struct {
 
 int sasa_plant_substeps(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
                         double hs, const double *V, const double *Vrate, double *y);
+/* the same with every matrix of c stored transposed: bit-identical results */
+int sasa_plant_substeps_t(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
+                          double hs, const double *V, const double *Vrate, double *y);
 
 #endif

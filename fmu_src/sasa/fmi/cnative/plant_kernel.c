@@ -1,0 +1,88 @@
+/* The plant's substep loop with the step matrices stored by columns (transposed): the ETDRK4 /
+ * ETD2RK substeps of stepper_kernel.c (included below, unchanged, for its nonlinear remainder and
+ * voltage forcing), with every matrix-vector product accumulated over the columns in the same
+ * order as its row-by-row dot products, so the results are bit-identical to stepper_kernel.c
+ * (tests/test_native_fmus.py), while the loops over the rows are independent and vectorise.
+ * The state size KM = 2 N + 2 is fixed at build (config.h). */
+#include "stepper_kernel.inc"
+
+#include "config.h"
+
+#define KM (2 * N_FUN + 2)
+#define K1 (N_FUN + 1)
+
+/* out = A x, AT = A^T */
+static void matvec_t(const double *AT, const double *x, double *out)
+{
+    for (int i = 0; i < KM; i++) out[i] = 0.0;
+    for (int j = 0; j < KM; j++) {
+        const double xj = x[j], *col = AT + (size_t)j * KM;
+        for (int i = 0; i < KM; i++) out[i] += col[i] * xj;
+    }
+}
+
+/* out += A[:, K1:] a (the columns that meet the non-zero lower half of g), AT = A^T */
+static void matvec_lower_add_t(const double *AT, const double *a, double *out)
+{
+    double s[KM];
+    for (int i = 0; i < KM; i++) s[i] = 0.0;
+    for (int j = 0; j < K1; j++) {
+        const double aj = a[j], *col = AT + (size_t)(K1 + j) * KM;
+        for (int i = 0; i < KM; i++) s[i] += col[i] * aj;
+    }
+    for (int i = 0; i < KM; i++) out[i] += s[i];
+}
+
+/* sasa_plant_substeps with transposed step matrices (c->E etc. hold A^T); t->n must be N_FUN */
+int sasa_plant_substeps_t(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
+                          double hs, const double *V, const double *Vrate, double *y)
+{
+    double G0[K1], Gh[K1], G1[K1], u[KM], a[KM], b[KM], cc[KM], tmp[KM], Eu[KM];
+    double Nu[K1], Na[K1], Nb[K1], Nc[K1], Se[N_FUN], dfe[N_FUN];
+    double w0, wh, w1;
+    if (t->n != N_FUN) return 1;
+    w1 = forcing(t, V, Vrate, 0.0, G1);
+    memcpy(u, y, sizeof u);
+    for (int s = 0; s < k; s++) {
+        memcpy(G0, G1, sizeof G0);
+        w0 = w1;
+        if (Vrate) {
+            wh = forcing(t, V, Vrate, (s + 0.5) * hs, Gh);
+            w1 = forcing(t, V, Vrate, (s + 1.0) * hs, G1);
+        } else {
+            memcpy(Gh, G0, sizeof Gh);
+            wh = w0;
+        }
+        nonlinear(t, u, G0, w0, Nu, Se, dfe);
+        if (etd2) {
+            matvec_t(c->E, u, a);
+            matvec_lower_add_t(c->P1, Nu, a);
+            nonlinear(t, a, G1, w1, Na, Se, dfe);
+            for (int i = 0; i < K1; i++) Na[i] -= Nu[i];
+            matvec_lower_add_t(c->P2, Na, a);
+            memcpy(u, a, sizeof u);
+            continue;
+        }
+        matvec_t(c->E2, u, Eu);
+        memcpy(a, Eu, sizeof a);
+        matvec_lower_add_t(c->Q2, Nu, a);
+        nonlinear(t, a, Gh, wh, Na, Se, dfe);
+        memcpy(b, Eu, sizeof b);
+        matvec_lower_add_t(c->Q2, Na, b);
+        nonlinear(t, b, Gh, wh, Nb, Se, dfe);
+        matvec_t(c->E2, a, cc);
+        for (int i = 0; i < K1; i++) tmp[i] = 2.0 * Nb[i] - Nu[i];
+        matvec_lower_add_t(c->Q2, tmp, cc);
+        nonlinear(t, cc, G1, w1, Nc, Se, dfe);
+        matvec_t(c->E, u, a);
+        matvec_lower_add_t(c->F1, Nu, a);
+        for (int i = 0; i < K1; i++) tmp[i] = Na[i] + Nb[i];
+        matvec_lower_add_t(c->F2, tmp, a);
+        matvec_lower_add_t(c->F3, Nc, a);
+        memcpy(u, a, sizeof u);
+    }
+    for (int i = 0; i < KM; i++)
+        if (!isfinite(u[i])) return 1;
+    memcpy(y, u, sizeof u);
+    return 0;
+}
