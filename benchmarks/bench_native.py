@@ -1,6 +1,7 @@
 """Native (C) FMUs against the pythonfmu FMUs, side by side in one run (issue 14).
 
-* plant doStep at 10 ms and controller doStep, through FMPy's low-level FMU2Slave API [us/call];
+* plant doStep at 10 ms and controller doStep, through FMPy's low-level FMU2Slave API [us/call,
+  best of 7 rounds];
 * Gauss-Seidel paper tracking (scenarios/paper/tracking_cfg1_delta0.5.toml, 5e-5 s) with the sasa
   master: the native FMUs over the full horizon, both kinds over a common shorter horizon for
   the ratio (--gs-common, default 2 s: the pythonfmu run costs about 4 s of wall time per
@@ -41,13 +42,18 @@ def _slave(path: Path, name: str):
     return s, {v.name: v.valueReference for v in md.modelVariables}
 
 
-def per_call_us(fn, n: int) -> float:
+def per_call_us(fn, n: int, rounds: int = 7) -> float:
+    """Mean cost of one call [us] in the best of ``rounds`` rounds of n calls (the machine is
+    shared: the best round is the least disturbed one)."""
     for _ in range(min(100, n)):
         fn()
-    t0 = time.perf_counter()
-    for _ in range(n):
-        fn()
-    return (time.perf_counter() - t0) / n * 1e6
+    best = float("inf")
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / n * 1e6)
+    return best
 
 
 def plant_dostep_us(path: Path, n: int) -> float:
@@ -120,8 +126,8 @@ def main(argv=None) -> int:
           f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M')}")
     print(f"# pythonfmu: {build}   native: {native}")
     rows = []
-    for what, fn, n in (("plant doStep 10 ms [us]", plant_dostep_us, a.calls // 5),
-                        ("controller doStep [us]", controller_dostep_us, a.calls)):
+    for what, fn, n in (("plant doStep 10 ms [us]", plant_dostep_us, a.calls // 10),
+                        ("controller doStep [us]", controller_dostep_us, a.calls // 2)):
         py = fn(build / ("SasaPlant.fmu" if "plant" in what else "SasaController.fmu"), n)
         nat = fn(native / ("SasaPlant.fmu" if "plant" in what else "SasaController.fmu"), n)
         rows.append((what, py, nat))
