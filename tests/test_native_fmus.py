@@ -952,3 +952,11 @@ def test_column_stored_kernel_bit_identical_to_stepper_kernel(native_dir, tmp_pa
                                      P(V), rate, P(yb)) == 0
     assert not np.array_equal(ya, y0)
     assert np.array_equal(ya, yb)
+
+
+def test_native_rebuild_is_byte_identical(native_dir, tmp_path):
+    paths = cbuild.build_native_fmus(tmp_path, quiet=True)
+    assert len(paths) == 2 * len(cbuild.NATIVE_COMPONENTS)
+    for p in paths:
+        rel = p.relative_to(tmp_path)
+        assert p.read_bytes() == (native_dir / rel).read_bytes(), rel
