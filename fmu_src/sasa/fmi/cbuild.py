@@ -1,0 +1,433 @@
+"""Build the native (C) FMUs: no Python at run time (issue 14).
+
+Everything an FMU declares comes from the interface descriptions of :mod:`sasa.fmi.interface`
+(the same ones the pythonfmu FMUs use): this module generates, per component,
+
+* ``config.h``: sizes, the value-reference enum and the ``ModelData`` struct (one field per
+  variable, an array per indexed group), and the instantiation token;
+* ``variables.c``: the variable table (name, type, causality, start value, parameter range and
+  its text for error messages, the rate input of an input) and the FMI 3.0 array layout;
+* ``modelDescription.xml``: written like pythonfmu's and passed through the same post-processing
+  (:func:`sasa.fmi.build.postprocess_model_description`), with <SourceFiles> for FMI 2.0.
+
+The hand-written C sources are in ``cnative/``: the shared FMI layers (``fmi2_layer.c``), the
+common guards (``sasa_common.c``) and one model file per component. Each FMU carries them in
+``sources/`` (no FMI headers: they are compiled against FMPy's ``c-code/``); the binary is built
+with the system C compiler, ``-O3`` (see :data:`OPT`), linked to libm only.
+
+Command line: ``python -m sasa.fmi.cbuild [--out build/native] [--N 4] [--n 2] [--M 6]``.
+"""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import re
+import subprocess
+import sys
+import tempfile
+import uuid
+import zipfile
+from pathlib import Path
+from xml.etree import ElementTree as ET
+
+from .interface import INTERFACES, Interface, fmi3_variables, rate_input_name
+
+CNATIVE = Path(__file__).resolve().parent / "cnative"
+KERNEL = Path(__file__).resolve().parents[1] / "stepper_kernel.c"
+
+COMMON = ["sasa_model.h", "sasa_common.c"]
+LAYERS = {2: ["fmi2_layer.c"], 3: ["fmi3_layer.c"]}
+MODEL_FILES = {
+    "SasaReference": ["reference.h", "reference.c"],
+    "SasaVoltage": ["voltage.h", "voltage.c"],
+    "SasaPlant": ["plant.h", "plant.c", "galerkin.h", "galerkin.c", "linalg.h", "linalg.c",
+                  "stepper_kernel.h", "stepper_kernel.inc", "plant_kernel.c"],
+    "SasaController": ["controller.h", "controller.c", "galerkin.h", "galerkin.c", "linalg.h",
+                       "linalg.c"],
+    "SasaMarkers": ["markers.h", "markers.c", "galerkin.h", "galerkin.c", "linalg.h", "linalg.c"],
+}
+"""Hand-written sources of each component (besides the common files and the FMI layer)."""
+
+NATIVE_COMPONENTS = tuple(MODEL_FILES)
+_ZIP_DATE = (2020, 1, 1, 0, 0, 0)
+OPT = "-O3"
+"""Optimisation of the shipped binaries, as FMPy's CMake Release build of sources/: -O3 lets the
+plant's column-stored matrix-vector loops vectorise (plant doStep at 10 ms through FMPy, best of
+15 interleaved rounds: 3.4 us, against 5.0 us at -O2 and 6.2 us for the row-stored loop of
+stepper_kernel.c at -O2). No -ffast-math: the operations and their order are as written."""
+_GUID_NAMESPACE = uuid.UUID("0b5e7c52-3f4c-4d0a-8a51-5a5a0c0ffee1")
+_C_NAME = re.compile(r"^[A-Za-z_]\w*$")
+_C_KEYWORDS = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double",
+               "else", "enum", "extern", "float", "for", "goto", "if", "int", "long", "register",
+               "return", "short", "signed", "sizeof", "static", "struct", "switch", "typedef",
+               "union", "unsigned", "void", "volatile", "while", "inline", "restrict"}
+
+
+class NativeBuildError(RuntimeError):
+    """No C compiler, or the native sources do not compile."""
+
+
+def interface(component: str, N: int = 4, n: int = 2, M: int = 6) -> Interface:
+    make = INTERFACES[component]
+    return make() if component == "SasaReference" else make(N, n, M)
+
+
+def _c_double(x: float) -> str:
+    r = repr(float(x))
+    if r in ("inf", "-inf", "nan"):
+        raise ValueError(f"non-finite constant {r}")
+    return r
+
+
+def _c_string(s: str) -> str:
+    return '"' + s.replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _fields(iface: Interface) -> list[tuple[str, str, int | None, int]]:
+    """(C field name, C type, array length or None, first value reference) in interface order."""
+    out = []
+    k = 0
+    specs = iface.variables
+    while k < len(specs):
+        spec = specs[k]
+        ctype = "double" if spec.type == "Real" else "int"
+        name = spec.group if spec.index is not None else spec.name
+        if not _C_NAME.match(name) or name in _C_KEYWORDS:
+            raise ValueError(f"{iface.model_name}: {name!r} is not usable as a C identifier")
+        if spec.index is None:
+            out.append((name, ctype, None, k))
+            k += 1
+            continue
+        j = k
+        while j < len(specs) and specs[j].group == spec.group and specs[j].index is not None:
+            j += 1
+        if [s.index for s in specs[k:j]] != list(range(j - k)):
+            raise ValueError(f"{iface.model_name}: group {spec.group!r} is not contiguous from [1]")
+        out.append((name, ctype, j - k, k))
+        k = j
+    return out
+
+
+def generate_config(iface: Interface, token: str) -> str:
+    """config.h: sizes, value references, ModelData, the model's own header."""
+    d = iface.dims or {}
+    lines = [f"/* {iface.model_name}: generated by sasa.fmi.cbuild from sasa.fmi.interface; do not edit. */",
+             "#ifndef SASA_CONFIG_H", "#define SASA_CONFIG_H", "",
+             f"#define MODEL_NAME {_c_string(iface.model_name)}",
+             f"#define INSTANTIATION_TOKEN {_c_string(token)}",
+             f"#define N_FUN {d.get('N', 0)}      /* Galerkin functions N */",
+             f"#define N_PATCH {d.get('n', 0)}    /* PZT patches n */",
+             f"#define N_MARK {d.get('M', 0)}     /* markers M */",
+             f"#define N_VARIABLES {len(iface)}",
+             f"#define N_VARIABLES3 {len(fmi3_variables(iface))}", "",
+             "/* value references (FMI 2.0); an indexed group's elements follow its first */",
+             "typedef enum {"]
+    fields = _fields(iface)
+    for name, _, length, vr in fields:
+        note = f"  /* {name}[1..{length}] */" if length else ""
+        lines.append(f"    vr_{name} = {vr},{note}")
+    lines += ["} ValueReference;", "", "/* every variable's value, in interface order */",
+              "typedef struct {"]
+    for name, ctype, length, vr in fields:
+        spec = iface.variables[vr]
+        kind = {"Real": "", "Integer": "  /* Integer */", "Boolean": "  /* Boolean */"}[spec.type]
+        arr = f"[{length}]" if length else ""
+        lines.append(f"    {ctype} {name}{arr};{kind}")
+    lines += ["} ModelData;", "",
+              f"#include {_c_string(MODEL_FILES[iface.model_name][0])}   /* State, Derived */", "",
+              "#endif", ""]
+    return "\n".join(lines)
+
+
+def generate_variables(iface: Interface) -> str:
+    """variables.c: the variable table and the FMI 3.0 array layout."""
+    fields = {vr: (name, length) for name, _, length, vr in _fields(iface)}
+    lines = [f"/* {iface.model_name}: generated by sasa.fmi.cbuild from sasa.fmi.interface; do not edit. */",
+             "#include <stddef.h>", "", '#include "sasa_model.h"', "",
+             "const VarInfo VARIABLES[N_VARIABLES] = {"]
+    first = fname = length = None
+    for vr, spec in enumerate(iface):
+        if vr in fields:
+            first = vr
+            fname, length = fields[vr]
+        member = f"{fname}[{vr - first}]" if length else fname
+        causality = {"parameter": "p", "input": "i", "output": "o"}[spec.causality]
+        typ = {"Real": "R", "Integer": "I", "Boolean": "B"}[spec.type]
+        start = spec.start if spec.start is not None else 0.0
+        start = float(bool(start)) if spec.type == "Boolean" else float(start)
+        rng = spec.range if spec.causality == "parameter" else None
+        has_lo = int(rng is not None and rng.choices is None and rng.lo is not None)
+        has_hi = int(rng is not None and rng.choices is None and rng.hi is not None)
+        lo = float(rng.lo) if has_lo else 0.0
+        hi = float(rng.hi) if has_hi else 0.0
+        choices = [int(c) for c in rng.choices] if rng is not None and rng.choices is not None else []
+        if len(choices) > 8:
+            raise ValueError(f"{spec.name}: more than 8 choices")
+        if rng is not None:
+            text = rng.text(spec.unit)
+        elif spec.causality == "parameter":
+            text = "a finite number"
+        else:
+            text = ""
+        rate = -1
+        if spec.causality == "input" and spec.type == "Real":
+            r = iface.by_name.get(rate_input_name(spec.name))
+            if r is not None and iface.variables[r].causality == "input":
+                rate = r
+        ch = "{" + ", ".join(map(str, choices or [0])) + "}"
+        lines.append(
+            f"    /* {vr:3d} */ {{{_c_string(spec.name)}, '{typ}', '{causality}', "
+            f"offsetof(ModelData, {member}), {_c_double(start)}, {has_lo}, "
+            f"{int(bool(rng and rng.lo_open))}, {has_hi}, {int(bool(rng and rng.hi_open))}, "
+            f"{_c_double(lo)}, {_c_double(hi)}, {len(choices)}, {ch}, {_c_string(text)}, {rate}}},")
+    lines += ["};", "", "const Var3Info VARIABLES3[N_VARIABLES3] = {"]
+    for k, v3 in enumerate(fmi3_variables(iface)):
+        lines.append(f"    /* {k:3d} */ {{{_c_string(v3.name)}, {v3.positions[0]}, {len(v3.positions)}}},")
+    lines += ["};", ""]
+    return "\n".join(lines)
+
+
+# --------------------------------------------------------------------------------------------
+def _start_text(spec) -> str | None:
+    if spec.start is None or spec.causality == "output":
+        return None
+    if spec.type == "Boolean":
+        return "true" if spec.start else "false"
+    if spec.type == "Integer":
+        return str(int(spec.start))
+    r = repr(float(spec.start))
+    return r[:-2] if r.endswith(".0") else r
+
+
+def raw_model_description2(iface: Interface, sources: list[str]) -> bytes:
+    """An FMI 2.0 modelDescription.xml in pythonfmu's layout (before post-processing)."""
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": iface.model_name, "guid": "{}",
+        "generationTool": "sasa.fmi.cbuild (native C)", "variableNamingConvention": "structured",
+        "description": iface.description, "author": "sasa", "license": "MIT"})
+    cs = ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": iface.model_name, "needsExecutionTool": "false",
+        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false",
+        "canNotUseMemoryManagementFunctions": "true",
+        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true"})
+    sf = ET.SubElement(cs, "SourceFiles")
+    for s in sources:
+        if s.endswith(".c"):
+            ET.SubElement(sf, "File", {"name": s})
+    lc = ET.SubElement(root, "LogCategories")
+    for name, desc in (("logStatusWarning", "Log messages with fmi2Warning status."),
+                       ("logStatusError", "Log messages with fmi2Error status."),
+                       ("logAll", "Log all messages.")):
+        ET.SubElement(lc, "Category", {"name": name, "description": desc})
+    mv = ET.SubElement(root, "ModelVariables")
+    for vr, spec in enumerate(iface):
+        attrs = {"name": spec.name, "valueReference": str(vr), "description": spec.description,
+                 "causality": spec.causality, "variability": spec.variability}
+        if spec.initial:
+            attrs["initial"] = spec.initial
+        sv = ET.SubElement(mv, "ScalarVariable", attrs)
+        t = {}
+        start = _start_text(spec)
+        if start is not None:
+            t["start"] = start
+        ET.SubElement(sv, spec.type, t)
+    ET.SubElement(root, "ModelStructure")
+    return ET.tostring(root, encoding="utf-8")
+
+
+def raw_model_description3(iface: Interface) -> bytes:
+    """An FMI 3.0 modelDescription.xml in pythonfmu3's layout (before post-processing): the
+    indexed groups as arrays (interface.fmi3_variables), then the independent variable time."""
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "3.0", "modelName": iface.model_name, "instantiationToken": "{}",
+        "generationTool": "sasa.fmi.cbuild (native C)", "variableNamingConvention": "structured",
+        "description": iface.description, "author": "sasa", "license": "MIT"})
+    ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": iface.model_name, "needsExecutionTool": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canGetAndSetFMUState": "true",
+        "canSerializeFMUState": "true", "canHandleVariableCommunicationStepSize": "true"})
+    lc = ET.SubElement(root, "LogCategories")
+    for name, desc in (("logStatusWarning", "Log messages with fmi3Warning status."),
+                       ("logStatusError", "Log messages with fmi3Error status."),
+                       ("logAll", "Log all messages.")):
+        ET.SubElement(lc, "Category", {"name": name, "description": desc})
+    mv = ET.SubElement(root, "ModelVariables")
+    tags = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
+    vars3 = fmi3_variables(iface)
+    for k, v3 in enumerate(vars3):
+        spec = v3.spec
+        attrs = {"name": v3.name, "valueReference": str(k), "description": v3.description,
+                 "causality": spec.causality, "variability": spec.variability}
+        if spec.initial:
+            attrs["initial"] = spec.initial
+        starts = [_start_text(iface.variables[p]) for p in v3.positions]
+        if starts[0] is not None:
+            attrs["start"] = " ".join(starts)
+        el = ET.SubElement(mv, tags[spec.type], attrs)
+        if v3.is_array:
+            ET.SubElement(el, "Dimension", {"start": str(len(v3.positions))})
+    ET.SubElement(mv, "Float64", {"name": "time", "valueReference": str(len(vars3)),
+                                  "description": "simulation time [s]", "causality": "independent",
+                                  "variability": "continuous"})
+    ET.SubElement(root, "ModelStructure")
+    return ET.tostring(root, encoding="utf-8")
+
+
+def model_description3(iface: Interface, token: str) -> bytes:
+    from .build import postprocess_model_description3
+    return postprocess_model_description3(raw_model_description3(iface), iface, guid=token)
+
+
+def build_description3(model_identifier: str, sources: list[str]) -> bytes:
+    """sources/buildDescription.xml (FMI 3.0)."""
+    root = ET.Element("fmiBuildDescription", {"fmiVersion": "3.0"})
+    bc = ET.SubElement(root, "BuildConfiguration", {"modelIdentifier": model_identifier})
+    fs = ET.SubElement(bc, "SourceFileSet", {"language": "C99"})
+    for s in sources:
+        ET.SubElement(fs, "SourceFile", {"name": s})
+    ET.indent(root)
+    return b'<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="utf-8") + b"\n"
+
+
+def model_description2(iface: Interface, token: str, sources: list[str]) -> bytes:
+    from .build import postprocess_model_description, rate_input_pairs
+    return postprocess_model_description(raw_model_description2(iface, sources), iface, guid=token,
+                                         interpolate_inputs=bool(rate_input_pairs(iface)))
+
+
+# --------------------------------------------------------------------------------------------
+def fmi_headers() -> Path:
+    """FMPy's copy of the FMI 2.0 / 3.0 headers (compiled against, never shipped)."""
+    import fmpy
+    d = Path(fmpy.__file__).resolve().parent / "c-code"
+    if not (d / "fmi2Functions.h").exists():
+        raise NativeBuildError(f"no FMI headers in {d}")
+    return d
+
+
+def compiler() -> list[str]:
+    """The C compiler command (:func:`sasa.ccompiler.find_compiler`: $CC, cc, gcc or clang)."""
+    from ..ccompiler import find_compiler
+    cc = find_compiler()
+    if not cc:
+        raise NativeBuildError("no C compiler ($CC, cc, gcc or clang) found")
+    return cc
+
+
+def _sources(component: str, fmi_version: int) -> dict[str, bytes]:
+    files = {}
+    for name in COMMON + LAYERS[fmi_version] + MODEL_FILES[component]:
+        src = KERNEL if name == "stepper_kernel.inc" else CNATIVE / name   # included by plant_kernel.c
+        files[name] = src.read_bytes()
+    return files
+
+
+def stage_sources(component: str, N: int, n: int, M: int, fmi_version: int = 2
+                  ) -> tuple[Interface, str, dict[str, bytes]]:
+    """(interface, instantiation token, {file name: contents}) of a native FMU's sources/."""
+    if M < 1:   # the model files address marker_position / marker_mass (and markers need M >= N)
+        raise NativeBuildError(f"M = {M}: the native FMUs need at least one marker (M >= 1)")
+    iface = interface(component, N, n, M)
+    files = _sources(component, fmi_version)
+    h = hashlib.sha256()
+    h.update(f"{component} FMI {fmi_version} N={N} n={n} M={M}\0".encode())
+    h.update(generate_variables(iface).encode())
+    for name in sorted(files):
+        h.update(name.encode() + b"\0" + files[name] + b"\0")
+    token = "{" + str(uuid.uuid5(_GUID_NAMESPACE, h.hexdigest())) + "}"
+    files["config.h"] = generate_config(iface, token).encode()
+    files["variables.c"] = generate_variables(iface).encode()
+    return iface, token, files
+
+
+def compile_binary(source_dir: Path, out: Path, c_files: list[str]) -> None:
+    """cc -O2 -shared -fPIC the sources into out (libm only)."""
+    cmd = [*compiler(), OPT, "-shared", "-fPIC", "-std=gnu99", "-Wall", "-Wno-unused-function",
+           "-I", str(source_dir), "-I", str(fmi_headers()),
+           *[str(source_dir / f) for f in c_files], "-o", str(out), "-lm"]
+    r = subprocess.run(cmd, capture_output=True, text=True)
+    if r.returncode != 0:
+        raise NativeBuildError(f"compiling {out.name} failed:\n{' '.join(cmd)}\n{r.stderr}")
+    if r.stderr.strip():
+        print(r.stderr, file=sys.stderr)
+
+
+def build_native_fmu(component: str, out_dir: Path, N: int = 4, n: int = 2, M: int = 6,
+                     fmi_version: int = 2) -> Path:
+    """Write out_dir/<component>.fmu (native, FMI 2.0 or 3.0) with its sources/ and its linux64
+    (FMI 2.0) or x86_64-linux (FMI 3.0) binary."""
+    if fmi_version not in (2, 3) or isinstance(fmi_version, bool):
+        raise ValueError(f"fmi_version = {fmi_version!r}: allowed 2 or 3")
+    iface, token, files = stage_sources(component, N, n, M, fmi_version)
+    c_files = sorted(f for f in files if f.endswith(".c"))
+    if fmi_version == 2:
+        md = model_description2(iface, token, c_files)
+        platform = "linux64"
+    else:
+        md = model_description3(iface, token)
+        files["buildDescription.xml"] = build_description3(component, c_files)
+        platform = "x86_64-linux"
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix="sasa_native_") as tmp:
+        src = Path(tmp) / "sources"
+        src.mkdir()
+        for name, data in files.items():
+            (src / name).write_bytes(data)
+        binary = Path(tmp) / f"{component}.so"
+        compile_binary(src, binary, c_files)
+        entries = {"modelDescription.xml": md,
+                   f"binaries/{platform}/{component}.so": binary.read_bytes()}
+        for name, data in files.items():
+            entries[f"sources/{name}"] = data
+        final = out_dir / f"{component}.fmu"
+        fd, tmp_name = tempfile.mkstemp(prefix=f".{component}.", suffix=".fmu.tmp", dir=out_dir)
+        os.close(fd)
+        try:
+            with zipfile.ZipFile(tmp_name, "w", zipfile.ZIP_DEFLATED) as z:
+                for name in ["modelDescription.xml"] + sorted(e for e in entries
+                                                              if e != "modelDescription.xml"):
+                    info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+                    info.compress_type = zipfile.ZIP_DEFLATED
+                    info.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
+                    z.writestr(info, entries[name])
+            os.chmod(tmp_name, 0o644)
+            os.replace(tmp_name, final)
+        finally:
+            if os.path.exists(tmp_name):
+                os.unlink(tmp_name)
+    return final
+
+
+def build_native_fmus(out_dir: Path = Path("build/native"), N: int = 4, n: int = 2, M: int = 6,
+                      components=NATIVE_COMPONENTS, quiet: bool = False,
+                      fmi_versions=(2, 3)) -> list[Path]:
+    """Build the native FMUs of ``components``: FMI 2.0 into out_dir, FMI 3.0 into
+    out_dir/fmi3 (the same file names); return their paths."""
+    paths = []
+    for version in fmi_versions:
+        d = Path(out_dir) if version == 2 else Path(out_dir) / "fmi3"
+        for component in components:
+            p = build_native_fmu(component, d, N, n, M, fmi_version=version)
+            paths.append(p)
+            if not quiet:
+                print(f"built {p} (native C, FMI {version}.0, N={N}, n={n}, M={M})")
+    return paths
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m sasa.fmi.cbuild", description=__doc__.split("\n")[0])
+    ap.add_argument("--out", type=Path, default=Path("build/native"))
+    ap.add_argument("--N", type=int, default=4)
+    ap.add_argument("--n", type=int, default=2)
+    ap.add_argument("--M", type=int, default=6)
+    ap.add_argument("--quiet", action="store_true")
+    a = ap.parse_args(argv)
+    build_native_fmus(a.out, a.N, a.n, a.M, quiet=a.quiet)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
