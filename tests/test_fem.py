@@ -29,7 +29,7 @@ def _quadratic_field(model):
 
 
 def _galerkin_phi(x, l, N):
-    """Comparison functions of MODEL.md section 4 (Eq. 55), shape (len(x), N)."""
+    """Comparison functions of docs/model.md section 4 (Eq. 55), shape (len(x), N)."""
     z = np.arange(1, N + 1)[None, :] * np.pi * np.asarray(x, float)[:, None] / l
     sign = (-1.0) ** (np.arange(1, N + 1) + 1)
     return 1 - np.cos(z) + 0.5 * sign[None, :] * z**2

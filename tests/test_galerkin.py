@@ -54,7 +54,7 @@ def test_patched_beam_frequencies_against_converged_fem(preset):
     print(f"\n{preset.__name__} clamped frequencies:\n" + "\n".join(rows))
     assert np.all(np.abs(f_coarse / f_fine - 1) < 1e-4), "FE model not converged"
     # Rayleigh-Ritz: every Galerkin model is stiffer than the converged FE model, and more
-    # functions bring it closer (MODEL.md section 4: the smooth functions cannot localise curvature)
+    # functions bring it closer (docs/model.md section 4: the smooth functions cannot localise curvature)
     for N in (4, 8, 12):
         assert np.all(errs[N] > -1e-6)
     assert np.all(errs[12] <= errs[8] + 1e-12) and np.all(errs[8] <= errs[4] + 1e-12)

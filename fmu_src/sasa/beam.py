@@ -1,4 +1,4 @@
-"""Composite beam section properties and the PZT actuator (paper Eqs. 3-12, MODEL.md sections 2-3).
+"""Composite beam section properties and the PZT actuator (paper Eqs. 3-12, docs/model.md sections 2-3).
 
 The beam is piecewise uniform: aluminium alone, or aluminium with a bonded PZT patch. A
 :class:`BeamLayout` lists its segments (each with mass per length and bending rigidity), the patch
@@ -67,7 +67,7 @@ def induced_extension(p: SasaParams, V: float) -> float:
 
 
 def actuator_constant(p: SasaParams, reading: str | None = None) -> float:
-    """Patch moment per volt c, with M_b = c V [N m/V] (Eq. 11; MODEL.md section 3).
+    """Patch moment per volt c, with M_b = c V [N m/V] (Eq. 11; docs/model.md section 3).
 
     "composite": c = EI_t kappa / V, the moment that makes the beam equation reproduce the free
     curvature kappa (default). "literal": c = 6 E_b^2 I_b E_p d31 t_b (t_b + t_p) / D with

@@ -1,4 +1,4 @@
-"""The SASA tracking controller (paper Eqs. 34-37, 63-67; MODEL.md section 5).
+"""The SASA tracking controller (paper Eqs. 34-37, 63-67; docs/model.md section 5).
 
 Reference attitude motion (Eqs. 34-35), reference beam motion from the unactuated bus equation
 (Eq. 66, minimum-norm solution), the control signal tau (Eq. 67) and its least-squares allocation to

@@ -1,4 +1,4 @@
-"""Equations of motion of the bus + two beams (paper Eqs. 30, 56-58; MODEL.md section 4).
+"""Equations of motion of the bus + two beams (paper Eqs. 30, 56-58; docs/model.md section 4).
 
 Generalised coordinates q = (theta, eta); the state of every function here is
 y = [theta, eta (n), theta_dot, eta_dot (n)] with theta [rad] and eta in the model's coordinates
@@ -188,7 +188,7 @@ def free_modes(model: StructuralModel) -> tuple[np.ndarray, np.ndarray]:
 
 
 def bus_inertia_with_free_beams(model: StructuralModel) -> float:
-    """m_s = J0 - 2 C A^-1 C^T, the bus inertia seen with the beam coordinates free [kg m^2] (MODEL.md 6)."""
+    """m_s = J0 - 2 C A^-1 C^T, the bus inertia seen with the beam coordinates free [kg m^2] (docs/model.md section 6)."""
     return float(model.J0 - 2.0 * model.C @ np.linalg.solve(model.A, model.C))
 
 

@@ -1,4 +1,4 @@
-"""Finite-element (Hermite cubic) discretisation of the composite beam, the truth model (MODEL.md section 4).
+"""Finite-element (Hermite cubic) discretisation of the composite beam, the truth model (docs/model.md section 4).
 
 One beam on [0, l] is cut into Euler-Bernoulli elements with Hermite cubic shape functions; a node
 sits at every section change (patch ends) and at every point mass, so the rigidity EI, the mass per
@@ -8,7 +8,7 @@ deflections and slopes (w_1, w'_1, ..., w_n, w'_n) [m, rad] of the remaining nod
 xi(x, t) = psi(x)^T eta(t) with psi the global Hermite shape functions. The matrices are those of
 :class:`sasa.model.StructuralModel` for ONE beam (the dynamics multiplies by 2 for the two beams).
 
-The beam PDE discretised here is the paper's Eq. 21, in the weak form of MODEL.md section 4.
+The beam PDE discretised here is the paper's Eq. 21, in the weak form of docs/model.md section 4.
 """
 from __future__ import annotations
 
@@ -96,7 +96,7 @@ def fem_model(p: SasaParams, n_elements: int = 60, clamped: bool = False) -> Str
     pm_m = np.array([mass for _, mass in layout.masses], float)
     pm_node = np.array([int(np.argmin(np.abs(x - pos))) for pos in pm_x], int)
 
-    # centrifugal tension p(x) = int_x^l m_R(s) (r + s) ds, point masses included (MODEL.md section 4, B of Eq. 59):
+    # centrifugal tension p(x) = int_x^l m_R(s) (r + s) ds, point masses included (docs/model.md section 4, B of Eq. 59):
     # on element e, p(x) = P_b[e] + m_e [(r x_b + x_b^2/2) - (r x + x^2/2)], P_b the tension just left of x_b
     F = lambda z: r * z + 0.5 * z**2  # noqa: E731 - antiderivative of (r + s)
     seg_int = m_e * (F(xb) - F(xa))

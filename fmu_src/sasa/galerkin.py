@@ -1,4 +1,4 @@
-"""Galerkin discretisation of the beam (paper Eqs. 54-59, 63; MODEL.md section 4).
+"""Galerkin discretisation of the beam (paper Eqs. 54-59, 63; docs/model.md section 4).
 
 xi(x, t) = phi(x)^T eta(t) with the comparison functions of Eq. 55. All integrals are evaluated
 piecewise on the section segments (every patch end and point-mass position is a segment edge) by

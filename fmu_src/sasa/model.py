@@ -1,7 +1,7 @@
 """The discretised spacecraft-beam model shared by the Galerkin and finite-element discretisations.
 
 Any linear discretisation of the beam deflection, xi(x, t) = psi(x)^T eta(t), turns the ODE-PDE
-system into the same nonlinear ODE (MODEL.md section 4, paper Eqs. 56-59) with the matrices below;
+system into the same nonlinear ODE (docs/model.md section 4, paper Eqs. 56-59) with the matrices below;
 only the basis psi differs (Galerkin comparison functions, Eq. 55, or finite-element shape functions
 and their modes). :class:`StructuralModel` holds those matrices; :mod:`sasa.dynamics` uses them.
 """

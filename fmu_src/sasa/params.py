@@ -4,7 +4,7 @@ All values are SI. Parameters are frozen dataclasses validated once, at construc
 value raises :class:`ParameterError` naming the field, its value and the allowed range.
 
 Presets: :func:`table1` (the paper's Table 1, the default) and :func:`testbed` (the authors'
-laboratory set, from their public MATLAB code; MODEL.md section 1).
+laboratory set, from their public MATLAB code; docs/model.md section 1).
 """
 from __future__ import annotations
 
@@ -58,7 +58,7 @@ class PointMass:
 
 @dataclass(frozen=True)
 class SasaParams:
-    """Spacecraft bus + two identical composite beams (MODEL.md section 1).
+    """Spacecraft bus + two identical composite beams (docs/model.md section 1).
 
     Attributes (SI units):
         l: beam length [m]; w: beam and PZT width [m]
@@ -155,7 +155,7 @@ def _as_point_mass(m: PointMass | Iterable[float]) -> PointMass:
 
 @dataclass(frozen=True)
 class ControlGains:
-    """SASA controller gains (MODEL.md section 5).
+    """SASA controller gains (docs/model.md section 5).
 
     lambda_theta [1/s], K_theta [kg m/s, scaled by l in Eq. 66], K_xi [kg/s per m of beam],
     delta in [0, 1]: fraction of the beam stiffness cancelled (1: full cancellation).
@@ -191,7 +191,7 @@ TESTBED_MARKER_MASS = 0.8e-3
 
 
 def testbed(**changes) -> SasaParams:
-    """The authors' testbed set (public MATLAB code, MODEL.md section 1).
+    """The authors' testbed set (public MATLAB code, docs/model.md section 1).
 
     E_b = 70 GPa, E_p = 52 GPa, rho_b = 2758, beam mass per length 0.040426488 kg/m, patches of
     0.0724 m from 0.011 m with a 0.0047 m gap, 6 markers of 0.8 g per beam at 0.05 ... 0.30 m.

@@ -1,6 +1,6 @@
 """Sampled-data stability of the SASA loop: plant + controller coupled at communication points.
 
-The continuous closed loop has a real pole near -K_theta l / m_s (MODEL.md section 6); a controller
+The continuous closed loop has a real pole near -K_theta l / m_s (docs/model.md section 6); a controller
 sampled with zero-order hold (ZOH) over a period T is stable only if T times that pole is of order
 one. This module linearises the loop about a point (rest, or a given state) and discretises it
 EXACTLY over T, in the orderings a fixed-step co-simulation master offers, so that

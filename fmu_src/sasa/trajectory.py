@@ -1,4 +1,4 @@
-"""Desired attitude profiles theta_d(t) with their first two derivatives (MODEL.md section 7).
+"""Desired attitude profiles theta_d(t) with their first two derivatives (docs/model.md section 7).
 
 Plain numpy, no FMI: the SasaReference FMU is a thin shell over :class:`Trajectory`.
 

@@ -1,6 +1,6 @@
 """Write the experiment-rate scenarios of this directory (issue 5): `python generate.py`.
 
-The paper's experiments ran the controller at 100 Hz (MODEL.md section 7). In this model the
+The paper's experiments ran the controller at 100 Hz (docs/model.md section 7). In this model the
 paper's experimental gains are unstable with a 100 Hz zero-order-hold loop (sasa.stability), so each
 scenario keeps the paper's lambda_theta and delta and scales (K_theta, K_xi) by a common factor
 s = MARGIN * s_max, where s_max is the largest factor for which the Gauss-Seidel loop (plant stepped
@@ -35,7 +35,7 @@ PAPER = {
 
 TEMPLATE = """\
 description = "{desc}"
-# Experiment rate (MODEL.md section 7): the controller FMU runs at 100 Hz (communication step 0.01 s),
+# Experiment rate (docs/model.md section 7): the controller FMU runs at 100 Hz (communication step 0.01 s),
 # Gauss-Seidel with the plant stepped before the controller (the plant integrates internally; its
 # result does not depend on the step). The paper's experiment gains here are lambda_theta = {pl:g},
 # K_theta = {pkt:g}, K_xi = {pkx:g}: at 0.01 s their loop has spectral radius {rho_paper:.3g} (unstable,

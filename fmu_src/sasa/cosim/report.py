@@ -1,7 +1,7 @@
 """``sasa report DIR``: one markdown table of every run summary beside the paper's claims.
 
 Reads ``DIR/*/summary.json`` (a complete run) or, where the latest run failed,
-``DIR/*/summary.partial.json``. The claims (MODEL.md section 7) are judged from completed runs only,
+``DIR/*/summary.partial.json``. The claims (docs/model.md section 7) are judged from completed runs only,
 grouped by the ``config`` and ``delta`` tags of ``[metrics.tags]``:
 
 1. Effort within +-200 V: every peak |V| <= the limit (``v_limit``, default 200 V) and no
@@ -218,7 +218,7 @@ def render_report(summaries: list[dict[str, Any]]) -> str:
         lines.append("| " + " | ".join(_cell(c) for c in row) + " |")
     if notes:
         lines += ["", "Failed runs:", *notes]
-    lines += ["", "## The paper's claims (MODEL.md section 7)", "", "| claim | verdict | evidence |", "|---|---|---|"]
+    lines += ["", "## The paper's claims (docs/model.md section 7)", "", "| claim | verdict | evidence |", "|---|---|---|"]
     for claim, verdict, ev in claims(summaries):
         lines.append(f"| {_cell(claim)} | **{verdict}** | {_cell(ev)} |")
     comparison = render_model_comparison(summaries)

@@ -241,7 +241,7 @@ def default_patches(n: int, l: float) -> list[tuple[float, float]]:
 
 
 def model_parameters(n: int, M: int) -> list[VarSpec]:
-    """The model quantities of MODEL.md section 1 (SasaParams field names), Table 1 defaults."""
+    """The model quantities of docs/model.md section 1 (SasaParams field names), Table 1 defaults."""
     p = table1()
     v = [
         _par("l", p.l, "m", "beam length", POSITIVE),
@@ -278,7 +278,7 @@ def model_parameters(n: int, M: int) -> list[VarSpec]:
         _par("m_b", 0.0, "kg/m", "beam mass per length override; 0 means rho_b w t_b "
              "(testbed: 0.040426488)", NON_NEGATIVE),
         _enum("actuator_reading", 0, ("composite", "literal"),
-              "reading of the actuator constant c (MODEL.md section 3)"),
+              "reading of the actuator constant c (docs/model.md section 3)"),
         _par("bearing_friction", p.bearing_friction, "N.m.s/rad",
              "viscous friction of the bus bearing", NON_NEGATIVE),
     ]
