@@ -6,10 +6,25 @@ SASA   := $(VENV)/bin/sasa
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: all setup build paper test bench clean
+.PHONY: all setup build paper paper-gs report test bench clean chromium
 
-## all: set up, build the FMUs and run every paper scenario into results/ (the main job)
-all: paper
+## all: the main job: set up, build the FMUs, run the ten paper scenarios (implicit master,
+## scenarios/stiff), two of them with Gauss-Seidel at 5e-5 s, the experiment-rate set, the
+## sampled-data set (if scenarios/sampled exists), the open-loop checks, the references and the
+## stability sweep (JOBS processes at once), then write results/report.md and results/report.html
+JOBS ?= 2
+SETS := experiment=scenarios/experiment sampled=scenarios/sampled openloop=scenarios/openloop
+GS_RUNS := scenarios/paper/slewing_cfg1_delta1.toml scenarios/paper-short/tracking_cfg1_delta0.5.toml
+all:
+	@mkdir -p results && date +%s.%N > results/.make_all_start
+	@$(MAKE) --no-print-directory build
+	$(PY) -m sasa.cosim.mainjob run --out results --jobs $(JOBS) --sasa $(SASA) --paper scenarios/stiff \
+	  $(addprefix --set ,$(SETS)) $(addprefix --gs ,$(GS_RUNS)) --t0-file results/.make_all_start
+	@$(PY) -c "import time; print(f\"make all: {time.time() - float(open('results/.make_all_start').read()):.1f} s wall\")"
+
+## report: rewrite results/report.md and results/report.html from results/
+report: setup
+	$(PY) -m sasa.cosim.mainjob report --out results
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -25,11 +40,20 @@ setup: $(VENV)/.installed
 build: setup
 	$(SASA) build
 
-## paper: run the paper's scenarios into results/ (JOBS processes at once) and print the report table
-JOBS ?= 2
+## paper-gs: (opt-in, about 10 min) the ten paper scenarios with Gauss-Seidel at 5e-5 s into
+## results/paper-gs/ (JOBS processes at once) and print the report table
+paper-gs: build
+	ls scenarios/paper/*.toml | xargs -P $(JOBS) -n 1 $(SASA) run --no-build --no-progress --out results/paper-gs
+	$(SASA) report results/paper-gs
+
+## paper: the paper scenarios with the implicit master (scenarios/stiff) into results/paper/
 paper: build
-	ls scenarios/paper/*.toml | xargs -P $(JOBS) -n 1 $(SASA) run --no-build --out results
-	$(SASA) report results
+	$(SASA) run --no-build --no-progress --out results/paper scenarios/stiff/*.toml
+	$(SASA) report results/paper
+
+## chromium: install the headless browser the HTML report test uses (Debian package; needs root)
+chromium:
+	command -v chromium >/dev/null 2>&1 || (apt-get update && apt-get install -y --no-install-recommends chromium)
 
 ## test: set up and run the test suite
 test: setup

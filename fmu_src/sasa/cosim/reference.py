@@ -12,8 +12,9 @@ import numpy as np
 
 
 def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
-                         reference: str = "reference", plant: str = "plant"):
-    """Continuous-controller closed loop of scenario ``sc`` at times ``t_eval`` [s].
+                         reference: str = "reference", plant: str = "plant", rtol: float = 1e-10):
+    """Continuous-controller closed loop of scenario ``sc`` at times ``t_eval`` [s] (Radau at
+    relative tolerance ``rtol``).
 
     The plant must be the Table 1 Galerkin plant (no plant parameters set): anything else is refused.
     Returns a :class:`sasa.simulate.ClosedLoopResult`.
@@ -41,4 +42,4 @@ def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)   # Radau's finite-difference Jacobian
         return simulate_closed_loop(EquationsOfMotion(model), ctl, traj, float(t_eval[-1]),
-                                    t_eval=t_eval)
+                                    t_eval=t_eval, rtol=rtol)

@@ -1,0 +1,294 @@
+"""The main job (``make all``): run every scenario set, the references and the stability sweep
+on JOBS processes at once, then write ``OUT/report.md`` and ``OUT/report.html``.
+
+    python -m sasa.cosim.mainjob run --out results --jobs 2 --sasa .venv/bin/sasa \\
+        --paper scenarios/stiff --set experiment=scenarios/experiment \\
+        [--set sampled=scenarios/sampled] --set openloop=scenarios/openloop \\
+        --gs scenarios/paper/slewing_cfg1_delta1.toml --gs scenarios/paper-short/tracking_cfg1_delta0.5.toml \\
+        [--t0-file results/.make_all_start]
+    python -m sasa.cosim.mainjob report --out results      # re-render the report only
+
+Layout of OUT: ``paper/<stem>/`` (the ten paper scenarios, by the path given to ``--paper``),
+``<set>/<stem>/`` for each ``--set``, ``gs/<stem>/`` (the Gauss-Seidel comparison runs),
+``reference/<stem>.csv`` + ``.json`` (the monolithic continuous reference, ``sasa.simulate``, on
+a 1 ms grid: time [s], theta [rad]), ``stability.csv`` (spectral radius against the period),
+``job.json`` (every task with its command, wall time and outcome), ``figures/``.
+
+A task is a separate process (``sasa run`` or this module's ``reference`` / ``stability``
+commands), so an FMU process that aborts at exit (pythonfmu, issue 12) costs nothing: a run task
+is judged by the summaries it wrote, not by its exit status. The job fails (exit 1) if a scenario
+has no completed summary written by this job; the report is written in every case.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shlex
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+REFERENCE_GRID = 1e-3          # s: the reference's output grid (every run's grid is a multiple)
+# Radau tolerance of the reference: against rtol 1e-10, theta differs by at most 3e-15 rad (10 s slew,
+# cfg 1, delta 1) and 6.6e-13 rad (100 s tracking, cfg 1, delta 0), 3.3 and 1.2 times faster
+# (measured 2026-12-15, docs/performance.md section 1)
+REFERENCE_RTOL = 1e-8
+
+# the paper's simulation figures (docs/model.md section 7)
+PAPER_FIGURES = {
+    "tracking_cfg1_delta1": 5, "tracking_cfg1_delta0.5": 6, "tracking_cfg1_delta0": 7,
+    "slewing_cfg1_delta1": 8, "slewing_cfg1_delta0.5": 9, "slewing_cfg1_delta0": 10,
+    "tracking_cfg2_delta0.5": 11, "tracking_cfg2_delta0": 12,
+    "slewing_cfg2_delta0.5": 13, "slewing_cfg2_delta0": 14,
+}
+
+
+@dataclass
+class Task:
+    """One process of the job. ``scenarios``: the files a run task must leave completed."""
+    name: str
+    stage: str
+    cmd: list[str]
+    scenarios: list[str] = field(default_factory=list)
+    out: str = ""
+    start: float = 0.0
+    end: float = 0.0
+    returncode: int | None = None
+    ok: bool = False
+    note: str = ""
+    log: str = ""
+
+
+def _chunks(items: list, n: int) -> list[list]:
+    n = max(1, min(n, len(items)))
+    return [items[i::n] for i in range(n)]
+
+
+def _tomls(directory: Path) -> list[Path]:
+    return sorted(Path(directory).glob("*.toml"))
+
+
+def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path], jobs: int,
+         python: str = sys.executable) -> list[Task]:
+    """The tasks, longest first (the pool starts them in this order)."""
+    me = [python, "-m", "sasa.cosim.mainjob"]
+    run = [sasa, "run", "--no-build", "--no-progress"]
+    tasks = [Task(f"gs {p.stem}", "gauss-seidel 5e-5 s", run + ["--out", str(out / "gs"), str(p)],
+                  [str(p)], str(out / "gs")) for p in gs]
+    papers = _tomls(paper)
+    refs = papers + [p for p in gs if p.stem not in {q.stem for q in papers}]
+    for i, group in enumerate(_chunks(refs, jobs)):
+        tasks.append(Task(f"reference {i + 1}", "monolithic reference",
+                          me + ["reference", "--out", str(out / "reference")] + [str(p) for p in group]))
+    for i, group in enumerate(_chunks(papers, jobs)):
+        tasks.append(Task(f"paper {i + 1}", f"paper scenarios ({paper})",
+                          run + ["--out", str(out / "paper")] + [str(p) for p in group],
+                          [str(p) for p in group], str(out / "paper")))
+    for name, d in sets.items():
+        files = _tomls(d)
+        for i, group in enumerate(_chunks(files, jobs if len(files) > 8 else 1)):
+            tasks.append(Task(f"{name} {i + 1}", f"{name} ({d})",
+                              run + ["--out", str(out / name)] + [str(p) for p in group],
+                              [str(p) for p in group], str(out / name)))
+    tasks.append(Task("stability", "stability sweep", me + ["stability", "--out", str(out)]))
+    return tasks
+
+
+def _judge(task: Task) -> None:
+    """A run task is ok when every scenario has a completed summary written during the task."""
+    if not task.scenarios:
+        task.ok = task.returncode == 0
+        return
+    missing = []
+    for s in task.scenarios:
+        p = Path(task.out) / Path(s).stem / "summary.json"
+        fresh = p.is_file() and p.stat().st_mtime >= task.start - 1.0
+        if not fresh or json.loads(p.read_text()).get("status") != "completed":
+            missing.append(Path(s).stem)
+    task.ok = not missing
+    if missing:
+        task.note = "no completed summary: " + ", ".join(missing)
+    elif task.returncode != 0:
+        task.note = (f"exit status {task.returncode} after complete output (pythonfmu exit abort, "
+                     "issue 12); judged by its summaries")
+
+
+def execute(tasks: list[Task], jobs: int, log_dir: Path) -> None:
+    log_dir.mkdir(parents=True, exist_ok=True)
+
+    def one(task: Task) -> None:
+        task.start = time.time()
+        log = log_dir / (task.name.replace(" ", "_") + ".log")
+        with open(log, "w") as f:
+            task.returncode = subprocess.run(task.cmd, stdout=f, stderr=subprocess.STDOUT).returncode
+        task.end = time.time()
+        task.log = str(log)
+        _judge(task)
+        print(f"[{task.end - task.start:6.1f} s] {task.name}: {'ok' if task.ok else 'FAILED'}"
+              + (f" ({task.note})" if task.note else ""), flush=True)
+
+    with ThreadPoolExecutor(max_workers=jobs) as pool:
+        list(pool.map(one, tasks))
+
+
+# ---------------------------------------------------------------------------------------------
+# worker commands
+
+
+def cmd_reference(args) -> int:
+    """The continuous-controller monolithic reference of each scenario on the 1 ms grid."""
+    import tomllib
+
+    from .reference import monolithic_reference
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    for path in args.scenarios:
+        sc = tomllib.loads(Path(path).read_text())
+        horizon = float(sc["simulation"]["stop"]) - float(sc["simulation"].get("start", 0.0))
+        t = np.round(np.arange(round(horizon / REFERENCE_GRID) + 1) * REFERENCE_GRID, 12)
+        ref = monolithic_reference(_Params(sc), t, rtol=REFERENCE_RTOL)
+        stem = Path(path).stem
+        np.savetxt(out / f"{stem}.csv", np.column_stack([ref.t, ref.theta]), delimiter=",",
+                   header="time,theta", comments="", fmt="%.12g")
+        (out / f"{stem}.json").write_text(json.dumps({"scenario": stem, "horizon": horizon,
+                                                     "wall_time": ref.wall, "method": f"Radau rtol {REFERENCE_RTOL:g}"}))
+        print(f"{stem}: reference over {horizon:g} s in {ref.wall:.2f} s", flush=True)
+    return 0
+
+
+class _Params:
+    """The slice of a loaded scenario that :func:`monolithic_reference` reads, from the TOML alone
+    (no FMU needed): ``instances[name].parameters``."""
+
+    class _I:
+        def __init__(self, params: dict):
+            self.parameters = params
+
+    def __init__(self, doc: dict):
+        self.instances = {n: self._I(dict(i.get("parameters", {}))) for n, i in doc["instances"].items()}
+
+
+def stability_curves(periods: np.ndarray, schemes: dict[str, str]) -> dict[str, dict]:
+    """Spectral radius of the paper loop (Table 1, lambda 3, K_theta = K_xi = 0.5, delta 0.5,
+    patch 1) at each period for each scheme, with the largest stable period T_max [s]."""
+    from ..params import ControlGains
+    from ..stability import SasaStability
+
+    st = SasaStability(gains=ControlGains(lambda_theta=3.0, K_theta=0.5, K_xi=0.5, delta=0.5))
+    out = {}
+    for scheme, label in schemes.items():
+        try:
+            rho = st.sweep_period(periods, scheme)
+            tmax = st.largest_stable_period(scheme)
+        except (ValueError, KeyError) as e:     # a scheme this version of sasa.stability lacks
+            print(f"stability: scheme {scheme!r} skipped: {e}", file=sys.stderr)
+            continue
+        at = {f"{T:g}": float(st.spectral_radius(T, scheme)) for T in (5e-5, 1e-2)}
+        out[scheme] = {"label": label, "rho": rho.tolist(), "T_max": float(tmax), "rho_at": at}
+    return out
+
+
+def cmd_stability(args) -> int:
+    out = Path(args.out)
+    periods = np.geomspace(1e-5, 5e-2, 161)
+    schemes = dict(s.split("=", 1) for s in args.scheme)
+    t0 = time.perf_counter()
+    curves = stability_curves(periods, schemes)
+    wall = time.perf_counter() - t0
+    out.mkdir(parents=True, exist_ok=True)
+    head = "period," + ",".join(curves)
+    np.savetxt(out / "stability.csv", np.column_stack([periods] + [curves[k]["rho"] for k in curves]),
+               delimiter=",", header=head, comments="", fmt="%.10g")
+    (out / "stability.json").write_text(json.dumps({"periods": periods.tolist(), "curves": curves,
+                                                    "wall_time": wall}))
+    print(f"stability: {len(curves)} schemes x {len(periods)} periods in {wall:.1f} s")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+
+
+def cmd_run(args) -> int:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t_start = time.time()
+    t0 = float(Path(args.t0_file).read_text()) if args.t0_file and Path(args.t0_file).is_file() else t_start
+    load_start = os.getloadavg()
+    sets = {}
+    for s in args.set:
+        name, d = s.split("=", 1)
+        if Path(d).is_dir() and _tomls(Path(d)):
+            sets[name] = Path(d)
+        else:
+            print(f"set {name}: {d} absent or empty, skipped")
+    tasks = plan(out, args.sasa, Path(args.paper), sets, [Path(p) for p in args.gs], args.jobs)
+    for t in tasks:
+        if t.name == "stability":
+            for s in args.stability_scheme:
+                t.cmd += ["--scheme", s]
+    print(f"main job: {len(tasks)} tasks on {args.jobs} processes", flush=True)
+    execute(tasks, args.jobs, out / "logs")
+    t_end = time.time()
+    job = {"started": t_start, "t0": t0, "finished": t_end, "jobs": args.jobs,
+           "loadavg_start": load_start, "loadavg_end": os.getloadavg(),
+           "paper": str(args.paper), "sets": {k: str(v) for k, v in sets.items()},
+           "gs": [str(p) for p in args.gs], "tasks": [asdict(t) for t in tasks]}
+    (out / "job.json").write_text(json.dumps(job, indent=1))
+    from .mainreport import write_main_report
+    md, html_path = write_main_report(out)
+    failed = [t for t in tasks if not t.ok]
+    print(f"main job: {time.time() - t0:.1f} s since the start of make all; report: {md}, {html_path}")
+    for t in failed:
+        print(f"FAILED: {t.name}: {t.note or f'exit status {t.returncode}'} (log {t.log})", file=sys.stderr)
+    return 1 if failed else 0
+
+
+def cmd_report(args) -> int:
+    from .mainreport import write_main_report
+    md, html_path = write_main_report(Path(args.out))
+    print(md, html_path)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m sasa.cosim.mainjob", description=__doc__.splitlines()[0])
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    r = sub.add_parser("run", help="the whole job")
+    r.add_argument("--out", default="results")
+    r.add_argument("--jobs", type=int, default=2)
+    r.add_argument("--sasa", default="sasa", help="the sasa command")
+    r.add_argument("--paper", default="scenarios/stiff", help="directory of the ten paper scenarios")
+    r.add_argument("--set", action="append", default=[], metavar="NAME=DIR",
+                   help="a further scenario set (skipped when DIR is absent)")
+    r.add_argument("--gs", action="append", default=[], metavar="SCENARIO",
+                   help="a Gauss-Seidel scenario for the simulation-path comparison")
+    r.add_argument("--stability-scheme", action="append", metavar="SCHEME=LABEL",
+                   default=["gauss-seidel=Gauss-Seidel, zero-order hold",
+                            "jacobi=Jacobi, zero-order hold",
+                            "implicit=implicit master, voltage ramp"])
+    r.add_argument("--t0-file", help="file holding the epoch time make all started")
+    r.set_defaults(func=cmd_run)
+    f = sub.add_parser("reference", help="monolithic continuous reference of scenarios (worker)")
+    f.add_argument("--out", required=True)
+    f.add_argument("scenarios", nargs="+")
+    f.set_defaults(func=cmd_reference)
+    s = sub.add_parser("stability", help="spectral radius against the period (worker)")
+    s.add_argument("--out", required=True)
+    s.add_argument("--scheme", action="append", default=[], metavar="SCHEME=LABEL")
+    s.set_defaults(func=cmd_stability)
+    p = sub.add_parser("report", help="write OUT/report.md and OUT/report.html from OUT")
+    p.add_argument("--out", default="results")
+    p.set_defaults(func=cmd_report)
+    args = ap.parse_args(argv)
+    return args.func(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

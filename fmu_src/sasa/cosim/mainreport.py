@@ -1,0 +1,338 @@
+"""The main job's report: ``OUT/report.md`` and ``OUT/report.html`` from the results of
+:mod:`sasa.cosim.mainjob`.
+
+Sections: a header (commit, machine, FMU kind, wall times per stage); one figure per paper
+scenario in the layout of the paper's Figs. 5-14 (:func:`sasa.cosim.figures.paper_figure`); the
+paper's claims (:func:`sasa.cosim.report.claims`); the simulation paths side by side (max
+|theta - theta_ref| against the monolithic continuous reference ``sasa.simulate``, and wall
+times); the stability chart; the open-loop checks against the physics core's static values; every
+run. The model behind it: docs/model.md; the scenarios and claims: docs/model.md section 7.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import subprocess
+import time
+import tomllib
+import zipfile
+from pathlib import Path
+from typing import Any
+from xml.etree import ElementTree
+
+import numpy as np
+
+from .figures import paper_figure, stability_chart
+from .mainjob import PAPER_FIGURES, REFERENCE_RTOL
+from .report import claims, load_summaries
+from .report_html import Report
+from .results import atomic_write, read_csv
+
+__all__ = ["write_main_report", "fmu_kinds", "path_comparison", "openloop_checks"]
+
+
+def _g(x: Any, spec: str = ".3g") -> str:
+    if x is None or (isinstance(x, float) and not np.isfinite(x)):
+        return "-"
+    return format(x, spec)
+
+
+def _git(*args: str) -> str:
+    try:
+        return subprocess.run(["git", *args], capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        return ""
+
+
+def fmu_kinds(build_dir: Path) -> dict[str, str]:
+    """FMU file name -> its modelDescription's generationTool and FMI version."""
+    out = {}
+    for f in sorted(Path(build_dir).glob("*.fmu")):
+        try:
+            with zipfile.ZipFile(f) as z:
+                root = ElementTree.fromstring(z.read("modelDescription.xml"))
+            out[f.name] = f"{root.get('generationTool', '?')}, FMI {root.get('fmiVersion', '?')}"
+        except (OSError, KeyError, zipfile.BadZipFile, ElementTree.ParseError) as e:
+            out[f.name] = f"unreadable ({e})"
+    return out
+
+
+def _run(directory: Path) -> tuple[dict, list[str], np.ndarray] | None:
+    s, c = directory / "summary.json", directory / "results.csv"
+    if not (s.is_file() and c.is_file()):
+        return None
+    summary = json.loads(s.read_text())
+    if summary.get("status") != "completed":
+        return None
+    cols, data = read_csv(c)
+    return summary, cols, data
+
+
+def _reference(out: Path, stem: str) -> tuple[np.ndarray, np.ndarray, float] | None:
+    c, j = out / "reference" / f"{stem}.csv", out / "reference" / f"{stem}.json"
+    if not (c.is_file() and j.is_file()):
+        return None
+    d = np.loadtxt(c, delimiter=",", skiprows=1, ndmin=2)
+    return d[:, 0], d[:, 1], float(json.loads(j.read_text())["wall_time"])
+
+
+def _deviation(run, ref) -> tuple[float, float] | None:
+    """(max |theta - theta_ref| [rad], horizon [s]) of a run against the reference, on the run's times."""
+    if run is None or ref is None:
+        return None
+    summary, cols, data = run
+    att = (summary.get("signals") or {}).get("attitude", "plant.theta")
+    t = data[:, 0]
+    keep = t <= ref[0][-1] + 1e-9
+    th = np.interp(t[keep], ref[0], ref[1])
+    return float(np.abs(data[keep, cols.index(att)] - th).max()), float(t[keep][-1])
+
+
+def path_comparison(out: Path, paper_stems: list[str], columns: dict[str, str]) -> list[dict]:
+    """Per paper scenario: the reference wall time and, for each results subdirectory in
+    ``columns`` (dir name -> label), max |theta - theta_ref|, the horizon compared and the
+    stepping wall time of the run. Missing runs are None."""
+    rows = []
+    for stem in paper_stems:
+        ref = _reference(out, stem)
+        row: dict[str, Any] = {"scenario": stem, "reference_wall": ref[2] if ref else None}
+        for d in columns:
+            run = _run(out / d / stem)
+            dev = _deviation(run, ref)
+            row[d] = None if run is None else {
+                "max_dev": dev[0] if dev else None, "horizon": dev[1] if dev else None,
+                "stop": run[0].get("stop"), "wall": run[0].get("wall_time"),
+                "algorithm": run[0].get("algorithm"), "step": run[0].get("step")}
+        rows.append(row)
+    return rows
+
+
+def _plant_defaults(build_dir: Path) -> dict[str, float]:
+    with zipfile.ZipFile(Path(build_dir) / "SasaPlant.fmu") as z:
+        root = ElementTree.fromstring(z.read("modelDescription.xml"))
+    out = {}
+    for sv in root.iter("ScalarVariable"):
+        for child in sv:
+            if child.get("start") is not None:
+                v = child.get("start")
+                out[sv.get("name")] = float(v == "true") if v in ("true", "false") else float(v)
+    return out
+
+
+def _static_per_volt(plant: dict[str, float], V: np.ndarray) -> tuple[str, float]:
+    """The physics core's static response to voltages V: ("tip", m) for a clamped beam (bus held),
+    ("theta", rad) for the free bus (zero angular momentum from rest), finite elements, 60 elements."""
+    from ..fem import fem_model, static_deflection
+    from ..params import Patch, PointMass, SasaParams
+
+    n = sum(1 for k in plant if k.startswith("patch_start["))
+    m = sum(1 for k in plant if k.startswith("marker_position["))
+    pos = [plant[f"marker_position[{k}]"] for k in range(1, m + 1)]
+    mass = [plant[f"marker_mass[{k}]"] for k in range(1, m + 1)]
+    p = SasaParams(**{k: plant[k] for k in ("l", "w", "t_b", "t_p", "E_b", "E_p", "rho_b", "rho_p", "d31",
+                                             "r", "J_theta", "mu")},
+                   patches=tuple(Patch(plant[f"patch_start[{i}]"], plant[f"patch_end[{i}]"]) for i in range(1, n + 1)),
+                   point_masses=tuple(PointMass(x, w) for x, w in zip(pos, mass) if w > 0),
+                   m_b_override=plant["m_b"] if plant.get("m_b", 0) > 0 else None,
+                   actuator=("composite", "literal")[int(plant.get("actuator_reading", 0))])
+    if plant.get("clamped", 0):
+        fe = fem_model(p, 60, clamped=True)
+        return "tip", float(fe.tip_map() @ static_deflection(fe, V))
+    fe = fem_model(p, 60)
+    return "theta", float(-2 * fe.C @ static_deflection(fe, V) / fe.J0)
+
+
+def openloop_checks(out: Path, build_dir: Path, set_name: str = "openloop") -> list[dict]:
+    """Each open-loop run against the static value: a step's mean over the last half, a sine's
+    peak |response|, each divided by the static response to the (peak) voltage."""
+    rows = []
+    d = out / set_name
+    if not d.is_dir():
+        return rows
+    defaults = _plant_defaults(build_dir)
+    for sub in sorted(d.iterdir()):
+        run = _run(sub)
+        if run is None:
+            continue
+        summary, cols, data = run
+        doc = tomllib.loads(Path(summary["file"]).read_text())
+        plant = {**defaults, **{k: float(v) for k, v in doc["instances"]["plant"].get("parameters", {}).items()}}
+        vp = doc["instances"]["voltage"].get("parameters", {})
+        n = sum(1 for k in plant if k.startswith("patch_start["))
+        V = np.array([float(vp.get(f"amplitude[{i}]", 0.0)) for i in range(1, n + 1)])
+        what, static = _static_per_volt(plant, V)
+        y = data[:, cols.index("plant.tip_deflection" if what == "tip" else "plant.theta")]
+        sine = int(vp.get("profile", 0)) == 1
+        half = data[:, 0] >= 0.5 * data[-1, 0]
+        measured = float(np.abs(y).max()) if sine else float(y[half].mean())
+        if sine:
+            static = abs(static)
+        rows.append({"scenario": sub.name, "description": summary.get("description", ""),
+                     "quantity": "tip deflection [m]" if what == "tip" else "bus rotation [rad]",
+                     "statistic": "peak |.|" if sine else "mean over the last half",
+                     "static": static, "measured": measured, "ratio": measured / static if static else None,
+                     "friction": plant.get("bearing_friction", 0.0) > 0})
+    return rows
+
+
+def _stages(job: dict) -> list[list[str]]:
+    rows = []
+    if job.get("t0") and job.get("started"):
+        rows.append(["setup check and FMU build (make)", "-", _g(job["started"] - job["t0"], ".1f"), "-"])
+    stages: dict[str, list[dict]] = {}
+    for t in job.get("tasks", []):
+        stages.setdefault(t["stage"], []).append(t)
+    for name, ts in stages.items():
+        span = max(t["end"] for t in ts) - min(t["start"] for t in ts)
+        busy = sum(t["end"] - t["start"] for t in ts)
+        bad = [t for t in ts if not t["ok"]]
+        rows.append([name, str(len(ts)), _g(span, ".1f"), _g(busy, ".1f")
+                     + (f" ({len(bad)} FAILED)" if bad else "")])
+    return rows
+
+
+def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple[Path, Path]:
+    """Write OUT/report.md, OUT/report.html and OUT/figures/*.png; return the two report paths."""
+    out, build_dir = Path(out), Path(build_dir)
+    t_report = time.time()
+    jp = out / "job.json"
+    job = json.loads(jp.read_text()) if jp.is_file() else {}
+    rep = Report("sasa: the paper's scenarios, co-simulated")
+
+    # header
+    commit = _git("rev-parse", "--short", "HEAD") or "unknown"
+    dirty = _git("status", "--porcelain", "--untracked-files=no")
+    kinds = fmu_kinds(build_dir)
+    tools = sorted(set(kinds.values()))
+    kind = ("native" if tools and not any("pythonfmu" in t.lower() for t in tools)
+            else "pythonfmu" if tools and all("pythonfmu" in t.lower() for t in tools) else "mixed")
+    load = job.get("loadavg_start")
+    rep.table(["", ""], [
+        ["commit", commit + (" (with uncommitted changes)" if dirty else "")],
+        ["machine", f"{os.cpu_count()} cores, {platform.machine()}, {platform.system()} {platform.release()}, "
+                    f"Python {platform.python_version()}"],
+        ["load average at the start / end (1, 5, 15 min)",
+         " / ".join(", ".join(f"{x:.2f}" for x in job[k]) for k in ("loadavg_start", "loadavg_end") if job.get(k))
+         if load else "-"],
+        ["FMU kind", f"{kind}: " + "; ".join(f"{k} ({v})" for k, v in kinds.items())],
+        ["processes at once (JOBS)", str(job.get("jobs", "-"))],
+        ["wall time, start of make all to this report", _g(t_report - job["t0"], ".1f") + " s" if job.get("t0") else "-"],
+        ["written", time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(t_report))],
+    ])
+    rep.para("The model, its equations and conventions: `docs/model.md`; the scenarios and the paper's "
+             "claims: `docs/model.md` section 7; earlier measurements: `docs/performance.md`.")
+    rep.heading("Wall time per stage")
+    rep.para("Span: first start to last end of the stage's tasks (stages overlap: JOBS tasks run at once). "
+             "Busy: the sum of its tasks' wall times, each a separate process.")
+    rep.table(["stage", "tasks", "span [s]", "busy [s]"], _stages(job))
+
+    # paper figures
+    paper_dir = out / "paper"
+    rep.heading("The paper's simulation figures (Figs. 5-14)")
+    rep.para(f"Scenarios `{job.get('paper', 'scenarios/stiff')}`; each figure: (a) attitude against desired, "
+             "(b) attitude error, (c) patch voltages, as in the paper, and (d) the beam tip deflection.")
+    paper_summaries = []
+    for stem, fig_no in sorted(PAPER_FIGURES.items(), key=lambda kv: kv[1]):
+        run = _run(paper_dir / stem)
+        rep.heading(f"Fig. {fig_no}: {stem}", 3)
+        if run is None:
+            rep.para(f"**{stem}: no completed run** in `{paper_dir / stem}`.")
+            continue
+        summary, cols, data = run
+        paper_summaries.append(summary)
+        m = summary.get("metrics") or {}
+        pv = [v for v in (m.get("peak_abs_voltage") or {}).values() if v is not None]
+        title = (f"Fig. {fig_no} layout: {stem} ({summary.get('algorithm')}, step {summary.get('step'):g} s)")
+        png = paper_figure(cols, data, summary, out / "figures" / f"{stem}.png", title)
+        rep.figure(png, f"Fig. {fig_no} of the paper, {stem}: {summary.get('description', '')}. "
+                        f"max |e| over the last half {_g(m.get('max_abs_error_last_half'))} rad, "
+                        f"peak |V| {_g(max(pv) if pv else None)} V, max |tip| {_g(m.get('max_abs_tip_deflection'))} m.")
+
+    # claims
+    rep.heading("The paper's claims (docs/model.md section 7)")
+    rep.table(["claim", "verdict", "evidence"], [[c, f"**{v}**", e] for c, v, e in claims(paper_summaries)])
+
+    # simulation paths
+    rep.heading("Simulation paths on the same scenarios")
+    cols_ = {"gs": "Gauss-Seidel, 5e-5 s", "paper": "implicit master, 10 ms macro step"}
+    if (out / "sampled").is_dir():
+        cols_["sampled"] = "sampled-data controller, 10 ms"
+    rows = path_comparison(out, list(PAPER_FIGURES), cols_)
+    rep.para("max |θ - θ_ref| [rad] against the monolithic continuous-controller reference (`sasa.simulate`, "
+             f"Radau, rtol {REFERENCE_RTOL:g}, 1 ms output grid) over the horizon compared, on the run's output times; "
+             "wall = the co-simulation's stepping loop (the reference: its solve). A Gauss-Seidel tracking run "
+             "is a short horizon (its 100 s run takes about 200 s: `make paper-gs`).")
+    head = ["scenario", "reference wall [s]"] + [f"{lab}: max abs Δθ [rad] / wall [s]" for lab in cols_.values()]
+    trows = []
+    for r in rows:
+        cells = [r["scenario"], _g(r["reference_wall"], ".1f")]
+        for d in cols_:
+            c = r[d]
+            if c is None:
+                cells.append("not run")
+            else:
+                h = f" (0-{c['horizon']:g} s)" if c["horizon"] is not None else ""
+                cells.append(f"{_g(c['max_dev'], '.2e')} / {_g(c['wall'], '.1f')}{h}")
+        trows.append(cells)
+    rep.table(head, trows)
+
+    # stability
+    sp = out / "stability.json"
+    rep.heading("Stability of the sampled loop against the communication period")
+    if sp.is_file():
+        st = json.loads(sp.read_text())
+        periods = np.array(st["periods"])
+        curves = {c["label"]: np.array(c["rho"]) for c in st["curves"].values()}
+        png = stability_chart(periods, curves, out / "figures" / "stability.png",
+                              "Table 1, patch 1, λθ = 3, Kθ = Kξ = 0.5, δ = 0.5 (sasa.stability, exact linear analysis)",
+                              mark=(5e-5, 1e-2))
+        rep.figure(png, "Spectral radius of the linearised loop against the communication period "
+                        "(dotted: 5e-5 s and 10 ms). Below 1: stable. docs/model.md section 6.")
+        rep.table(["coupling", "T_max [s] (stable on (0, T_max])", "ρ at 5e-5 s", "ρ at 10 ms"],
+                  [[c["label"], "stable up to 1 s" if c["T_max"] == float("inf") else _g(c["T_max"], ".3g"),
+                    _g(c["rho_at"]["5e-05"], ".6g"), _g(c["rho_at"]["0.01"], ".6g")]
+                   for c in st["curves"].values()])
+    else:
+        rep.para("**not computed** (no stability.json).")
+
+    # open-loop checks
+    rep.heading("Open-loop actuator checks against the physics core's statics")
+    ol = openloop_checks(out, build_dir)
+    if ol:
+        rep.para("Static value: finite elements (60 elements) of the scenario's plant, the clamped tip "
+                 "deflection or the bus rotation at zero angular momentum, for the scenario's (peak) voltages. "
+                 "The runs have Table 1's light damping (mu = 1e-4 s), so a step oscillates about the static "
+                 "value; a sine's peak includes dynamics.")
+        rep.table(["scenario", "quantity", "statistic", "static value", "co-simulated", "ratio"],
+                  [[r["scenario"], r["quantity"], r["statistic"], _g(r["static"], ".4g"), _g(r["measured"], ".4g"),
+                    _g(r["ratio"], ".4f") + (" (bearing friction: the bus creeps back)" if r["friction"] else "")]
+                   for r in ol])
+    else:
+        rep.para("**no open-loop runs**.")
+
+    # every run
+    rep.heading("Every run")
+    every = []
+    for d in ["paper", "gs", *job.get("sets", {})]:
+        if not (out / d).is_dir():
+            continue
+        for s in load_summaries(out / d):
+            m = s.get("metrics") or {}
+            pv = [v for v in (m.get("peak_abs_voltage") or {}).values() if v is not None]
+            every.append([d, s.get("scenario", s["_dir"]), s.get("status", "?"), s.get("algorithm", "-"),
+                          _g(s.get("step")), _g(s.get("stop")), _g(s.get("wall_time"), ".1f"),
+                          _g(m.get("max_abs_error_last_half")), _g(m.get("settling_time_2pct")),
+                          _g(max(pv) if pv else None), s.get("error") or ""])
+    rep.table(["set", "scenario", "status", "algorithm", "step [s]", "stop [s]", "wall [s]",
+               "max abs e, last half [rad]", "settling 2 % [s]", "peak abs V [V]", "error"], every)
+
+    md = out / "report.md"
+    with atomic_write(md, "w") as f:
+        f.write(rep.markdown(out))
+    html_path = out / "report.html"
+    with atomic_write(html_path, "w") as f:
+        f.write(rep.html())
+    for p in (md, html_path):
+        p.chmod(0o644)
+    return md, html_path
