@@ -75,10 +75,13 @@ def _tomls(directory: Path) -> list[Path]:
 
 
 def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path], jobs: int,
-         python: str = sys.executable) -> list[Task]:
-    """The tasks, longest first (the pool starts them in this order)."""
+         build: Path | None = None, python: str = sys.executable) -> list[Task]:
+    """The tasks, longest first (the pool starts them in this order). ``sasa``: the sasa command
+    (split like a shell word list, e.g. "python -m sasa.cli")."""
     me = [python, "-m", "sasa.cosim.mainjob"]
-    run = [sasa, "run", "--no-build", "--no-progress"]
+    run = shlex.split(sasa) + ["run", "--no-build", "--no-progress"]
+    if build is not None:
+        run += ["--build-dir", str(build)]
     tasks = [Task(f"gs {p.stem}", "gauss-seidel 5e-5 s", run + ["--out", str(out / "gs"), str(p)],
                   [str(p)], str(out / "gs")) for p in gs]
     papers = _tomls(paper)
@@ -228,7 +231,7 @@ def cmd_run(args) -> int:
             sets[name] = Path(d)
         else:
             print(f"set {name}: {d} absent or empty, skipped")
-    tasks = plan(out, args.sasa, Path(args.paper), sets, [Path(p) for p in args.gs], args.jobs)
+    tasks = plan(out, args.sasa, Path(args.paper), sets, [Path(p) for p in args.gs], args.jobs, Path(args.build))
     for t in tasks:
         if t.name == "stability":
             for s in args.stability_scheme:
@@ -239,10 +242,10 @@ def cmd_run(args) -> int:
     job = {"started": t_start, "t0": t0, "finished": t_end, "jobs": args.jobs,
            "loadavg_start": load_start, "loadavg_end": os.getloadavg(),
            "paper": str(args.paper), "sets": {k: str(v) for k, v in sets.items()},
-           "gs": [str(p) for p in args.gs], "tasks": [asdict(t) for t in tasks]}
+           "gs": [str(p) for p in args.gs], "build": str(args.build), "tasks": [asdict(t) for t in tasks]}
     (out / "job.json").write_text(json.dumps(job, indent=1))
     from .mainreport import write_main_report
-    md, html_path = write_main_report(out)
+    md, html_path = write_main_report(out, args.build)
     failed = [t for t in tasks if not t.ok]
     print(f"main job: {time.time() - t0:.1f} s since the start of make all; report: {md}, {html_path}")
     for t in failed:
@@ -252,7 +255,7 @@ def cmd_run(args) -> int:
 
 def cmd_report(args) -> int:
     from .mainreport import write_main_report
-    md, html_path = write_main_report(Path(args.out))
+    md, html_path = write_main_report(Path(args.out), args.build)
     print(md, html_path)
     return 0
 
@@ -274,6 +277,7 @@ def main(argv: list[str] | None = None) -> int:
                             "jacobi=Jacobi, zero-order hold",
                             "implicit=implicit master, voltage ramp"])
     r.add_argument("--t0-file", help="file holding the epoch time make all started")
+    r.add_argument("--build", default="build", help="the FMU directory (default: build)")
     r.set_defaults(func=cmd_run)
     f = sub.add_parser("reference", help="monolithic continuous reference of scenarios (worker)")
     f.add_argument("--out", required=True)
@@ -285,6 +289,7 @@ def main(argv: list[str] | None = None) -> int:
     s.set_defaults(func=cmd_stability)
     p = sub.add_parser("report", help="write OUT/report.md and OUT/report.html from OUT")
     p.add_argument("--out", default="results")
+    p.add_argument("--build", default="build", help="the FMU directory (default: build)")
     p.set_defaults(func=cmd_report)
     args = ap.parse_args(argv)
     return args.func(args)
