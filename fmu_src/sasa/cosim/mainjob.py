@@ -8,7 +8,8 @@ on JOBS processes at once, then write ``OUT/report.md`` and ``OUT/report.html``.
         [--t0-file results/.make_all_start]
     python -m sasa.cosim.mainjob report --out results      # re-render the report only
 
-Layout of OUT: ``paper/<stem>/`` (the ten paper scenarios, by the path given to ``--paper``),
+Layout of OUT: ``paper/<stem>/`` (the ten paper scenarios, by the path given to ``--paper``;
+results.csv and summary.json: their figures are the report's ``figures/<stem>.png``),
 ``<set>/<stem>/`` for each ``--set``, ``gs/<stem>/`` (the Gauss-Seidel comparison runs),
 ``reference/<stem>.csv`` + ``.json`` (the monolithic continuous reference, ``sasa.simulate``, on
 a 1 ms grid: time [s], theta [rad]), ``stability.csv`` (spectral radius against the period),
@@ -59,6 +60,7 @@ class Task:
     out: str = ""
     start: float = 0.0
     end: float = 0.0
+    cpu: float = 0.0                # user + system CPU time of the process [s]
     returncode: int | None = None
     ok: bool = False
     note: str = ""
@@ -91,7 +93,7 @@ def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path
                           me + ["reference", "--out", str(out / "reference")] + [str(p) for p in group]))
     for i, group in enumerate(_chunks(papers, jobs)):
         tasks.append(Task(f"paper {i + 1}", f"paper scenarios ({paper})",
-                          run + ["--out", str(out / "paper")] + [str(p) for p in group],
+                          run + ["--no-plot", "--out", str(out / "paper")] + [str(p) for p in group],
                           [str(p) for p in group], str(out / "paper")))
     for name, d in sets.items():
         files = _tomls(d)
@@ -129,11 +131,14 @@ def execute(tasks: list[Task], jobs: int, log_dir: Path) -> None:
         task.start = time.time()
         log = log_dir / (task.name.replace(" ", "_") + ".log")
         with open(log, "w") as f:
-            task.returncode = subprocess.run(task.cmd, stdout=f, stderr=subprocess.STDOUT).returncode
+            proc = subprocess.Popen(task.cmd, stdout=f, stderr=subprocess.STDOUT)
+            _, status, usage = os.wait4(proc.pid, 0)
+            proc.returncode = task.returncode = os.waitstatus_to_exitcode(status)
         task.end = time.time()
+        task.cpu = usage.ru_utime + usage.ru_stime
         task.log = str(log)
         _judge(task)
-        print(f"[{task.end - task.start:6.1f} s] {task.name}: {'ok' if task.ok else 'FAILED'}"
+        print(f"[{task.end - task.start:6.1f} s wall, {task.cpu:5.1f} s CPU] {task.name}: {'ok' if task.ok else 'FAILED'}"
               + (f" ({task.note})" if task.note else ""), flush=True)
 
     with ThreadPoolExecutor(max_workers=jobs) as pool:

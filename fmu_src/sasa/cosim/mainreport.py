@@ -179,15 +179,16 @@ def openloop_checks(out: Path, build_dir: Path, set_name: str = "openloop") -> l
 def _stages(job: dict) -> list[list[str]]:
     rows = []
     if job.get("t0") and job.get("started"):
-        rows.append(["setup check and FMU build (make)", "-", _g(job["started"] - job["t0"], ".1f"), "-"])
+        rows.append(["setup check and FMU build (make)", "-", _g(job["started"] - job["t0"], ".1f"), "-", "-"])
     stages: dict[str, list[dict]] = {}
     for t in job.get("tasks", []):
         stages.setdefault(t["stage"], []).append(t)
     for name, ts in stages.items():
         span = max(t["end"] for t in ts) - min(t["start"] for t in ts)
         busy = sum(t["end"] - t["start"] for t in ts)
+        cpu = sum(t.get("cpu", 0.0) for t in ts)
         bad = [t for t in ts if not t["ok"]]
-        rows.append([name, str(len(ts)), _g(span, ".1f"), _g(busy, ".1f")
+        rows.append([name, str(len(ts)), _g(span, ".1f"), _g(busy, ".1f"), _g(cpu, ".1f")
                      + (f" ({len(bad)} FAILED)" if bad else "")])
     return rows
 
@@ -217,6 +218,8 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
          if load else "-"],
         ["FMU kind", f"{kind}: " + "; ".join(f"{k} ({v})" for k, v in kinds.items())],
         ["processes at once (JOBS)", str(job.get("jobs", "-"))],
+        ["CPU time of the job's processes (user + system)",
+         _g(sum(t.get("cpu", 0.0) for t in job.get("tasks", [])), ".1f") + " s"],
         ["wall time, start of make all to this report", _g(t_report - job["t0"], ".1f") + " s" if job.get("t0") else "-"],
         ["written", time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(t_report))],
     ])
@@ -224,8 +227,9 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
              "claims: `docs/model.md` section 7; earlier measurements: `docs/performance.md`.")
     rep.heading("Wall time per stage")
     rep.para("Span: first start to last end of the stage's tasks (stages overlap: JOBS tasks run at once). "
-             "Busy: the sum of its tasks' wall times, each a separate process.")
-    rep.table(["stage", "tasks", "span [s]", "busy [s]"], _stages(job))
+             "Busy: the sum of its tasks' wall times, each a separate process; CPU: their user + system time "
+             "(busy well above CPU means the processes waited for a core: other load on the machine).")
+    rep.table(["stage", "tasks", "span [s]", "busy [s]", "CPU [s]"], _stages(job))
 
     # paper figures
     paper_dir = out / "paper"
