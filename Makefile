@@ -15,11 +15,14 @@ export MPLBACKEND ?= Agg
 JOBS ?= 2
 SETS := experiment=scenarios/experiment sampled=scenarios/sampled openloop=scenarios/openloop
 GS_RUNS := scenarios/paper/slewing_cfg1_delta1.toml scenarios/paper-short/tracking_cfg1_delta0.5.toml
+# further couplings for the stability chart, SCHEME=LABEL (a scheme name of sasa.stability)
+STABILITY_EXTRA ?=
 all:
 	@mkdir -p results && date +%s.%N > results/.make_all_start
 	@$(MAKE) --no-print-directory build
 	$(PY) -m sasa.cosim.mainjob run --out results --jobs $(JOBS) --sasa $(SASA) --paper scenarios/stiff \
-	  $(addprefix --set ,$(SETS)) $(addprefix --gs ,$(GS_RUNS)) --t0-file results/.make_all_start
+	  $(addprefix --set ,$(SETS)) $(addprefix --gs ,$(GS_RUNS)) \
+	  $(addprefix --stability-scheme ,$(STABILITY_EXTRA)) --t0-file results/.make_all_start
 	@$(PY) -c "import time; print(f\"make all: {time.time() - float(open('results/.make_all_start').read()):.1f} s wall\")"
 
 ## report: rewrite results/report.md and results/report.html from results/
