@@ -12,7 +12,7 @@ Layout of OUT: ``paper/<stem>/`` (the ten paper scenarios, by the path given to 
 results.csv and summary.json: their figures are the report's ``figures/<stem>.png``),
 ``<set>/<stem>/`` for each ``--set``, ``gs/<stem>/`` (the Gauss-Seidel comparison runs),
 ``reference/<stem>.csv`` + ``.json`` (the monolithic continuous reference, ``sasa.simulate``, on
-a 1 ms grid: time [s], theta [rad]), ``stability.csv`` (spectral radius against the period),
+the finest output grid of the runs compared with it: time [s], theta [rad]), ``stability.csv`` (spectral radius against the period),
 ``job.json`` (every task with its command, wall time and outcome), ``figures/``.
 
 A task is a separate process (``sasa run`` or this module's ``reference`` / ``stability``
@@ -35,7 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
-REFERENCE_GRID = 1e-3          # s: the reference's output grid (every run's grid is a multiple)
+# s: the reference's default output grid; make all gives each reference the finest output interval
+# of the runs compared with it (a dense grid costs: 100 s tracking, 7.4 s CPU at 1 ms, 3.7 s at 10 ms)
+REFERENCE_GRID = 1e-3
 # Radau tolerance of the reference: against rtol 1e-10, theta differs by at most 3e-15 rad (10 s slew,
 # cfg 1, delta 1) and 6.6e-13 rad (100 s tracking, cfg 1, delta 0), 3.3 and 1.2 times faster
 # (measured 2026-12-15, docs/performance.md section 1)
@@ -76,6 +78,14 @@ def _tomls(directory: Path) -> list[Path]:
     return sorted(Path(directory).glob("*.toml"))
 
 
+def _output_interval(path: Path) -> float:
+    """The output interval of a scenario file [s]: simulation.step times output.every."""
+    import tomllib
+
+    doc = tomllib.loads(Path(path).read_text())
+    return float(doc["simulation"]["step"]) * int(doc.get("output", {}).get("every", 1))
+
+
 def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path], jobs: int,
          build: Path | None = None, python: str = sys.executable) -> list[Task]:
     """The tasks, longest first (the pool starts them in this order). ``sasa``: the sasa command
@@ -88,9 +98,12 @@ def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path
                   [str(p)], str(out / "gs")) for p in gs]
     papers = _tomls(paper)
     refs = papers + [p for p in gs if p.stem not in {q.stem for q in papers}]
+    compared = [*papers, *gs, *(f for d in sets.values() for f in _tomls(d))]
+    grid = {p.stem: min(_output_interval(q) for q in compared if q.stem == p.stem) for p in refs}
     for i, group in enumerate(_chunks(refs, jobs)):
         tasks.append(Task(f"reference {i + 1}", "monolithic reference",
-                          me + ["reference", "--out", str(out / "reference")] + [str(p) for p in group]))
+                          me + ["reference", "--out", str(out / "reference")]
+                          + [f"{p}@{grid[p.stem]:g}" for p in group]))
     for i, group in enumerate(_chunks(papers, jobs)):
         tasks.append(Task(f"paper {i + 1}", f"paper scenarios ({paper})",
                           run + ["--no-plot", "--out", str(out / "paper")] + [str(p) for p in group],
@@ -150,22 +163,25 @@ def execute(tasks: list[Task], jobs: int, log_dir: Path) -> None:
 
 
 def cmd_reference(args) -> int:
-    """The continuous-controller monolithic reference of each scenario on the 1 ms grid."""
+    """The continuous-controller monolithic reference of each SCENARIO[@GRID] on a grid of GRID
+    seconds (default REFERENCE_GRID)."""
     import tomllib
 
     from .reference import monolithic_reference
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    for path in args.scenarios:
+    for arg in args.scenarios:
+        path, _, g = arg.partition("@")
+        grid = float(g) if g else REFERENCE_GRID
         sc = tomllib.loads(Path(path).read_text())
         horizon = float(sc["simulation"]["stop"]) - float(sc["simulation"].get("start", 0.0))
-        t = np.round(np.arange(round(horizon / REFERENCE_GRID) + 1) * REFERENCE_GRID, 12)
+        t = np.round(np.arange(round(horizon / grid) + 1) * grid, 12)
         ref = monolithic_reference(_Params(sc), t, rtol=REFERENCE_RTOL)
         stem = Path(path).stem
         np.savetxt(out / f"{stem}.csv", np.column_stack([ref.t, ref.theta]), delimiter=",",
                    header="time,theta", comments="", fmt="%.12g")
-        (out / f"{stem}.json").write_text(json.dumps({"scenario": stem, "horizon": horizon,
+        (out / f"{stem}.json").write_text(json.dumps({"scenario": stem, "horizon": horizon, "grid": grid,
                                                      "wall_time": ref.wall, "method": f"Radau rtol {REFERENCE_RTOL:g}"}))
         print(f"{stem}: reference over {horizon:g} s in {ref.wall:.2f} s", flush=True)
     return 0
