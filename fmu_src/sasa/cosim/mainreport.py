@@ -209,7 +209,7 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
     kind = ("native" if tools and not any("pythonfmu" in t.lower() for t in tools)
             else "pythonfmu" if tools and all("pythonfmu" in t.lower() for t in tools) else "mixed")
     load = job.get("loadavg_start")
-    rep.table(["", ""], [
+    rep.table(["run", ""], [
         ["commit", commit + (" (with uncommitted changes)" if dirty else "")],
         ["machine", f"{os.cpu_count()} cores, {platform.machine()}, {platform.system()} {platform.release()}, "
                     f"Python {platform.python_version()}"],
