@@ -98,7 +98,9 @@ def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path
                   [str(p)], str(out / "gs")) for p in gs]
     papers = _tomls(paper)
     refs = papers + [p for p in gs if p.stem not in {q.stem for q in papers}]
-    compared = [*papers, *gs, *(f for d in sets.values() for f in _tomls(d))]
+    # the runs the report compares with a reference: the paper set, the Gauss-Seidel runs and the
+    # sampled-data set (mainreport.path_comparison)
+    compared = [*papers, *gs, *(_tomls(sets["sampled"]) if "sampled" in sets else [])]
     grid = {p.stem: min(_output_interval(q) for q in compared if q.stem == p.stem) for p in refs}
     for i, group in enumerate(_chunks(refs, jobs)):
         tasks.append(Task(f"reference {i + 1}", "monolithic reference",
