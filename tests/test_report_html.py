@@ -135,3 +135,39 @@ def test_html_opens_in_headless_chromium_and_the_screenshot_shows_the_figures(re
     without = _coloured_fraction(png_bare)
     print(f"coloured pixels: {with_figures:.4f} with the figures, {without:.4f} without")
     assert with_figures > 0.001 and without < 0.1 * with_figures
+
+
+def test_plan_picks_up_a_sampled_set_and_gives_each_reference_the_finest_compared_grid(tmp_path):
+    """A ``sampled`` set with a paper stem refines that stem's reference grid; the experiment set
+    (same stems, not compared) does not; Gauss-Seidel tasks come first."""
+    from sasa.cosim.mainjob import plan
+
+    paper, sampled, exp = tmp_path / "paper", tmp_path / "sampled", tmp_path / "experiment"
+    for d in (paper, sampled, exp):
+        d.mkdir()
+    for stem in ("slewing_cfg1_delta1", "tracking_cfg1_delta0.5"):
+        (paper / f"{stem}.toml").write_text("[simulation]\nstep = 0.01\n[output]\nevery = 1\n")
+        (exp / f"{stem}.toml").write_text("[simulation]\nstep = 0.0001\n")
+    (sampled / "tracking_cfg1_delta0.5.toml").write_text("[simulation]\nstep = 0.005\n")
+    gs = tmp_path / "slewing_cfg1_delta1.toml"
+    gs.write_text("[simulation]\nstep = 5e-5\n[output]\nevery = 20\n")
+    tasks = plan(tmp_path / "out", "sasa", paper, {"experiment": exp, "sampled": sampled}, [gs], 2)
+    assert tasks[0].stage.startswith("gauss-seidel") and tasks[0].scenarios == [str(gs)]
+    refs = [a for t in tasks if t.stage == "monolithic reference" for a in t.cmd if "@" in a]
+    grids = {Path(a.split("@")[0]).stem: float(a.split("@")[1]) for a in refs}
+    assert grids == {"slewing_cfg1_delta1": pytest.approx(1e-3), "tracking_cfg1_delta0.5": 0.005}
+    runs = {t.out for t in tasks if t.scenarios}
+    assert str(tmp_path / "out" / "sampled") in runs and str(tmp_path / "out" / "experiment") in runs
+
+
+def test_deviation_is_taken_on_the_runs_times_within_the_reference_horizon():
+    from sasa.cosim.mainreport import _deviation
+
+    t_ref = np.linspace(0.0, 10.0, 1001)
+    ref = (t_ref, 1e-3 * np.sin(t_ref), 1.0)
+    t = np.linspace(0.0, 20.0, 201)                       # the run is longer than the reference
+    theta = 1e-3 * np.sin(t) + np.where(t <= 10.0, 1e-9 * t, 1.0)
+    run = ({"signals": {"attitude": "plant.theta"}}, ["time", "plant.theta"], np.column_stack([t, theta]))
+    dev, horizon = _deviation(run, ref)
+    assert horizon == pytest.approx(10.0)
+    assert dev == pytest.approx(1e-8, rel=1e-6)
