@@ -32,9 +32,10 @@ def _save(fig, path: Path) -> Path:
 
 
 def paper_figure(columns: list[str], data: np.ndarray, summary: dict[str, Any], path: Path | str,
-                 title: str) -> Path:
+                 title: str, undriven: Sequence[str] = ()) -> Path:
     """Four panels against time [s]: theta and theta_d [mrad], theta - theta_d [rad], the patch
-    voltages [V], the tip deflection [mm]. Signals from ``summary["signals"]``."""
+    voltages [V] (those in ``undriven`` labelled so), the tip deflection [mm]. Signals from
+    ``summary["signals"]``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -58,7 +59,7 @@ def paper_figure(columns: list[str], data: np.ndarray, summary: dict[str, Any], 
     b.set_title("(b) attitude error", fontsize=9)
     for v in sig.get("voltages") or []:
         if v in col:
-            c.plot(t, data[:, col[v]], label=v.split(".")[-1])
+            c.plot(t, data[:, col[v]], label=v.split(".")[-1] + (" (not driven)" if v in undriven else ""))
     c.set_ylabel("patch voltage [V]")
     c.set_title("(c) control effort", fontsize=9)
     c.legend(fontsize=8, loc="best")

@@ -176,6 +176,22 @@ def openloop_checks(out: Path, build_dir: Path, set_name: str = "openloop") -> l
     return rows
 
 
+def _undriven(summary: dict) -> list[str]:
+    """The voltage signals of patches the scenario's controller does not drive (drive[i] false)."""
+    try:
+        doc = tomllib.loads(Path(summary["file"]).read_text())
+    except (OSError, KeyError, tomllib.TOMLDecodeError):
+        return []
+    out = []
+    for v in (summary.get("signals") or {}).get("voltages") or []:
+        inst, _, var = v.partition(".")
+        params = doc.get("instances", {}).get(inst, {}).get("parameters", {})
+        i = var[var.find("[") + 1:-1] if "[" in var else ""
+        if params.get(f"drive[{i}]", i == "1") is False:
+            out.append(v)
+    return out
+
+
 def _stages(job: dict) -> list[list[str]]:
     rows = []
     if job.get("t0") and job.get("started"):
@@ -248,7 +264,7 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
         m = summary.get("metrics") or {}
         pv = [v for v in (m.get("peak_abs_voltage") or {}).values() if v is not None]
         title = (f"Fig. {fig_no} layout: {stem} ({summary.get('algorithm')}, step {summary.get('step'):g} s)")
-        png = paper_figure(cols, data, summary, out / "figures" / f"{stem}.png", title)
+        png = paper_figure(cols, data, summary, out / "figures" / f"{stem}.png", title, _undriven(summary))
         rep.figure(png, f"Fig. {fig_no} of the paper, {stem}: {summary.get('description', '')}. "
                         f"max |e| over the last half {_g(m.get('max_abs_error_last_half'))} rad, "
                         f"peak |V| {_g(max(pv) if pv else None)} V, max |tip| {_g(m.get('max_abs_tip_deflection'))} m.")
@@ -265,7 +281,8 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
     rows = path_comparison(out, list(PAPER_FIGURES), cols_)
     rep.para("max |θ - θ_ref| [rad] against the monolithic continuous-controller reference (`sasa.simulate`, "
              f"Radau, rtol {REFERENCE_RTOL:g}, on the runs' output grid) over the horizon compared, on the run's output times; "
-             "wall = the co-simulation's stepping loop (the reference: its solve). A Gauss-Seidel tracking run "
+             "wall = the co-simulation's stepping loop (the reference: its solve), under the machine load given "
+             "in the header. A Gauss-Seidel tracking run "
              "is a short horizon (its 100 s run takes about 200 s: `make paper-gs`).")
     head = ["scenario", "reference wall [s]"] + [f"{lab}: max abs Δθ [rad] / wall [s]" for lab in cols_.values()]
     trows = []
