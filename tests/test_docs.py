@@ -2,7 +2,8 @@
 
 Scans the tracked text files (source, scenarios, tests, docs, README) for references to markdown
 documents (``docs/model.md``, ``README.md``, ``[text](performance.md)``) and for section citations
-(``docs/model.md section 6``, ``sections 2-3``). A reference resolves against the repository root or
+(``docs/model.md section 6``, ``sections 2-3``) and README sections (``README "Two commands"``: a
+README heading must start with the quoted text). A reference resolves against the repository root or
 the citing file's directory; a section N must be a ``## N.`` heading of that document. Names of
 files that sasa *writes* (``report.md``, ``stability.md``, the cross-check ``ReadMe.md``) are not
 references.
@@ -35,6 +36,14 @@ def repo_files(root: Path) -> list[Path]:
     return [p for p in files if p.is_file() and p.suffix not in SKIP_SUFFIXES]
 
 
+README_SECTION = re.compile(r'README\s+"([^"]+)"')
+
+
+def headings(doc: Path) -> list[str]:
+    """The text of every markdown heading of a document."""
+    return [m.group(1).strip() for m in re.finditer(r"^#+\s+(.*)$", doc.read_text(), re.M)]
+
+
 def sections(doc: Path) -> set[int]:
     """Numbers N of the ``## N.`` headings of a markdown document."""
     return {int(m.group(1)) for m in re.finditer(r"^##\s+(\d+)\.", doc.read_text(), re.M)}
@@ -51,6 +60,10 @@ def broken_references(root: Path) -> list[str]:
         except (UnicodeDecodeError, OSError):
             continue
         for lineno, line in enumerate(text.splitlines(), 1):
+            for m in README_SECTION.finditer(line):
+                readme = root / "README.md"
+                if readme.is_file() and not any(h.startswith(m.group(1)) for h in headings(readme)):
+                    problems.append(f"{f.relative_to(root)}:{lineno}: README has no section {m.group(1)!r}")
             for m in REF.finditer(line):
                 name = m.group(1)
                 if name in WRITTEN or name.startswith(("self.", "DIR/", "OUT/", "results/")):
@@ -85,10 +98,12 @@ def test_the_code_cites_the_model_documentation():
     ("see MODEL.md section 6", "MODEL.md is not in the repository"),
     ("see docs/model.md section 42", "has no section [42]"),
     ("see docs/model.md sections 2-3 and docs/nowhere.md", "docs/nowhere.md is not in the repository"),
+    ('measured: README "Stiff-loop master"', "README has no section 'Stiff-loop master'"),
 ])
 def test_a_reference_to_a_missing_document_is_found(tmp_path, text, expect):
     (tmp_path / "docs").mkdir()
     (tmp_path / "docs" / "model.md").write_text("# m\n\n## 1. a\n\n## 2. b\n\n## 3. c\n")
+    (tmp_path / "README.md").write_text("# sasa\n\n## Two commands\n")
     (tmp_path / "code.py").write_text(f'"""{text}."""\n')
     problems = broken_references(tmp_path)
     assert any(expect in p for p in problems), problems
@@ -98,5 +113,6 @@ def test_written_outputs_and_good_references_pass(tmp_path):
     (tmp_path / "docs").mkdir()
     (tmp_path / "docs" / "model.md").write_text("# m\n\n## 1. a\n\n## 2. b\n")
     (tmp_path / "docs" / "other.md").write_text("[model](model.md), docs/model.md sections 1-2\n")
-    (tmp_path / "code.py").write_text("# writes DIR/report.md and stability.md; self.md = 1\n")
+    (tmp_path / "README.md").write_text("# sasa\n\n## Two commands: make all\n")
+    (tmp_path / "code.py").write_text('# writes DIR/report.md and stability.md; self.md = 1; README "Two commands"\n')
     assert broken_references(tmp_path) == []

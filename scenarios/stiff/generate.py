@@ -3,8 +3,8 @@
 Each file is scenarios/paper/<name>.toml with ``algorithm = "implicit"`` (sasa.cosim.implicit:
 first-order hold of the voltages, adaptive substeps) at a 10 ms macro step (the 100 Hz output and
 exchange grid, refined automatically where the voltages bend: the first ~60 ms) instead of
-Gauss-Seidel at 5e-5 s. Accuracy against the continuous-controller reference: README "Stiff-loop
-master" (measured over the whole runs).
+Gauss-Seidel at 5e-5 s. Accuracy against the continuous-controller reference: docs/performance.md
+section 6 (measured over the whole runs).
 """
 import re
 from pathlib import Path
