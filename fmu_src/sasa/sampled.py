@@ -2,7 +2,7 @@
 
 A fixed-step host samples the controller's inputs every T and holds its output over the period.
 Holding the continuous law's voltage V(t_k) (today's zero-order hold, :mod:`sasa.control`) is
-stable only for T of order 1 / |pole| with the pole near -K_theta l / m_s (MODEL.md section 6):
+stable only for T of order 1 / |pole| with the pole near -K_theta l / m_s (docs/model.md section 6):
 about 7.5e-5 s with the paper's gains. This module realises the same law as a sampled-data
 controller in the sense of emulation with an exact discrete-time model of the controller's own
 closed loop (Nesic & Teel 2004; Chen & Francis 1995, ch. 3; Franklin, Powell & Workman, ch. 6):

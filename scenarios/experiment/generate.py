@@ -1,6 +1,6 @@
 """Write the experiment-rate scenarios of this directory (issues 5, 13): `python generate.py`.
 
-The paper's experiments ran the controller at 100 Hz (MODEL.md section 7), with the gains of the
+The paper's experiments ran the controller at 100 Hz (docs/model.md section 7), with the gains of the
 captions of Figs. 22-31. Each case here runs those gains at 100 Hz (communication step 0.01 s,
 Gauss-Seidel with the plant stepped first) with the controller's sampled-data realisation
 (``sample_period = 0.01``, sasa.sampled), twice:

@@ -26,8 +26,9 @@ def scenario_values(sc, name: str, component: str) -> dict:
 
 
 def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
-                         reference: str = "reference", plant: str = "plant"):
-    """Continuous-controller closed loop of scenario ``sc`` at times ``t_eval`` [s].
+                         reference: str = "reference", plant: str = "plant", rtol: float = 1e-10):
+    """Continuous-controller closed loop of scenario ``sc`` at times ``t_eval`` [s] (Radau at
+    relative tolerance ``rtol``).
 
     The plant must be a Galerkin plant starting at rest and free (SasaPlant's
     ``discretisation = 0``, zero initial state, ``clamped = false``); anything else is refused.
@@ -51,4 +52,5 @@ def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)   # Radau's finite-difference Jacobian
         return simulate_closed_loop(EquationsOfMotion(galerkin_model(plant_params, N)), ctl,
-                                    reader.trajectory(rv), float(t_eval[-1]), t_eval=t_eval)
+                                    reader.trajectory(rv), float(t_eval[-1]), t_eval=t_eval,
+                                    rtol=rtol)

@@ -105,7 +105,7 @@ static double denominator(const SasaParams *p)          /* D of Eqs. 9-10 */
            + 4 * Eb * Ep * tb * pow(tp, 3) + Ep * Ep * pow(tp, 4);
 }
 
-double sasa_actuator_constant(const SasaParams *p)      /* Eq. 11, MODEL.md section 3 */
+double sasa_actuator_constant(const SasaParams *p)      /* Eq. 11, docs/model.md section 3 */
 {
     if (!p->literal) {   /* composite: EI_t kappa per volt, kappa of Eq. 9 */
         const double eps = p->d31 * 1.0 / p->t_p;       /* Eq. 8 */

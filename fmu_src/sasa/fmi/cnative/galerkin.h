@@ -61,7 +61,7 @@ void sasa_dphi(double x, int N, double l, double *out);
 void sasa_ddphi(double x, int N, double l, double *out);
 
 double sasa_neutral_axis(const SasaParams *p);               /* h_n, Eq. 5 */
-double sasa_actuator_constant(const SasaParams *p);          /* c, Eq. 11 (MODEL.md 3) */
+double sasa_actuator_constant(const SasaParams *p);          /* c, Eq. 11 (docs/model.md section 3) */
 double sasa_outer_fibre_distance(const SasaParams *p, double x);
 
 /* Assemble the Galerkin matrices (sasa.galerkin.galerkin_model); the arrays of g must hold their

@@ -1,7 +1,7 @@
 /* SasaPlant: the bus and two composite beams under patch voltages (sasa.plant.Plant with the
  * Galerkin discretisation), stepped with V held or ramped over each communication step.
  *
- * Equations of motion (paper Eqs. 56-58, MODEL.md section 4), y = [theta, eta, theta_dot, eta_dot]:
+ * Equations of motion (paper Eqs. 56-58, docs/model.md section 4), y = [theta, eta, theta_dot, eta_dot]:
  *   M(eta) q_ddot + C_g q_dot + [b theta_dot; 2E (eta + mu eta_dot)] = [0; 2 Phi diag(c) V],
  * integrated by the exponential Runge-Kutta substeps of sasa.stepper (ETDRK4, ETD2RK for substeps
  * <= 1e-4 s; the linear part y' = L y is exact): the step matrices are the phi-functions of hs L,
