@@ -12,6 +12,7 @@ import pytest
 
 from sasa.campaign import CampaignError, load_campaign, run_campaign
 from sasa.campaign.table import RunTable
+from sasa.cosim.loops import closed_loop, toml_array
 
 distributed = pytest.importorskip("distributed", reason="sasa.campaign execution needs dask[distributed]")
 
@@ -20,16 +21,7 @@ ROOT = Path(__file__).resolve().parents[1]
 # The 100 Hz slew (issue 5's experiment-rate gains), cut to 1 s so that each run takes ~0.2-0.5 s.
 SLEW = """\
 description = "100 Hz slew, 1 s (campaign tests)"
-connections = [
-    "reference.theta_d -> controller.theta_d",
-    "reference.theta_d_dot -> controller.theta_d_dot",
-    "reference.theta_d_ddot -> controller.theta_d_ddot",
-    "plant.theta -> controller.theta",
-    "plant.theta_dot -> controller.theta_dot",
-    "plant.eta -> controller.eta",
-    "plant.eta_dot -> controller.eta_dot",
-    "controller.V -> plant.V",
-]
+{connections}
 [simulation]
 stop = 1.0
 step = 0.01
@@ -154,7 +146,7 @@ def crash_fmu(tmp_path_factory) -> Path:
 
 def _slew_campaign(d: Path, fmu_dir: Path, seed: int = 7) -> Path:
     d.mkdir(parents=True, exist_ok=True)
-    (d / "slew.toml").write_text(SLEW.format(fmus=fmu_dir))
+    (d / "slew.toml").write_text(SLEW.format(fmus=fmu_dir, connections=toml_array(closed_loop())))
     p = d / "campaign.toml"
     p.write_text(CAMPAIGN.format(seed=seed))
     return p

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sasa.cosim.loops import closed_loop, toml_array
 from sasa.params import ControlGains
 from sasa.stability import (SasaStability, closed_loop_matrix, first_order_loop, reduced_spectrum,
                             stable_intervals, zoh)
@@ -136,16 +137,7 @@ def test_paper_gains_bound_matches_the_measured_gauss_seidel_limit(paper):
 # -- the bound against co-simulation through the FMUs ------------------------------------------
 
 SCENARIO = """\
-connections = [
-    "reference.theta_d -> controller.theta_d",
-    "reference.theta_d_dot -> controller.theta_d_dot",
-    "reference.theta_d_ddot -> controller.theta_d_ddot",
-    "plant.theta -> controller.theta",
-    "plant.theta_dot -> controller.theta_dot",
-    "plant.eta -> controller.eta",
-    "plant.eta_dot -> controller.eta_dot",
-    "controller.V -> plant.V",
-]
+{connections}
 [simulation]
 stop = 10.0
 step = {step!r}
@@ -198,7 +190,8 @@ def test_cosimulation_is_bounded_inside_and_diverges_outside_the_predicted_bound
     step = 10.0 / n
     rho = SasaStability(gains=CASES[algorithm]).spectral_radius(step, algorithm)
     p = tmp_path / "loop.toml"
-    p.write_text(SCENARIO.format(step=step, algorithm=algorithm, fmus=fmu_dir, g=CASES[algorithm]))
+    p.write_text(SCENARIO.format(step=step, algorithm=algorithm, fmus=fmu_dir, g=CASES[algorithm],
+                                 connections=toml_array(closed_loop())))
     r = run_scenario(load_scenario(p), progress=False)
     th = r.column("plant.theta")
     err = np.abs(th - r.column("reference.theta_d"))

@@ -135,3 +135,20 @@ def test_one_default_in_the_interface_changes_the_fmu_the_reference_and_stabilit
         assert abs(r["fmu_theta"] - r["reference_theta"]) < 2e-7, r   # README: 1.1e-7 (slews)
     assert abs(doubled["fmu_theta"] - base["fmu_theta"]) > 10 * abs(
         base["fmu_theta"] - base["reference_theta"]), (base, doubled)
+
+
+def test_every_closed_loop_scenario_uses_the_standard_connection_list():
+    """scenarios/{paper,paper-short,stiff,sampled,experiment,testbed}: their connections are
+    sasa.cosim.loops.closed_loop("state") or ("markers"), written once for all."""
+    import tomllib
+
+    from sasa.cosim.loops import closed_loop
+
+    root = PACKAGE.parents[1] / "scenarios"
+    standard = {tuple(closed_loop("state")), tuple(closed_loop("markers"))}
+    files = [f for d in ("paper", "paper-short", "stiff", "sampled", "experiment", "testbed")
+             for f in sorted((root / d).glob("*.toml"))]
+    assert len(files) >= 60
+    odd = [f.relative_to(root) for f in files
+           if tuple(tomllib.loads(f.read_text())["connections"]) not in standard]
+    assert not odd, odd
