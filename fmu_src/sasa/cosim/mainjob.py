@@ -273,7 +273,8 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--stability-scheme", action="append", metavar="SCHEME=LABEL",
                    default=["gauss-seidel=Gauss-Seidel, zero-order hold",
                             "jacobi=Jacobi, zero-order hold",
-                            "implicit=implicit master, voltage ramp"])
+                            "implicit=implicit master, voltage ramp",
+                            "sampled-data=sampled-data controller (held prediction)"])
     r.add_argument("--t0-file", help="file holding the epoch time make all started")
     r.add_argument("--build", default="build", help="the FMU directory (default: build)")
     r.set_defaults(func=cmd_run)
