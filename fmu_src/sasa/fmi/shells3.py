@@ -28,8 +28,12 @@ from pythonfmu3.fmi3slave import Fmi3Slave
 from pythonfmu3.variables import Boolean, Dimension, Float64, Int32
 
 from .interface import fmi3_variables
-from .shells import (ControllerLogic, MarkersLogic, PlantLogic, ReferenceLogic, ShellLogic,
-                     VoltageLogic)
+from .controller_shell import ControllerLogic
+from .markers_shell import MarkersLogic
+from .plant_shell import PlantLogic
+from .reference_shell import ReferenceLogic
+from .shell_logic import ShellLogic
+from .voltage_shell import VoltageLogic
 
 _TYPES3 = {"Real": Float64, "Integer": Int32, "Boolean": Boolean}
 _CAUSALITY3 = {c.name: c for c in Fmi3Causality}
@@ -38,7 +42,7 @@ _INITIAL3 = {i.name: i for i in Fmi3Initial}
 
 
 class SasaShell3(ShellLogic, Fmi3Slave):
-    """FMI 3.0 (pythonfmu3) backend of :class:`sasa.fmi.shells.ShellLogic`."""
+    """FMI 3.0 (pythonfmu3) backend of :class:`sasa.fmi.shell_logic.ShellLogic`."""
 
     _LOG_ERROR = Fmi3Status.error
     _LOG_WARNING = Fmi3Status.warning
