@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import io
 import os
 import shutil
 import sys
@@ -180,18 +179,41 @@ def _serialise(root: ET.Element) -> bytes:
     return minidom.parseString(text).toprettyxml(indent="  ", encoding="UTF-8")
 
 
-def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None = None,
-                                  interpolate_inputs: bool = False) -> bytes:
-    """Add units, UnitDefinitions, ranges, ModelStructure and capability flags to pythonfmu's XML."""
+def _common_header(xml: bytes, iface: Interface, token: str, guid: str | None,
+                   state: str) -> tuple[ET.Element, ET.Element]:
+    """Parse pythonfmu's XML; drop the time stamp; set the description, the GUID (FMI 2.0
+    ``guid``, FMI 3.0 ``instantiationToken``) and the CoSimulation capabilities (``state``:
+    ``FMUstate`` in FMI 2.0, ``FMUState`` in FMI 3.0). Returns (root, CoSimulation element)."""
     root = ET.fromstring(xml)
     root.attrib.pop("generationDateAndTime", None)
     root.set("description", iface.description)
     if guid is not None:
-        root.set("guid", guid)
+        root.set(token, guid)
     cs = root.find("CoSimulation")
-    cs.set("canGetAndSetFMUstate", "true")
-    cs.set("canSerializeFMUstate", "true")
+    cs.set(f"canGetAndSet{state}", "true")
+    cs.set(f"canSerialize{state}", "true")
     cs.set("canHandleVariableCommunicationStepSize", "true")
+    return root, cs
+
+
+def _annotate(node: ET.Element, spec, used_units: list[str]) -> None:
+    """The attributes of one variable's element (FMI 2.0: the type element; FMI 3.0: the
+    variable): unit (collected in ``used_units``), min/max of a parameter, XML Boolean starts."""
+    if spec.unit is not None:
+        node.set("unit", spec.unit)
+        if spec.unit not in used_units:
+            used_units.append(spec.unit)
+    if spec.causality == "parameter" and spec.range is not None and spec.type != "Boolean":
+        for k, val in spec.range.xml_min_max().items():
+            node.set(k, val)
+    if spec.type == "Boolean" and "start" in node.attrib:
+        node.set("start", _xml_booleans(node.get("start")))
+
+
+def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None = None,
+                                  interpolate_inputs: bool = False) -> bytes:
+    """Add units, UnitDefinitions, ranges, ModelStructure and capability flags to pythonfmu's XML."""
+    root, cs = _common_header(xml, iface, "guid", guid, "FMUstate")
     if interpolate_inputs:   # fmi2SetRealInputDerivatives through the status shim's rate table
         cs.set("canInterpolateInputs", "true")
 
@@ -205,15 +227,7 @@ def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None
         tnode = sv.find(spec.type)
         if tnode is None:
             raise RuntimeError(f"{spec.name}: expected a <{spec.type}> element")
-        if spec.unit is not None:
-            tnode.set("unit", spec.unit)
-            if spec.unit not in used_units:
-                used_units.append(spec.unit)
-        if spec.causality == "parameter" and spec.range is not None and spec.type != "Boolean":
-            for k, val in spec.range.xml_min_max().items():
-                tnode.set(k, val)
-        if spec.type == "Boolean" and "start" in tnode.attrib:
-            tnode.set("start", _xml_booleans(tnode.get("start")))
+        _annotate(tnode, spec, used_units)
         # attribute order: name, valueReference, description, causality, variability, initial
         items = dict(sv.attrib)
         sv.attrib.clear()
@@ -257,15 +271,7 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
     unrelated option. Variables are :func:`~sasa.fmi.interface.fmi3_variables` (the indexed
     groups as arrays with a <Dimension>) followed by ``time``.
     """
-    root = ET.fromstring(xml)
-    root.attrib.pop("generationDateAndTime", None)
-    root.set("description", iface.description)
-    if guid is not None:
-        root.set("instantiationToken", guid)
-    cs = root.find("CoSimulation")
-    cs.set("canGetAndSetFMUState", "true")
-    cs.set("canSerializeFMUState", "true")
-    cs.set("canHandleVariableCommunicationStepSize", "true")
+    root, cs = _common_header(xml, iface, "instantiationToken", guid, "FMUState")
 
     mv = root.find("ModelVariables")
     svs = list(mv)
@@ -283,15 +289,7 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
         if dims != ([str(len(v3.positions))] if v3.is_array else []):
             raise RuntimeError(f"{v3.name}: expected dimensions {len(v3.positions)}, got {dims}")
         sv.set("description", v3.description)
-        if spec.unit is not None:
-            sv.set("unit", spec.unit)
-            if spec.unit not in used_units:
-                used_units.append(spec.unit)
-        if spec.causality == "parameter" and spec.range is not None and spec.type != "Boolean":
-            for k, val in spec.range.xml_min_max().items():
-                sv.set(k, val)
-        if spec.type == "Boolean" and "start" in sv.attrib:
-            sv.set("start", _xml_booleans(sv.get("start")))
+        _annotate(sv, spec, used_units)
 
     svs[-1].set("unit", "s")   # the independent variable
     if "s" not in used_units:

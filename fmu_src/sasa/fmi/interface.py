@@ -18,9 +18,9 @@ from __future__ import annotations
 import re
 import math
 from dataclasses import dataclass, field
-from typing import Callable, Sequence
+from typing import Callable
 
-from ..params import SasaParams, ControlGains, table1
+from ..params import ControlGains, table1
 
 # --------------------------------------------------------------------------------------------
 # Units: name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes kg, m, s, A, K, mol, cd, rad)
