@@ -2,6 +2,7 @@
 physics and the pythonfmu FMUs."""
 from __future__ import annotations
 
+import dataclasses
 import math
 import os
 import shutil
@@ -960,3 +961,168 @@ def test_native_rebuild_is_byte_identical(native_dir, tmp_path):
     for p in paths:
         rel = p.relative_to(tmp_path)
         assert p.read_bytes() == (native_dir / rel).read_bytes(), rel
+
+
+# ---------------------------------------------------------------------------------------------
+# The sampled-data realisation in the native SasaController (sample_period > 0, sasa.sampled)
+SAMPLED_GAINS = {"lambda_theta": 3.0, "K_theta": 0.5, "K_xi": 0.5, "delta": 0.5,
+                 "drive[1]": True, "drive[2]": False, "V_max": 200.0}
+SAMPLED_SLEW = ROOT / "scenarios" / "sampled" / "slewing_cfg1_delta0.5.toml"
+
+
+def _sampled_inputs(k: int, rng) -> np.ndarray:
+    return np.concatenate([[1e-3 * math.sin(0.1 * k), 2e-3 * math.cos(0.1 * k)],
+                           3e-5 * rng.standard_normal(4), 1e-3 * rng.standard_normal(4),
+                           [1e-3, 1e-4, 0.0]])
+
+
+def _sampled_outputs(f) -> list:
+    return f.get(CTRL_OUTPUTS) + [f.slave.getBoolean([f.vr["saturated"]])[0]]
+
+
+@pytest.mark.parametrize("delay", [0, 1])
+def test_sampled_controller_matches_sampled_py(native_dir, tmp_path, delay):
+    """Output reads and doSteps of the native sampled controller against sasa.sampled.
+    SampledController: an output read before the doStep (a fresh prediction from the inputs),
+    the doStep (the sample), the read after it (the sample), a read after changing the inputs
+    (a fresh prediction, nothing changed) and back. Agreement per output relative to its largest
+    value over the run: measured 1.1e-13 .. 1.1e-12 (delay 0), 5.2e-13 .. 2.4e-12 (delay 1). Not
+    bit-identical: numpy's inverse of M(0) (condition 1.4e7), its BLAS sums and scipy's expm
+    differ in round-off, and a 1-ulp change of M(0)^-1 alone moves the Python sample's outputs
+    by up to 9e-11 relative to themselves."""
+    from sasa.control import ControlInputs, SasaController
+    from sasa.galerkin import galerkin_model
+    from sasa.params import ControlGains, table1
+    from sasa.sampled import SampledController
+    params = dict(SAMPLED_GAINS, sample_period=0.01, sample_delay=delay)
+    f = Fmu(_native(native_dir, "SasaController"), tmp_path, name=f"smp{delay}", params=params)
+    assert f.messages == []
+    sc = SampledController(SasaController(galerkin_model(table1(), 4), ControlGains(3.0, 0.5, 0.5, 0.5),
+                                          [True, False], 200.0), 0.01, delay)
+    rng = np.random.default_rng(1)
+    got, want, sat_seen = [], [], False
+
+    def record(o):
+        g = _sampled_outputs(f)
+        got.append(g[:-1])
+        want.append(np.concatenate([o.V, o.tau, [o.theta_r_dot, o.s_theta, o.lyapunov]]))
+        assert bool(g[-1]) == o.saturated
+        return o.saturated
+
+    for k in range(60):
+        u = _sampled_inputs(k, rng)
+        if k % 20 == 19:
+            u[1] = 0.05           # a large rate error: the held voltage clips
+        ci = ControlInputs(u[0], u[1], u[2:6], u[6:10], u[10], u[11], u[12])
+        f.slave.setReal([f.vr[n] for n in CTRL_INPUTS], u.tolist())
+        sat_seen |= record(sc.output(ci))
+        f.slave.doStep(0.01 * k, 0.01)
+        sat_seen |= record(sc.sample(ci))
+        if k % 7 == 3:            # a recorder reading after changing an input
+            f.set("theta", u[0] + 1e-4)
+            record(sc.output(dataclasses.replace(ci, theta=u[0] + 1e-4)))
+            f.set("theta", u[0])
+            record(sc.output(ci))
+    got, want = np.array(got), np.array(want)
+    err = np.abs(got - want).max(axis=0) / np.maximum(np.abs(want).max(axis=0), 1e-300)
+    print(f"sample_delay {delay}: per-output relative difference {err}")
+    assert np.all(want[:, 1] == 0.0) and np.all(got[:, 1] == 0.0)    # patch 2 undriven
+    assert np.all(err[[0] + list(range(2, 9))] <= 1e-11), err
+    assert sat_seen
+    f.free()
+
+
+def _run_doc(doc: dict, build_dir: Path):
+    from sasa.cosim.master import run_scenario
+    from sasa.cosim.scenario import load_scenario_doc
+    sc = load_scenario_doc(doc, SAMPLED_SLEW, build_dir=build_dir)
+    assert all(str(i.fmu).startswith(str(build_dir)) for i in sc.instances.values())
+    r = run_scenario(sc, progress=False)
+    assert r.ok, r.error
+    return r
+
+
+def _sampled_slew_doc(**changes) -> dict:
+    import tomllib
+    doc = tomllib.loads(SAMPLED_SLEW.read_text())
+    for k, v in changes.items():
+        if k == "algorithm":
+            doc["simulation"][k] = v
+            doc["simulation"].pop("order", None)
+        else:
+            doc["instances"]["controller"]["parameters"][k] = v
+    return doc
+
+
+@pytest.mark.parametrize("algorithm,delay", [("gauss-seidel", 0), ("jacobi", 1)])
+def test_sampled_closed_loop_agrees_with_pythonfmu(native_dir, fmu_dir, algorithm, delay):
+    """The 10 s paper slew at 10 ms (configuration 1, delta 0.5, scenarios/sampled), native plant
+    and controller against the pythonfmu plant and controller: Gauss-Seidel with the plant first
+    (sample_delay 0), and Jacobi with sample_delay 1. Measured max |dtheta| 9.2e-12 rad
+    (Gauss-Seidel) and 1.1e-11 rad (Jacobi); bound 1e-10 rad."""
+    doc = _sampled_slew_doc(algorithm=algorithm, sample_delay=delay)
+    a, b = _run_doc(doc, fmu_dir), _run_doc(doc, native_dir)
+    assert np.array_equal(a.column("time"), b.column("time"))
+    assert a.column("time")[-1] == pytest.approx(10.0)
+    dev = np.max(np.abs(a.column("plant.theta") - b.column("plant.theta")))
+    print(f"{algorithm}, sample_delay {delay}: max |theta_native - theta_pythonfmu| = {dev:.3e} rad")
+    assert dev <= 1e-10
+    assert np.max(np.abs(a.column("plant.theta"))) > 9e-4       # the slew reached 1 mrad
+
+
+def test_sampled_fmu_state_rollback_and_reset_bit_identical(native_dir, tmp_path):
+    """get/set/serialize FMU state with sample_period > 0 (the sample, its inputs, the held
+    voltage and the states are captured): replaying a step after a rollback gives the same bits;
+    fmi2Reset and the same initialisation give the first run's outputs again."""
+    params = dict(SAMPLED_GAINS, sample_period=0.01, sample_delay=1)
+    f = Fmu(_native(native_dir, "SasaController"), tmp_path, name="smprb", params=params)
+    rng = np.random.default_rng(7)
+    us = [_sampled_inputs(k, rng) for k in range(6)]
+    vrs = [f.vr[n] for n in CTRL_INPUTS]
+
+    def step(k):
+        f.slave.setReal(vrs, us[k].tolist())
+        before = _sampled_outputs(f)
+        f.slave.doStep(0.01 * k, 0.01)
+        return before + _sampled_outputs(f)
+
+    first = [step(0), step(1)]
+    s = f.slave.getFMUstate()
+    ser = f.slave.serializeFMUstate(s)
+    at_state = _sampled_outputs(f)
+    after = [step(2), step(3)]
+    step(4)
+    for restore in ("state", "serialized"):
+        f.slave.setFMUstate(s if restore == "state" else f.slave.deSerializeFMUstate(ser))
+        assert _sampled_outputs(f) == at_state, restore
+        assert [step(2), step(3)] == after, restore
+    f.slave.freeFMUstate(s)
+    f.slave.reset()
+    f.initialise(params)
+    assert [step(0), step(1)] == first
+    f.free()
+
+
+def test_sampled_step_other_than_sample_period_is_an_error(native_dir, tmp_path):
+    f = Fmu(_native(native_dir, "SasaController"), tmp_path, name="smpstep",
+            params=dict(SAMPLED_GAINS, sample_period=0.01))
+    f.set("theta_d", 1e-3)
+    before = f.get(CTRL_OUTPUTS)
+    with pytest.raises(FMICallException) as e:
+        f.slave.doStep(0.0, 0.02)
+    assert e.value.status == 3
+    assert any(st == 3 and "communication step 0.02 s differs from sample_period = 0.01 s" in m
+               for st, m in f.messages), f.messages
+    assert f.get(CTRL_OUTPUTS) == before                   # state unchanged
+    f.slave.doStep(0.0, 0.01 * (1 + 1e-12))               # within 1e-9 T: accepted
+    f.free()
+
+
+def test_sampled_fmi3_bit_identical_to_fmi2(native_dir):
+    """The sampled slew (Gauss-Seidel) and its Jacobi run with sample_delay 1 through the native
+    FMI 3.0 and FMI 2.0 FMUs: every recorded column bit-identical."""
+    for doc in (_sampled_slew_doc(), _sampled_slew_doc(algorithm="jacobi", sample_delay=1)):
+        a, b = _run_doc(doc, native_dir), _run_doc(doc, native_dir / "fmi3")
+        assert a.columns == b.columns
+        for c in a.columns:
+            assert np.array_equal(a.column(c), b.column(c)), c

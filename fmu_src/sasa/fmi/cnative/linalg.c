@@ -82,7 +82,103 @@ static double norm1(int n, const double *A)
     return best;
 }
 
+static int pade_and_squaring(int n, const double *A, int m, int s, int via_u, double *E);
+
 int sasa_expm(int n, const double *A, double *E)
+{
+    static const double theta[] = {1.495585217958292e-2, 2.539398330063230e-1,
+                                   9.504178996162932e-1, 2.097847961257068e0};
+    static const int degrees[] = {3, 5, 7, 9};
+    const double a1 = norm1(n, A);
+    int s = 0, m = 13;
+
+    if (!isfinite(a1)) return 1;
+    for (int k = 0; k < 4; k++) {
+        if (a1 <= theta[k]) {
+            m = degrees[k];
+            break;
+        }
+    }
+    if (m == 13 && a1 > 5.371920351148152) s = (int)ceil(log2(a1 / 5.371920351148152));
+    return pade_and_squaring(n, A, m, s, 0, E);
+}
+
+/* || |A|^p ||_1, the largest column sum of |A|^p: v <- |A|^T v from v = 1, p times */
+static double abs_power_norm1(int n, const double *A, int p, double *v, double *t)
+{
+    double best = 0.0;
+    for (int i = 0; i < n; i++) v[i] = 1.0;
+    for (int k = 0; k < p; k++) {
+        for (int j = 0; j < n; j++) {
+            double s = 0.0;
+            for (int i = 0; i < n; i++) s += fabs(A[(size_t)i * n + j]) * v[i];
+            t[j] = s;
+        }
+        memcpy(v, t, sizeof(double) * (size_t)n);
+    }
+    for (int i = 0; i < n; i++) best = fmax(best, v[i]);
+    return best;
+}
+
+/* ell(A, m) of Al-Mohy & Higham (2009), Eq. 5.1 with the exact norm: the extra squarings that
+ * keep the backward error of the degree-m approximant below u = 2^-53, from
+ * alpha = |c_{2m+1}| || |A|^{2m+1} ||_1 / ||A||_1 (inv_c: 1 / |c_{2m+1}|) */
+static int ell(int n, const double *A, double normA, int m, double inv_c, double *v, double *t)
+{
+    const double u = ldexp(1.0, -53);
+    const double alpha = abs_power_norm1(n, A, 2 * m + 1, v, t) / normA / (u * inv_c);
+    const int l = (int)ceil(log2(alpha) / (2 * m));
+    return l > 0 ? l : 0;
+}
+
+int sasa_expm_ah2009(int n, const double *A, double *E)
+{
+    static const double theta[] = {1.495585217958292e-2, 2.539398330063230e-1,
+                                   9.504178996162932e-1, 2.097847961257068e0, 4.25};
+    static const double inv_c[] = {100800., 10059033600., 4487938430976000.,
+                                   5914384781877411840000., 113250775606021113483283660800000000.};
+    const size_t nn = (size_t)n * n;
+    const double normA = norm1(n, A);
+    double *w, *A2, *A4, *A6, *A8, *A10, *As, *v, *t, d4, d6, d8, d10, eta1, eta3, eta5;
+    int m = 13, s = 0, status;
+
+    if (!isfinite(normA)) return 1;
+    if (normA == 0.0) return pade_and_squaring(n, A, 3, 0, 1, E);
+    w = calloc(nn * 6 + 2 * (size_t)n, sizeof(double));
+    if (w == NULL) return 2;
+    A2 = w; A4 = w + nn; A6 = w + 2 * nn; A8 = w + 3 * nn; A10 = w + 4 * nn; As = w + 5 * nn;
+    v = w + 6 * nn; t = v + n;
+    sasa_matmul(n, A, A, A2);
+    sasa_matmul(n, A2, A2, A4);
+    sasa_matmul(n, A4, A2, A6);
+    d4 = pow(norm1(n, A4), 1.0 / 4);
+    d6 = pow(norm1(n, A6), 1.0 / 6);
+    eta1 = fmax(d4, d6);
+    if (eta1 < theta[0] && ell(n, A, normA, 3, inv_c[0], v, t) == 0) { m = 3; goto done; }
+    if (eta1 < theta[1] && ell(n, A, normA, 5, inv_c[1], v, t) == 0) { m = 5; goto done; }
+    sasa_matmul(n, A4, A4, A8);
+    d8 = pow(norm1(n, A8), 1.0 / 8);
+    eta3 = fmax(d6, d8);
+    if (eta3 < theta[2] && ell(n, A, normA, 7, inv_c[2], v, t) == 0) { m = 7; goto done; }
+    if (eta3 < theta[3] && ell(n, A, normA, 9, inv_c[3], v, t) == 0) { m = 9; goto done; }
+    sasa_matmul(n, A6, A4, A10);
+    d10 = pow(norm1(n, A10), 1.0 / 10);
+    eta5 = fmin(eta3, fmax(d8, d10));
+    if (eta5 > theta[4]) s = (int)ceil(log2(eta5 / theta[4]));
+    {
+        const double scale = ldexp(1.0, -s);
+        for (size_t i = 0; i < nn; i++) As[i] = A[i] * scale;
+        s += ell(n, As, normA * scale, 13, inv_c[4], v, t);
+    }
+done:
+    free(w);
+    status = pade_and_squaring(n, A, m, s, 1, E);
+    return status;
+}
+
+/* E = r_m(2^-s A)^(2^s): the degree-m Pade approximant of the scaled matrix, squared s times;
+ * r_m = (V - U)^-1 (V + U) solved as written (via_u = 0) or as I + 2 (V - U)^-1 U (via_u = 1) */
+static int pade_and_squaring(int n, const double *A, int m, int s, int via_u, double *E)
 {
     static const double b3[] = {120., 60., 12., 1.};
     static const double b5[] = {30240., 15120., 3360., 420., 30., 1.};
@@ -93,28 +189,15 @@ int sasa_expm(int n, const double *A, double *E)
                                  1187353796428800., 129060195264000., 10559470521600.,
                                  670442572800., 33522128640., 1323241920., 40840800., 960960.,
                                  16380., 182., 1.};
-    static const double theta[] = {1.495585217958292e-2, 2.539398330063230e-1,
-                                   9.504178996162932e-1, 2.097847961257068e0};
-    static const int degrees[] = {3, 5, 7, 9};
     const size_t nn = (size_t)n * n;
-    const double a1 = norm1(n, A);
     double *w, *As, *A2, *A4, *A6, *U, *V, *T, *P;
-    int s = 0, m = 13, status = 0;
-    const double *b = b13;
+    int status = 0;
+    const double *b = m == 3 ? b3 : m == 5 ? b5 : m == 7 ? b7 : m == 9 ? b9 : b13;
 
-    if (!isfinite(a1)) return 1;
     w = calloc(nn * 8, sizeof(double));
     if (w == NULL) return 2;
     As = w; A2 = w + nn; A4 = w + 2 * nn; A6 = w + 3 * nn; U = w + 4 * nn; V = w + 5 * nn;
     T = w + 6 * nn; P = w + 7 * nn;
-    for (int k = 0; k < 4; k++) {
-        if (a1 <= theta[k]) {
-            m = degrees[k];
-            b = k == 0 ? b3 : k == 1 ? b5 : k == 2 ? b7 : b9;
-            break;
-        }
-    }
-    if (m == 13 && a1 > 5.371920351148152) s = (int)ceil(log2(a1 / 5.371920351148152));
     {
         const double scale = ldexp(1.0, -s);
         for (size_t i = 0; i < nn; i++) As[i] = A[i] * scale;
@@ -150,9 +233,15 @@ int sasa_expm(int n, const double *A, double *E)
         }
         sasa_matmul(n, As, P, U);
     }
-    /* (V - U) E = V + U */
-    for (size_t i = 0; i < nn; i++) { T[i] = V[i] - U[i]; E[i] = V[i] + U[i]; }
-    if (sasa_lu_solve(n, T, E, n)) status = 1;
+    if (via_u) {          /* (V - U) X = U, E = I + 2 X */
+        for (size_t i = 0; i < nn; i++) { T[i] = V[i] - U[i]; E[i] = U[i]; }
+        if (sasa_lu_solve(n, T, E, n)) status = 1;
+        for (size_t i = 0; i < nn; i++) E[i] *= 2.0;
+        for (int i = 0; i < n; i++) E[(size_t)i * n + i] += 1.0;
+    } else {              /* (V - U) E = V + U */
+        for (size_t i = 0; i < nn; i++) { T[i] = V[i] - U[i]; E[i] = V[i] + U[i]; }
+        if (sasa_lu_solve(n, T, E, n)) status = 1;
+    }
     for (int k = 0; k < s && !status; k++) {
         sasa_matmul(n, E, E, T);
         memcpy(E, T, sizeof(double) * nn);

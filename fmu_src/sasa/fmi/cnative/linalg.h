@@ -13,6 +13,11 @@ int sasa_inverse(int n, const double *A, double *Ainv);
  * (Higham 2005, the algorithm of scipy.linalg.expm before its 2009 refinements). Returns 0, 1 if
  * A is not finite, 2 if out of memory. */
 int sasa_expm(int n, const double *A, double *E);
+/* E = exp(A) with the choice of degree and scaling of Al-Mohy & Higham 2009 (Algorithm 5.1, with
+ * exact 1-norms of the powers, as scipy.linalg.expm since scipy 1.9), which avoids the
+ * overscaling of sasa_expm for a badly scaled or non-normal A; the same Pade evaluation. Returns
+ * as sasa_expm. */
+int sasa_expm_ah2009(int n, const double *A, double *E);
 
 
 
