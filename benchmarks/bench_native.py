@@ -1,7 +1,8 @@
 """Native (C) FMUs against the pythonfmu FMUs, side by side in one run (issue 14).
 
-* plant doStep at 10 ms and controller doStep, through FMPy's low-level FMU2Slave API [us/call,
-  best of 7 rounds];
+* plant doStep at 10 ms, controller doStep (continuous law) and the sampled-data controller's
+  doStep at 10 ms (sample_period = 0.01 s, the paper's gains), through FMPy's low-level FMU2Slave
+  API [us/call, best of 7 rounds];
 * Gauss-Seidel paper tracking (scenarios/paper/tracking_cfg1_delta0.5.toml, 5e-5 s) with the sasa
   master: the native FMUs over the full horizon, both kinds over a common shorter horizon for
   the ratio (--gs-common, default 2 s: the pythonfmu run costs about 4 s of wall time per
@@ -27,7 +28,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _slave(path: Path, name: str):
+def _slave(path: Path, name: str, params: dict | None = None):
     import fmpy
     from fmpy import read_model_description
     from fmpy.fmi2 import FMU2Slave
@@ -38,8 +39,14 @@ def _slave(path: Path, name: str):
     s.instantiate()
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    for k, v in (params or {}).items():
+        if isinstance(v, bool):
+            s.setBoolean([vr[k]], [v])
+        else:
+            s.setReal([vr[k]], [float(v)])
     s.exitInitializationMode()
-    return s, {v.name: v.valueReference for v in md.modelVariables}
+    return s, vr
 
 
 def per_call_us(fn, n: int, rounds: int = 7) -> float:
@@ -78,6 +85,26 @@ def controller_dostep_us(path: Path, n: int) -> float:
     def step():
         s.doStep(t[0], 5e-5)
         t[0] += 5e-5
+    us = per_call_us(step, n)
+    s.terminate()
+    s.freeInstance()
+    return us
+
+
+SAMPLED = {"lambda_theta": 3.0, "K_theta": 0.5, "K_xi": 0.5, "delta": 0.5, "drive[1]": True,
+           "drive[2]": False, "V_max": 200.0, "sample_period": 0.01}
+
+
+def controller_sampled_dostep_us(path: Path, n: int) -> float:
+    """doStep of the sampled-data controller at its period, 10 ms: one sample (the prediction,
+    the held-voltage run) per call."""
+    s, vr = _slave(path, "sampled", SAMPLED)
+    s.setReal([vr["theta_d"], vr["theta"]], [1e-3, 2e-4])
+    t = [0.0]
+
+    def step():
+        s.doStep(t[0], 0.01)
+        t[0] += 0.01
     us = per_call_us(step, n)
     s.terminate()
     s.freeInstance()
@@ -127,7 +154,9 @@ def main(argv=None) -> int:
     print(f"# pythonfmu: {build}   native: {native}")
     rows = []
     for what, fn, n in (("plant doStep 10 ms [us]", plant_dostep_us, a.calls // 10),
-                        ("controller doStep [us]", controller_dostep_us, a.calls // 2)):
+                        ("controller doStep [us]", controller_dostep_us, a.calls // 2),
+                        ("sampled controller doStep 10 ms [us]", controller_sampled_dostep_us,
+                         a.calls // 10)):
         py = fn(build / ("SasaPlant.fmu" if "plant" in what else "SasaController.fmu"), n)
         nat = fn(native / ("SasaPlant.fmu" if "plant" in what else "SasaController.fmu"), n)
         rows.append((what, py, nat))
