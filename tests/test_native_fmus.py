@@ -1126,3 +1126,36 @@ def test_sampled_fmi3_bit_identical_to_fmi2(native_dir):
         assert a.columns == b.columns
         for c in a.columns:
             assert np.array_equal(a.column(c), b.column(c)), c
+
+
+INTEROP_SAMPLED = ROOT / "scenarios" / "interop" / "slew_100hz_sampled_jacobi.toml"
+
+
+def test_c_host_runs_native_sampled_controller(native_dir, tmp_path):
+    """No Python: the C host runs the native FMUs on the 100 Hz Jacobi slew with the sampled-data
+    controller (sample_delay 1), bit-equal to the sasa master; under valgrind memcheck when
+    valgrind is installed (0 errors, no definite leaks)."""
+    from sasa.cosim.chost import build_host, write_plan
+    from sasa.cosim.master import run_scenario
+    from sasa.cosim.results import read_csv
+    from sasa.cosim.scenario import load_scenario
+    sc = load_scenario(INTEROP_SAMPLED, build_dir=native_dir)
+    assert sc.instances["controller"].parameters["sample_period"] == 0.01
+    r = run_scenario(sc, progress=False)
+    assert r.ok, r.error
+    exe = build_host(tmp_path / "sasa_host")
+    plan = write_plan(sc, tmp_path / "work")
+    out = tmp_path / "c_host.csv"
+    env = {"PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1"}     # no LD_PRELOAD, no PYTHONPATH
+    vg = shutil.which("valgrind")
+    cmd = ([vg, "--error-exitcode=9", "--leak-check=full", "--errors-for-leak-kinds=definite"]
+           if vg else []) + [str(exe), str(plan), str(out)]
+    p = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    if vg:
+        assert "ERROR SUMMARY: 0 errors" in p.stderr
+    columns, data = read_csv(out)
+    assert columns == r.columns
+    for name in INTEROP_NAMES:
+        k = columns.index(name)
+        assert np.array_equal(data[:, k], r.column(name)), name
