@@ -120,7 +120,7 @@ static double abs_power_norm1(int n, const double *A, int p, double *v, double *
     return best;
 }
 
-/* ell(A, m) of Al-Mohy & Higham (2009), Eq. 5.1 with the exact norm: the extra squarings that
+/* ell(A, m) of Al-Mohy & Higham (2009), with the exact norm: the extra squarings that
  * keep the backward error of the degree-m approximant below u = 2^-53, from
  * alpha = |c_{2m+1}| || |A|^{2m+1} ||_1 / ||A||_1 (inv_c: 1 / |c_{2m+1}|) */
 static int ell(int n, const double *A, double normA, int m, double inv_c, double *v, double *t)
