@@ -17,16 +17,22 @@ SETS := experiment=scenarios/experiment sampled=scenarios/sampled openloop=scena
 GS_RUNS := scenarios/paper/slewing_cfg1_delta1.toml scenarios/paper-short/tracking_cfg1_delta0.5.toml
 # further couplings for the stability chart, SCHEME=LABEL (a scheme name of sasa.stability)
 STABILITY_EXTRA ?=
-# the FMUs the main job runs (the report names their kind): the pythonfmu ones of build/;
-# FMU_DIR=build/native runs the native (C) ones, whose controller has no sampled-data mode yet
-FMU_DIR ?= build
+# the FMUs the main job runs (the report names their kind): the native (C) ones of build/native
+# when `sasa build` made them (a C compiler was found), else the pythonfmu ones of build/;
+# FMU_DIR=build runs the pythonfmu ones anyway (decided after the build, in the recipe). The
+# open-loop checks run on the pythonfmu FMUs always: they use the finite-element plant, which the
+# native SasaPlant fixes at build (Galerkin)
+FMU_DIR ?= auto
 all:
 	@mkdir -p results && date +%s.%N > results/.make_all_start
 	@$(MAKE) --no-print-directory build
+	fmus=$(FMU_DIR); if [ "$$fmus" = auto ]; then \
+	  if [ -f build/native/SasaPlant.fmu ]; then fmus=build/native; else fmus=build; fi; fi; \
+	echo "make all: the FMUs of $$fmus/"; \
 	$(PY) -m sasa.cosim.mainjob run --out results --jobs $(JOBS) --sasa $(SASA) --paper scenarios/stiff \
 	  $(addprefix --set ,$(SETS)) $(addprefix --gs ,$(GS_RUNS)) \
 	  $(addprefix --stability-scheme ,$(STABILITY_EXTRA)) --t0-file results/.make_all_start \
-	  --build $(FMU_DIR)
+	  --build $$fmus --set-build openloop=build
 	@$(PY) -c "import time; print(f\"make all: {time.time() - float(open('results/.make_all_start').read()):.1f} s wall\")"
 
 ## report: rewrite results/report.md and results/report.html from results/

@@ -30,6 +30,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .csvfile import read_csv, write_csv
+
 __all__ = ["write_crosscheck", "read_opt", "read_cc_csv", "simulate_from_files", "MODELS", "DEFAULT_SCENARIO"]
 
 MODELS = ("SasaPlant", "SasaController", "SasaReference")
@@ -48,15 +50,11 @@ def _version() -> str:
 
 def write_cc_csv(path: Path, names: list[str], data: np.ndarray) -> None:
     """Cross-check CSV: quoted header, comma separated, 17 significant digits."""
-    with open(path, "w") as f:
-        f.write(",".join(f'"{n}"' for n in names) + "\n")
-        np.savetxt(f, data, delimiter=",", fmt="%.17g")
+    write_csv(path, names, data, digits=17, quoted=True)
 
 
-def read_cc_csv(path: Path | str) -> tuple[list[str], np.ndarray]:
-    with open(path) as f:
-        header = [h.strip().strip('"') for h in f.readline().strip().split(",")]
-    return header, np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+read_cc_csv = read_csv
+"""Read a cross-check CSV (:func:`sasa.cosim.csvfile.read_csv`: quotes stripped)."""
 
 
 def read_opt(path: Path | str) -> dict[str, float]:

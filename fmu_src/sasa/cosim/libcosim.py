@@ -31,6 +31,8 @@ from pathlib import Path
 
 import numpy as np
 
+from .csvfile import write_csv
+
 __all__ = ["run_libcosim", "run_libcosim_ssp", "write_csv17", "NS"]
 
 NS = 1_000_000_000  # libcosim time unit: 1 ns
@@ -187,11 +189,7 @@ def run_libcosim_ssp(ssp: Path | str, record: list[str], stop: float, step: floa
 
 def write_csv17(path: Path | str, columns: list[str], data: np.ndarray) -> None:
     """CSV with a header row, values with 17 significant digits (exact round trip)."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with open(path, "w") as f:
-        f.write(",".join(columns) + "\n")
-        np.savetxt(f, data, delimiter=",", fmt="%.17g")
+    write_csv(path, columns, data, digits=17)
 
 
 def main(argv=None) -> int:

@@ -73,11 +73,15 @@ def _output_interval(path: Path) -> float:
 
 
 def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path], jobs: int,
-         build: Path | None = None, python: str = sys.executable) -> list[Task]:
+         build: Path | None = None, python: str = sys.executable,
+         set_builds: dict[str, Path] | None = None) -> list[Task]:
     """The tasks, longest first (the pool starts them in this order). ``sasa``: the sasa command
-    (split like a shell word list, e.g. "python -m sasa.cli")."""
+    (split like a shell word list, e.g. "python -m sasa.cli"). ``set_builds``: the FMU directory
+    of a set that needs other FMUs than ``build`` (e.g. the open-loop checks' finite-element
+    plant, which the native FMUs fix at build)."""
+    base = shlex.split(sasa) + ["run", "--no-build", "--no-progress"]
     me = [python, "-m", "sasa.cosim.mainjob"]
-    run = shlex.split(sasa) + ["run", "--no-build", "--no-progress"]
+    run = list(base)
     if build is not None:
         run += ["--build-dir", str(build)]
     tasks = [Task(f"gs {p.stem}", "gauss-seidel 5e-5 s", run + ["--out", str(out / "gs"), str(p)],
@@ -99,9 +103,12 @@ def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path
                           [str(p) for p in group], str(out / "paper")))
     for name, d in sets.items():
         files = _tomls(d)
+        set_run = run
+        if set_builds and name in set_builds:
+            set_run = base + ["--build-dir", str(set_builds[name])]
         for i, group in enumerate(_chunks(files, jobs if len(files) > 8 else 1)):
             tasks.append(Task(f"{name} {i + 1}", f"{name} ({d})",
-                              run + ["--out", str(out / name)] + [str(p) for p in group],
+                              set_run + ["--out", str(out / name)] + [str(p) for p in group],
                               [str(p) for p in group], str(out / name)))
     tasks.append(Task("stability", "stability sweep", me + ["stability", "--out", str(out)]))
     return tasks
@@ -229,7 +236,9 @@ def cmd_run(args) -> int:
             sets[name] = Path(d)
         else:
             print(f"set {name}: {d} absent or empty, skipped")
-    tasks = plan(out, args.sasa, Path(args.paper), sets, [Path(p) for p in args.gs], args.jobs, Path(args.build))
+    set_builds = dict(item.split("=", 1) for item in args.set_build)
+    tasks = plan(out, args.sasa, Path(args.paper), sets, [Path(p) for p in args.gs], args.jobs,
+                 Path(args.build), set_builds={k: Path(v) for k, v in set_builds.items()})
     for t in tasks:
         if t.name == "stability":
             for s in args.stability_scheme:
@@ -277,6 +286,8 @@ def main(argv: list[str] | None = None) -> int:
                             "sampled-data=sampled-data controller (held prediction)"])
     r.add_argument("--t0-file", help="file holding the epoch time make all started")
     r.add_argument("--build", default="build", help="the FMU directory (default: build)")
+    r.add_argument("--set-build", action="append", default=[], metavar="NAME=DIR",
+                   help="the FMU directory of set NAME (default: --build)")
     r.set_defaults(func=cmd_run)
     f = sub.add_parser("reference", help="monolithic continuous reference of scenarios (worker)")
     f.add_argument("--out", required=True)

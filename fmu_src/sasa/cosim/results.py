@@ -16,13 +16,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from .csvfile import atomic_write, read_csv, write_csv
 from .master import RunResult
 from .metrics import summarize
 
@@ -30,49 +29,6 @@ __all__ = ["atomic_write", "write_csv", "read_csv", "write_json", "write_run", "
 
 COMPLETE = {"csv": "results.csv", "summary": "summary.json", "plot": "plot.png"}
 PARTIAL = {"csv": "results.partial.csv", "summary": "summary.partial.json", "plot": "plot.partial.png"}
-
-
-class atomic_write:
-    """``with atomic_write(path, "w") as f:`` writes to a temp file renamed over ``path`` on success."""
-
-    def __init__(self, path: Path | str, mode: str = "w"):
-        self.path = Path(path)
-        self.mode = mode
-
-    def __enter__(self):
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, self.tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
-        self.f = os.fdopen(fd, self.mode)
-        return self.f
-
-    def __exit__(self, exc_type, exc, tb):
-        self.f.close()
-        if exc_type is None:
-            os.replace(self.tmp, self.path)
-        else:
-            try:
-                os.unlink(self.tmp)
-            except OSError:
-                pass
-        return False
-
-
-def write_csv(path: Path | str, columns: list[str], data: np.ndarray) -> None:
-    """CSV with a header row; values with 12 significant digits."""
-    with atomic_write(path, "w") as f:
-        f.write(",".join(columns) + "\n")
-        if len(data):
-            np.savetxt(f, data, delimiter=",", fmt="%.12g")
-
-
-def read_csv(path: Path | str) -> tuple[list[str], np.ndarray]:
-    path = Path(path)
-    with open(path) as f:
-        header = f.readline().strip().split(",")
-    data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
-    if data.size == 0:
-        data = np.zeros((0, len(header)))
-    return header, data
 
 
 def _jsonable(x: Any) -> Any:
