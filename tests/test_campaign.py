@@ -201,6 +201,21 @@ def test_invalid_campaigns_name_the_key(tmp_path, fmu_dir, edit, message):
     assert message in str(e.value) and str(p) in str(e.value)
 
 
+def test_campaign_validation_reports_every_problem(tmp_path, fmu_dir):
+    """Three independent problems, one message listing all three (issue 16)."""
+    p = _slew_campaign(tmp_path, fmu_dir)
+    text = (p.read_text().replace('"plant.J_theta"', '"plant.nonsense"')
+            .replace("values = [0.0, 0.5, 1.0, 1.5]", "values = []")
+            .replace("max_abs_error_last_half", "overshoot"))
+    p.write_text(text)
+    with pytest.raises(CampaignError) as e:
+        load_campaign(p)
+    keys = [q.key for q in e.value.problems]
+    print(e.value)
+    assert keys == ['parameters."plant.nonsense"', 'parameters."delta".values', "criteria.overshoot"], keys
+    assert str(e.value).startswith(f"{p}: 3 problems:")
+
+
 def test_missing_dask_gives_a_clear_message(tmp_path, fmu_dir, monkeypatch):
     from sasa.campaign.runner import MissingDependency
 

@@ -45,6 +45,7 @@ settles) fails. Every problem is a :class:`CampaignError` naming the file and th
 """
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import itertools
 import math
@@ -214,9 +215,18 @@ def evaluate(criteria: tuple[Criterion, ...], row: dict[str, Any]) -> tuple[bool
 class _Loader:
     def __init__(self, path: Path):
         self.path = path
+        self.problems: list = []
 
     def err(self, key: str, problem: str, allowed: str | None = None) -> CampaignError:
         return CampaignError(self.path, key, problem, allowed)
+
+    @contextlib.contextmanager
+    def collecting(self):
+        """Record the problems a block raises and go on (every problem is reported)."""
+        try:
+            yield
+        except CampaignError as e:
+            self.problems.extend(e.problems)
 
     def parameter(self, label: str, t: Any, scenario) -> Parameter:
         where = f'parameters."{label}"'
@@ -312,21 +322,24 @@ class _Loader:
             raise self.err("criteria", "must be a table of metric = {max = ...} or metric = true/false")
         out = []
         for name, spec in table.items():
-            key = f"criteria.{name}"
-            if name not in metrics:
-                raise self.err(key, f"unknown metric {name!r} for this scenario's [metrics]", ", ".join(metrics) or "none")
-            if isinstance(spec, bool):
-                if name != "saturated":
-                    raise self.err(key, "true/false applies to Boolean metrics only", "saturated")
-                out.append(Criterion(name, equals=spec))
-                continue
-            if not isinstance(spec, dict) or not spec or any(k not in ("max", "min") for k in spec):
-                raise self.err(key, f"must be {{max = x}} and/or {{min = x}}, got {spec!r}")
-            for k, v in spec.items():
-                if not _num(v):
-                    raise self.err(f"{key}.{k}", f"must be a finite number, got {v!r}")
-            out.append(Criterion(name, max=spec.get("max"), min=spec.get("min")))
+            with self.collecting():
+                out += self.criterion(name, spec, metrics)
         return tuple(out)
+
+    def criterion(self, name: str, spec: Any, metrics: list[str]) -> list[Criterion]:
+        key = f"criteria.{name}"
+        if name not in metrics:
+            raise self.err(key, f"unknown metric {name!r} for this scenario's [metrics]", ", ".join(metrics) or "none")
+        if isinstance(spec, bool):
+            if name != "saturated":
+                raise self.err(key, "true/false applies to Boolean metrics only", "saturated")
+            return [Criterion(name, equals=spec)]
+        if not isinstance(spec, dict) or not spec or any(k not in ("max", "min") for k in spec):
+            raise self.err(key, f"must be {{max = x}} and/or {{min = x}}, got {spec!r}")
+        for k, v in spec.items():
+            if not _num(v):
+                raise self.err(f"{key}.{k}", f"must be a finite number, got {v!r}")
+        return [Criterion(name, max=spec.get("max"), min=spec.get("min"))]
 
 
 def load_campaign(path: Path | str, build_dir: Path | None = None,
@@ -346,10 +359,12 @@ def load_campaign(path: Path | str, build_dir: Path | None = None,
         raise CampaignError(path, "", f"not valid TOML: {e}")
     for k in doc:
         if k not in _TOP:
-            raise ld.err(k, "unknown key", ", ".join(_TOP))
+            with ld.collecting():
+                raise ld.err(k, "unknown key", ", ".join(_TOP))
     desc = doc.get("description", "")
     if not isinstance(desc, str):
-        raise ld.err("description", "must be a string")
+        with ld.collecting():
+            raise ld.err("description", "must be a string")
     sc_raw = doc.get("scenario")
     if not isinstance(sc_raw, str) or not sc_raw:
         raise ld.err("scenario", "missing" if sc_raw is None else f"must be a path, got {sc_raw!r}",
@@ -358,17 +373,23 @@ def load_campaign(path: Path | str, build_dir: Path | None = None,
     if not sc_path.is_absolute():
         sc_path = (path.resolve().parent / sc_path).resolve()
     if not sc_path.is_file():
-        raise ld.err("scenario", f"no such scenario file: {sc_path}")
+        ld.problems.append(ld.err("scenario", f"no such scenario file: {sc_path}").problems[0])
+        raise CampaignError(path, problems=ld.problems)
+    # the base scenario: its own file, its own problems (a ScenarioError)
     scenario = load_scenario(sc_path, build_dir=build_dir, build_missing=build_missing)
     samples = doc.get("samples", 1)
     if not isinstance(samples, int) or isinstance(samples, bool) or samples < 1:
-        raise ld.err("samples", f"must be an integer >= 1, got {samples!r}")
+        with ld.collecting():
+            raise ld.err("samples", f"must be an integer >= 1, got {samples!r}")
     seed = doc.get("seed", 0)
     if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
-        raise ld.err("seed", f"must be an integer >= 0, got {seed!r}")
+        with ld.collecting():
+            raise ld.err("seed", f"must be an integer >= 0, got {seed!r}")
     ptab = doc.get("parameters", {})
     if not isinstance(ptab, dict) or not ptab:
-        raise ld.err("parameters", "missing: nothing to vary", "[parameters.\"instance.parameter\"] tables")
+        with ld.collecting():
+            raise ld.err("parameters", "missing: nothing to vary", "[parameters.\"instance.parameter\"] tables")
+        ptab = {}
     params = []
     seen: dict[tuple[str, str], str] = {}
     for label, t in ptab.items():
@@ -378,14 +399,19 @@ def load_campaign(path: Path | str, build_dir: Path | None = None,
         else:
             items = [(label, t)]
         for lab, tt in items:
-            p = ld.parameter(lab, tt, scenario)
-            for tg in p.targets:
-                if tg in seen:
-                    raise ld.err(f'parameters."{lab}"', f"{tg[0]}.{tg[1]} is already varied by {seen[tg]!r}")
-                seen[tg] = lab
-            params.append(p)
+            with ld.collecting():
+                p = ld.parameter(lab, tt, scenario)
+                for tg in p.targets:
+                    if tg in seen:
+                        raise ld.err(f'parameters."{lab}"', f"{tg[0]}.{tg[1]} is already varied by {seen[tg]!r}")
+                    seen[tg] = lab
+                params.append(p)
     metrics = metric_columns(scenario)
-    criteria = ld.criteria(doc.get("criteria", {}), metrics)
+    criteria = ()
+    with ld.collecting():
+        criteria = ld.criteria(doc.get("criteria", {}), metrics)
+    if ld.problems:
+        raise CampaignError(path, problems=ld.problems)
     fp = hashlib.sha256(text + b"\0" + sc_path.read_bytes()).hexdigest()[:16]
     return Campaign(path.resolve(), path.stem, desc, sc_path, samples, seed, tuple(params), criteria,
                     scenario, fp)
