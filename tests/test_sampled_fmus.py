@@ -35,7 +35,7 @@ def test_every_paper_scenario_has_a_sampled_twin():
     assert sorted(p.stem for p in SAMPLED.glob("*.toml")) == NAMES
 
 
-# measured 2026-12-15 (see README "Sampled-data controller"): continuous law 5.3e-9 rad, the
+# measured 2026-12-15 (see docs/performance.md section 12): continuous law 5.3e-9 rad, the
 # sampled-data controller 2.4e-8 rad; the criterion of issue 13 (1.25 x) is not met for delta = 1
 _KNOWN_SHORT = {"tracking_cfg1_delta1"}
 

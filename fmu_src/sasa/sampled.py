@@ -23,7 +23,7 @@ transient of the pole above at each sample, then the slow law). Held as its mean
 not reach the predicted attitude; with the paper's gains, delta = 1, at 10 ms, this leaves a
 tracking error near 0.06 s x theta_d_dot (7.6e-6 rad on the 1 mrad, 0.02 Hz sine, against 5e-9
 rad for the continuous law). Landing theta removes most of it (2.4e-8 rad) and gives slews that
-settle as the continuous law's (tests/test_sampled_fmus.py, README "Sampled-data controller").
+settle as the continuous law's (tests/test_sampled_fmus.py, docs/performance.md section 12).
 
 As T -> 0 the held voltage tends to V(t_k) and the state update to today's: the realisation
 reduces to the continuous law (tests/test_sampled.py checks this limit).

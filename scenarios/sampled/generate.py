@@ -5,7 +5,8 @@ K_theta = K_xi = 0.5) at the host rate 100 Hz: communication step 0.01 s, Gauss-
 plant stepped before the controller, and the controller's sampled-data realisation at that period
 (``sample_period = 0.01``, sasa.sampled). Each file's header quotes the exact linear analysis at
 0.01 s (sasa.stability): the spectral radius of the sampled-data loop and of today's
-zero-order-hold controller with the same gains. Printed: the table the README quotes.
+zero-order-hold controller with the same gains. Printed: the table docs/performance.md section 12
+quotes.
 """
 from pathlib import Path
 

@@ -27,7 +27,7 @@ TESTBED = {
 }
 D31 = 190e-12
 
-# Gains stable with a 100 Hz zero-order-hold loop in this model (see README "Testbed emulation"):
+# Gains stable with a 100 Hz zero-order-hold loop in this model (see docs/performance.md section 12):
 # the paper's experimental gains (K_theta = 0.25 / 0.5) diverge at 100 Hz.
 GAINS = {"lambda_theta": 1.0, "K_theta": 0.03, "K_xi": 0.01, "delta": 1.0}
 
