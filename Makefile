@@ -81,7 +81,7 @@ test: setup
 	@scripts/install-system-deps || echo "make test: valgrind missing: its memory-safety tests will skip"
 	$(PY) -m pytest -q
 
-## bench: print the performance figures quoted in the README
+## bench: print the performance figures quoted in docs/performance.md
 bench: build
 	$(PY) benchmarks/bench_physics.py
 	$(PY) benchmarks/bench_fmus.py --fmus build
