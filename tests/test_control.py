@@ -176,3 +176,88 @@ def test_sampled_controller_reference_converges_to_continuous_as_period_shrinks(
     err = np.abs(np.interp(cont.t, zoh.t, zoh.theta) - cont.theta).max()
     print(f"ZOH at 10 us vs continuous, max theta difference over 0.2 s: {err:.2e} rad")
     assert err < 1e-6
+
+
+# -- the metric of Eq. 66 and Eqs. 63-65 under a change of coordinates (docs/model.md section 11) --
+
+def _in_basis(u: ControlInputs, Tinv: np.ndarray) -> ControlInputs:
+    """The same physical state in coordinates eta' = T^-1 eta."""
+    return ControlInputs(u.theta, u.theta_dot, Tinv @ u.eta, Tinv @ u.eta_dot, u.theta_d,
+                         u.theta_d_dot, u.theta_d_ddot)
+
+
+def _two_bases():
+    """Galerkin-4 and the same space in its clamped modal coordinates (eta = U q, built by
+    sasa.fem.modal_truncation), and a controller state eta_r_dot expressed in both."""
+    from sasa.fem import modal_truncation
+    modal = modal_truncation(MODEL, 4)
+    U = modal.info["U"]
+    return modal, U, np.linalg.inv(U)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_mass_metric_is_invariant_under_change_of_basis(seed):
+    modal, U, Uinv = _two_bases()
+    g = ControlGains(delta=0.5)
+    drive = [True, True]
+    u = some_inputs(seed)
+    er = 1e-5 * np.random.default_rng(seed + 10).standard_normal(4)
+    a = SasaController(MODEL, g, drive, 1e9, metric="mass").law(u, er)
+    b = SasaController(modal, g, drive, 1e9, metric="mass").law(_in_basis(u, Uinv), Uinv @ er)
+    scale = np.abs(a.V_ls).max()
+    assert scale > 1e-3
+    np.testing.assert_allclose(b.V_ls, a.V_ls, rtol=0, atol=1e-9 * scale)
+    # eta_r_ddot is a vector (eta = U q), tau a covector (tau_q = U^T tau)
+    np.testing.assert_allclose(U @ b.eta_r_ddot, a.eta_r_ddot, rtol=0,
+                               atol=1e-9 * np.abs(a.eta_r_ddot).max())
+    np.testing.assert_allclose(b.tau, U.T @ a.tau, rtol=0, atol=1e-9 * np.abs(U.T @ a.tau).max())
+    assert b.lyapunov == pytest.approx(a.lyapunov, rel=1e-9)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_paper_metric_depends_on_the_basis(seed):
+    modal, U, Uinv = _two_bases()
+    g = ControlGains(delta=0.5)
+    drive = [True, True]
+    u = some_inputs(seed)
+    er = 1e-5 * np.random.default_rng(seed + 10).standard_normal(4)
+    a = SasaController(MODEL, g, drive, 1e9).law(u, er)
+    b = SasaController(modal, g, drive, 1e9).law(_in_basis(u, Uinv), Uinv @ er)
+    # the Euclidean minimum-norm Eq. 66 and least squares 63-65 give other voltages for one state
+    assert np.abs(b.V_ls - a.V_ls).max() > 1e-2 * np.abs(a.V_ls).max()
+    # yet both satisfy the scalar Eq. 66: 2C eta_r_ddot is the same number
+    assert float(2 * modal.C @ b.eta_r_ddot) == pytest.approx(float(2 * MODEL.C @ a.eta_r_ddot),
+                                                              rel=1e-9)
+
+
+def test_pullback_metric_carries_the_paper_law_to_another_basis():
+    """The Galerkin-4 Euclidean metric pulled back to the modal coordinates (by an L2 fit of the
+    deflection, not by U) gives the paper's Galerkin-4 voltages for the same state."""
+    from sasa.control import pullback_metric
+    modal, U, Uinv = _two_bases()
+    g = ControlGains(delta=1.0)
+    W = pullback_metric(modal, MODEL, MODEL.info["edges"], regularisation=0.0)
+    np.testing.assert_allclose(W, U.T @ U, rtol=1e-8, atol=1e-8 * np.abs(U.T @ U).max())
+    for drive in ([True, False], [True, True]):
+        u = some_inputs(3)
+        er = 1e-5 * np.ones(4)
+        a = SasaController(MODEL, g, drive, 1e9).law(u, er)
+        b = SasaController(modal, g, drive, 1e9, metric=W).law(_in_basis(u, Uinv), Uinv @ er)
+        np.testing.assert_allclose(b.V_ls, a.V_ls, rtol=1e-7, atol=0)
+
+
+def test_euclidean_metric_is_the_default_bit_for_bit():
+    u = some_inputs(4)
+    er = 1e-5 * np.ones(4)
+    a = SasaController(MODEL, ControlGains(), [True, False], 200.0).law(u, er)
+    b = SasaController(MODEL, ControlGains(), [True, False], 200.0, metric="euclidean").law(u, er)
+    assert np.array_equal(a.V_ls, b.V_ls) and np.array_equal(a.eta_r_ddot, b.eta_r_ddot)
+
+
+def test_metric_rejects_what_is_not_a_metric():
+    with pytest.raises(ParameterError):
+        SasaController(MODEL, ControlGains(), [True, False], 200.0, metric="l2")
+    with pytest.raises(ParameterError):
+        SasaController(MODEL, ControlGains(), [True, False], 200.0, metric=-np.eye(4))
+    with pytest.raises(ParameterError):
+        SasaController(MODEL, ControlGains(), [True, False], 200.0, metric=np.eye(3))

@@ -62,12 +62,68 @@ def reference_attitude_rate(gains: ControlGains, theta: float, theta_dot: float,
     return theta_d_dot - lam * (theta - theta_d), theta_d_ddot - lam * (theta_dot - theta_d_dot)
 
 
-def allocation_matrix(model: StructuralModel, drive: np.ndarray) -> np.ndarray:
-    """Least-squares map tau -> V over the driven patches, (2 Phi_a diag(c_a))^+ padded with zero rows
-    for undriven patches, shape (n_patches, n) [V per unit tau] (Eqs. 63-65)."""
+METRICS = ("euclidean", "mass")
+"""Named metrics of Eq. 66 and Eqs. 63-65 (docs/model.md section 11): "euclidean", the paper's
+(W = I in the design coordinates), and "mass", the coordinate-free kinetic-energy metric W = A."""
+
+
+def metric_matrix(model: StructuralModel, metric: str | np.ndarray) -> np.ndarray | None:
+    """The SPD matrix W on the design coordinates eta for ``metric`` (None for "euclidean", W = I).
+
+    metric: "euclidean", "mass" (W = A = int m_R psi psi^T) or an explicit SPD (n, n) array
+    (e.g. :func:`pullback_metric`). |d eta|_W^2 = d eta^T W d eta [m^2-scaled].
+    """
+    if isinstance(metric, str):
+        if metric == "euclidean":
+            return None
+        if metric == "mass":
+            return np.array(model.A, dtype=float)
+        raise ParameterError("metric", metric, f"one of {METRICS} or an SPD matrix")
+    W = np.asarray(metric, dtype=float)
+    if W.shape != (model.n, model.n) or not np.allclose(W, W.T, rtol=1e-12, atol=0.0):
+        raise ParameterError("metric", f"array of shape {W.shape}", f"a symmetric ({model.n}, {model.n}) matrix")
+    try:
+        np.linalg.cholesky(W)
+    except np.linalg.LinAlgError:
+        raise ParameterError("metric", "matrix", "positive definite") from None
+    return 0.5 * (W + W.T)
+
+
+def pullback_metric(model: StructuralModel, reference: StructuralModel, edges: np.ndarray,
+                    regularisation: float = 1e-9, n_points: int = 24) -> np.ndarray:
+    """W = P^T P + r tr(P^T P)/tr(A) A: the reference model's Euclidean metric pulled back to ``model``.
+
+    P maps the design coordinates eta to the reference coordinates by the L2 least-squares fit of
+    the deflection (:func:`sasa.plant.basis_change` over ``edges`` [m]). For a deflection the
+    reference basis represents, |eta|_W = |P eta| (r -> 0): the metric of the paper's law written
+    in the reference (e.g. Galerkin-4) coordinates. The small mass-weighted term r keeps W definite
+    on what the reference basis cannot represent.
+    """
+    from .plant import basis_change
+    P = basis_change(model.deflection_basis, reference.deflection_basis, edges, n_points)
+    G = P.T @ P
+    if regularisation > 0:
+        G = G + regularisation * np.trace(G) / np.trace(model.A) * model.A
+    return 0.5 * (G + G.T)
+
+
+def allocation_matrix(model: StructuralModel, drive: np.ndarray,
+                      W: np.ndarray | None = None) -> np.ndarray:
+    """Least-squares map tau -> V over the driven patches, padded with zero rows for undriven
+    patches, shape (n_patches, n) [V per unit tau] (Eqs. 63-65).
+
+    W None: the paper's (2 Phi_a diag(c_a))^+ (Euclidean residual). W given: the residual of the
+    generalised force tau (a covector) weighted by W^-1, V = (B^T W^-1 B)^+ B^T W^-1 tau with
+    B = 2 Phi_a diag(c_a): invariant under eta -> T eta' when W -> T^T W T.
+    """
     P = np.zeros((model.n_patches, model.n))
     if drive.any():
-        P[drive] = np.linalg.pinv(model.input_matrix()[:, drive])
+        B = model.input_matrix()[:, drive]
+        if W is None:
+            P[drive] = np.linalg.pinv(B)
+        else:
+            WiB = np.linalg.solve(W, B)                         # W^-1 B
+            P[drive] = np.linalg.pinv(B.T @ WiB) @ WiB.T        # (B^T W^-1 B)^+ B^T W^-1
     return P
 
 
@@ -86,10 +142,12 @@ class SasaController:
     """Stateful SASA controller over a structural model (its OWN model: it may differ from the plant's).
 
     State: eta_r [m], eta_r_dot [m/s] (reference beam motion), starting at 0.
+    metric: the metric W of the minimum-norm Eq. 66 and of the allocation (Eqs. 63-65), see
+    :func:`metric_matrix`; "euclidean" (the paper's, default) or "mass" (coordinate-free) or a matrix.
     """
 
     def __init__(self, model: StructuralModel, gains: ControlGains, drive: Sequence[bool],
-                 V_max: float):
+                 V_max: float, metric: str | np.ndarray = "euclidean"):
         if not (V_max > 0 and math.isfinite(V_max)):
             raise ParameterError("V_max", V_max, "a finite value > 0")
         drive = np.asarray(drive, dtype=bool)
@@ -98,8 +156,14 @@ class SasaController:
         self.model, self.gains, self.drive, self.V_max = model, gains, drive, float(V_max)
         self.S = model.S
         self.twoC = 2.0 * model.C
-        self.C_pinv = self.twoC / (self.twoC @ self.twoC)   # Moore-Penrose inverse of the row 2C
-        self.allocation = allocation_matrix(model, drive)
+        self.W = metric_matrix(model, metric)
+        self.metric = metric if isinstance(metric, str) else "matrix"
+        if self.W is None:
+            self.C_pinv = self.twoC / (self.twoC @ self.twoC)   # Moore-Penrose inverse of the row 2C
+        else:                                   # W-minimum-norm right inverse W^-1 2C^T / (2C W^-1 2C^T)
+            WiC = np.linalg.solve(self.W, self.twoC)
+            self.C_pinv = WiC / (self.twoC @ WiC)
+        self.allocation = allocation_matrix(model, drive, self.W)
         self.twoA = 2.0 * model.A
         self.twoE = 2.0 * model.E
         self.input_matrix = model.input_matrix()
@@ -118,8 +182,8 @@ class SasaController:
         return m11, 2.0 * u.eta_dot @ Se, 2.0 * u.theta_dot * Se, Se
 
     def reference_beam_acceleration(self, u: ControlInputs, eta_r_dot: np.ndarray) -> np.ndarray:
-        """Minimum-norm eta_r_ddot of 2C eta_r_ddot + c12 eta_r_dot = K_theta l s_theta - m11 theta_r_ddot
-        - c11 theta_r_dot (Eq. 66) [m/s^2]."""
+        """Minimum-norm (in the metric W) eta_r_ddot of 2C eta_r_ddot + c12 eta_r_dot = K_theta l s_theta
+        - m11 theta_r_ddot - c11 theta_r_dot (Eq. 66) [m/s^2]."""
         g = self.gains
         thr_d, thr_dd = reference_attitude_rate(g, u.theta, u.theta_dot, u.theta_d, u.theta_d_dot,
                                                 u.theta_d_ddot)
@@ -140,7 +204,7 @@ class SasaController:
         s_eta = u.eta_dot - eta_r_dot
         rhs = g.K_theta * m.l * s_theta - m11 * thr_dd - c11 * thr_d
         a_r = rhs - float(c12 @ eta_r_dot)
-        eta_r_ddot = self.C_pinv * a_r                                   # Eq. 66, minimum norm
+        eta_r_ddot = self.C_pinv * a_r                                   # Eq. 66, minimum W-norm
         tau = (self.twoC * thr_dd + self._twoA_Cpinv * a_r - 2.0 * Se * (u.theta_dot * thr_d)  # Eq. 67
                + g.delta * (self.twoE @ (u.eta + m.mu * u.eta_dot)) - self._KxiDf @ s_eta)
         V_ls = self.allocation @ tau                                     # Eqs. 63-65
