@@ -90,20 +90,24 @@ def metric_matrix(model: StructuralModel, metric: str | np.ndarray) -> np.ndarra
 
 
 def pullback_metric(model: StructuralModel, reference: StructuralModel, edges: np.ndarray,
-                    regularisation: float = 1e-9, n_points: int = 24) -> np.ndarray:
-    """W = P^T P + r tr(P^T P)/tr(A) A: the reference model's Euclidean metric pulled back to ``model``.
+                    complement_weight: float = 1e3, regularisation: float = 1e-9,
+                    n_points: int = 24) -> np.ndarray:
+    """The reference model's Euclidean metric pulled back to ``model``'s coordinates eta.
 
-    P maps the design coordinates eta to the reference coordinates by the L2 least-squares fit of
-    the deflection (:func:`sasa.plant.basis_change` over ``edges`` [m]). For a deflection the
-    reference basis represents, |eta|_W = |P eta| (r -> 0): the metric of the paper's law written
-    in the reference (e.g. Galerkin-4) coordinates. The small mass-weighted term r keeps W definite
-    on what the reference basis cannot represent.
+    W = P^T P + s (w Q^T A Q + r A), s = tr(P^T P) / tr(A). P maps eta to the reference coordinates
+    by the L2 least-squares fit of the deflection, R maps back (:func:`sasa.plant.basis_change` over
+    ``edges`` [m]), Q = I - R P is what the reference basis cannot represent. For a deflection the
+    reference basis represents, |eta|_W = |P eta|: the metric of the paper's law written in the
+    reference (e.g. Galerkin-4) coordinates. The complement costs w (large: the minimum-norm Eq. 66
+    stays in the reference span); r keeps W definite.
     """
     from .plant import basis_change
     P = basis_change(model.deflection_basis, reference.deflection_basis, edges, n_points)
+    R = basis_change(reference.deflection_basis, model.deflection_basis, edges, n_points)
+    Q = np.eye(model.n) - R @ P
     G = P.T @ P
-    if regularisation > 0:
-        G = G + regularisation * np.trace(G) / np.trace(model.A) * model.A
+    s = np.trace(G) / np.trace(model.A)
+    G = G + s * (complement_weight * (Q.T @ model.A @ Q) + regularisation * model.A)
     return 0.5 * (G + G.T)
 
 
