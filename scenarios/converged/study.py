@@ -191,6 +191,32 @@ def fmt(v) -> str:
     return str(v)
 
 
+def linear_growth(plant: str, design: str, metric: str, delta: float, gains: dict | None = None,
+                  T: float = 1e-7) -> float:
+    """Largest growth rate [1/s] of the continuous loop linearised about rest (unclipped law):
+    log(rho)/T of the Gauss-Seidel one-step matrix at T [s] (sasa.stability.sasa_loop, structural
+    invariants removed); > 0 means the continuous law is unstable on that plant."""
+    from sasa.stability import sasa_loop
+    pm, dm = structural(plant), structural(design)
+    P = None if plant == design else basis_change(pm.deflection_basis, dm.deflection_basis,
+                                                  pm.info["edges"])
+    gains = dict(lambda_theta=3.0, K_theta=0.5, K_xi=0.5) | (gains or {})
+    c = SasaController(dm, ControlGains(delta=delta, **gains), [True, False], 200.0,
+                       metric=metric_for(metric, dm))
+    return float(np.log(sasa_loop(pm, c, to_galerkin=P).spectral_radius(T)) / T)
+
+
+def alignment(design: str, metric: str) -> float:
+    """cos of the angle between patch 1's input column B and the coupling C in the metric W^-1."""
+    m = structural(design)
+    B, C = m.input_matrix()[:, 0], m.C
+    W = metric_for(metric, m)
+    if isinstance(W, str):
+        W = np.eye(m.n) if W == "euclidean" else m.A
+    WiB, WiC = np.linalg.solve(W, B), np.linalg.solve(W, C)
+    return float(B @ WiC / np.sqrt((B @ WiB) * (C @ WiC)))
+
+
 SWEEP = dict(lambda_theta=(1.0, 3.0), K_theta=(0.05, 0.5), K_xi=(0.05, 0.5, 5.0))
 
 
@@ -242,7 +268,21 @@ def main(argv=None) -> int:
                          "the grid; writes sweep.csv / sweep_table.md")
     ap.add_argument("--deltas", nargs="*", type=float, default=list(DELTAS))
     ap.add_argument("--out", default=None, help="output stem (default study / sweep)")
+    ap.add_argument("--linear", action="store_true",
+                    help="growth rate of the linearised continuous loop and the B-C alignment for "
+                         "the grid (linear_table.md)")
     a = ap.parse_args(argv)
+    if a.linear:
+        lines = ["| plant | design model | metric | delta | cos(B, C) in W^-1 | "
+                 "max growth rate, linear loop [1/s] |", "|---|---|---|---|---|---|"]
+        for pl, d, m, de in itertools.product(a.plants, a.designs, a.metrics, a.deltas):
+            if d == "galerkin4" and m == "pullback-g4":
+                continue
+            lines.append(f"| {pl} | {d} | {m} | {fmt(de)} | {alignment(d, m):.3g} | "
+                         f"{linear_growth(pl, d, m, de):.4g} |")
+            print(lines[-1], flush=True)
+        (HERE / "linear_table.md").write_text("\n".join(lines) + "\n")
+        return 0
     if a.sweep:
         return sweep(a)
     job = _job if a.radau else _job_gs
