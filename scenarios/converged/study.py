@@ -235,7 +235,7 @@ def _write(rows: list[dict], stem: str, gains: bool) -> list[str]:
     lines = ["| " + " | ".join(head.get(c, c) for c in cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
         lines.append("| " + " | ".join(fmt(r[c]) for c in cols) + " |")
-    (HERE / f"{stem}_table.md").write_text("\n".join(lines) + "\n")
+    (HERE / (stem + "_table" + ".md")).write_text("\n".join(lines) + "\n")
     return lines
 
 
