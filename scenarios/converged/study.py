@@ -217,6 +217,29 @@ def alignment(design: str, metric: str) -> float:
     return float(B @ WiC / np.sqrt((B @ WiB) * (C @ WiC)))
 
 
+def bus_gain(model) -> tuple[float, float]:
+    """(from the equations of motion, closed form) theta_ddot per volt on patch 1 at rest [rad/s^2/V]:
+    the bus's immediate response with the beam free, -C A^-1 B / m_s; it sets the sign of the
+    law's fast loop (docs/model.md section 6)."""
+    from sasa.dynamics import bus_inertia_with_free_beams
+    a = EquationsOfMotion(model).accelerations(np.zeros(2 * model.n + 2), np.array([1.0, 0.0]))
+    B = model.input_matrix()[:, 0]
+    return float(a[0]), float(-model.C @ np.linalg.solve(model.A, B) / bus_inertia_with_free_beams(model))
+
+
+def gain_table() -> list[str]:
+    p = table1()
+    models = [(d, structural(d, p)) for d in DESIGNS]
+    models += [("fem, 60 elements, all 120 dof", fem_model(p, 60)),
+               ("fem, 120 elements, all 240 dof", fem_model(p, 120))]
+    lines = ["| model | theta_ddot per volt, equations of motion [rad/s^2/V] | -C A^-1 B / m_s |",
+             "|---|---|---|"]
+    for name, m in models:
+        a, b = bus_gain(m)
+        lines.append(f"| {name} | {a:.4g} | {b:.4g} |")
+    return lines
+
+
 SWEEP = dict(lambda_theta=(1.0, 3.0), K_theta=(0.05, 0.5), K_xi=(0.05, 0.5, 5.0))
 
 
@@ -271,7 +294,14 @@ def main(argv=None) -> int:
     ap.add_argument("--linear", action="store_true",
                     help="growth rate of the linearised continuous loop and the B-C alignment for "
                          "the grid (linear_table.md)")
+    ap.add_argument("--gain", action="store_true",
+                    help="the bus's immediate acceleration per volt of each model (gain_table.md)")
     a = ap.parse_args(argv)
+    if a.gain:
+        lines = gain_table()
+        (HERE / "gain_table.md").write_text("\n".join(lines) + "\n")
+        print("\n".join(lines))
+        return 0
     if a.linear:
         lines = ["| plant | design model | metric | delta | cos(B, C) in W^-1 | "
                  "max growth rate, linear loop [1/s] |", "|---|---|---|---|---|---|"]
