@@ -7,28 +7,14 @@ loop against the communication period for several couplings.
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
 
+from .plots import save_figure
+
 __all__ = ["paper_figure", "stability_chart"]
-
-
-def _save(fig, path: Path) -> Path:
-    import matplotlib.pyplot as plt
-
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.{os.getpid()}.tmp.png")
-    try:
-        fig.savefig(tmp, dpi=90)
-        os.replace(tmp, path)
-    finally:
-        plt.close(fig)
-        if tmp.exists():
-            tmp.unlink()
-    return path
 
 
 def paper_figure(columns: list[str], data: np.ndarray, summary: dict[str, Any], path: Path | str,
@@ -73,7 +59,7 @@ def paper_figure(columns: list[str], data: np.ndarray, summary: dict[str, Any], 
         ax.grid(True, alpha=0.3)
     fig.suptitle(title, fontsize=10)
     fig.tight_layout()
-    return _save(fig, Path(path))
+    return save_figure(fig, Path(path), dpi=90)
 
 
 def stability_chart(periods: np.ndarray, curves: dict[str, np.ndarray], path: Path | str,
@@ -99,4 +85,4 @@ def stability_chart(periods: np.ndarray, curves: dict[str, np.ndarray], path: Pa
     ax.grid(True, which="both", alpha=0.3)
     ax.legend(fontsize=8, loc="upper left")
     fig.tight_layout()
-    return _save(fig, Path(path))
+    return save_figure(fig, Path(path), dpi=90)
