@@ -323,3 +323,34 @@ def test_cli_sweep_records_a_failing_fmu_and_exits_0(tmp_path, crash_fmu):
     rows = RunTable(tmp_path / "out" / "runs.csv", []).latest()
     assert rows[1]["status"] == "failed" and "fmi2DoStep" in rows[1]["error"]
     assert rows[2]["status"] == "completed" and rows[2]["instantiations"] == 0  # reused after the discard
+
+
+ENUM_CAMPAIGN = """\
+scenario = "slew.toml"
+[parameters.reading]
+target = ["plant.actuator_reading", "controller.actuator_reading"]
+values = {values}
+"""
+
+
+@pytest.mark.parametrize("values,want", [('["composite", "literal"]', [0.0, 1.0]),
+                                         ("[1, 0]", [1.0, 0.0]),
+                                         ('["literal", 0]', [1.0, 0.0])])
+def test_an_enumeration_parameter_takes_item_names_or_codes(tmp_path, fmu_dir, values, want):
+    p = _slew_campaign(tmp_path, fmu_dir)
+    p.write_text(ENUM_CAMPAIGN.format(values=values))
+    c = load_campaign(p)
+    assert [r.values["reading"] for r in c.plan()] == want
+    assert c.plan()[1].overrides(c)["plant"] == {"actuator_reading": int(want[1])}
+
+
+@pytest.mark.parametrize("values,message", [('["composite", "bent"]', "'bent' is not an item"),
+                                            ("[2]", "2 is not an item"),
+                                            ("[0.5]", "0.5 is not an item")])
+def test_an_enumeration_parameter_refuses_other_values_naming_the_items(tmp_path, fmu_dir, values,
+                                                                      message):
+    p = _slew_campaign(tmp_path, fmu_dir)
+    p.write_text(ENUM_CAMPAIGN.format(values=values))
+    with pytest.raises(CampaignError) as e:
+        load_campaign(p)
+    assert message in str(e.value) and '"composite" (0), "literal" (1)' in str(e.value), str(e.value)

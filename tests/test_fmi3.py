@@ -65,7 +65,7 @@ def test_fmi3_variables_are_the_interface_groups_as_arrays_plus_time_with_units(
     types = {"Real": "Float64", "Integer": "Int32", "Boolean": "Boolean"}
     got = [(v.name, int(v.valueReference), v.type, v.causality,
             [d.start for d in v.dimensions]) for v in md.modelVariables]
-    want = [(v.name, k, types[v.spec.type], v.spec.causality,
+    want = [(v.name, k, "Enumeration" if v.spec.items else types[v.spec.type], v.spec.causality,
              [len(v.positions)] if v.is_array else []) for k, v in enumerate(vars3)]
     assert got[:-1] == want
     assert got[-1] == ("time", len(vars3), "Float64", "independent", [])

@@ -66,7 +66,7 @@ class Fmu:
         t, vr = self.type[name], [self.vr[name]]
         if t == "Real":
             self.slave.setReal(vr, [float(value)])
-        elif t == "Integer":
+        elif t in ("Integer", "Enumeration"):   # FMI 2.0 sets an Enumeration as an Integer
             self.slave.setInteger(vr, [int(value)])
         else:
             self.slave.setBoolean(vr, [bool(value)])
@@ -121,7 +121,7 @@ def test_every_variable_has_a_description_and_every_real_a_defined_unit(fmu_dir,
     no_unit = [v.name for v in md.modelVariables if v.type == "Real" and v.unit not in defined]
     assert not no_desc, f"variables without a description: {no_desc}"
     assert not no_unit, f"Real variables without a defined unit: {no_unit}"
-    assert all(v.type in ("Real", "Integer", "Boolean") for v in md.modelVariables)
+    assert all(v.type in ("Real", "Integer", "Boolean", "Enumeration") for v in md.modelVariables)
 
 
 def test_variable_names_follow_the_interface_contract(fmu_dir):

@@ -65,7 +65,7 @@ class Fmu:
         t = self.type[name]
         if t == "Real":
             self.slave.setReal([self.vr[name]], [float(value)])
-        elif t == "Integer":
+        elif t in ("Integer", "Enumeration"):   # FMI 2.0 sets an Enumeration as an Integer
             self.slave.setInteger([self.vr[name]], [int(value)])
         else:
             self.slave.setBoolean([self.vr[name]], [bool(value)])
@@ -101,7 +101,12 @@ def test_validate_and_interface(native_dir, component):
     assert [v.name for v in md.modelVariables] == [s.name for s in iface]
     for vr, (v, spec) in enumerate(zip(md.modelVariables, iface)):
         assert v.valueReference == vr
-        assert (v.causality, v.variability, v.type) == (spec.causality, spec.variability, spec.type)
+        want_type = "Enumeration" if spec.items is not None else spec.type
+        assert (v.causality, v.variability, v.type) == (spec.causality, spec.variability, want_type)
+        if spec.items is not None:   # the integer codes: an <Enumeration> with the interface's items
+            assert v.declaredType.name == spec.declared_type
+            assert [(i.name, int(i.value)) for i in v.declaredType.items] == list(
+                zip(spec.items, spec.range.choices))
         assert v.description == spec.description
         assert v.unit == spec.unit
         if spec.causality != "output":
@@ -632,11 +637,13 @@ _ECOS_SCRIPT = '''
 import sys, numpy as np
 from ecospy import EcosSimulation, EcosSimulationStructure
 from sasa.cosim.scenario import load_scenario
+from sasa.fmi.compat import integer_coded_copy
 sc = load_scenario(sys.argv[1], build_dir=sys.argv[2])
 ss = EcosSimulationStructure()
 params = {}
 for name, inst in sc.instances.items():
-    ss.add_model(name, str(inst.fmu))
+    # Ecos ignores FMI 2.0 Enumerations (reference.profile): the integer-coded copy
+    ss.add_model(name, str(integer_coded_copy(inst.fmu)))
     params.update({f"{name}::{k}": v for k, v in inst.parameters.items()})
 for c in sc.connections:
     ss.make_real_connection(f"{c.src}::{c.src_var}", f"{c.dst}::{c.dst_var}")
@@ -686,12 +693,14 @@ def test_ecospy_api_runs_native_fmus(native_master_run, native_dir, tmp_path):
 def test_ecos_command_runs_native_fmus(native_dir, tmp_path):
     """The `ecos` command-line host (which segfaults on pythonfmu FMUs without a preloaded
     libpython) runs an SSP package of the native FMUs to the end and writes its CSV. (It does
-    not apply the package's inline ParameterBindings, so the values are not compared.)"""
+    not apply the package's inline ParameterBindings, so the values are not compared. Its SSP
+    parser knows no ssv:Enumeration: the package is exported with --integer-codes.)"""
     import sys
     d = _ecos_binaries()
     ssp = tmp_path / "slew.ssp"
     p = subprocess.run([sys.executable, "-m", "sasa.cli", "export-ssp", str(INTEROP), "--build-dir",
-                        str(native_dir), "-o", str(ssp)], capture_output=True, text=True, timeout=300)
+                        str(native_dir), "-o", str(ssp), "--integer-codes"], capture_output=True,
+                       text=True, timeout=300)
     assert p.returncode == 0, p.stderr[-2000:]
     p = subprocess.run([str(d / "ecos"), "simulate", "--path", str(ssp), "--stepSize", "0.01",
                         "--stopTime", "10", "-l", "err"], capture_output=True, text=True,

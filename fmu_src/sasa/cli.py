@@ -58,6 +58,11 @@ def cmd_build(args) -> int:
                                        quiet=args.quiet)
         except NativeBuildError as e:
             print(f"sasa build: the native FMUs were not built: {e}", file=sys.stderr)
+    if args.integer_codes:   # for importers that ignore FMI 2.0 Enumerations (sasa.fmi.compat)
+        from sasa.fmi.compat import integer_coded_fmu
+        for p in paths:
+            if args.fmi == 2 and "fmi3" not in Path(p).parent.parts:
+                integer_coded_fmu(p, p)
     for p in paths:
         print(p)
     return 0
@@ -139,7 +144,7 @@ def cmd_export_ssp(args) -> int:
     from sasa.cosim.ssp import export_ssp
 
     sc = _load([args.scenario], args)[0]
-    out = export_ssp(sc, Path(args.out))
+    out = export_ssp(sc, Path(args.out), integer_codes=args.integer_codes)
     print(out)
     return 0
 
@@ -190,6 +195,10 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--no-native", action="store_true",
                    help="do not build the native (C) FMUs into <out>/native (FMI 2.0) and "
                         "<out>/native/fmi3 (FMI 3.0)")
+    b.add_argument("--integer-codes", action="store_true",
+                   help="declare the integer codes (discretisation, profile, ...) of the FMI 2.0 "
+                        "FMUs as Integer, not Enumeration, for importers that ignore FMI 2.0 "
+                        "Enumerations (libcosim 0.0.6, Ecos 0.7); the binaries are the same")
     b.add_argument("--quiet", action="store_true")
     b.set_defaults(func=cmd_build)
 
@@ -218,6 +227,9 @@ def _parser() -> argparse.ArgumentParser:
     ex = sub.add_parser("export-ssp", help="write a scenario as an SSP 1.0 package (.ssp)")
     ex.add_argument("scenario", metavar="SCENARIO")
     ex.add_argument("-o", "--out", required=True, help="the .ssp file to write")
+    ex.add_argument("--integer-codes", action="store_true",
+                    help="integer-coded FMUs and ssv:Integer values for the Enumeration "
+                         "parameters, for hosts without FMI 2.0 Enumerations (Ecos 0.7)")
     scenario_opts(ex)
     ex.set_defaults(func=cmd_export_ssp)
 

@@ -239,7 +239,7 @@ class _Loader:
         targets_raw = [target] if isinstance(target, str) else target
         if not isinstance(targets_raw, list) or not targets_raw or not all(isinstance(x, str) for x in targets_raw):
             raise self.err(f"{where}.target", f"must be \"instance.parameter\" or a list of them, got {target!r}")
-        targets, types, bases = [], set(), []
+        targets, types, bases, enums = [], set(), [], set()
         for q in targets_raw:
             key = f"{where}.target" if "target" in t else where
             if "." not in q:
@@ -258,6 +258,7 @@ class _Loader:
             if v.value_type not in ("Real", "Integer"):
                 raise self.err(key, f"{q} is a {v.type} parameter", "Real or Integer parameters")
             types.add(v.value_type)
+            enums.add(v.items)
             base = spec.parameters.get(var, v.start)
             bases.append(float(base) if base is not None else None)
             targets.append((inst, var))
@@ -279,6 +280,8 @@ class _Loader:
         common = dict(name=label, targets=tuple(targets), relative=relative, base=base if relative else None,
                       integer=integer)
         form = forms[0]
+        if enums != {None}:   # Enumeration targets: a list of item names or codes
+            return self.enumeration_values(where, t, enums, form, relative, common)
         if form == "values":
             vals = t["values"]
             if not isinstance(vals, list) or not vals or not all(_num(x) for x in vals):
@@ -316,6 +319,32 @@ class _Loader:
         if "mean" not in t and not relative:
             raise self.err(f"{where}.mean", "missing (an absolute normal parameter needs its mean)")
         return Parameter(kind="normal", a=float(t.get("mean", 0.0)), b=float(t["std"]), **common)
+
+    def enumeration_values(self, where: str, t: dict, enums: set, form: str, relative: bool,
+                           common: dict) -> Parameter:
+        """The grid of an Enumeration parameter (issue 16): ``values`` holding item names or
+        codes, converted to the codes; every target must have the same items."""
+        if len(enums) > 1:
+            raise self.err(where, "targets mix Enumeration and other parameters, or different "
+                           "enumerations", "targets of one enumeration type")
+        items = next(iter(enums))
+        allowed = ", ".join(f'"{n}" ({c})' for n, c in items)
+        if form != "values" or relative:
+            raise self.err(where, "an Enumeration parameter takes values = [...] (not range, "
+                           "distribution or relative)", f"values from {allowed}")
+        codes = dict(items)
+        vals = t["values"]
+        if not isinstance(vals, list) or not vals:
+            raise self.err(f"{where}.values", f"must be a non-empty array, got {vals!r}", allowed)
+        out = []
+        for x in vals:
+            if isinstance(x, str) and x in codes:
+                out.append(codes[x])
+            elif _num(x) and float(x).is_integer() and int(x) in codes.values():
+                out.append(int(x))
+            else:
+                raise self.err(f"{where}.values", f"{x!r} is not an item", f"one of {allowed}")
+        return Parameter(kind="grid", values=tuple(float(c) for c in out), **common)
 
     def criteria(self, table: Any, metrics: list[str]) -> tuple[Criterion, ...]:
         if not isinstance(table, dict):

@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fmi.compat import integer_coded_copy
+
 __all__ = ["run_ecos", "ensure_executables"]
 
 
@@ -52,7 +54,8 @@ def run_ecos(scenario, record: list[str] | None = None) -> tuple[list[str], np.n
         raise ValueError("Ecos runs start at t = 0 here (simulation.start must be 0)")
     ss = EcosSimulationStructure()
     for name, inst in sc.instances.items():
-        ss.add_model(name, str(inst.fmu))
+        # Ecos registers no variable for an FMI 2.0 Enumeration: its integer-coded copy
+        ss.add_model(name, str(integer_coded_copy(inst.fmu)))
     params: dict[str, object] = {}
     for name, inst in sc.instances.items():
         for pname, val in inst.parameters.items():

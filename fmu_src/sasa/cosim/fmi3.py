@@ -157,6 +157,10 @@ class FMU3Adapter:
         self._elems = {} if model_description is None else {
             v.vr: v for v in scalar_variables(model_description) if v.array_vr is not None}
         self._plans: dict[tuple, dict[tuple, _Plan | None]] = {"f": {}, "i": {}, "b": {}}
+        # Enumeration variables (scalar parameters): FMI 3.0 reads and writes them as Int64, the
+        # master as Integer
+        self._enums = frozenset() if model_description is None else frozenset(
+            int(v.valueReference) for v in model_description.modelVariables if v.type == "Enumeration")
 
     def _plan(self, kind, vrs, n, ctype):
         key = tuple(vrs[i] for i in range(n))
@@ -288,10 +292,34 @@ class FMU3Adapter:
         return self._set("f", self._set_f64, self._f64, c, vrs, n, vals)
 
     def fmi2GetInteger(self, c, vrs, n, vals):
+        if self._enums and any(vrs[i] in self._enums for i in range(n)):
+            return self._integers_with_enums(False, c, vrs, n, vals)
         return self._get("i", self._get_i32, ctypes.c_int32, c, vrs, n, vals)
 
     def fmi2SetInteger(self, c, vrs, n, vals):
+        if self._enums and any(vrs[i] in self._enums for i in range(n)):
+            return self._integers_with_enums(True, c, vrs, n, vals)
         return self._set("i", self._set_i32, ctypes.c_int32, c, vrs, n, vals)
+
+    def _integers_with_enums(self, setting: bool, c, vrs, n, vals) -> int:
+        """An Integer get/set that includes Enumeration variables: those one by one through
+        fmi3Get/SetInt64, the others through the Int32 path; the worst status."""
+        status = 0
+        one_vr = (ctypes.c_uint32 * 1)()
+        for i in range(n):
+            one_vr[0] = vrs[i]
+            if vrs[i] in self._enums:
+                buf = (ctypes.c_int64 * 1)(int(vals[i]) if setting else 0)
+                raw = self.slave.fmi3SetInt64 if setting else self.slave.fmi3GetInt64
+                st = raw(c, one_vr, 1, buf, 1)
+            else:
+                buf = (ctypes.c_int32 * 1)(int(vals[i]) if setting else 0)
+                st = (self._set if setting else self._get)("i", self._set_i32 if setting else self._get_i32,
+                                                           ctypes.c_int32, c, one_vr, 1, buf)
+            if not setting:
+                vals[i] = int(buf[0])
+            status = max(status, int(st))
+        return status
 
     def _bools(self, n):
         buf = self._bool_buf.get(n)

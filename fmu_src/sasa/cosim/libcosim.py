@@ -13,6 +13,9 @@ of nanoseconds. Instance steps (multi-rate) are not mapped: every instance steps
 Facts (libcosimpy 0.0.6, measured): its default log level is very verbose (set to error here); a
 missing import inside a pythonfmu FMU makes it segfault instead of raising, and it cannot load FMI
 3.0 FMUs, so run it in a separate process when that matters (``python -m sasa.cosim.libcosim``).
+It ignores FMI 2.0 Enumeration variables (it logs "Enumeration variable type not supported"), so
+FMUs that declare them run as their integer-coded copies (:mod:`sasa.fmi.compat`: the same
+binary, the codes declared as Integer), and an SSP package with such FMUs as a converted copy.
 
 Command line::
 
@@ -31,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..fmi.compat import integer_coded_copy
 from .csvfile import write_csv
 
 __all__ = ["run_libcosim", "run_libcosim_ssp", "write_csv17", "NS"]
@@ -106,7 +110,7 @@ def run_libcosim(scenario, record: list[str] | None = None) -> tuple[list[str], 
     for name, inst in sc.instances.items():
         if inst.fmi_version != "2.0":
             raise ValueError(f"{name}: libcosim loads FMI 2.0 FMUs only, {inst.fmu.name} is FMI {inst.fmi_version}")
-        slave = CosimLocalSlave(fmu_path=str(inst.fmu), instance_name=name)
+        slave = CosimLocalSlave(fmu_path=str(integer_coded_copy(inst.fmu)), instance_name=name)
         keep.append(slave)
         idx = execution.add_local_slave(slave)
         if idx < 0:
@@ -170,7 +174,7 @@ def run_libcosim_ssp(ssp: Path | str, record: list[str], stop: float, step: floa
     _quiet()
     step_ns = _ns(step, "step")
     n_steps = round(stop / step)
-    execution = CosimExecution.from_ssp_file(str(ssp), step_size=step_ns)
+    execution = CosimExecution.from_ssp_file(str(integer_coded_ssp(ssp)), step_size=step_ns)
     slaves = {}
     names: dict[str, dict[str, tuple[int, int]]] = {}
     for info in execution.slave_infos():
@@ -185,6 +189,61 @@ def run_libcosim_ssp(ssp: Path | str, record: list[str], stop: float, step: floa
     data = np.column_stack([t, np.array(rows, dtype=float)])
     del execution, observer
     return ["time"] + list(record), data
+
+
+def integer_coded_ssp(ssp: Path | str) -> Path:
+    """An SSP package libcosim can run: ``ssp`` itself if none of its FMUs declares an
+    Enumeration, else a copy unpacked once per package content into
+    ``$TMPDIR/sasa-ssp-intcodes-<sha256>/`` whose FMUs are integer-coded
+    (:func:`sasa.fmi.compat.integer_coded_fmu`) and whose ``ssv:Enumeration`` parameter values
+    are ``ssv:Integer`` codes; returns the path of its SystemStructure.ssd."""
+    import hashlib
+    import tempfile
+    import zipfile
+
+    from lxml import etree
+
+    from ..fmi.compat import has_enumerations, integer_coded_fmu
+    from .scenario import enumeration_items
+    from .ssp import NS, SSD_NAME
+
+    ssp = Path(ssp)
+    if ssp.is_dir() or ssp.suffix == ".ssd":
+        return ssp
+    with zipfile.ZipFile(ssp) as z:
+        fmus = [n for n in z.namelist() if n.endswith(".fmu")]
+        digest = hashlib.sha256(ssp.read_bytes()).hexdigest()[:20]
+        out = Path(tempfile.gettempdir()) / f"sasa-ssp-intcodes-{digest}"
+        ssd = out / SSD_NAME
+        if ssd.exists():
+            return ssd
+        tmp = Path(tempfile.mkdtemp(prefix=out.name + ".", dir=out.parent))
+        z.extractall(tmp)
+    coded = [f for f in fmus if has_enumerations(tmp / f)]
+    if not coded:
+        import shutil
+        shutil.rmtree(tmp, ignore_errors=True)
+        return ssp
+    from fmpy import read_model_description
+    items = {}
+    for f in coded:
+        items[f] = enumeration_items(read_model_description(str(tmp / f)))
+        integer_coded_fmu(tmp / f, tmp / f)
+    root = etree.parse(str(tmp / SSD_NAME))
+    for comp in root.iter(f"{{{NS['ssd']}}}Component"):
+        enum_items = items.get(comp.get("source"), {})
+        for par in comp.iter(f"{{{NS['ssv']}}}Parameter"):
+            el = par.find("ssv:Enumeration", NS)
+            if el is not None and par.get("name") in enum_items:
+                el.tag = f"{{{NS['ssv']}}}Integer"
+                el.set("value", str(dict(enum_items[par.get("name")])[el.get("value")]))
+    root.write(str(tmp / SSD_NAME), xml_declaration=True, encoding="UTF-8")
+    try:
+        os.replace(tmp, out)
+    except OSError:   # made meanwhile by another process
+        import shutil
+        shutil.rmtree(tmp, ignore_errors=True)
+    return ssd
 
 
 def write_csv17(path: Path | str, columns: list[str], data: np.ndarray) -> None:

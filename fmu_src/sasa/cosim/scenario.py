@@ -126,6 +126,17 @@ class ScenarioError(FileError):
     allowed (:class:`sasa.errors.FileError`)."""
 
 
+def enumeration_items(md) -> dict[str, tuple[tuple[str, int], ...]]:
+    """The (item name, value) pairs of every Enumeration variable of a model description
+    (fmpy.read_model_description), by variable name."""
+    out = {}
+    for v in md.modelVariables:
+        dt = getattr(v, "declaredType", None)
+        if v.type == "Enumeration" and dt is not None and getattr(dt, "items", None):
+            out[v.name] = tuple((it.name, int(it.value)) for it in dt.items)
+    return out
+
+
 @dataclass(frozen=True)
 class Variable:
     """One scalar variable of an FMU, as its modelDescription declares it."""
@@ -136,6 +147,7 @@ class Variable:
     causality: str
     variability: str
     start: str | None
+    items: tuple[tuple[str, int], ...] | None = None  # Enumeration: (item name, value) pairs
 
     @property
     def value_type(self) -> str:
@@ -418,9 +430,11 @@ class _Validator:
                            "FMI 2.0 or 3.0 co-simulation FMUs")
         # FMI 3.0: arrays as their elements name[i] (the view the master's FMU3Adapter uses)
         mvs = scalar_variables(md) if md.fmiVersion == "3.0" else md.modelVariables
+        items = enumeration_items(md)
         variables = {
             v.name: Variable(v.name, int(v.vr if md.fmiVersion == "3.0" else v.valueReference),
-                             v.type, v.causality or "local", v.variability or "continuous", v.start)
+                             v.type, v.causality or "local", v.variability or "continuous", v.start,
+                             items.get(v.name))
             for v in mvs
         }
         mult = 1
@@ -457,6 +471,19 @@ class _Validator:
             if not _is_number(value):
                 raise self.err(key, f"{var.name} is Real, got {value!r}", "a number")
             return float(value)
+        if var.items is not None:   # an Enumeration: an item name or its value
+            names = dict(var.items)
+            allowed = ", ".join(f'"{n}" ({v})' for n, v in var.items)
+            if isinstance(value, str):
+                if value not in names:
+                    raise self.err(key, f"{var.name} has no item {value!r}", f"one of {allowed}")
+                return names[value]
+            if isinstance(value, float) and value.is_integer():
+                value = int(value)
+            if not isinstance(value, int) or isinstance(value, bool) or value not in names.values():
+                raise self.err(key, f"{var.name} is an Enumeration, got {value!r}",
+                               f"one of {allowed}")
+            return value
         if t == "Integer":
             if isinstance(value, float) and value.is_integer():
                 value = int(value)

@@ -75,8 +75,10 @@ def _value_text(value, type_: str) -> str:
 # export
 
 
-def build_ssd(scenario, fmu_sources: dict[Path, str], source_text: str | None = None) -> bytes:
-    """The SystemStructure.ssd of a validated scenario (bytes, UTF-8)."""
+def build_ssd(scenario, fmu_sources: dict[Path, str], source_text: str | None = None,
+              integer_codes: bool = False) -> bytes:
+    """The SystemStructure.ssd of a validated scenario (bytes, UTF-8). Enumeration parameters
+    are ``ssv:Enumeration`` item names, or ``ssv:Integer`` codes with ``integer_codes``."""
     sc = scenario
     E = etree.Element
     S = etree.SubElement
@@ -116,6 +118,10 @@ def build_ssd(scenario, fmu_sources: dict[Path, str], source_text: str | None = 
             params = S(ps, _q("ssv", "Parameters"))
             for pname, var, val in values:
                 p = S(params, _q("ssv", "Parameter"), name=pname)
+                if var.items is not None and not integer_codes:   # ssv:Enumeration: the item name
+                    S(p, _q("ssv", "Enumeration"),
+                      value=next(n for n, code in var.items if code == val))
+                    continue
                 tag = _TYPE_TAG[var.type]
                 S(p, _q("ssv", tag), value=_value_text(val, tag))
     conn_el = S(system, _q("ssd", "Connections"))
@@ -165,8 +171,12 @@ def validate_ssd(ssd: bytes | Path | str) -> None:
         raise ValueError(f"SystemStructure.ssd does not validate against the SSP 1.0 schema:\n{errors}")
 
 
-def export_ssp(scenario, out: Path | str) -> Path:
-    """Write the SSP package of a validated scenario to ``out`` (.ssp); returns the path."""
+def export_ssp(scenario, out: Path | str, integer_codes: bool = False) -> Path:
+    """Write the SSP package of a validated scenario to ``out`` (.ssp); returns the path.
+
+    ``integer_codes``: for hosts that know no FMI 2.0 Enumeration nor ``ssv:Enumeration``
+    (Ecos 0.7's ``ecos`` refuses the package: "Unknown XML node in ssv:Parameter"): the FMUs go in
+    as their integer-coded copies (:mod:`sasa.fmi.compat`) and the values as ``ssv:Integer``."""
     sc = scenario
     out = Path(out)
     fmu_sources: dict[Path, str] = {}
@@ -185,7 +195,7 @@ def export_ssp(scenario, out: Path | str) -> Path:
         source_text = Path(sc.path).read_text()
     except OSError:
         source_text = None
-    ssd = build_ssd(sc, fmu_sources, source_text)
+    ssd = build_ssd(sc, fmu_sources, source_text, integer_codes=integer_codes)
     validate_ssd(ssd)
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
@@ -198,6 +208,9 @@ def export_ssp(scenario, out: Path | str) -> Path:
             for fmu, arc in sorted(fmu_sources.items(), key=lambda kv: kv[1]):
                 info = zipfile.ZipInfo(arc, date_time=_ZIP_DATE)
                 info.compress_type = zipfile.ZIP_STORED  # an FMU is a zip already
+                if integer_codes and fmu.suffix == ".fmu":
+                    from ..fmi.compat import integer_coded_copy
+                    fmu = integer_coded_copy(fmu)
                 z.writestr(info, fmu.read_bytes())
         os.chmod(tmp, 0o644)
         os.replace(tmp, out)

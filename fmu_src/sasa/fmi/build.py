@@ -165,6 +165,42 @@ def _unit_definitions(units) -> ET.Element:
     return ud
 
 
+def _type_definitions(iface: Interface, fmi_version: int) -> ET.Element | None:
+    """<TypeDefinitions> with one enumeration type per integer-code parameter (issue 16): FMI 2.0
+    ``SimpleType/Enumeration/Item``, FMI 3.0 ``EnumerationType/Item``; item values are the codes."""
+    specs = {}
+    for spec in iface:
+        if spec.items is not None:
+            specs.setdefault(spec.declared_type, spec)
+    if not specs:
+        return None
+    td = ET.Element("TypeDefinitions")
+    for name, spec in specs.items():
+        desc = spec.description.split(":")[0]
+        if fmi_version == 2:
+            enum = ET.SubElement(ET.SubElement(td, "SimpleType", {"name": name, "description": desc}),
+                                 "Enumeration")
+        else:
+            enum = ET.SubElement(td, "EnumerationType", {"name": name, "description": desc})
+        for code, (item, label) in enumerate(zip(spec.items, spec.range.labels)):
+            ET.SubElement(enum, "Item", {"name": item, "value": str(code), "description": label})
+    return td
+
+
+def _insert_type_definitions(root: ET.Element, iface: Interface, fmi_version: int) -> None:
+    """Replace any <TypeDefinitions> by :func:`_type_definitions`, after <UnitDefinitions> (or
+    after <CoSimulation> when there is none), as the schemas order them."""
+    for old in root.findall("TypeDefinitions"):
+        root.remove(old)
+    td = _type_definitions(iface, fmi_version)
+    if td is None:
+        return
+    anchor = root.find("UnitDefinitions")
+    if anchor is None:
+        anchor = root.find("CoSimulation")
+    root.insert(list(root).index(anchor) + 1, td)
+
+
 def _xml_booleans(start: str) -> str:
     """pythonfmu's Python-style Boolean start value(s) ("True", "1", ...) as XML "true"/"false"."""
     return " ".join("true" if x in ("True", "true", "1") else "false" for x in start.split())
@@ -228,6 +264,11 @@ def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None
         if tnode is None:
             raise RuntimeError(f"{spec.name}: expected a <{spec.type}> element")
         _annotate(tnode, spec, used_units)
+        if spec.items is not None:   # an integer code: <Enumeration declaredType=...>
+            attrs = {"declaredType": spec.declared_type, **tnode.attrib}
+            tnode.tag = "Enumeration"
+            tnode.attrib.clear()
+            tnode.attrib.update(attrs)
         # attribute order: name, valueReference, description, causality, variability, initial
         items = dict(sv.attrib)
         sv.attrib.clear()
@@ -241,6 +282,7 @@ def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None
     for old in root.findall("UnitDefinitions"):
         root.remove(old)
     root.insert(list(root).index(cs) + 1, _unit_definitions(used_units))
+    _insert_type_definitions(root, iface, 2)
 
     # ModelStructure: outputs with direct dependencies, and the initial unknowns
     ms = root.find("ModelStructure")
@@ -283,8 +325,11 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
     used_units = []
     for sv, v3 in zip(svs, vars3):
         spec = v3.spec
-        if sv.tag != _FMI3_TAGS[spec.type]:
-            raise RuntimeError(f"{spec.name}: expected <{_FMI3_TAGS[spec.type]}>, got <{sv.tag}>")
+        tag = "Enumeration" if spec.items is not None else _FMI3_TAGS[spec.type]
+        if sv.tag != tag:
+            raise RuntimeError(f"{spec.name}: expected <{tag}>, got <{sv.tag}>")
+        if spec.items is not None:
+            sv.set("declaredType", spec.declared_type)
         dims = [d.get("start") for d in sv.findall("Dimension")]
         if dims != ([str(len(v3.positions))] if v3.is_array else []):
             raise RuntimeError(f"{v3.name}: expected dimensions {len(v3.positions)}, got {dims}")
@@ -298,6 +343,7 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
         root.remove(old)
     if used_units:
         root.insert(list(root).index(cs) + 1, _unit_definitions(used_units))
+    _insert_type_definitions(root, iface, 3)
 
     # ModelStructure: Outputs with their direct dependencies (value references), InitialUnknowns
     ms = root.find("ModelStructure")

@@ -153,7 +153,7 @@ def generate_variables(iface: Interface) -> str:
             fname, length = fields[vr]
         member = f"{fname}[{vr - first}]" if length else fname
         causality = {"parameter": "p", "input": "i", "output": "o"}[spec.causality]
-        typ = {"Real": "R", "Integer": "I", "Boolean": "B"}[spec.type]
+        typ = "E" if spec.items is not None else {"Real": "R", "Integer": "I", "Boolean": "B"}[spec.type]
         start = spec.start if spec.start is not None else 0.0
         start = float(bool(start)) if spec.type == "Boolean" else float(start)
         rng = spec.range if spec.causality == "parameter" else None
@@ -265,7 +265,7 @@ def raw_model_description3(iface: Interface) -> bytes:
         starts = [_start_text(iface.variables[p]) for p in v3.positions]
         if starts[0] is not None:
             attrs["start"] = " ".join(starts)
-        el = ET.SubElement(mv, tags[spec.type], attrs)
+        el = ET.SubElement(mv, "Enumeration" if spec.items is not None else tags[spec.type], attrs)
         if v3.is_array:
             ET.SubElement(el, "Dimension", {"start": str(len(v3.positions))})
     ET.SubElement(mv, "Float64", {"name": "time", "valueReference": str(len(vars3)),

@@ -61,6 +61,7 @@ class Range:
     hi_open: bool = False
     choices: tuple | None = None  # for enumerations: the allowed values with their meaning
     labels: tuple | None = None
+    items: tuple | None = None    # FMI <Enumeration> item names of the choices (identifiers)
 
     def contains(self, v) -> bool:
         if self.choices is not None:
@@ -158,6 +159,18 @@ class VarSpec:
         """FMI initial attribute: outputs are "calculated" (listed in InitialUnknowns)."""
         return "calculated" if self.causality == "output" else None
 
+    @property
+    def items(self) -> tuple[str, ...] | None:
+        """Item names of an FMI <Enumeration> variable (codes 0, 1, ...); None otherwise."""
+        return self.range.items if self.range is not None else None
+
+    @property
+    def declared_type(self) -> str | None:
+        """Name of the enumeration's type definition (``actuator_reading`` -> ``ActuatorReading``)."""
+        if self.items is None:
+            return None
+        return "".join(w[:1].upper() + w[1:] for w in self.name.split("_"))
+
 
 @dataclass
 class Interface:
@@ -206,11 +219,19 @@ def _par(name, start, unit, desc, rng=FINITE, type_="Real", variability="fixed")
                    desc, start, rng)
 
 
-def _enum(name, start, labels, desc):
-    choices = tuple(range(len(labels)))
+def _enum(name, start, items, desc):
+    """An integer code parameter written as an FMI <Enumeration> (issue 16): ``items`` are the
+    item names (identifiers a scenario may give instead of the number) or (name, meaning) pairs;
+    codes are 0, 1, ... in order. Get and set it as an Integer (FMI 2.0) or Int64 (FMI 3.0)."""
+    pairs = [(it, it) if isinstance(it, str) else tuple(it) for it in items]
+    names = tuple(n for n, _ in pairs)
+    labels = tuple(lab for _, lab in pairs)
+    if any(not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", n) for n in names) or len(set(names)) < len(names):
+        raise ValueError(f"{name}: enumeration item names must be distinct identifiers: {names}")
+    choices = tuple(range(len(pairs)))
     return VarSpec(name, "parameter", "fixed", "Integer", None,
                    f"{desc}: " + ", ".join(f"{i} {lab}" for i, lab in enumerate(labels)),
-                   int(start), Range(choices=choices, labels=tuple(labels)))
+                   int(start), Range(choices=choices, labels=labels, items=names))
 
 
 def default_marker_positions(M: int, l: float) -> list[float]:
@@ -299,7 +320,8 @@ def reference_interface() -> Interface:
                 description="desired attitude rate [rad/s]"),
         VarSpec("theta_d_ddot", "output", "continuous", unit="rad/s2",
                 description="desired attitude acceleration [rad/s2]"),
-        _enum("profile", 0, ("sine", "step", "smooth rest-to-rest (septic)"), "reference profile"),
+        _enum("profile", 0, ("sine", "step", ("septic", "smooth rest-to-rest (septic)")),
+              "reference profile"),
         _par("amplitude", 1e-3, "rad", "amplitude: sine amplitude or final slew angle", FINITE),
         _par("frequency", 0.02, "Hz", "sine frequency", NON_NEGATIVE),
         _par("start_time", 0.0, "s", "time the profile starts (0 before)", FINITE),
@@ -425,9 +447,10 @@ def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                   "inputs held (zero-order hold); > 0: the sampled-data realisation at this period "
                   "(the mean voltage of the law run on the controller's model over the period, "
                   "sasa.sampled), to be equal to the communication step", NON_NEGATIVE))
-    v.append(_enum("sample_delay", 0, ("the host applies V from the instant the inputs were "
-                                      "measured (Gauss-Seidel, either order)",
-                                      "one period later (Jacobi): predict over it first"),
+    v.append(_enum("sample_delay", 0, (("none", "the host applies V from the instant the inputs "
+                                               "were measured (Gauss-Seidel, either order)"),
+                                      ("one_period", "one period later (Jacobi): predict over it "
+                                                     "first")),
                    "periods between the measurement and the application of V (sample_period > 0)"))
     return Interface("SasaController", "SASA nonlinear attitude controller (Nakka et al., Eqs. 34-37, "
                      "66-67) with voltage allocation and saturation", v, dict(N=N, n=n, M=M))

@@ -4,8 +4,8 @@ The same shell logic as the FMI 2.0 shells (:mod:`sasa.fmi.shells`: :class:`Shel
 per-component ``*Logic`` mixins) on pythonfmu3's ``Fmi3Slave``; only the backend differs:
 
 * variables are registered from the same interface description (:mod:`sasa.fmi.interface`,
-  :func:`~sasa.fmi.interface.fmi3_variables`): Real -> Float64, Integer -> Int32, Boolean ->
-  Boolean; each indexed group (``eta[1]``..``eta[N]``) is **one array** ``eta`` with
+  :func:`~sasa.fmi.interface.fmi3_variables`): Real -> Float64, Integer -> Int32 (an integer
+  code with item names -> Enumeration, read and written as Int64), Boolean -> Boolean; each indexed group (``eta[1]``..``eta[N]``) is **one array** ``eta`` with
   ``<Dimension start="N"/>``, every other VarSpec a scalar of the same name; the FMI 3.0 value
   reference is the position in that list (a master addresses elements by name ``eta[1]``
   through :mod:`sasa.cosim.fmi3`, which maps them onto (array, index));
@@ -25,7 +25,7 @@ from __future__ import annotations
 
 from pythonfmu3.enums import Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variability
 from pythonfmu3.fmi3slave import Fmi3Slave
-from pythonfmu3.variables import Boolean, Dimension, Float64, Int32
+from pythonfmu3.variables import Boolean, Dimension, Enumeration, Float64, Int32
 
 from .interface import fmi3_variables
 from .controller_shell import ControllerLogic
@@ -68,6 +68,8 @@ class SasaShell3(ShellLogic, Fmi3Slave):
             kwargs["dimensions"] = [Dimension(start=str(len(v.positions)))]
         if spec.type == "Real":
             kwargs["unit"] = spec.unit
+        if spec.items is not None:
+            return Enumeration(v.name, declared_type=spec.declared_type, **kwargs)
         return _TYPES3[spec.type](v.name, **kwargs)
 
     def _positions(self, vrs):
@@ -93,6 +95,9 @@ class SasaShell3(ShellLogic, Fmi3Slave):
     def get_int32(self, vrs):
         return self.get_integer(self._positions(vrs))
 
+    def get_int64(self, vrs):   # the Enumeration variables
+        return self.get_integer(self._positions(vrs))
+
     def get_boolean(self, vrs):
         return ShellLogic.get_boolean(self, self._positions(vrs))
 
@@ -109,6 +114,9 @@ class SasaShell3(ShellLogic, Fmi3Slave):
 
     def set_int32(self, vrs, values):
         self.set_integer(self._positions(vrs), values)
+
+    def set_int64(self, vrs, values):   # the Enumeration variables
+        self.set_integer(self._positions(vrs), [int(x) for x in values])
 
     def set_boolean(self, vrs, values):
         ShellLogic.set_boolean(self, self._positions(vrs), values)

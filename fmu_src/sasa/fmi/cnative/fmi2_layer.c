@@ -118,7 +118,9 @@ static fmi2Status get_ints(fmi2Component c, const fmi2ValueReference vr[], size_
 {
     if (c == NULL) return fmi2Error;
     for (size_t k = 0; k < nvr; k++) {
-        if (vr[k] >= N_VARIABLES || VARIABLES[vr[k]].type != type) {
+        /* FMI 2.0 reads and writes an Enumeration ('E') as an Integer */
+        if (vr[k] >= N_VARIABLES || (VARIABLES[vr[k]].type != type
+                                     && !(type == 'I' && VARIABLES[vr[k]].type == 'E'))) {
             sasa_logf(INST, SASA_ERROR, "value reference %u is not of type %s", (unsigned)vr[k],
                       type == 'B' ? "Boolean" : "Integer");
             return fmi2Error;
@@ -152,7 +154,8 @@ static fmi2Status set_values(fmi2Component c, const fmi2ValueReference vr[], siz
 {
     if (c == NULL) return fmi2Error;
     for (size_t k = 0; k < nvr; k++) {
-        if (vr[k] >= N_VARIABLES || VARIABLES[vr[k]].type != type) {
+        if (vr[k] >= N_VARIABLES || (VARIABLES[vr[k]].type != type
+                                     && !(type == 'I' && VARIABLES[vr[k]].type == 'E'))) {
             sasa_logf(INST, SASA_ERROR, "value reference %u is not of type %s", (unsigned)vr[k],
                       type == 'R' ? "Real" : type == 'B' ? "Boolean" : "Integer");
             return fmi2Error;

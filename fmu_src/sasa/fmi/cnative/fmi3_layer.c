@@ -3,6 +3,7 @@
  * each indexed group is one array (VARIABLES3), then the independent variable `time`.
  * Prototypes from the standard header fmi3Functions.h (FMPy's copy; no FMI3_FUNCTION_PREFIX). */
 #include <stdbool.h>
+#include <limits.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -134,7 +135,8 @@ static int elements(fmi3Instance instance, fmi3ValueReference vr3, char type, in
 {
     if (vr3 >= N_VARIABLES3 || VARIABLES[VARIABLES3[vr3].first].type != type) {
         sasa_logf(INST, SASA_ERROR, "value reference %u is not a %s variable", (unsigned)vr3,
-                  type == 'R' ? "Float64" : type == 'I' ? "Int32" : "Boolean");
+                  type == 'R' ? "Float64" : type == 'I' ? "Int32" : type == 'E' ? "Enumeration (Int64)"
+                  : "Boolean");
         return 0;
     }
     *first = VARIABLES3[vr3].first;
@@ -401,13 +403,29 @@ fmi3Status fmi3GetUInt32(fmi3Instance instance,
     return not_provided(instance, "fmi3GetUInt32");
 }
 
+/* Int64: the Enumeration variables (FMI 3.0 reads and writes enumerations as Int64) */
 fmi3Status fmi3GetInt64(fmi3Instance instance,
     const fmi3ValueReference valueReferences[],
     size_t nValueReferences,
     fmi3Int64 values[],
     size_t nValues)
 {
-    return not_provided(instance, "fmi3GetInt64");
+    size_t k = 0;
+    if (instance == NULL) return fmi3Error;
+    for (size_t i = 0; i < nValueReferences; i++) {
+        int first, count;
+        if (!elements(instance, valueReferences[i], 'E', &first, &count)) return fmi3Error;
+        if (k + (size_t)count > nValues) {
+            sasa_logf(INST, SASA_ERROR, "nValues = %zu is too small", nValues);
+            return fmi3Error;
+        }
+        for (int j = 0; j < count; j++) {
+            int v;
+            if (sasa_get_int(INST, first + j, &v) != SASA_OK) return fmi3Error;
+            values[k++] = v;
+        }
+    }
+    return fmi3OK;
 }
 
 fmi3Status fmi3GetUInt64(fmi3Instance instance,
@@ -506,7 +524,25 @@ fmi3Status fmi3SetInt64(fmi3Instance instance,
     const fmi3Int64 values[],
     size_t nValues)
 {
-    return not_provided(instance, "fmi3SetInt64");
+    size_t k = 0;
+    if (instance == NULL) return fmi3Error;
+    for (size_t i = 0; i < nValueReferences; i++) {
+        int first, count;
+        if (!elements(instance, valueReferences[i], 'E', &first, &count)) return fmi3Error;
+        if (k + (size_t)count > nValues) {
+            sasa_logf(INST, SASA_ERROR, "nValues = %zu is too small", nValues);
+            return fmi3Error;
+        }
+        for (int j = 0; j < count; j++, k++) {
+            if (values[k] < INT_MIN || values[k] > INT_MAX) {
+                sasa_logf(INST, SASA_ERROR, "%s = %lld: out of range", VARIABLES[first + j].name,
+                          (long long)values[k]);
+                return fmi3Error;
+            }
+            if (sasa_set_value(INST, first + j, (double)values[k]) != SASA_OK) return fmi3Error;
+        }
+    }
+    return fmi3OK;
 }
 
 fmi3Status fmi3SetUInt64(fmi3Instance instance,

@@ -22,7 +22,8 @@ enum { SASA_OK = 0, SASA_WARNING = 1, SASA_DISCARD = 2, SASA_ERROR = 3, SASA_FAT
 
 typedef struct {
     const char *name;
-    char type;          /* 'R' Real (double), 'I' Integer (int), 'B' Boolean (int) */
+    char type;          /* 'R' Real (double), 'I' Integer (int), 'B' Boolean (int),
+                           'E' Enumeration (int: FMI 2.0 Integer, FMI 3.0 Int64 access) */
     char causality;     /* 'p' parameter, 'i' input, 'o' output */
     size_t offset;      /* offsetof(ModelData, field) */
     double start;       /* start value (parameters and inputs; outputs: 0) */
