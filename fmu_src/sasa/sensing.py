@@ -2,8 +2,9 @@
 
 The laboratory measures the bus angle theta and the positions of M markers on each beam with a
 motion-capture system at 100 Hz. The controller needs theta, theta_dot, eta and eta_dot in the
-Galerkin coordinates of N comparison functions (Eq. 55). This module turns the measurements into
-those estimates:
+Galerkin coordinates of N comparison functions (Eq. 55), or, with a finite-element design model
+(issue 17), in the coordinates of its N clamped modes (the ``basis`` argument). This module turns
+the measurements into those estimates:
 
 1. Eq. 70: a marker's position (X, Y) in the inertial frame centred on the bus is rotated into the
    body frame with theta, [r + x, xi]^T = R(theta)^T [X, Y]^T; the body-frame y coordinate is the
@@ -34,7 +35,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 
@@ -65,9 +66,21 @@ def inertial_marker_positions(theta: float, positions: np.ndarray, deflections: 
     return c * xb - s * xi, s * xb + c * xi
 
 
-def marker_matrix(positions: Sequence[float], N: int, l: float) -> np.ndarray:
-    """H[k, j] = phi_j(l_vk), shape (M, N) [1] (Eq. 71)."""
-    return comparison_functions(np.asarray(positions, dtype=float), N, l)
+def marker_matrix(positions: Sequence[float], N: int, l: float,
+                  basis: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
+    """H[k, j] = phi_j(l_vk), shape (M, N) [1] (Eq. 71).
+
+    basis: x [m] -> psi(x), shape (k, N), the basis the deflection is fitted onto (issue 17: e.g.
+    the clamped finite-element modes, ``StructuralModel.deflection_basis``); None: the N
+    comparison functions of Eq. 55.
+    """
+    x = np.asarray(positions, dtype=float)
+    if basis is None:
+        return comparison_functions(x, N, l)
+    H = np.asarray(basis(x), dtype=float)
+    if H.shape != (x.size, N):
+        raise ValueError(f"basis gives shape {H.shape} at {x.size} markers, expected ({x.size}, {N})")
+    return H
 
 
 def least_squares_eta(H: np.ndarray, deflections: np.ndarray) -> np.ndarray:
@@ -104,7 +117,7 @@ class MarkerEstimator:
 
     Args:
         positions: marker positions l_vk from the beam root [m], M >= N distinct values in (0, l]
-        N: Galerkin functions of the estimate
+        N: coordinates of the estimate (Galerkin functions, or the basis' columns)
         l: beam length [m]
         sample_period: T_s [s] (the testbed: 0.01)
         noise_std: standard deviation of the deflection noise [m]
@@ -112,11 +125,14 @@ class MarkerEstimator:
         seed: seed of the noise generator (PCG64)
         latency: L, whole samples of delay of the published estimate
         cutoff: omega_c [rad/s] of the rate low-pass (0: no filter; the authors: 40)
+        basis: the basis of the Eq. 71 fit, x [m] -> psi(x) of shape (k, N) (:func:`marker_matrix`);
+            None: the comparison functions. The estimate's eta are its coordinates.
     """
 
     def __init__(self, positions: Sequence[float], N: int, l: float, sample_period: float = 0.01,
                  noise_std: float = 0.0, theta_noise_std: float = 0.0, seed: int = 0,
-                 latency: int = 0, cutoff: float = 0.0):
+                 latency: int = 0, cutoff: float = 0.0,
+                 basis: Callable[[np.ndarray], np.ndarray] | None = None):
         self.N = validate_n_functions(N)
         pos = np.asarray(positions, dtype=float)
         for name, v in (("sample_period", sample_period),):
@@ -140,7 +156,7 @@ class MarkerEstimator:
         self.sample_period = float(sample_period)
         self.noise_std, self.theta_noise_std = float(noise_std), float(theta_noise_std)
         self.seed, self.latency, self.cutoff = int(seed), int(latency), float(cutoff)
-        self.H = marker_matrix(pos, self.N, l)
+        self.H = marker_matrix(pos, self.N, l, basis)
         if np.linalg.matrix_rank(self.H) < self.N:
             raise ParameterError("marker_position", pos.tolist(), "positions giving H full column rank")
         self.H_pinv = np.linalg.pinv(self.H)

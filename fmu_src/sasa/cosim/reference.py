@@ -45,10 +45,13 @@ def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
                          f"instance {plant!r} has discretisation {o['discretisation']!r}, "
                          f"clamped {o['clamped']}, initial state at rest: {at_rest}")
     N = reader.sizes_of(sc.instances[plant].variables)["N"]
+    if reader.DESIGN_MODELS[int(cv["design_model"])] != "galerkin":
+        raise ValueError(f"monolithic_reference feeds the plant's Galerkin state to the controller; "
+                         f"instance {controller!r} has design_model "
+                         f"{reader.DESIGN_MODELS[int(cv['design_model'])]!r} (its eta are other "
+                         f"coordinates; scenarios/converged/study.py models that loop)")
     plant_params, _ = reader.model_params(pv)
-    ctrl_params, _ = reader.model_params(cv)
-    ctl = SasaController(galerkin_model(ctrl_params, N), reader.control_gains(cv),
-                         reader.drive_mask(cv), ctrl_params.V_max)
+    ctl: SasaController = reader.controller(cv, N)     # Galerkin-N, the scenario's metric
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)   # Radau's finite-difference Jacobian
         return simulate_closed_loop(EquationsOfMotion(galerkin_model(plant_params, N)), ctl,

@@ -62,6 +62,10 @@ def setup_from_scenario(path: Path, build_dir: Path | None = None,
     if reader.model_params(cv)[0] != params:
         notes.append("the controller's own model parameters differ from the plant's: the "
                      "analysis uses the plant's for both")
+    if int(cv["design_model"]) != 0 or int(cv["metric"]) != 0:
+        notes.append(f"the controller's design_model = {int(cv['design_model'])}, metric = "
+                     f"{int(cv['metric'])} are not modelled: analysed as the paper's law "
+                     "(Galerkin, Euclidean; scenarios/converged/study.py --linear has the others)")
     gains = reader.control_gains(cv)
     drive = tuple(reader.drive_mask(cv))
     period = sc.instances[ctrl].mult * sc.step

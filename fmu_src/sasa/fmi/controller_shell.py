@@ -16,14 +16,8 @@ class ControllerLogic(ShellLogic):
     FEEDTHROUGH = True
 
     def _build(self) -> None:
-        from ..control import SasaController
-        from ..galerkin import galerkin_model
-        values = self.named_values()
-        params, _ = reader.model_params(values)
-        gains = reader.control_gains(values)
-        drive = reader.drive_mask(values)
-        model = galerkin_model(params, self.N)
-        self.controller = SasaController(model, gains, drive, params.V_max)
+        # design model (Galerkin or FE modes, N coordinates) and metric: sasa.fmi.reader
+        self.controller = reader.controller(self.named_values(), self.N)
         self.sampled = None
         if self.value("sample_period") > 0:
             from ..sampled import SampledController

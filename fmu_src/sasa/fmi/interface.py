@@ -285,6 +285,28 @@ def model_parameters(n: int, M: int) -> list[VarSpec]:
     return v
 
 
+DESIGN_LABELS = ("galerkin: the N comparison functions of Eq. 55",
+                 "fem: the N lowest clamped modes of the finite-element beam (sasa.fem)")
+"""``design_model`` / ``basis`` codes 0, 1 (issue 17): the basis of the coordinates eta."""
+METRIC_LABELS = ("euclidean: the paper's, W = I in the design coordinates",
+                 "mass: coordinate-free, W = A",
+                 "pullback: the Galerkin-4 Euclidean metric carried to the design basis")
+"""``metric`` codes 0, 1, 2 of SasaController (sasa.control.metric_matrix, pullback_metric)."""
+
+
+def design_parameters(N: int, what: str = "design_model") -> list[VarSpec]:
+    """The basis of the beam coordinates eta (issue 17): ``what`` (0 Galerkin, 1 FE clamped modes)
+    and ``design_elements``. The number of coordinates is the build size N for either basis, so
+    the variable list does not depend on the choice."""
+    return [
+        _enum(what, 0, DESIGN_LABELS, f"basis of the {N} beam coordinates eta[1..{N}] "
+              f"(the build size N; issue 17, docs/model.md section 11)"),
+        VarSpec("design_elements", "parameter", "fixed", "Integer", None,
+                f"number of Hermite finite elements per beam of the fem basis ({what} = 1), "
+                "like SasaPlant's fem_elements [1]", 60, Range(2, None)),
+    ]
+
+
 # --------------------------------------------------------------------------------------------
 # The three interfaces
 
@@ -380,8 +402,9 @@ def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
     """SasaController.fmu: the SASA control law with voltage allocation and saturation."""
     g = ControlGains()
     inputs = [("theta", "rad", "measured bus attitude"), ("theta_dot", "rad/s", "measured bus rate")]
-    inputs += [(f"eta[{j + 1}]", "m", f"measured Galerkin coordinate {j + 1}") for j in range(N)]
-    inputs += [(f"eta_dot[{j + 1}]", "m/s", f"measured rate of Galerkin coordinate {j + 1}")
+    inputs += [(f"eta[{j + 1}]", "m", f"measured design coordinate {j + 1} (Galerkin amplitude "
+                f"for design_model = 0, clamped-mode amplitude for 1)") for j in range(N)]
+    inputs += [(f"eta_dot[{j + 1}]", "m/s", f"measured rate of design coordinate {j + 1}")
                for j in range(N)]
     inputs += [("theta_d", "rad", "desired attitude"), ("theta_d_dot", "rad/s", "desired rate"),
                ("theta_d_ddot", "rad/s2", "desired acceleration")]
@@ -429,6 +452,11 @@ def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                                       "measured (Gauss-Seidel, either order)",
                                       "one period later (Jacobi): predict over it first"),
                    "periods between the measurement and the application of V (sample_period > 0)"))
+    # issue 17, appended so that every earlier value reference stays as it was
+    v += design_parameters(N)
+    v.append(_enum("metric", 0, METRIC_LABELS,
+                   "metric of the minimum-norm Eq. 66 and of the least-squares allocation "
+                   "(Eqs. 63-65), docs/model.md section 11"))
     return Interface("SasaController", "SASA nonlinear attitude controller (Nakka et al., Eqs. 34-37, "
                      "66-67) with voltage allocation and saturation", v, dict(N=N, n=n, M=M))
 
@@ -449,9 +477,10 @@ def markers_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                          description=f"beam deflection at marker {k + 1}, body frame [m]"))
     outs = [("theta", "rad", "estimated bus attitude"), ("theta_dot", "rad/s",
             "estimated bus rate (difference of samples, low-passed)")]
-    outs += [(f"eta[{j + 1}]", "m", f"estimated Galerkin coordinate {j + 1} (Eq. 71 least squares)")
+    outs += [(f"eta[{j + 1}]", "m", f"estimated coordinate {j + 1} of the basis (Eq. 71 least "
+              "squares; Galerkin amplitude for basis = 0, clamped-mode amplitude for 1)")
              for j in range(N)]
-    outs += [(f"eta_dot[{j + 1}]", "m/s", f"estimated rate of Galerkin coordinate {j + 1} (difference "
+    outs += [(f"eta_dot[{j + 1}]", "m/s", f"estimated rate of coordinate {j + 1} (difference "
               "of samples, low-passed)") for j in range(N)]
     # output names equal the controller's input names (hence the input is theta_true)
     for name, unit, desc in outs:
@@ -476,6 +505,11 @@ def markers_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
         _par("cutoff", 0.0, "rad/s", "cutoff of the first-order low-pass on the rates; 0: no filter "
              "(the authors: 40)", NON_NEGATIVE),
     ]
+    # issue 17, appended: the basis of the Eq. 71 fit (the controller's design model) and, for
+    # the fem basis, the beam it is computed from (the model parameters but l and the marker
+    # positions, which are above)
+    v += design_parameters(N, "basis")
+    v += [x for x in model_parameters(n, M) if x.name != "l" and x.group != "marker_position"]
     return Interface("SasaMarkers", "Marker sensing chain (Nakka et al. Sec. V.B, Eqs. 70-71): "
                      "sampled least-squares Galerkin coordinates, difference rates, noise, latency",
                      v, dict(N=N, n=n, M=M))

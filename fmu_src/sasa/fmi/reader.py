@@ -20,13 +20,21 @@ from ..params import ControlGains, ParameterError, Patch, PointMass, SasaParams
 from .interface import INTERFACES, Interface
 
 __all__ = ["interface_for", "component_values", "sizes_of", "group", "model_params",
-           "control_gains", "drive_mask", "trajectory", "plant_options",
-           "ACTUATOR_READINGS", "DISCRETISATIONS"]
+           "control_gains", "drive_mask", "trajectory", "plant_options", "design_model",
+           "controller_metric", "controller", "marker_basis", "ACTUATOR_READINGS",
+           "DISCRETISATIONS", "DESIGN_MODELS", "METRICS"]
 
 ACTUATOR_READINGS = ("composite", "literal")
 """``actuator_reading`` codes 0, 1 (see :mod:`sasa.beam`)."""
 DISCRETISATIONS = ("galerkin", "fem")
 """``discretisation`` codes 0, 1 of SasaPlant."""
+DESIGN_MODELS = ("galerkin", "fem")
+"""``design_model`` codes 0, 1 of SasaController and ``basis`` codes of SasaMarkers (issue 17)."""
+METRICS = ("euclidean", "mass", "pullback")
+"""``metric`` codes 0, 1, 2 of SasaController (docs/model.md section 11)."""
+PULLBACK_REFERENCE_N = 4
+"""The ``pullback`` metric carries the Euclidean metric of this many Galerkin functions (the
+paper's model) to the design basis (:func:`sasa.control.pullback_metric`)."""
 
 _INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
 
@@ -135,3 +143,56 @@ def plant_options(values: Mapping[str, Any]) -> dict[str, Any]:
             "clamped": bool(values["clamped"]),
             "theta_0": float(values["theta_0"]), "theta_dot_0": float(values["theta_dot_0"]),
             "eta_0": group(values, "eta_0"), "eta_dot_0": group(values, "eta_dot_0")}
+
+
+def design_model(values: Mapping[str, Any], N: int, kind_key: str = "design_model"):
+    """The structural model whose N coordinates the controller (``design_model``) or the marker
+    fit (``basis``) uses: Galerkin with N comparison functions (0), or the N lowest clamped modes
+    of ``design_elements`` Hermite elements per beam (1; :func:`sasa.plant.plant_model`, the
+    same model as SasaPlant's ``discretisation = 1`` with ``fem_modes = N``)."""
+    from ..plant import plant_model
+    params, _ = model_params(values)
+    kind = DESIGN_MODELS[int(values.get(kind_key, 0))]
+    elements = int(values.get("design_elements", 60))
+    try:
+        return plant_model(params, N, kind, fem_modes=N, fem_elements=elements)
+    except ParameterError as e:
+        if e.field not in ("K", "n_elements"):
+            raise
+        raise ParameterError("design_elements", elements,
+                             f"enough elements for the N = {N} clamped modes of the build "
+                             f"({e.field} = {e.value!r}: {e.allowed})") from None
+
+
+def controller_metric(values: Mapping[str, Any], model) -> str | np.ndarray:
+    """The ``metric`` argument of :class:`sasa.control.SasaController` for ``model``: "euclidean",
+    "mass", or the pullback matrix of the Galerkin-4 Euclidean metric onto ``model``'s basis."""
+    name = METRICS[int(values.get("metric", 0))]
+    if name != "pullback":
+        return name
+    from ..beam import beam_layout
+    from ..control import pullback_metric
+    from ..galerkin import galerkin_model, quadrature_edges
+    params, _ = model_params(values)
+    return pullback_metric(model, galerkin_model(params, PULLBACK_REFERENCE_N),
+                           quadrature_edges(beam_layout(params)))
+
+
+def controller(values: Mapping[str, Any], N: int):
+    """The :class:`sasa.control.SasaController` of SasaController's parameter values at build
+    size N: its design model, gains, driven patches, V_max and metric."""
+    from ..control import SasaController
+    params, _ = model_params(values)
+    model = design_model(values, N)
+    return SasaController(model, control_gains(values), drive_mask(values), params.V_max,
+                          metric=controller_metric(values, model))
+
+
+def marker_basis(values: Mapping[str, Any], N: int):
+    """SasaMarkers' basis of the Eq. 71 fit: x [m] -> psi(x), shape (k, N): the comparison
+    functions (``basis = 0``) or the controller's fem design model's modes (``basis = 1``)."""
+    if int(values.get("basis", 0)) == 0:
+        from ..galerkin import comparison_functions
+        l = float(values["l"])
+        return lambda x: comparison_functions(np.asarray(x, dtype=float), N, l)
+    return design_model(values, N, "basis").deflection_basis

@@ -16,10 +16,26 @@
 
 const int MODEL_FEEDTHROUGH = 1;
 
-/* nothing is fixed at build: sample_period, sample_delay select the realisation at initialisation */
+/* sample_period, sample_delay select the realisation at initialisation. Fixed at build (issue
+ * 17): design_model = 0 (design_model = 1, fem, needs the finite-element model and its
+ * eigen-analysis, sasa.fem) and metric = 0 (the mass and pullback metrics of sasa.control are
+ * not implemented here) */
 int model_fixed_at_build(ModelInstance *inst, int vr, double value)
 {
-    (void)inst; (void)vr; (void)value;
+    if (vr == vr_design_model && value != 0) {
+        sasa_logf(inst, SASA_ERROR, "design_model = %g (fem): fixed at build in the native "
+                  "SasaController (Galerkin, N = %d); the finite-element design model needs its "
+                  "eigen-analysis at initialisation: build the pythonfmu FMUs with `sasa build` (or "
+                  "python -m sasa.fmi.build) and use build/SasaController.fmu", value, NF);
+        return 1;
+    }
+    if (vr == vr_metric && value != 0) {
+        sasa_logf(inst, SASA_ERROR, "metric = %g: fixed at build to 0 (euclidean, the paper's) in "
+                  "the native SasaController; the mass and pullback metrics need sasa.control: "
+                  "build the pythonfmu FMUs with `sasa build` (or python -m sasa.fmi.build) and use "
+                  "build/SasaController.fmu", value);
+        return 1;
+    }
     return 0;
 }
 
@@ -467,6 +483,9 @@ int model_build(ModelInstance *inst)
     int a = 0, driven[N_PATCH];
     char msg[512];
 
+    if ((v->design_model != 0 && model_fixed_at_build(inst, vr_design_model, v->design_model)) ||
+        (v->metric != 0 && model_fixed_at_build(inst, vr_metric, v->metric)))
+        return SASA_ERROR;
     SASA_PARAMS_FROM(p, *v);
     if (sasa_params_check(&p, v->marker_position, N_MARK, msg, sizeof msg)) {
         sasa_logf(inst, SASA_ERROR, "%s", msg);
