@@ -402,6 +402,13 @@ def test_rollback_restores_a_non_default_parameter_set(fmu_dir):
     ("SasaController", "sample_period", -0.01, ["sample_period", "-0.01", ">= 0"]),
     ("SasaController", "sample_period", float("nan"), ["sample_period", "nan", ">= 0"]),
     ("SasaController", "sample_delay", 2, ["sample_delay", "2", "0 (", "1 ("]),
+    # issue 17: the design model, its mesh and the metric
+    ("SasaController", "design_model", 2, ["design_model", "2", "0 (galerkin", "1 (fem"]),
+    ("SasaController", "design_model", -1, ["design_model", "-1", "0 (galerkin", "1 (fem"]),
+    ("SasaController", "design_elements", 1, ["design_elements", "1", ">= 2"]),
+    ("SasaController", "metric", 3, ["metric", "3", "0 (euclidean", "1 (mass", "2 (pullback"]),
+    ("SasaMarkers", "basis", 2, ["basis", "2", "0 (galerkin", "1 (fem"]),
+    ("SasaMarkers", "design_elements", 0, ["design_elements", "0", ">= 2"]),
     ("SasaReference", "duration", 0.0, ["duration", "> 0"]),
     ("SasaReference", "profile", 3, ["profile", "0 (sine)"]),
 ])

@@ -745,6 +745,31 @@ def test_markers_noise_is_fixed_at_build(native_dir, tmp_path):
     f.free()
 
 
+@pytest.mark.parametrize("component,name,value,words", [
+    ("SasaController", "design_model", 1, ["design_model = 1 (fem)", "fixed at build", "sasa build"]),
+    ("SasaController", "metric", 1, ["metric = 1", "fixed at build", "sasa build"]),
+    ("SasaController", "metric", 2, ["metric = 2", "fixed at build", "sasa build"]),
+    ("SasaMarkers", "basis", 1, ["basis = 1 (fem)", "fixed at build", "sasa build"]),
+])
+def test_design_model_metric_and_basis_are_fixed_at_build(native_dir, tmp_path, component, name,
+                                                          value, words):
+    """Issue 17: what the native FMUs cannot compute (the FE eigen-analysis, the mass and pullback
+    metrics) is refused with fmi2Error and a message naming `sasa build`, as the native plant's
+    discretisation = fem; the instance stays the paper's Galerkin/Euclidean one."""
+    f = Fmu(_native(native_dir, component), tmp_path, name=f"fixed_{name}", init=False)
+    f.slave.setupExperiment(startTime=0.0)
+    f.slave.enterInitializationMode()
+    with pytest.raises(FMICallException) as e:
+        f.set(name, value)
+    assert e.value.status == 3
+    msgs = [m for _, m in f.messages]
+    assert any(all(w in m for w in words) for m in msgs), msgs
+    f.set(name, 0)                        # the default is accepted
+    f.slave.exitInitializationMode()
+    f.slave.doStep(0.0, 0.01)
+    f.free()
+
+
 # ---------------------------------------------------------------------------------------------
 # FMI 3.0: the same model files over fmi3_layer.c
 @pytest.mark.parametrize("component", cbuild.NATIVE_COMPONENTS)
