@@ -19,8 +19,13 @@ What the controller measures:
   differences of successive samples, no filter, no noise. The study fits the whole deflection
   field in L2 and uses the true rates instead.
 
-File names: ``<plant>plant_<design>_<metric>_delta<delta>.toml``.
+File names: ``<plant>plant_<design>_<metric>_delta<delta>.toml``. After running them
+(``sasa run scenarios/converged/*.toml --out DIR``), ``python generate.py --table DIR`` writes
+fmu_table.md: each run's outcome beside the study's physics-level run of the same row.
 """
+import argparse
+import math
+import sys
 from pathlib import Path
 
 from sasa.cosim.loops import ACTUATION, MARKER_FEEDBACK, REFERENCE, STATE_FEEDBACK, toml_lines
@@ -45,6 +50,15 @@ CASES = [
     ("galerkin4", "fem4", "euclidean", 0.5),
     ("galerkin4", "fem4", "pullback", 0.5),
 ]
+# the FE-8 design model: N = 8 coordinates, 8 markers (Eq. 71 needs M >= N), so FMUs of the
+# build `sasa build -N 8 -M 8 --no-native --out build/n8` (the plant's Galerkin outputs are then
+# Galerkin-8, unused: the controller reads SasaMarkers)
+CASES_N8 = [
+    ("fem8", "fem8", "euclidean", 0.5),
+    ("fem8", "fem8", "pullback", 0.5),
+    ("galerkin8", "fem8", "pullback", 0.5),
+]
+N8_BUILD = "build/n8"
 
 PLANTS = {
     "fem8": ('fmu = "SasaPlant"    # Table 1, starts at rest: the finite-element truth plant\n'
@@ -53,6 +67,7 @@ PLANTS = {
              "fem_modes = 8\n"
              "fem_elements = 60\n"),
     "galerkin4": 'fmu = "SasaPlant"    # Table 1, starts at rest: the paper\'s Galerkin-4 model\n',
+    "galerkin8": 'fmu = "SasaPlant"    # Table 1, starts at rest: the Galerkin-8 model\n',
 }
 
 TEMPLATE = """\
@@ -75,7 +90,7 @@ order = {order}
 every = 20        # record every 0.001 s
 
 [instances.reference]
-fmu = "SasaReference"
+fmu = {fmu_reference}
 [instances.reference.parameters]
 profile = 1          # step at start_time = 0
 amplitude = 1e-3     # rad
@@ -83,7 +98,7 @@ amplitude = 1e-3     # rad
 [instances.plant]
 {plant}{markers}
 [instances.controller]
-fmu = "SasaController"
+fmu = {fmu_controller}
 [instances.controller.parameters]
 lambda_theta = 3.0
 K_theta = 0.5
@@ -116,50 +131,118 @@ metric = "{metric}"
 
 MARKERS = """
 [instances.markers]
-fmu = "SasaMarkers"  # Table 1 beam, markers 0.05 m apart (the last at the tip)
+fmu = {fmu}  # Table 1 beam, the markers at their default positions
 [instances.markers.parameters]
 sample_period = {step!r}   # every communication step
-basis = 1               # fem: the controller's clamped modes (same beam, design_elements 60)
+basis = 1               # fem: the controller's {N} clamped modes (same beam, design_elements 60)
 design_elements = 60
 """
+
+
+def fmu_name(component: str, N: int) -> str:
+    """The ``fmu = ...`` value: the default build for N = 4, else the build/n8 FMU (a path
+    relative to this directory)."""
+    return f'"{component}"' if N == 4 else f'"../../{N8_BUILD}/{component}.fmu"'
 
 
 def scenario_text(plant: str, design: str, metric: str, delta: float, stop: float = STOP) -> str:
     """The TOML text of one case."""
     fem_design = design.startswith("fem")
+    N = int(design[3:] if fem_design else design[8:])
     if fem_design:
         conn = [*REFERENCE, *MARKER_FEEDBACK, *ACTUATION]
         order = '["reference", "plant", "markers", "controller"]'
-        feedback = ("The controller's eta are clamped-mode coordinates: from SasaMarkers with\n"
-                    "# basis = 1 (Eq. 71 onto the same modes), sampled every step, difference rates.")
-        markers = MARKERS.format(step=STEP)
+        feedback = (f"The controller's eta are clamped-mode coordinates: from SasaMarkers with\n"
+                    f"# basis = 1 (Eq. 71 onto the same {N} modes), sampled every step, difference rates.")
+        markers = MARKERS.format(step=STEP, N=N, fmu=fmu_name("SasaMarkers", N))
     else:
         conn = [*REFERENCE, *STATE_FEEDBACK, *ACTUATION]
         order = '["reference", "plant", "controller"]'
-        feedback = ("The controller's eta are Galerkin-4 coordinates: the plant's own outputs (its\n"
+        feedback = (f"The controller's eta are Galerkin-{N} coordinates: the plant's own outputs (its\n"
                     "# deflection L2-fitted onto the comparison functions for the fem plant).")
         markers = ""
+    if N != 4:
+        feedback += (f"\n# N = {N}: needs the FMUs of `sasa build -N {N} -M {N} --no-native "
+                     f"--out {N8_BUILD}` (project root).")
+    plant_text = {"fem8": "finite-element (8 modes)", "galerkin4": "Galerkin-4",
+                  "galerkin8": "Galerkin-8"}[plant]
     return TEMPLATE.format(
         stop=stop, step=STEP, delta=delta, metric=metric, metric_code=METRIC_CODES[metric],
-        plant_text={"fem8": "finite-element (8 modes)", "galerkin4": "Galerkin-4"}[plant],
-        design_text={"galerkin4": "Galerkin-4", "fem4": "FE 4 clamped modes"}[design],
+        plant_text=plant_text,
+        design_text=f"FE {N} clamped modes" if fem_design else f"Galerkin-{N}",
         design_code=1 if fem_design else 0,
-        design_label="fem: 4 clamped modes (N = 4), 60 elements" if fem_design
-        else "galerkin: 4 comparison functions",
+        design_label=f"fem: {N} clamped modes (N = {N}), 60 elements" if fem_design
+        else f"galerkin: {N} comparison functions",
         feedback=feedback, connections=toml_lines(conn), order=order,
-        plant=PLANTS[plant], markers=markers, plant_name=plant, design=design)
+        plant=PLANTS[plant].replace('"SasaPlant"', fmu_name("SasaPlant", N)), markers=markers,
+        plant_name=plant, design=design, fmu_reference=fmu_name("SasaReference", N),
+        fmu_controller=fmu_name("SasaController", N))
 
 
 def file_name(plant: str, design: str, metric: str, delta: float) -> str:
     return f"{plant}plant_{design}_{metric}_delta{delta:g}.toml"
 
 
-def main() -> None:
-    for case in CASES:
+def fmu_outcome(run_dir: Path) -> dict:
+    """The outcome of one `sasa run` result directory: settling, signed final error, peak |V|,
+    saturation, divergence (the bound |theta| <= 0.05 rad left), wall time."""
+    import json
+
+    import numpy as np
+    s = json.loads((run_dir / "summary.json").read_text())
+    csv = run_dir / ("results.csv" if s["status"] == "completed" else "results.partial.csv")
+    with open(csv) as f:
+        cols = f.readline().strip().split(",")
+    data = np.loadtxt(csv, delimiter=",", skiprows=1, ndmin=2)
+    err = data[:, cols.index("plant.theta")] - data[:, cols.index("reference.theta_d")]
+    m = s.get("metrics") or {}
+    settle = m.get("settling_time_2pct")
+    return dict(settle_s=math.inf if settle is None else settle, final_err_rad=float(err[-1]),
+                peak_V=max((m.get("peak_abs_voltage") or {"": math.nan}).values()),
+                saturated=bool(m.get("saturated")), diverged=s["status"] != "completed",
+                wall_s=round(s["wall_time"], 1), t_end=float(data[-1, 0]))
+
+
+def table(results: Path, study_rows: bool = True) -> list[str]:
+    """RESULTS.md's table of the FMU scenarios run into ``results`` (`sasa run ... --out`), beside
+    the physics-level study's run of the same row over the same horizon (study.run_gs)."""
+    sys.path.insert(0, str(HERE))
+    import study
+    fmt = study.fmt
+    lines = ["| plant | design model | metric | delta | feedback | settling 2 % [s] | error at "
+             f"{STOP:g} s [rad] | peak abs V [V] | saturated | diverged | wall [s] | study: settling "
+             "[s] | study: error [rad] | study: peak abs V [V] |", "|" + "---|" * 14]
+    for case in CASES + CASES_N8:
+        plant, design, metric, delta = case
+        o = fmu_outcome(results / file_name(*case)[:-5])
+        st = study.run_gs(plant, design, "pullback-g4" if metric == "pullback" else metric, delta,
+                          t_final=STOP) if study_rows else {}
+        fb = "markers (Eq. 71 onto the modes)" if design.startswith("fem") else "plant state"
+        lines.append(f"| {plant} | {design} | {metric} | {fmt(delta)} | {fb} | {fmt(o['settle_s'])} | "
+                     f"{fmt(o['final_err_rad'])} | {fmt(o['peak_V'])} | {o['saturated']} | "
+                     f"{o['diverged']} | {o['wall_s']} | {fmt(st.get('settle_s', math.nan))} | "
+                     f"{fmt(st.get('final_err_rad', math.nan))} | {fmt(st.get('peak_V', math.nan))} |")
+        print(lines[-1], flush=True)
+    return lines
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--table", metavar="RESULTS", type=Path,
+                    help="instead of writing the scenarios: the outcome table of their results "
+                         "(sasa run scenarios/converged/*.toml --out RESULTS) beside the study's "
+                         "physics-level runs, into fmu_table.md")
+    a = ap.parse_args(argv)
+    if a.table:
+        lines = table(a.table)
+        (HERE / "fmu_table.md").write_text("\n".join(lines) + "\n")
+        return 0
+    for case in CASES + CASES_N8:
         path = HERE / file_name(*case)
         path.write_text(scenario_text(*case))
         print(path.name)
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())
