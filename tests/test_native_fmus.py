@@ -478,19 +478,22 @@ CTRL_OUTPUTS = (["V[1]", "V[2]"] + [f"tau[{j}]" for j in range(1, 5)]
                 + ["theta_r_dot", "s_theta", "lyapunov"])
 
 
-@pytest.mark.parametrize("drive,delta", [((True, False), 0.5), ((True, True), 0.0),
-                                         ((False, True), 1.0)])
-def test_controller_matches_numpy_law(native_dir, tmp_path, drive, delta):
+@pytest.mark.parametrize("drive,delta,metric", [((True, False), 0.5, 0), ((True, True), 0.0, 0),
+                                                ((False, True), 1.0, 0), ((True, False), 0.5, 1),
+                                                ((True, True), 1.0, 1)])
+def test_controller_matches_numpy_law(native_dir, tmp_path, drive, delta, metric):
     """Law (Eqs. 34-35, 66-67), allocation and clipping (63-65) and the exact advance of eta_r
-    against sasa.control.SasaController over a sequence of inputs."""
+    against sasa.control.SasaController over a sequence of inputs; metric 1 (issue 17): the
+    mass-weighted Eq. 66 and allocation."""
     from sasa.control import SasaController
     from sasa.galerkin import galerkin_model
     from sasa.params import ControlGains, table1
     params = {"delta": delta, "drive[1]": drive[0], "drive[2]": drive[1], "lambda_theta": 2.0,
-              "V_max": 150.0}
-    f = Fmu(_native(native_dir, "SasaController"), tmp_path, name=f"c{drive}{delta}", params=params)
+              "V_max": 150.0, "metric": metric}
+    f = Fmu(_native(native_dir, "SasaController"), tmp_path, name=f"c{drive}{delta}{metric}",
+            params=params)
     ctl = SasaController(galerkin_model(table1(), 4), ControlGains(2.0, 0.5, 0.5, delta),
-                         list(drive), 150.0)
+                         list(drive), 150.0, metric=("euclidean", "mass")[metric])
     rng = np.random.default_rng(3)
     t, h = 0.0, 0.002
     saturated_seen = False
@@ -747,14 +750,13 @@ def test_markers_noise_is_fixed_at_build(native_dir, tmp_path):
 
 @pytest.mark.parametrize("component,name,value,words", [
     ("SasaController", "design_model", 1, ["design_model = 1 (fem)", "fixed at build", "sasa build"]),
-    ("SasaController", "metric", 1, ["metric = 1", "fixed at build", "sasa build"]),
-    ("SasaController", "metric", 2, ["metric = 2", "fixed at build", "sasa build"]),
+    ("SasaController", "metric", 2, ["metric = 2 (pullback)", "fixed at build", "sasa build"]),
     ("SasaMarkers", "basis", 1, ["basis = 1 (fem)", "fixed at build", "sasa build"]),
 ])
 def test_design_model_metric_and_basis_are_fixed_at_build(native_dir, tmp_path, component, name,
                                                           value, words):
-    """Issue 17: what the native FMUs cannot compute (the FE eigen-analysis, the mass and pullback
-    metrics) is refused with fmi2Error and a message naming `sasa build`, as the native plant's
+    """Issue 17: what the native FMUs cannot compute (the FE eigen-analysis, the pullback metric)
+    is refused with fmi2Error and a message naming `sasa build`, as the native plant's
     discretisation = fem; the instance stays the paper's Galerkin/Euclidean one."""
     f = Fmu(_native(native_dir, component), tmp_path, name=f"fixed_{name}", init=False)
     f.slave.setupExperiment(startTime=0.0)
@@ -767,6 +769,25 @@ def test_design_model_metric_and_basis_are_fixed_at_build(native_dir, tmp_path, 
     f.set(name, 0)                        # the default is accepted
     f.slave.exitInitializationMode()
     f.slave.doStep(0.0, 0.01)
+    f.free()
+
+
+@pytest.mark.parametrize("component,name,value", [("SasaController", "metric", 3),
+                                                   ("SasaController", "design_model", 2),
+                                                   ("SasaMarkers", "basis", 2)])
+def test_new_codes_out_of_range_are_an_error_naming_the_range(native_dir, tmp_path, component,
+                                                              name, value):
+    f = Fmu(_native(native_dir, component), tmp_path, name=f"range_{name}", init=False)
+    f.slave.setupExperiment(startTime=0.0)
+    f.slave.enterInitializationMode()
+    f.set(name, value)
+    with pytest.raises(FMICallException) as e:
+        f.slave.exitInitializationMode()
+    assert e.value.status == 3
+    msgs = [m for _, m in f.messages]
+    assert any(f"invalid parameter {name} = {value}" in m and "0 (euclidean" in m
+               if name == "metric" else f"invalid parameter {name} = {value}" in m
+               and "1 (fem" in m for m in msgs), msgs
     f.free()
 
 

@@ -18,22 +18,22 @@ const int MODEL_FEEDTHROUGH = 1;
 
 /* sample_period, sample_delay select the realisation at initialisation. Fixed at build (issue
  * 17): design_model = 0 (design_model = 1, fem, needs the finite-element model and its
- * eigen-analysis, sasa.fem) and metric = 0 (the mass and pullback metrics of sasa.control are
- * not implemented here) */
+ * eigen-analysis, sasa.fem) and metric 0 or 1 (the pullback metric of sasa.control is not
+ * implemented here) */
 int model_fixed_at_build(ModelInstance *inst, int vr, double value)
 {
-    if (vr == vr_design_model && value != 0) {
+    if (vr == vr_design_model && value == 1) {
         sasa_logf(inst, SASA_ERROR, "design_model = %g (fem): fixed at build in the native "
                   "SasaController (Galerkin, N = %d); the finite-element design model needs its "
                   "eigen-analysis at initialisation: build the pythonfmu FMUs with `sasa build` (or "
                   "python -m sasa.fmi.build) and use build/SasaController.fmu", value, NF);
         return 1;
     }
-    if (vr == vr_metric && value != 0) {
-        sasa_logf(inst, SASA_ERROR, "metric = %g: fixed at build to 0 (euclidean, the paper's) in "
-                  "the native SasaController; the mass and pullback metrics need sasa.control: "
-                  "build the pythonfmu FMUs with `sasa build` (or python -m sasa.fmi.build) and use "
-                  "build/SasaController.fmu", value);
+    if (vr == vr_metric && value == 2) {
+        sasa_logf(inst, SASA_ERROR, "metric = %g (pullback): fixed at build to 0 (euclidean) or 1 "
+                  "(mass) in the native SasaController; the pullback metric needs sasa.control's "
+                  "basis change: build the pythonfmu FMUs with `sasa build` (or python -m "
+                  "sasa.fmi.build) and use build/SasaController.fmu", value);
         return 1;
     }
     return 0;
@@ -483,8 +483,8 @@ int model_build(ModelInstance *inst)
     int a = 0, driven[N_PATCH];
     char msg[512];
 
-    if ((v->design_model != 0 && model_fixed_at_build(inst, vr_design_model, v->design_model)) ||
-        (v->metric != 0 && model_fixed_at_build(inst, vr_metric, v->metric)))
+    if ((v->design_model == 1 && model_fixed_at_build(inst, vr_design_model, v->design_model)) ||
+        (v->metric == 2 && model_fixed_at_build(inst, vr_metric, v->metric)))
         return SASA_ERROR;
     SASA_PARAMS_FROM(p, *v);
     if (sasa_params_check(&p, v->marker_position, N_MARK, msg, sizeof msg)) {
@@ -507,8 +507,20 @@ int model_build(ModelInstance *inst)
         d->twoE[i] = 2.0 * E[i];
         d->KxiDf[i] = v->K_xi * D_f[i];
     }
-    cc = dot(d->twoC, d->twoC);
-    for (int j = 0; j < NF; j++) d->C_pinv[j] = d->twoC[j] / cc;   /* (2C)^+ of the row 2C */
+    if (v->metric == 1) {       /* mass metric W = A: W^-1 2C^T / (2C W^-1 2C^T) (metric_matrix) */
+        double LU[NF * NF], WiC[NF];
+        memcpy(LU, A, sizeof LU);
+        memcpy(WiC, d->twoC, sizeof WiC);
+        if (sasa_lu_solve(NF, LU, WiC, 1)) {
+            sasa_logf(inst, SASA_ERROR, "initialisation failed: the mass matrix A is singular");
+            return SASA_ERROR;
+        }
+        cc = dot(d->twoC, WiC);
+        for (int j = 0; j < NF; j++) d->C_pinv[j] = WiC[j] / cc;
+    } else {
+        cc = dot(d->twoC, d->twoC);
+        for (int j = 0; j < NF; j++) d->C_pinv[j] = d->twoC[j] / cc;   /* (2C)^+ of the row 2C */
+    }
     matvec(d->twoA, d->C_pinv, d->twoA_Cpinv);
     /* allocation: pinv(2 Phi_a diag(c_a)) over the driven patches a, zero rows elsewhere
      * (full column rank: (G_a^T G_a)^-1 G_a^T) */
@@ -516,16 +528,26 @@ int model_build(ModelInstance *inst)
     for (int i = 0; i < N_PATCH; i++)
         if (v->drive[i]) driven[a++] = i;
     if (a > 0) {
+        double WiG[NF * N_PATCH];      /* W^-1 G_a (W = I: G_a) */
         for (int j = 0; j < NF; j++)
             for (int q = 0; q < a; q++) Ga[j * a + q] = 2.0 * Phi[j * N_PATCH + driven[q]] * c[driven[q]];
+        memcpy(WiG, Ga, sizeof(double) * NF * a);
+        if (v->metric == 1) {   /* (G_a^T A^-1 G_a)^-1 G_a^T A^-1 (allocation_matrix with W = A) */
+            double LU[NF * NF];
+            memcpy(LU, A, sizeof LU);
+            if (sasa_lu_solve(NF, LU, WiG, a)) {
+                sasa_logf(inst, SASA_ERROR, "initialisation failed: the mass matrix A is singular");
+                return SASA_ERROR;
+            }
+        }
         for (int q = 0; q < a; q++)
             for (int r = 0; r < a; r++) {
                 double s = 0.0;
-                for (int j = 0; j < NF; j++) s += Ga[j * a + q] * Ga[j * a + r];
+                for (int j = 0; j < NF; j++) s += Ga[j * a + q] * WiG[j * a + r];
                 GtG[q * a + r] = s;
             }
         for (int q = 0; q < a; q++)
-            for (int j = 0; j < NF; j++) X[q * NF + j] = Ga[j * a + q];
+            for (int j = 0; j < NF; j++) X[q * NF + j] = WiG[j * a + q];
         if (sasa_lu_solve(a, GtG, X, NF)) {
             sasa_logf(inst, SASA_ERROR, "initialisation failed: the driven patches' input matrix "
                       "has no full column rank");

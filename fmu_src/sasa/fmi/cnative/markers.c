@@ -23,7 +23,7 @@ int model_fixed_at_build(ModelInstance *inst, int vr, double value)
                   VARIABLES[vr].name, value);
         return 1;
     }
-    if (vr == vr_basis && value != 0) {
+    if (vr == vr_basis && value == 1) {
         sasa_logf(inst, SASA_ERROR, "basis = %g (fem): fixed at build in the native SasaMarkers "
                   "(Galerkin, N = %d); the fit onto the finite-element clamped modes needs their "
                   "eigen-analysis at initialisation: build the pythonfmu FMUs with `sasa build` (or "
@@ -109,7 +109,7 @@ int model_build(ModelInstance *inst)
     int distinct = 0;
     if (model_fixed_at_build(inst, vr_noise_std, v->noise_std) ||
         model_fixed_at_build(inst, vr_theta_noise_std, v->theta_noise_std) ||
-        (v->basis != 0 && model_fixed_at_build(inst, vr_basis, v->basis)))
+        (v->basis == 1 && model_fixed_at_build(inst, vr_basis, v->basis)))
         return SASA_ERROR;
     for (int k = 0; k < N_MARK; k++) {
         const double x = v->marker_position[k];
