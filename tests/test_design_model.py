@@ -119,17 +119,19 @@ def test_markers_fmu_fits_onto_the_controllers_fe_modes(fmu_dir):
 # ---------------------------------------------------------------------------------------------
 # one closed loop: the FMU path against the physics objects
 
-def _physics_loop(stop: float, h: float, delta: float) -> tuple[np.ndarray, np.ndarray]:
+def _physics_loop(stop: float, h: float, delta: float, N: int = 4) -> tuple[np.ndarray, np.ndarray]:
     """Gauss-Seidel order reference, plant, markers, controller at h [s], with the physics objects:
-    the Galerkin-4 plant, SasaMarkers' Eq. 71 onto the FE-4 modes (sampled every step, difference
-    rates), the FE-4 controller with the pullback metric. Returns theta and V[1] at every step."""
+    the Galerkin-N plant, SasaMarkers' Eq. 71 onto the FE-N modes (sampled every step, difference
+    rates), the FE-N controller with the pullback metric. Returns theta and V[1] at every step."""
+    from sasa.fmi.interface import default_marker_positions
     p = table1()
-    design = fe_design(p)
+    pos = POS if N == 4 else np.array(default_marker_positions(N, p.l))
+    design = fe_design(p, N)
     ctl = SasaController(design, ControlGains(delta=delta), [True, False], 200.0,
                          metric=pullback(design, p))
-    plant = Plant(p, 4, "galerkin", marker_positions=POS)
+    plant = Plant(p, N, "galerkin", marker_positions=pos)
     plant.reset()
-    est = MarkerEstimator(POS, 4, p.l, sample_period=h, basis=design.deflection_basis)
+    est = MarkerEstimator(pos, N, p.l, sample_period=h, basis=design.deflection_basis)
     e = est.sample(0.0, plant.outputs()["marker_deflection"])
     V = ctl.compute(e.theta, e.theta_dot, e.eta, e.eta_dot, 1e-3, 0.0, 0.0).V
     theta, V1 = [plant.y[0]], [V[0]]
@@ -145,14 +147,31 @@ def _physics_loop(stop: float, h: float, delta: float) -> tuple[np.ndarray, np.n
     return np.array(theta), np.array(V1)
 
 
-def test_fmu_loop_of_the_fe_design_with_the_pullback_metric_matches_the_physics_loop(fmu_dir):
-    """scenarios/converged/galerkin4plant_fem4_pullback_delta0.5.toml over its first 0.05 s
+@pytest.fixture(scope="module")
+def fmu_dir_n8(tmp_path_factory) -> Path:
+    """The pythonfmu FMUs at N = 8, M = 8 (the FE-8 design model: scenarios/converged, build/n8)."""
+    from sasa.fmi.build import build_fmus
+    out = tmp_path_factory.mktemp("fmus_n8")
+    build_fmus(out, N=8, M=8, quiet=True)
+    return out
+
+
+@pytest.mark.parametrize("N", [4, 8])
+def test_fmu_loop_of_the_fe_design_with_the_pullback_metric_matches_the_physics_loop(
+        request, tmp_path, N):
+    """scenarios/converged/galerkin{N}plant_fem{N}_pullback_delta0.5.toml over its first 0.05 s
     (1000 steps of 5e-5 s) through the master and the FMUs, against the same loop written with
-    the physics objects (no FMU parameter reader)."""
+    the physics objects (no FMU parameter reader), to round-off."""
     from sasa.cosim.master import run_scenario
     from sasa.cosim.scenario import load_scenario
-    sc = load_scenario(ROOT / "scenarios" / "converged" / "galerkin4plant_fem4_pullback_delta0.5.toml",
-                       build_dir=fmu_dir)
+    path = ROOT / "scenarios" / "converged" / f"galerkin{N}plant_fem{N}_pullback_delta0.5.toml"
+    if N == 4:
+        sc = load_scenario(path, build_dir=request.getfixturevalue("fmu_dir"))
+    else:       # the file names ../../build/n8/*.fmu: point it at this session's N = 8 build
+        d = request.getfixturevalue("fmu_dir_n8")
+        copy = tmp_path / path.name
+        copy.write_text(path.read_text().replace("../../build/n8/", f"{d}/"))
+        sc = load_scenario(copy)
     stop, h = 0.05, 5e-5
     sc = dataclasses.replace(sc, stop=stop, n_steps=1000, record=["plant.theta", "controller.V[1]"],
                              record_every=1)
@@ -161,8 +180,10 @@ def test_fmu_loop_of_the_fe_design_with_the_pullback_metric_matches_the_physics_
     cols = list(res.columns)
     data = np.asarray(res.data)
     theta_fmu, V_fmu = data[:, cols.index("plant.theta")], data[:, cols.index("controller.V[1]")]
-    theta, V1 = _physics_loop(stop, h, 0.5)
+    theta, V1 = _physics_loop(stop, h, 0.5, N)
     assert theta_fmu.shape == theta.shape
     assert np.abs(V1).max() > 1.0 and np.abs(theta).max() > 1e-6      # the law acts
-    assert np.max(np.abs(theta_fmu - theta)) <= 1e-12 * np.abs(theta).max()
-    assert np.max(np.abs(V_fmu - V1)) <= 1e-9 * np.abs(V1).max()
+    # measured: 7e-13 / 3e-12 relative in theta, 3e-12 / 1.3e-11 in V[1] for N = 4 / 8
+    # (round-off, grown over 1000 steps by the loop)
+    assert np.max(np.abs(theta_fmu - theta)) <= 1e-10 * np.abs(theta).max()
+    assert np.max(np.abs(V_fmu - V1)) <= 1e-8 * np.abs(V1).max()
