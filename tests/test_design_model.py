@@ -187,3 +187,28 @@ def test_fmu_loop_of_the_fe_design_with_the_pullback_metric_matches_the_physics_
     # (round-off, grown over 1000 steps by the loop)
     assert np.max(np.abs(theta_fmu - theta)) <= 1e-10 * np.abs(theta).max()
     assert np.max(np.abs(V_fmu - V1)) <= 1e-8 * np.abs(V1).max()
+
+
+def test_converged_scenarios_are_generate_pys_output_and_validate(fmu_dir, fmu_dir_n8, tmp_path):
+    """scenarios/converged/*.toml are what generate.py writes, and each validates against the FMUs
+    of its build (N = 4: the default build; N = 8: an N = 8, M = 8 build like build/n8)."""
+    import importlib.util
+
+    from sasa.cosim.scenario import load_scenario
+    folder = ROOT / "scenarios" / "converged"
+    spec = importlib.util.spec_from_file_location("converged_generate", folder / "generate.py")
+    gen = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(gen)
+    cases = gen.CASES + gen.CASES_N8
+    assert {gen.file_name(*c) for c in cases} == {f.name for f in folder.glob("*.toml")}
+    for case in cases:
+        path = folder / gen.file_name(*case)
+        text = gen.scenario_text(*case)
+        assert path.read_text() == text, path.name
+        if case in gen.CASES_N8:
+            path = tmp_path / path.name
+            path.write_text(text.replace("../../build/n8/", f"{fmu_dir_n8}/"))
+        sc = load_scenario(path, build_dir=fmu_dir)
+        ctrl = sc.instances["controller"].parameters
+        assert ctrl["design_model"] == (1 if case[1].startswith("fem") else 0)
+        assert ctrl["metric"] == gen.METRIC_CODES[case[2]]

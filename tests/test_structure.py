@@ -138,7 +138,7 @@ def test_one_default_in_the_interface_changes_the_fmu_the_reference_and_stabilit
 
 
 def test_every_closed_loop_scenario_uses_the_standard_connection_list():
-    """scenarios/{paper,paper-short,stiff,sampled,experiment,testbed}: their connections are
+    """scenarios/{paper,paper-short,stiff,sampled,experiment,testbed,converged}: their connections are
     sasa.cosim.loops.closed_loop("state") or ("markers"), written once for all."""
     import tomllib
 
@@ -146,7 +146,8 @@ def test_every_closed_loop_scenario_uses_the_standard_connection_list():
 
     root = PACKAGE.parents[1] / "scenarios"
     standard = {tuple(closed_loop("state")), tuple(closed_loop("markers"))}
-    files = [f for d in ("paper", "paper-short", "stiff", "sampled", "experiment", "testbed")
+    files = [f for d in ("paper", "paper-short", "stiff", "sampled", "experiment", "testbed",
+                         "converged")
              for f in sorted((root / d).glob("*.toml"))]
     assert len(files) >= 60
     odd = [f.relative_to(root) for f in files
