@@ -184,7 +184,9 @@ def _parser() -> argparse.ArgumentParser:
     b.add_argument("--fmi", type=int, choices=(2, 3), default=2,
                    help="FMI version: 2 (pythonfmu, default) or 3 (FMI 3.0 co-simulation, "
                         "pythonfmu3: the fmi3 extra)")
-    b.add_argument("-N", type=int, default=4, help="Galerkin functions (default 4)")
+    b.add_argument("-N", type=int, default=4,
+                   help="beam coordinates: Galerkin functions, or the clamped modes of "
+                        "SasaController's design_model = 1 (default 4)")
     b.add_argument("-n", type=int, default=2, help="patches (default 2)")
     b.add_argument("-M", type=int, default=6, help="markers (default 6)")
     b.add_argument("--no-native", action="store_true",

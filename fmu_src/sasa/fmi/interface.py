@@ -10,7 +10,8 @@ same list drives
   and ModelStructure (Outputs with their direct input dependencies, InitialUnknowns) written into
   modelDescription.xml, which pythonfmu leaves out.
 
-The variable lists depend on the build-time sizes N (Galerkin functions), n (patches) and
+The variable lists depend on the build-time sizes N (beam coordinates: Galerkin functions, or
+the clamped modes of the controller's and the markers' fem basis, issue 17), n (patches) and
 M (markers). Names are part of the product (issue 3) and must not change.
 """
 from __future__ import annotations
