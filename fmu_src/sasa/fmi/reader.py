@@ -8,6 +8,8 @@ values into the physics objects. The FMU shells, the monolithic reference
 parameters here, so they cannot drift apart.
 
 Indexed groups are read from their members: ``patch_start`` is ``patch_start[1..n]``.
+SasaController's design model and metric (issue 17) are read by :func:`design_model`,
+:func:`controller_metric` and :func:`controller`, SasaMarkers' basis by :func:`marker_basis`.
 """
 from __future__ import annotations
 
