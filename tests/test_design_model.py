@@ -212,3 +212,19 @@ def test_converged_scenarios_are_generate_pys_output_and_validate(fmu_dir, fmu_d
         ctrl = sc.instances["controller"].parameters
         assert ctrl["design_model"] == (1 if case[1].startswith("fem") else 0)
         assert ctrl["metric"] == gen.METRIC_CODES[case[2]]
+
+
+def test_reference_refuses_the_fe_design_and_stability_notes_it(fmu_dir):
+    """The monolithic reference feeds the plant's Galerkin state to the controller: a fem design
+    model is refused by name; `sasa stability` analyses the paper's law and says so."""
+    from sasa.cosim.reference import monolithic_reference
+    from sasa.cosim.scenario import load_scenario
+    from sasa.cosim.stability_cli import setup_from_scenario
+    path = ROOT / "scenarios" / "converged" / "galerkin4plant_fem4_pullback_delta0.5.toml"
+    with pytest.raises(ValueError, match="design_model 'fem'"):
+        monolithic_reference(load_scenario(path, build_dir=fmu_dir), np.array([0.0, 0.01]))
+    notes = setup_from_scenario(path, build_dir=fmu_dir)["notes"]
+    assert any("design_model = 1, metric = 2 are not modelled" in n for n in notes), notes
+    paper = setup_from_scenario(ROOT / "scenarios" / "converged" /
+                                "galerkin4plant_galerkin4_euclidean_delta0.5.toml", build_dir=fmu_dir)
+    assert not any("design_model" in n for n in paper["notes"]), paper["notes"]
