@@ -286,12 +286,9 @@ def model_parameters(n: int, M: int) -> list[VarSpec]:
     return v
 
 
-DESIGN_LABELS = ("galerkin: the N comparison functions of Eq. 55",
-                 "fem: the N lowest clamped modes of the finite-element beam (sasa.fem)")
+DESIGN_LABELS = ("galerkin", "fem")
 """``design_model`` / ``basis`` codes 0, 1 (issue 17): the basis of the coordinates eta."""
-METRIC_LABELS = ("euclidean: the paper's, W = I in the design coordinates",
-                 "mass: coordinate-free, W = A",
-                 "pullback: the Galerkin-4 Euclidean metric carried to the design basis")
+METRIC_LABELS = ("euclidean", "mass", "pullback")
 """``metric`` codes 0, 1, 2 of SasaController (sasa.control.metric_matrix, pullback_metric)."""
 
 
@@ -300,8 +297,9 @@ def design_parameters(N: int, what: str = "design_model") -> list[VarSpec]:
     and ``design_elements``. The number of coordinates is the build size N for either basis, so
     the variable list does not depend on the choice."""
     return [
-        _enum(what, 0, DESIGN_LABELS, f"basis of the {N} beam coordinates eta[1..{N}] "
-              f"(the build size N; issue 17, docs/model.md section 11)"),
+        _enum(what, 0, DESIGN_LABELS, f"basis of the {N} beam coordinates eta[1..{N}] (the build "
+              f"size N; issue 17, docs/model.md section 11): the comparison functions of Eq. 55 "
+              f"(galerkin) or the {N} lowest clamped modes of the finite-element beam (fem)"),
         VarSpec("design_elements", "parameter", "fixed", "Integer", None,
                 f"number of Hermite finite elements per beam of the fem basis ({what} = 1), "
                 "like SasaPlant's fem_elements [1]", 60, Range(2, None)),
@@ -456,8 +454,10 @@ def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
     # issue 17, appended so that every earlier value reference stays as it was
     v += design_parameters(N)
     v.append(_enum("metric", 0, METRIC_LABELS,
-                   "metric of the minimum-norm Eq. 66 and of the least-squares allocation "
-                   "(Eqs. 63-65), docs/model.md section 11"))
+                   "metric W of the minimum-norm Eq. 66 and of the least-squares allocation "
+                   "(Eqs. 63-65; docs/model.md section 11): the paper's W = I in the design "
+                   "coordinates (euclidean), the coordinate-free W = A (mass), or the Galerkin-4 "
+                   "Euclidean metric carried to the design basis (pullback)"))
     return Interface("SasaController", "SASA nonlinear attitude controller (Nakka et al., Eqs. 34-37, "
                      "66-67) with voltage allocation and saturation", v, dict(N=N, n=n, M=M))
 
