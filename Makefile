@@ -6,7 +6,7 @@ SASA   := $(VENV)/bin/sasa
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: all setup build paper paper-gs report test bench clean chromium ecos-deps
+.PHONY: all setup build paper paper-gs converged report test bench clean chromium ecos-deps
 
 ## all: the main job: set up, build the FMUs, run the ten paper scenarios (implicit master,
 ## scenarios/stiff), two of them with Gauss-Seidel at 5e-5 s, the experiment-rate set, the
@@ -71,6 +71,14 @@ paper-gs: build
 paper: build
 	$(SASA) run --no-build --no-progress --out results/paper scenarios/stiff/*.toml
 	$(SASA) report results/paper
+
+## converged: (opt-in, issue 17, about 15 min at JOBS=2) the design-model x metric scenarios of
+## scenarios/converged (the N = 8 ones with the FMUs of build/n8) into results/converged/ and
+## their outcome table beside the physics-level study (scenarios/converged/fmu_table.md)
+converged: build
+	$(SASA) build -N 8 -M 8 --no-native --out build/n8
+	ls scenarios/converged/*.toml | xargs -P $(JOBS) -n 1 $(SASA) run --no-build --no-progress --out results/converged
+	$(VENV)/bin/python scenarios/converged/generate.py --table results/converged
 
 ## chromium: install the headless browser the HTML report test uses (Debian package; needs root)
 chromium:
