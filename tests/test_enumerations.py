@@ -1,6 +1,7 @@
 """The integer codes as FMI enumerations (issue 16).
 
-``discretisation``, ``actuator_reading``, ``profile`` and ``sample_delay`` are <Enumeration>
+``discretisation``, ``actuator_reading``, ``profile``, ``sample_delay``, ``design_model``,
+``metric`` and ``basis`` are <Enumeration>
 variables with a type definition per code (FMI 2.0 ``SimpleType/Enumeration``, FMI 3.0
 ``EnumerationType``) in every kind of FMU; a scenario may give the item name or the number;
 hosts that ignore enumerations (libcosim 0.0.6, Ecos 0.7) get integer-coded copies
@@ -39,13 +40,17 @@ def _codes(name):
     return [s for s in _iface(name) if s.items is not None]
 
 
-def test_the_interface_declares_the_four_codes_with_item_names():
+def test_the_interface_declares_the_codes_with_item_names():
     got = {(n, s.name): s.items for n in NAMES for s in _codes(n)}
     assert got == {
         ("SasaPlant", "actuator_reading"): ("composite", "literal"),
         ("SasaPlant", "discretisation"): ("galerkin", "fem"),
         ("SasaController", "actuator_reading"): ("composite", "literal"),
         ("SasaController", "sample_delay"): ("none", "one_period"),
+        ("SasaController", "design_model"): ("galerkin", "fem"),
+        ("SasaController", "metric"): ("euclidean", "mass", "pullback"),
+        ("SasaMarkers", "basis"): ("galerkin", "fem"),
+        ("SasaMarkers", "actuator_reading"): ("composite", "literal"),
         ("SasaReference", "profile"): ("sine", "step", "septic"),
         ("SasaVoltage", "profile"): ("step", "sine"),
     }
