@@ -5,7 +5,7 @@ Usage: .venv/bin/python benchmarks/bench_sampled.py [--fmus build] [--steps 2000
 Side by side in one run, on the same inputs: the controller FMU with sample_period = 0 (today's
 continuous law, its states advanced with the inputs held) and sample_period = 0.01 (the sampled-data
 realisation: one prediction per doStep, exponential Euler with one substep), with
-sample_delay 0 and 1. The loop is a master's: set the inputs, doStep, get the outputs; printed are
+sample_delay 0 and 1, sample_hold 0 and 1. The loop is a master's: set the inputs, doStep, get the outputs; printed are
 the mean doStep and the mean whole exchange, and the physics object alone
 (sasa.sampled.SampledController.sample). A benchmark, not a timed test (the goal: doStep <= 300 us).
 """
@@ -33,7 +33,7 @@ def bench(path: Path, params: dict, n: int, h: float = 0.01) -> tuple[float, flo
     s.setupExperiment(startTime=0.0)
     s.enterInitializationMode()
     for k, v in params.items():
-        (s.setInteger if k == "sample_delay" else s.setReal)([vr[k]], [v])
+        (s.setInteger if k in ("sample_delay", "sample_hold") else s.setReal)([vr[k]], [v])
     s.exitInitializationMode()
     outs = [v.valueReference for v in md.modelVariables if v.causality == "output" and v.type == "Real"]
     ins = [v.valueReference for v in md.modelVariables if v.causality == "input"]
@@ -93,7 +93,10 @@ def main(argv=None) -> int:
     path = fmu_dir / "SasaController.fmu"
     rows = [("sample_period 0 (continuous law, ZOH)", {}),
             ("sample_period 0.01, sample_delay 0", {"sample_period": 0.01}),
-            ("sample_period 0.01, sample_delay 1", {"sample_period": 0.01, "sample_delay": 1})]
+            ("sample_period 0.01, sample_delay 1", {"sample_period": 0.01, "sample_delay": 1}),
+            ("same, sample_hold 1, sample_delay 0", {"sample_period": 0.01, "sample_hold": 1}),
+            ("same, sample_hold 1, sample_delay 1",
+             {"sample_period": 0.01, "sample_delay": 1, "sample_hold": 1})]
     res = {}
     for label, params in rows:
         res[label] = bench(path, params, a.steps)

@@ -980,25 +980,29 @@ def _sampled_outputs(f) -> list:
     return f.get(CTRL_OUTPUTS) + [f.slave.getBoolean([f.vr["saturated"]])[0]]
 
 
-@pytest.mark.parametrize("delay", [0, 1])
-def test_sampled_controller_matches_sampled_py(native_dir, tmp_path, delay):
+@pytest.mark.parametrize("delay,hold", [(0, 0), (1, 0), (0, 1), (1, 1)])
+def test_sampled_controller_matches_sampled_py(native_dir, tmp_path, delay, hold):
     """Output reads and doSteps of the native sampled controller against sasa.sampled.
     SampledController: an output read before the doStep (a fresh prediction from the inputs),
     the doStep (the sample), the read after it (the sample), a read after changing the inputs
     (a fresh prediction, nothing changed) and back. Agreement per output relative to its largest
-    value over the run: measured 1.1e-13 .. 1.1e-12 (delay 0), 5.2e-13 .. 2.4e-12 (delay 1). Not
-    bit-identical: numpy's inverse of M(0) (condition 1.4e7), its BLAS sums and scipy's expm
+    value over the run: measured 1.1e-13 .. 2.4e-12 with sample_hold = 0 (hold = "theta"), and
+    3.2e-12 .. 9.9e-12 (delay 0), 6.8e-12 .. 2.4e-11 (delay 1) with sample_hold = 1 (hold =
+    "model"), whose internal model carries the round-off from sample to sample where the
+    measured-state prediction restarts each sample.
+    Not bit-identical: numpy's inverse of M(0) (condition 1.4e7), its BLAS sums and scipy's expm
     differ in round-off, and a 1-ulp change of M(0)^-1 alone moves the Python sample's outputs
     by up to 9e-11 relative to themselves."""
     from sasa.control import ControlInputs, SasaController
     from sasa.galerkin import galerkin_model
     from sasa.params import ControlGains, table1
     from sasa.sampled import SampledController
-    params = dict(SAMPLED_GAINS, sample_period=0.01, sample_delay=delay)
-    f = Fmu(_native(native_dir, "SasaController"), tmp_path, name=f"smp{delay}", params=params)
+    params = dict(SAMPLED_GAINS, sample_period=0.01, sample_delay=delay, sample_hold=hold)
+    f = Fmu(_native(native_dir, "SasaController"), tmp_path, name=f"smp{delay}{hold}", params=params)
     assert f.messages == []
     sc = SampledController(SasaController(galerkin_model(table1(), 4), ControlGains(3.0, 0.5, 0.5, 0.5),
-                                          [True, False], 200.0), 0.01, delay)
+                                          [True, False], 200.0), 0.01, delay,
+                          hold=("theta", "model")[hold])
     rng = np.random.default_rng(1)
     got, want, sat_seen = [], [], False
 
@@ -1025,9 +1029,9 @@ def test_sampled_controller_matches_sampled_py(native_dir, tmp_path, delay):
             record(sc.output(ci))
     got, want = np.array(got), np.array(want)
     err = np.abs(got - want).max(axis=0) / np.maximum(np.abs(want).max(axis=0), 1e-300)
-    print(f"sample_delay {delay}: per-output relative difference {err}")
+    print(f"sample_delay {delay}, sample_hold {hold}: per-output relative difference {err}")
     assert np.all(want[:, 1] == 0.0) and np.all(got[:, 1] == 0.0)    # patch 2 undriven
-    assert np.all(err[[0] + list(range(2, 9))] <= 1e-11), err
+    assert np.all(err[[0] + list(range(2, 9))] <= (1e-11, 5e-11)[hold]), err
     assert sat_seen
     f.free()
 
@@ -1058,8 +1062,9 @@ def _sampled_slew_doc(**changes) -> dict:
 def test_sampled_closed_loop_agrees_with_pythonfmu(native_dir, fmu_dir, algorithm, delay):
     """The 10 s paper slew at 10 ms (configuration 1, delta 0.5, scenarios/sampled), native plant
     and controller against the pythonfmu plant and controller: Gauss-Seidel with the plant first
-    (sample_delay 0), and Jacobi with sample_delay 1. Measured max |dtheta| 9.2e-12 rad
-    (Gauss-Seidel) and 1.1e-11 rad (Jacobi); bound 1e-10 rad."""
+    (sample_delay 0), and Jacobi with sample_delay 1, the scenario's sample_hold = 1 (the
+    internal model). Measured max |dtheta| 1.5e-12 rad (Gauss-Seidel) and 1.2e-12 rad (Jacobi)
+    (with sample_hold = 0: 9.2e-12 and 1.1e-11 rad); bound 1e-10 rad."""
     doc = _sampled_slew_doc(algorithm=algorithm, sample_delay=delay)
     a, b = _run_doc(doc, fmu_dir), _run_doc(doc, native_dir)
     assert np.array_equal(a.column("time"), b.column("time"))

@@ -37,9 +37,10 @@ def controller(gains: ControlGains = ControlGains(), config: int = 1) -> SasaCon
     return SasaController(MODEL, gains, (True, config == 2), P.V_max)
 
 
+@pytest.mark.parametrize("hold", ["theta", "model"])
 @pytest.mark.parametrize("name,gains,config", CASES, ids=[c[0] for c in CASES])
-def test_spectral_radius_below_one_at_5_10_20_ms_for_every_paper_case(name, gains, config):
-    st = SasaStability(gains=gains, drive=(True, config == 2))
+def test_spectral_radius_below_one_at_5_10_20_ms_for_every_paper_case(name, gains, config, hold):
+    st = SasaStability(gains=gains, drive=(True, config == 2), sample_hold=hold)
     for T in (5e-3, 1e-2, 2e-2):
         rho = st.spectral_radius(T, "sampled-data")
         assert rho < 1.0, (name, T, rho)
@@ -166,16 +167,20 @@ def _sampled_loop(sc: SampledController, y0: np.ndarray, steps: int, theta_d=lam
     return np.array(ys), np.array(Vs)
 
 
-def test_linear_analysis_predicts_the_nonlinear_sampled_loop():
+@pytest.mark.parametrize("hold", ["theta", "model"])
+def test_linear_analysis_predicts_the_nonlinear_sampled_loop(hold):
     """Phi^k x0 of sasa.stability against the nonlinear loop from a small initial state."""
     T = 0.01
     g = ControlGains(3.0, 0.5, 0.5, 0.5)
-    st = SasaStability(gains=g)
+    st = SasaStability(gains=g, sample_hold=hold)
     Phi, _ = st.sampled_data_phi(T, "sampled-data")
     y0 = np.zeros(10)
     y0[0], y0[1], y0[5] = -1e-6, 2e-9, 1e-7      # theta [rad], eta_1 [m], theta_dot [rad/s]
-    ys, _ = _sampled_loop(SampledController(controller(g), T), y0, 200)
-    x = np.concatenate([y0, np.zeros(4)])
+    ys, _ = _sampled_loop(SampledController(controller(g), T, hold=hold), y0, 200)
+    # state [y, eta_r_dot] (+ y_model for hold "model": the internal model starts at the first
+    # measured state)
+    x = np.concatenate([y0, np.zeros(4)] + ([y0] if hold == "model" else []))
+    assert Phi.shape == (x.size, x.size)
     lin = [x[:10]]
     for _ in range(200):
         x = Phi @ x
@@ -232,3 +237,24 @@ def test_controller_model_error_linear_analysis_agrees_with_the_nonlinear_loop(d
     rate = (amp[50:59].max() / amp[20:29].max()) ** (1 / 30)
     print(f"d31 x {d31_factor}: rho {rho:.4f}, nonlinear per-sample rate of |V| {rate:.4f}")
     assert (rho > 1) == (rate > 1) and abs(rate - rho) < 5e-3
+
+
+@pytest.mark.parametrize("delta", [1.0, 0.5])
+def test_model_hold_puts_the_attitude_where_the_continuous_law_puts_it(delta):
+    """hold = "model" on the controller's own model as the plant: theta at the samples is the
+    continuous law's (an independent Radau run of the continuous closed loop, rtol 1e-10) on a
+    2 s slew at 10 ms, up to the prediction's one exponential-Euler step per period (measured
+    2.0e-10 rad for delta 1, 4.6e-11 for delta 0.5); hold = "theta" is off it by 1.6e-6 and
+    7.1e-7 rad."""
+    from sasa.simulate import simulate_closed_loop
+    T, g = 0.01, ControlGains(3.0, 0.5, 0.5, delta)
+    ctrl = controller(g)
+    ref = simulate_closed_loop(EquationsOfMotion(MODEL), ctrl, lambda t: (1e-3, 0.0, 0.0), 2.0,
+                               t_eval=np.arange(201) * T)
+    step = lambda t: (1e-3, 0.0, 0.0)   # noqa: E731
+    dev = {}
+    for hold in ("model", "theta"):
+        ys, _ = _sampled_loop(SampledController(controller(g), T, hold=hold), np.zeros(10), 200, step)
+        dev[hold] = np.abs(ys[:, 0] - ref.theta).max()
+    print(f"delta {delta}: max |theta_sampled - theta_continuous| over 2 s: {dev}")
+    assert dev["model"] < 1e-9 and dev["theta"] > 100 * dev["model"]

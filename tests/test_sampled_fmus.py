@@ -35,14 +35,7 @@ def test_every_paper_scenario_has_a_sampled_twin():
     assert sorted(p.stem for p in SAMPLED.glob("*.toml")) == NAMES
 
 
-# measured 2026-12-15 (see docs/performance.md section 12): continuous law 5.3e-9 rad, the
-# sampled-data controller 2.4e-8 rad; the criterion of issue 13 (1.25 x) is not met for delta = 1
-_KNOWN_SHORT = {"tracking_cfg1_delta1"}
-
-
-@pytest.mark.parametrize("name", [pytest.param(n, marks=pytest.mark.xfail(
-    strict=True, reason="delta = 1 tracking: 2.4e-8 rad against the continuous law's 5.3e-9 rad"))
-    if n in _KNOWN_SHORT else n for n in NAMES])
+@pytest.mark.parametrize("name", NAMES)
 def test_sampled_scenario_at_10_ms_against_the_continuous_law(fmu_dir, name):
     sc = load_scenario(SAMPLED / f"{name}.toml", build_dir=fmu_dir)
     assert sc.step == 0.01 and sc.instances["controller"].parameters["sample_period"] == 0.01
@@ -77,15 +70,17 @@ def _slew_doc(**changes) -> dict:
     return doc
 
 
-def test_every_host_ordering_settles_like_the_continuous_law(fmu_dir):
+@pytest.mark.parametrize("hold", [0, 1])
+def test_every_host_ordering_settles_like_the_continuous_law(fmu_dir, hold):
     """Gauss-Seidel plant first / controller first, and Jacobi with sample_delay = 1: the same slew
-    (cfg 1, delta 0.5, 10 ms). Jacobi with the compensation runs the same loop as Gauss-Seidel
-    with the plant first (sasa.stability), so their trajectories agree closely."""
+    (cfg 1, delta 0.5, 10 ms), with either sample_hold. Jacobi with the compensation runs the same
+    loop as Gauss-Seidel with the plant first (sasa.stability), so their trajectories agree
+    closely."""
     path = SAMPLED / "slewing_cfg1_delta0.5.toml"
     runs = {
-        "plant first": _slew_doc(),
-        "controller first": _slew_doc(order=["reference", "controller", "plant"]),
-        "jacobi, sample_delay 1": _slew_doc(algorithm="jacobi", sample_delay=1),
+        "plant first": _slew_doc(sample_hold=hold),
+        "controller first": _slew_doc(order=["reference", "controller", "plant"], sample_hold=hold),
+        "jacobi, sample_delay 1": _slew_doc(algorithm="jacobi", sample_delay=1, sample_hold=hold),
     }
     res = {k: _run(load_scenario_doc(d, path, build_dir=fmu_dir)) for k, d in runs.items()}
     t = res["plant first"].column("time")
@@ -108,6 +103,15 @@ def test_sample_period_zero_is_bit_identical_to_todays_controller(fmu_dir):
         ctrl, parameters={**ctrl.parameters, "sample_period": 0.0})})
     a, b = _run(base), _run(zero)
     assert a.columns == b.columns and np.array_equal(a.data, b.data)
+
+
+def test_bad_sample_hold_is_refused(fmu_dir):
+    doc = _slew_doc(sample_hold=2, stop=0.05)
+    with pytest.raises(Exception) as exc:
+        r = run_scenario(load_scenario_doc(doc, SAMPLED / "slewing_cfg1_delta0.5.toml",
+                                           build_dir=fmu_dir), progress=False)
+        assert r.ok, r.error
+    assert "sample_hold" in str(exc.value)
 
 
 def test_step_other_than_the_sample_period_is_refused(fmu_dir):

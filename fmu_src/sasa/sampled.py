@@ -1,4 +1,4 @@
-"""Sampled-data realisation of the SASA law: predict over the period, hold the mean voltage.
+"""Sampled-data realisation of the SASA law: predict over the period, hold one voltage.
 
 A fixed-step host samples the controller's inputs every T and holds its output over the period.
 Holding the continuous law's voltage V(t_k) (today's zero-order hold, :mod:`sasa.control`) is
@@ -7,26 +7,43 @@ about 7.5e-5 s with the paper's gains. This module realises the same law as a sa
 controller in the sense of emulation with an exact discrete-time model of the controller's own
 closed loop (Nesic & Teel 2004; Chen & Francis 1995, ch. 3; Franklin, Powell & Workman, ch. 6):
 
-1. the measured state y_k is the initial state of the controller's model (its own Galerkin model,
-   the one the law cancels with);
+1. the prediction's initial state is the controller's internal model state: the plant state of
+   the previous sample's prediction at its end (``hold = "model"``, the default), the measured
+   state y_k at the first sample; the model is the controller's own Galerkin model, the one the
+   law cancels with (``hold = "theta"`` and ``"mean"`` start every prediction from y_k);
 2. over [t_k, t_k + T] the continuous law drives that model (Eqs. 34-37, 66-67 with the
    least-squares allocation 63-65, unclipped), the desired attitude extrapolated with its held
    acceleration, and eta_r, eta_r_dot advance along this prediction (Eq. 66);
 3. the output is a constant voltage for the host to hold: the prediction's mean voltage
    (1/T) int V dt, corrected by least squares over the driven patches so that the controller's
-   model under the held voltage ends the period at the prediction's attitude theta(t_k + T)
-   (``hold = "theta"``, the default; ``hold = "mean"`` keeps the plain mean), clipped to
-   +-V_max; the controller states take the prediction's end values.
+   model under the held voltage, started from the measured state y_k, ends the period at the
+   prediction's attitude theta(t_k + T) (``hold = "mean"`` keeps the plain mean), clipped to
+   +-V_max; the controller states and the internal model take the prediction's end values.
 
-Why the correction: the prediction's voltage is far from constant over the period (a fast
-transient of the pole above at each sample, then the slow law). Held as its mean, the model does
-not reach the predicted attitude; with the paper's gains, delta = 1, at 10 ms, this leaves a
-tracking error near 0.06 s x theta_d_dot (7.6e-6 rad on the 1 mrad, 0.02 Hz sine, against 5e-9
-rad for the continuous law). Landing theta removes most of it (2.4e-8 rad) and gives slews that
-settle as the continuous law's (tests/test_sampled_fmus.py, docs/performance.md section 12).
+So the law runs on the internal model, and the measurement closes the loop through step 3: the
+plant's attitude is put, sample by sample, where the continuous law puts the model's: model
+following with a one-step attitude servo, a two-degree-of-freedom structure (Astrom &
+Wittenmark, Computer-Controlled Systems, 3rd ed. 1997, model following). Its stability is the
+exact linear analysis' (:mod:`sasa.stability`, which carries the internal model as controller
+state). On the controller's own model the plant's attitude at the samples is the continuous
+law's.
 
-As T -> 0 the held voltage tends to V(t_k) and the state update to today's: the realisation
-reduces to the continuous law (tests/test_sampled.py checks this limit).
+Why not the measured state as the prediction's start (``hold = "theta"``, the realisation before
+issue 13's tracking figure): one held voltage lands theta but not theta_dot and the beam state.
+At 10 ms, in steady tracking, the plant leaves each period with theta_dot 2.3e-4 rad/s off the
+prediction's (theta_d_dot's amplitude: 1.3e-4 rad/s; the continuous closed loop has a beam mode
+at 626 rad/s, next to the 628 rad/s sample frequency, that a held voltage barely reaches);
+restarting the law from that state
+each sample leaves, with the paper's gains and delta = 1, 2.4e-8 rad of tracking error on the
+1 mrad, 0.02 Hz sine against the continuous law's 5.3e-9 (5.7e-9 at 5 ms, 3.8e-8 at 20 ms).
+The internal model does not restart from it: 5.29e-9 at 10 ms. Holding the plain mean
+(``hold = "mean"``) is far worse (7.6e-6 rad, a lag near 0.06 s x theta_d_dot). Measured
+figures: docs/performance.md section 12.
+
+As T -> 0 with ``hold = "theta"`` the held voltage tends to V(t_k) and the state update to
+today's: that realisation reduces to the continuous law (tests/test_sampled.py checks this
+limit). ``hold = "model"`` keeps the continuous law's trajectory (exactly, on the nominal model)
+but not its feedback on the plant's state: as T -> 0 its attitude servo's gain grows as 1 / T^2.
 
 Integration of the prediction: exponential Euler with ``substeps`` equal steps. Write the
 closed-loop prediction as x' = M x + n(x), M its Jacobian at rest (precomputed once) and n the
@@ -66,17 +83,23 @@ from .dynamics import EquationsOfMotion
 from .params import ParameterError
 
 
-HOLDS = ("theta", "mean")
-"""The held voltage: "mean" the prediction's mean voltage; "theta" that mean corrected (least
-squares over the driven patches) so that the controller's model under the held voltage ends the
-period at the prediction's attitude theta(t_k + T) (see the module docstring)."""
+HOLDS = ("theta", "mean", "model")
+"""The held voltage: "mean" the prediction's mean voltage; "theta" (the default) that mean
+corrected (least squares over the driven patches) so that the controller's model under the held
+voltage, from the measured state, ends the period at the prediction's attitude theta(t_k + T);
+"model" the same with the prediction run from the controller's internal model state, carried
+from sample to sample, instead of the measured state (see the module docstring)."""
+
+FMU_HOLDS = ("theta", "model")
+"""The holds by the FMUs' ``sample_hold`` parameter (0, 1)."""
 
 
 @dataclass(frozen=True)
 class SampledOutput:
     """One sample: V the voltage to hold, clipped to +-V_max [V], V_ls before clipping [V], tau the
     prediction's mean control signal (Eq. 67) [N], saturated (|V_ls| > V_max), theta_r_dot [rad/s], s_theta [rad/s] and
-    lyapunov [J] of the law at the sample instant, eta_r [m], eta_r_dot [m/s] at the period's end."""
+    lyapunov [J] of the law at the sample instant, eta_r [m], eta_r_dot [m/s] at the period's end;
+    y_model the prediction's plant state at the period's end (the internal model's next state)."""
 
     V: np.ndarray
     V_ls: np.ndarray
@@ -87,6 +110,7 @@ class SampledOutput:
     lyapunov: float
     eta_r: np.ndarray
     eta_r_dot: np.ndarray
+    y_model: np.ndarray | None = None
 
 
 def _fd_jacobian(f, n: int, steps: np.ndarray) -> np.ndarray:
@@ -153,7 +177,7 @@ class SampledController:
         self.Eo, self.Po = _etd_matrices(self.Mol, h)
         self.hold = hold
         c = np.zeros(ny)
-        if hold == "theta":
+        if hold in ("theta", "model"):     # both land theta
             c[0] = 1.0
         self._c = c
         self._cB_pinv = np.zeros(npat)
@@ -201,10 +225,13 @@ class SampledController:
 
     # -- one sample ------------------------------------------------------------------------------
     def predict(self, u: ControlInputs, eta_r_dot: np.ndarray, eta_r: np.ndarray,
-                V_held: np.ndarray | None = None) -> SampledOutput:
+                V_held: np.ndarray | None = None,
+                y_model: np.ndarray | None = None) -> SampledOutput:
         """The sample from measured inputs u and controller states (eta_r_dot, eta_r), without
         changing this object's state. V_held: the voltage the plant holds over the coming period
-        (delay = 1 only; None at the first sample, which is applied at once)."""
+        (delay = 1 only; None at the first sample, which is applied at once). y_model: the
+        internal model's plant state at the start of the period (hold = "model"; None at the
+        first sample: the measured, delay-compensated state)."""
         N, ny, s = self.N, 2 * self.N + 2, self._sl
         y = np.concatenate([[u.theta], u.eta, [u.theta_dot], u.eta_dot])
         d = np.array([u.theta_d, u.theta_d_dot, u.theta_d_ddot])
@@ -214,7 +241,8 @@ class SampledController:
                 z = self.Eo @ z + self.Po @ (self._f_open(z) - self.Mol @ z)
             y, d = z[:ny], z[ny:ny + 3]
         x = np.zeros(self.nx)
-        x[s["y"]], x[s["e"]], x[s["r"]], x[s["d"]] = y, eta_r_dot, eta_r, d
+        x[s["y"]] = y if y_model is None or self.hold != "model" else y_model
+        x[s["e"]], x[s["r"]], x[s["d"]] = eta_r_dot, eta_r, d
         first = None
         for _ in range(self.substeps):
             fx, out = self._f(x)
@@ -224,7 +252,8 @@ class SampledController:
         T = self.period
         V_ls = x[s["iV"]] / T
         if self.hold != "mean":
-            # land the functional c y of the held-voltage run where the prediction puts it
+            # land the functional c y of the held-voltage run (from the measured state) where the
+            # prediction puts it
             z = np.concatenate([y, d, V_ls])
             for _ in range(self.substeps):
                 z = self.Eo @ z + self.Po @ (self._f_open(z) - self.Mol @ z)
@@ -235,14 +264,15 @@ class SampledController:
                              tau=x[s["iT"]] / T, saturated=bool(np.abs(V_ls).max() > Vmax),
                              theta_r_dot=first.theta_r_dot, s_theta=first.s_theta,
                              lyapunov=first.lyapunov, eta_r=x[s["r"]].copy(),
-                             eta_r_dot=x[s["e"]].copy())
+                             eta_r_dot=x[s["e"]].copy(), y_model=x[s["y"]].copy())
 
     # -- stateful use (FMU) ----------------------------------------------------------------------
     def reset(self) -> None:
-        """States to 0, no held voltage, no sample taken."""
+        """States to 0, no held voltage, no internal model state, no sample taken."""
         self.eta_r = np.zeros(self.N)
         self.eta_r_dot = np.zeros(self.N)
         self.V_held: np.ndarray | None = None
+        self.y_model: np.ndarray | None = None
         self.last: SampledOutput | None = None
         self._u_last: np.ndarray | None = None
 
@@ -258,9 +288,11 @@ class SampledController:
         before any sample (the uncompensated sample of u)."""
         V_h = self.V_held
         if self.delay and V_h is None:
-            V_h = self.predict(u, self.eta_r_dot, self.eta_r, None).V
-        out = self.predict(u, self.eta_r_dot, self.eta_r, V_h)
+            V_h = self.predict(u, self.eta_r_dot, self.eta_r, None, self.y_model).V
+        out = self.predict(u, self.eta_r_dot, self.eta_r, V_h, self.y_model)
         self.eta_r, self.eta_r_dot, self.V_held = out.eta_r, out.eta_r_dot, out.V
+        if self.hold == "model":
+            self.y_model = out.y_model
         self.last, self._u_last = out, self._key(u)
         return out
 
@@ -270,11 +302,12 @@ class SampledController:
         for a host that reads the outputs after changing the inputs)."""
         if self.last is not None and np.array_equal(self._key(u), self._u_last):
             return self.last
-        return self.predict(u, self.eta_r_dot, self.eta_r, self.V_held)
+        return self.predict(u, self.eta_r_dot, self.eta_r, self.V_held, self.y_model)
 
     def get_state(self) -> np.ndarray:
         """[eta_r, eta_r_dot, has V_held, V_held, has last, last inputs (2N + 5), last eta_r,
-        eta_r_dot, V, V_ls, tau, saturated, theta_r_dot, s_theta, lyapunov] as floats (FMU state)."""
+        eta_r_dot, V, V_ls, tau, saturated, theta_r_dot, s_theta, lyapunov, has y_model,
+        y_model (2N + 2)] as floats (FMU state)."""
         N, npat = self.N, self.np
         Vh = self.V_held if self.V_held is not None else np.full(npat, np.nan)
         p = self.last
@@ -283,8 +316,10 @@ class SampledController:
         else:
             tail = np.concatenate([self._u_last, p.eta_r, p.eta_r_dot, p.V, p.V_ls, p.tau,
                                    [float(p.saturated), p.theta_r_dot, p.s_theta, p.lyapunov]])
+        ym = self.y_model if self.y_model is not None else np.full(2 * N + 2, np.nan)
         return np.concatenate([self.eta_r, self.eta_r_dot, [float(self.V_held is not None)], Vh,
-                               [float(p is not None)], tail])
+                               [float(p is not None)], tail,
+                               [float(self.y_model is not None)], ym])
 
     def set_state(self, st: np.ndarray) -> None:
         N, npat = self.N, self.np
@@ -293,6 +328,8 @@ class SampledController:
         k = 2 * N
         self.V_held = st[k + 1:k + 1 + npat].copy() if st[k] == 1.0 else None
         k += 1 + npat
+        km = k + 1 + (2 * N + 5 + 3 * N + 2 * npat + 4)      # has y_model
+        self.y_model = st[km + 1:km + 3 + 2 * N].copy() if st[km] == 1.0 else None
         if st[k] != 1.0:
             self.last, self._u_last = None, None
             return

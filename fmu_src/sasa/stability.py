@@ -208,23 +208,28 @@ def sampled_data_matrix(Ad: np.ndarray, Bd: np.ndarray, K: np.ndarray, F: np.nda
 def sampled_data_linearisation(sc, ny: int, to_galerkin: np.ndarray | None = None
                                ) -> tuple[np.ndarray, np.ndarray]:
     """(K, F) of a :class:`sasa.sampled.SampledController` about rest: central differences of
-    its predict over [y (plant coordinates, ny), eta_r_dot, V_held] (V_held only if sc.delay)."""
+    its predict over [y (plant coordinates, ny), e, V_held] (V_held only if sc.delay), the
+    controller state e being eta_r_dot, and for hold = "model" also the internal model's plant
+    state y_model (2N + 2, the controller's coordinates)."""
     N = sc.N
     n = (ny - 2) // 2
     P = np.eye(n) if to_galerkin is None else np.asarray(to_galerkin, float)
     nu = sc.np
     nv = nu if sc.delay else 0
+    nm = 2 * N + 2 if sc.hold == "model" else 0
     zero_r = np.zeros(N)
 
     def f(x: np.ndarray) -> np.ndarray:
         y = x[:ny]
         u = ControlInputs(float(y[0]), float(y[n + 1]), P @ y[1:n + 1], P @ y[n + 2:], 0.0, 0.0, 0.0)
-        o = sc.predict(u, x[ny:ny + N], zero_r, x[ny + N:] if nv else None)
-        return np.concatenate([o.V_ls, o.eta_r_dot])
+        o = sc.predict(u, x[ny:ny + N], zero_r, x[ny + N + nm:] if nv else None,
+                       x[ny + N:ny + N + nm] if nm else None)
+        return np.concatenate([o.V_ls, o.eta_r_dot] + ([o.y_model] if nm else []))
 
+    ymscale = np.concatenate([[1e-3], np.full(N, 1e-5), [1e-1], np.full(N, 1e-3)])
     scale = np.concatenate([[1e-3], np.full(n, 1e-5), [1e-1], np.full(n, 1e-3), np.full(N, 1e-3),
-                            np.ones(nv)])
-    J = _fd_jacobian(f, np.zeros(ny + N + nv), 1e-6 * scale)
+                            ymscale if nm else np.zeros(0), np.ones(nv)])
+    J = _fd_jacobian(f, np.zeros(ny + N + nm + nv), 1e-6 * scale)
     J = np.hstack([J, np.zeros((J.shape[0], nu - nv))])     # V_held columns 0 without compensation
     return J[:nu], J[nu:]
 
@@ -476,6 +481,8 @@ class SasaStability:
     point: tuple | None = None
 
     controller_params: SasaParams | None = None
+    sample_hold: str = "theta"
+    """the sampled-data schemes' held voltage (:data:`sasa.sampled.HOLDS`)"""
 
     def __post_init__(self):
         from .galerkin import galerkin_model
@@ -505,11 +512,12 @@ class SasaStability:
         from .sampled import SampledController
         g = gains or self.gains
         delay = 1 if scheme == "sampled-data-jacobi-compensated" else 0
-        key = (g, float(T), delay)
+        key = (g, float(T), delay, self.sample_hold)
         KF = self._sampled.get(key)
         if KF is None:
             ctrl = SasaController(self.controller_model, g, self.drive, self.params.V_max)
-            KF = sampled_data_linearisation(SampledController(ctrl, T, delay), 2 * self.model.n + 2)
+            KF = sampled_data_linearisation(SampledController(ctrl, T, delay, hold=self.sample_hold),
+                                            2 * self.model.n + 2)
             if len(self._sampled) > 512:
                 self._sampled.clear()
             self._sampled[key] = KF
@@ -522,9 +530,21 @@ class SasaStability:
         ny, ne, nu = A.shape[0], F.shape[0], B.shape[1]
         Wp = self.loop(g).W
         Pc = left_null_space(np.hstack([F[:, ny:ny + ne] - np.eye(ne), F[:, :ny], F[:, ny + ne:]]))
-        W = np.zeros((Wp.shape[0] + Pc.shape[0], Phi.shape[0]))
+        Wc = Pc[:, :ne]
+        N = self.controller_model.n
+        if ne > N:
+            # hold = "model": the internal model's state [eta_r_dot, y_model] conserves its own
+            # angular momentum and the angle tied to it (a Jordan chain Pc does not find): add the
+            # controller model's structural invariants on y_model, then one basis of the span
+            Am, Bm = linearised(self.controller_model).state_space()
+            Wm = structural_invariants(Am, Bm)
+            R = np.vstack([Wc, np.hstack([np.zeros((Wm.shape[0], N)), Wm])])
+            R = R / np.linalg.norm(R, axis=1, keepdims=True)
+            _, sv, vt = np.linalg.svd(R)
+            Wc = vt[:int(np.sum(sv > 1e-8 * sv[0]))]
+        W = np.zeros((Wp.shape[0] + Wc.shape[0], Phi.shape[0]))
         W[:Wp.shape[0], :ny] = Wp
-        W[Wp.shape[0]:, ny:ny + ne] = Pc[:, :ne]
+        W[Wp.shape[0]:, ny:ny + ne] = Wc
         return Phi, W
 
     def spectrum(self, T: float, scheme: str = "gauss-seidel", gains: ControlGains | None = None,

@@ -88,8 +88,10 @@ def setup_from_scenario(path: Path, build_dir: Path | None = None,
             notes.append(f"sample_period = {sample_period:g} s differs from the step {period:g} s: "
                          f"analysed at the sample period (the controller refuses other steps)")
             period = sample_period
+    from ..sampled import FMU_HOLDS
+    hold = FMU_HOLDS[int(cv["sample_hold"])]
     return {"params": params, "gains": gains, "drive": drive, "period": period, "scheme": scheme,
-            "theta": theta, "notes": notes}
+            "theta": theta, "notes": notes, "hold": hold}
 
 
 def parse_gains(text: str, base):
@@ -116,7 +118,8 @@ def _fmt(x: float) -> str:
 def analyse(setup: dict, period: float, schemes: list[str], gain_search: bool = True) -> list[dict]:
     from ..stability import GAIN_NAMES, SasaStability, stable_intervals
 
-    st = SasaStability(params=setup["params"], gains=setup["gains"], drive=setup["drive"])
+    st = SasaStability(params=setup["params"], gains=setup["gains"], drive=setup["drive"],
+                       sample_hold=setup.get("hold", "theta"))
     th = setup.get("theta", 0.5)
     rows = []
     for s in schemes:
@@ -181,7 +184,8 @@ def cmd_stability(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     (out / "stability.md").write_text(text)
-    st = SasaStability(params=setup["params"], gains=setup["gains"], drive=setup["drive"])
+    st = SasaStability(params=setup["params"], gains=setup["gains"], drive=setup["drive"],
+                       sample_hold=setup.get("hold", "theta"))
     plot_spectral_radius(st, out / "stability.png", schemes=schemes, mark=period,
                          theta=setup.get("theta", 0.5))
     print(f"(written {out / 'stability.md'} and {out / 'stability.png'})", file=sys.stderr)

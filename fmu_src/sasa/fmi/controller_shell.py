@@ -26,9 +26,10 @@ class ControllerLogic(ShellLogic):
         self.controller = SasaController(model, gains, drive, params.V_max)
         self.sampled = None
         if self.value("sample_period") > 0:
-            from ..sampled import SampledController
+            from ..sampled import FMU_HOLDS, SampledController
             self.sampled = SampledController(self.controller, self.value("sample_period"),
-                                             int(self.value("sample_delay")))
+                                             int(self.value("sample_delay")),
+                                             hold=FMU_HOLDS[int(self.value("sample_hold"))])
         iface = self.iface
         self._in = {k: iface.by_name[k] for k in
                     ("theta", "theta_dot", "theta_d", "theta_d_dot", "theta_d_ddot")}

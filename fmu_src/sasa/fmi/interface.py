@@ -429,6 +429,11 @@ def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                                       "measured (Gauss-Seidel, either order)",
                                       "one period later (Jacobi): predict over it first"),
                    "periods between the measurement and the application of V (sample_period > 0)"))
+    v.append(_enum("sample_hold", 0, ("theta: each prediction starts from the measured state",
+                                     "model: from the controller's internal model, the plant's "
+                                     "attitude put where the law puts the model's (needs the plant "
+                                     "state: diverges behind the marker chain)"),
+                   "the sampled-data realisation's held voltage (sample_period > 0; sasa.sampled)"))
     return Interface("SasaController", "SASA nonlinear attitude controller (Nakka et al., Eqs. 34-37, "
                      "66-67) with voltage allocation and saturation", v, dict(N=N, n=n, M=M))
 

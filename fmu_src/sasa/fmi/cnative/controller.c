@@ -16,7 +16,8 @@
 
 const int MODEL_FEEDTHROUGH = 1;
 
-/* nothing is fixed at build: sample_period, sample_delay select the realisation at initialisation */
+/* nothing is fixed at build: sample_period, sample_delay, sample_hold select the realisation at
+ * initialisation */
 int model_fixed_at_build(ModelInstance *inst, int vr, double value)
 {
     (void)inst; (void)vr; (void)value;
@@ -124,14 +125,17 @@ static void law(ModelInstance *inst)
 }
 
 /* ---- the sampled-data realisation (sample_period > 0): sasa.sampled.SampledController ----
- * At each doStep the measured state starts a prediction over one period T: the controller's own
+ * At each doStep the measured state (sample_hold = 0, hold = "theta" of sampled.py) or the
+ * internal model's state (sample_hold = 1, hold = "model"; the measured state at the first
+ * sample) starts a prediction over one period T: the controller's own
  * model driven by the unclipped law (the closed loop of Eqs. 56-58 with 34-35, 66-67, 63-65),
  * integrated by exponential Euler, x <- e^{Mh} x + h phi1(Mh) (f(x) - M x), M the closed loop's
  * Jacobian at rest; the output is the prediction's mean voltage, corrected so that the model
- * under that held voltage ends the period at the predicted theta (hold = "theta"), clipped to
- * +-V_max. sample_delay = 1 first propagates the measured state over one period under the voltage
- * held meanwhile. The operations follow sampled.py in order; one substep per period (the FMU's
- * SampledController has substeps = 1). */
+ * under that held voltage, from the measured state, ends the period at the predicted theta,
+ * clipped to +-V_max; the internal model moves to the prediction's end. sample_delay = 1 first
+ * propagates the measured state over one period under the voltage held meanwhile. The operations
+ * follow sampled.py in order; one substep per period (the FMU's SampledController has
+ * substeps = 1). */
 #define NY CTRL_NY
 #define NX SAMPLED_NX
 #define NZ SAMPLED_NZ
@@ -243,11 +247,12 @@ static void propagate_held(const Derived *d, double *z)
 }
 
 /* the sample from inputs u and states (eta_r_dot, eta_r) (SampledController.predict): the
- * period's end states in eta_r_end, eta_r_dot_end. V_held: the voltage the plant holds over the
- * coming period (sample_delay = 1; NULL at the first sample) */
+ * period's end states in eta_r_end, eta_r_dot_end, y_model_end. V_held: the voltage the plant
+ * holds over the coming period (sample_delay = 1; NULL at the first sample). y_model: the
+ * internal model's state at the period's start (NULL at the first sample: the measured one) */
 static void predict(const ModelData *v, const Derived *d, const double *u, const double *eta_r_dot,
-                    const double *eta_r, const double *V_held, Sample *o, double *eta_r_end,
-                    double *eta_r_dot_end)
+                    const double *eta_r, const double *V_held, const double *y_model, Sample *o,
+                    double *eta_r_end, double *eta_r_dot_end, double *y_model_end)
 {
     const double T = v->sample_period, Vmax = v->V_max;
     double y[NY], dd[3], x[NX], fx[NX], z[NZ], miss, worst = 0.0;
@@ -265,7 +270,7 @@ static void predict(const ModelData *v, const Derived *d, const double *u, const
         memcpy(dd, z + NY, sizeof dd);
     }
     memset(x, 0, sizeof x);
-    memcpy(x, y, sizeof y);
+    memcpy(x, y_model != NULL ? y_model : y, sizeof y);
     memcpy(x + XE, eta_r_dot, sizeof(double) * NF);
     memcpy(x + XR, eta_r, sizeof(double) * NF);
     memcpy(x + XD, dd, sizeof dd);
@@ -275,7 +280,7 @@ static void predict(const ModelData *v, const Derived *d, const double *u, const
         exponential_euler(NX, d->Ecl, d->Pcl, d->Mcl, fx, x);
     }
     for (int i = 0; i < N_PATCH; i++) o->V_ls[i] = x[XV + i] / T;   /* the mean voltage */
-    /* hold = "theta": land theta of the held-voltage run where the prediction puts it */
+    /* land theta of the held-voltage run from the measured state where the prediction puts it */
     memcpy(z, y, sizeof y);
     memcpy(z + NY, dd, sizeof dd);
     memcpy(z + NY + 3, o->V_ls, sizeof(double) * N_PATCH);
@@ -293,6 +298,7 @@ static void predict(const ModelData *v, const Derived *d, const double *u, const
     o->lyapunov = first.lyapunov;
     memcpy(eta_r_end, x + XR, sizeof(double) * NF);
     memcpy(eta_r_dot_end, x + XE, sizeof(double) * NF);
+    memcpy(y_model_end, x, sizeof(double) * NY);
 }
 
 /* doStep: the sample of the period from the held inputs; the states move to its end and its
@@ -301,15 +307,18 @@ static void take_sample(ModelInstance *inst)
 {
     const ModelData *v = &inst->x.v;
     State *s = &inst->x.s;
-    double r[NF], e[NF], V0[N_PATCH];
+    double r[NF], e[NF], V0[N_PATCH], ym[NY];
     const double *Vh = s->has_V_held ? s->V_held : NULL;
+    const double *Ym = v->sample_hold == 1 && s->has_y_model ? s->y_model : NULL;
     Sample first;
     if (v->sample_delay && Vh == NULL) {          /* the plant holds the uncompensated sample */
-        predict(v, &inst->d, s->last, s->eta_r_dot, s->eta_r, NULL, &first, r, e);
+        predict(v, &inst->d, s->last, s->eta_r_dot, s->eta_r, NULL, Ym, &first, r, e, ym);
         memcpy(V0, first.V, sizeof V0);
         Vh = V0;
     }
-    predict(v, &inst->d, s->last, s->eta_r_dot, s->eta_r, Vh, &s->sample, r, e);
+    predict(v, &inst->d, s->last, s->eta_r_dot, s->eta_r, Vh, Ym, &s->sample, r, e, ym);
+    memcpy(s->y_model, ym, sizeof ym);
+    s->has_y_model = 1;
     memcpy(s->eta_r, r, sizeof r);
     memcpy(s->eta_r_dot, e, sizeof e);
     memcpy(s->V_held, s->sample.V, sizeof s->V_held);
@@ -324,12 +333,13 @@ static void sampled_outputs(ModelInstance *inst)
 {
     const State *s = &inst->x.s;
     Sample o;
-    double r[NF], e[NF];
+    double r[NF], e[NF], ym[NY];
     int same = s->has_sample;
     for (int k = 0; same && k < CTRL_NIN; k++) same = s->last[k] == s->sample_inputs[k];
     if (same) o = s->sample;
     else predict(&inst->x.v, &inst->d, s->last, s->eta_r_dot, s->eta_r,
-                 s->has_V_held ? s->V_held : NULL, &o, r, e);
+                 s->has_V_held ? s->V_held : NULL,
+                 inst->x.v.sample_hold == 1 && s->has_y_model ? s->y_model : NULL, &o, r, e, ym);
     publish(&inst->x.v, o.V, o.tau, o.theta_r_dot, o.s_theta, o.lyapunov, o.saturated);
 }
 
@@ -420,7 +430,7 @@ static int build_sampled(ModelInstance *inst, const double *A, const double *Phi
                   "prediction (sample_period = %.17g s) is not finite", v->sample_period);
         return SASA_ERROR;
     }
-    /* hold = "theta": c y = theta; Bd = dy(T)/dV held, the model's zero-order hold (with one
+    /* theta landing: c y = theta; Bd = dy(T)/dV held, the model's zero-order hold (with one
      * substep, the rows of e^{M_ol T} above), cB = c Bd, (c Bd)^+ on the driven patches */
     memset(d->cB_pinv, 0, sizeof d->cB_pinv);
     for (int i = 0; i < N_PATCH; i++) {

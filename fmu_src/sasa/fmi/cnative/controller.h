@@ -29,6 +29,8 @@ typedef struct {
     int has_sample;                          /* the last sample and its inputs are valid */
     double sample_inputs[CTRL_NIN];          /* the inputs the last sample was taken from */
     Sample sample;
+    int has_y_model;                         /* the internal model's state is set (a sample) */
+    double y_model[CTRL_NY];                 /* the internal model's plant state (hold "model") */
 } State;
 
 typedef struct {
@@ -48,7 +50,7 @@ typedef struct {
     double Ecl[SAMPLED_NX * SAMPLED_NX], Pcl[SAMPLED_NX * SAMPLED_NX];   /* e^{Mh}, h phi1(Mh) */
     double Mol[SAMPLED_NZ * SAMPLED_NZ];     /* Jacobian at rest of the open-loop propagation */
     double Eol[SAMPLED_NZ * SAMPLED_NZ], Pol[SAMPLED_NZ * SAMPLED_NZ];
-    double cB_pinv[N_PATCH];                 /* (c Bd)^+ on the driven patches (hold = "theta") */
+    double cB_pinv[N_PATCH];                 /* (c Bd)^+ on the driven patches (theta landing) */
 } Derived;
 
 #endif
