@@ -402,6 +402,7 @@ def test_rollback_restores_a_non_default_parameter_set(fmu_dir):
     ("SasaController", "sample_period", -0.01, ["sample_period", "-0.01", ">= 0"]),
     ("SasaController", "sample_period", float("nan"), ["sample_period", "nan", ">= 0"]),
     ("SasaController", "sample_delay", 2, ["sample_delay", "2", "0 (", "1 ("]),
+    ("SasaController", "sample_hold", 2, ["sample_hold", "2", "0 (", "1 ("]),
     ("SasaReference", "duration", 0.0, ["duration", "> 0"]),
     ("SasaReference", "profile", 3, ["profile", "0 (sine)"]),
 ])

@@ -222,7 +222,9 @@ def test_experiment_scenarios_are_stable_at_100_hz_and_the_paper_experiment_gain
     assert len(EXPERIMENT) == 20
     for p in EXPERIMENT:
         s = setup_from_scenario(p, build_dir=fmu_dir)
-        st = SasaStability(params=s["params"], gains=s["gains"], drive=s["drive"])
+        assert s["hold"] == "theta"        # behind the marker chain too: the measured-state hold
+        st = SasaStability(params=s["params"], gains=s["gains"], drive=s["drive"],
+                           sample_hold=s["hold"])
         rho = st.spectral_radius(s["period"], s["scheme"])
         rho_zoh = st.spectral_radius(s["period"], "gauss-seidel")
         print(f"{p.stem}: period {s['period']} s, {s['gains']}: rho {rho:.6f}; zero-order hold {rho_zoh:.3f}")
@@ -240,6 +242,8 @@ def test_cli_setup_picks_the_sampled_data_scheme_by_algorithm_and_delay(tmp_path
     assert setup_from_scenario(tmp_path / "j0.toml", build_dir=fmu_dir)["scheme"] == "sampled-data-jacobi"
     assert (setup_from_scenario(tmp_path / "j1.toml", build_dir=fmu_dir)["scheme"]
             == "sampled-data-jacobi-compensated")
+    # scenarios/sampled select the internal model's hold, which the analysis then carries
+    assert setup_from_scenario(tmp_path / "j1.toml", build_dir=fmu_dir)["hold"] == "model"
 
 
 def test_experiment_slew_runs_bounded_through_the_fmus(fmu_dir):

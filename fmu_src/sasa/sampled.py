@@ -7,10 +7,10 @@ about 7.5e-5 s with the paper's gains. This module realises the same law as a sa
 controller in the sense of emulation with an exact discrete-time model of the controller's own
 closed loop (Nesic & Teel 2004; Chen & Francis 1995, ch. 3; Franklin, Powell & Workman, ch. 6):
 
-1. the prediction's initial state is the controller's internal model state: the plant state of
-   the previous sample's prediction at its end (``hold = "model"``, the default), the measured
-   state y_k at the first sample; the model is the controller's own Galerkin model, the one the
-   law cancels with (``hold = "theta"`` and ``"mean"`` start every prediction from y_k);
+1. the prediction's initial state is the measured state y_k (``hold = "theta"``, the default,
+   and ``"mean"``), or the controller's internal model state, the plant state of the previous
+   sample's prediction at its end (``hold = "model"``; y_k at the first sample); the model is
+   the controller's own Galerkin model, the one the law cancels with;
 2. over [t_k, t_k + T] the continuous law drives that model (Eqs. 34-37, 66-67 with the
    least-squares allocation 63-65, unclipped), the desired attitude extrapolated with its held
    acceleration, and eta_r, eta_r_dot advance along this prediction (Eq. 66);
@@ -20,25 +20,26 @@ closed loop (Nesic & Teel 2004; Chen & Francis 1995, ch. 3; Franklin, Powell & W
    prediction's attitude theta(t_k + T) (``hold = "mean"`` keeps the plain mean), clipped to
    +-V_max; the controller states and the internal model take the prediction's end values.
 
-So the law runs on the internal model, and the measurement closes the loop through step 3: the
-plant's attitude is put, sample by sample, where the continuous law puts the model's: model
-following with a one-step attitude servo, a two-degree-of-freedom structure (Astrom &
-Wittenmark, Computer-Controlled Systems, 3rd ed. 1997, model following). Its stability is the
-exact linear analysis' (:mod:`sasa.stability`, which carries the internal model as controller
-state). On the controller's own model the plant's attitude at the samples is the continuous
-law's.
+With ``hold = "model"`` the law runs on the internal model, and the measurement closes the loop
+through step 3 only: the plant's attitude is put, sample by sample, where the continuous law puts
+the model's: model following with a one-step attitude servo, a two-degree-of-freedom structure
+(Astrom & Wittenmark, Computer-Controlled Systems, 3rd ed. 1997, model following). Its stability is
+the exact linear analysis' (:mod:`sasa.stability`, which carries the internal model as controller
+state). On the controller's own model the plant's attitude at the samples is the continuous law's.
 
 Why not the measured state as the prediction's start (``hold = "theta"``, the realisation before
-issue 13's tracking figure): one held voltage lands theta but not theta_dot and the beam state.
-At 10 ms, in steady tracking, the plant leaves each period with theta_dot 2.3e-4 rad/s off the
-prediction's (theta_d_dot's amplitude: 1.3e-4 rad/s; the continuous closed loop has a beam mode
-at 626 rad/s, next to the 628 rad/s sample frequency, that a held voltage barely reaches);
-restarting the law from that state
-each sample leaves, with the paper's gains and delta = 1, 2.4e-8 rad of tracking error on the
-1 mrad, 0.02 Hz sine against the continuous law's 5.3e-9 (5.7e-9 at 5 ms, 3.8e-8 at 20 ms).
-The internal model does not restart from it: 5.29e-9 at 10 ms. Holding the plain mean
-(``hold = "mean"``) is far worse (7.6e-6 rad, a lag near 0.06 s x theta_d_dot). Measured
-figures: docs/performance.md section 12.
+issue 13's tracking figure): one held voltage lands theta but not theta_dot and the beam state. At
+10 ms, in steady tracking, the plant leaves each period with theta_dot 2.3e-4 rad/s off the
+prediction's (theta_d_dot's amplitude: 1.3e-4 rad/s; the continuous closed loop has a beam mode at
+626 rad/s, next to the 628 rad/s sample frequency, that a held voltage barely reaches); restarting
+the law from that state each sample leaves, with the paper's gains and delta = 1, 2.4e-8 rad of
+tracking error on the 1 mrad, 0.02 Hz sine against the continuous law's 5.3e-9 (5.7e-9 at 5 ms,
+3.8e-8 at 20 ms). The internal model does not restart from it: 5.29e-9 at 10 ms. Holding the plain
+mean (``hold = "mean"``) is far worse (7.6e-6 rad, a lag near 0.06 s x theta_d_dot). But the
+internal model needs the plant's state: behind the marker chain (estimated, low-passed rates,
+:mod:`sasa.sensing`) the one-step attitude servo diverges, where ``hold = "theta"`` settles; so
+``"theta"`` stays the default and the FMUs select ``"model"`` by ``sample_hold = 1``. Measured
+figures (and the other holds tried): docs/performance.md section 12.
 
 As T -> 0 with ``hold = "theta"`` the held voltage tends to V(t_k) and the state update to
 today's: that realisation reduces to the continuous law (tests/test_sampled.py checks this
