@@ -218,24 +218,26 @@ def test_bad_period_names_the_field(bad):
     assert "sample_period" in str(exc.value)
 
 
+@pytest.mark.parametrize("hold", ["theta", "model"])
 @pytest.mark.parametrize("d31_factor", [1.2, 0.8])
-def test_controller_model_error_linear_analysis_agrees_with_the_nonlinear_loop(d31_factor):
+def test_controller_model_error_linear_analysis_agrees_with_the_nonlinear_loop(d31_factor, hold):
     """The controller's actuator constant off by +-20 % (its own model, the plant nominal):
     SasaStability(controller_params=...) gives the spectral radius; the nonlinear loop from a
     small initial state grows or decays accordingly, at that rate."""
     from dataclasses import replace
     T, g = 0.01, ControlGains(3.0, 0.5, 0.5, 1.0)
     cp = replace(P, d31=P.d31 * d31_factor)
-    rho = SasaStability(gains=g, controller_params=cp).spectral_radius(T, "sampled-data")
+    rho = SasaStability(gains=g, controller_params=cp, sample_hold=hold).spectral_radius(
+        T, "sampled-data")
     ctrl = SasaController(galerkin_model(cp, 4), g, (True, False), 1e9)   # no clipping
     y0 = np.zeros(10)
     y0[0], y0[1] = -1e-10, 2e-12    # at rest: zero angular momentum, so no drift along it
-    ys, Vs = _sampled_loop(SampledController(ctrl, T), y0, 60)
+    ys, Vs = _sampled_loop(SampledController(ctrl, T, hold=hold), y0, 60)
     # the dominant mode shows in the sample-to-sample change of the voltage after the transient
     # (with a model error the loop settles to a voltage that need not be 0)
     amp = np.abs(np.diff(Vs[:, 0]))
     rate = (amp[50:59].max() / amp[20:29].max()) ** (1 / 30)
-    print(f"d31 x {d31_factor}: rho {rho:.4f}, nonlinear per-sample rate of |V| {rate:.4f}")
+    print(f"{hold}, d31 x {d31_factor}: rho {rho:.4f}, nonlinear per-sample rate of |V| {rate:.4f}")
     assert (rho > 1) == (rate > 1) and abs(rate - rho) < 5e-3
 
 
