@@ -191,8 +191,9 @@ def test_linear_analysis_predicts_the_nonlinear_sampled_loop(hold):
     assert dev < 1e-5
 
 
-def test_state_round_trip_and_sample_semantics():
-    sc = SampledController(controller(), 0.01)
+@pytest.mark.parametrize("hold", ["theta", "model"])
+def test_state_round_trip_and_sample_semantics(hold):
+    sc = SampledController(controller(), 0.01, hold=hold)
     peek = sc.output(MID)                 # before any sample: a fresh prediction, no state change
     assert not sc.eta_r_dot.any() and sc.last is None
     s0 = sc.get_state()
@@ -205,10 +206,15 @@ def test_state_round_trip_and_sample_semantics():
     assert b is not a and not np.array_equal(b.V, a.V)
     s1 = sc.get_state()
     sc.set_state(s0)
-    assert sc.last is None and not sc.eta_r_dot.any()
+    assert sc.last is None and not sc.eta_r_dot.any() and sc.y_model is None
     sc.set_state(s1)
     np.testing.assert_array_equal(sc.get_state(), s1)
     np.testing.assert_array_equal(sc.output(MID).V, a.V)
+    if hold == "model":      # the internal model is in the state: a restored copy samples alike
+        assert sc.y_model is not None and np.array_equal(sc.y_model, a.y_model)
+        again = SampledController(controller(), 0.01, hold=hold)
+        again.set_state(s1)
+        np.testing.assert_array_equal(again.sample(MID).V, sc.sample(MID).V)
 
 
 @pytest.mark.parametrize("bad", [0.0, -0.01, math.nan, math.inf])
