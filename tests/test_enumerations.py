@@ -1,7 +1,7 @@
 """The integer codes as FMI enumerations (issue 16).
 
 ``discretisation``, ``actuator_reading``, ``profile``, ``sample_delay``, ``design_model``,
-``metric`` and ``basis`` are <Enumeration>
+``metric``, ``sample_hold`` and ``basis`` are <Enumeration>
 variables with a type definition per code (FMI 2.0 ``SimpleType/Enumeration``, FMI 3.0
 ``EnumerationType``) in every kind of FMU; a scenario may give the item name or the number;
 hosts that ignore enumerations (libcosim 0.0.6, Ecos 0.7) get integer-coded copies
@@ -49,6 +49,7 @@ def test_the_interface_declares_the_codes_with_item_names():
         ("SasaController", "sample_delay"): ("none", "one_period"),
         ("SasaController", "design_model"): ("galerkin", "fem"),
         ("SasaController", "metric"): ("euclidean", "mass", "pullback"),
+        ("SasaController", "sample_hold"): ("theta", "model"),
         ("SasaMarkers", "basis"): ("galerkin", "fem"),
         ("SasaMarkers", "actuator_reading"): ("composite", "literal"),
         ("SasaReference", "profile"): ("sine", "step", "septic"),

@@ -409,6 +409,7 @@ def test_rollback_restores_a_non_default_parameter_set(fmu_dir):
     ("SasaController", "metric", 3, ["metric", "3", "0 (euclidean", "1 (mass", "2 (pullback"]),
     ("SasaMarkers", "basis", 2, ["basis", "2", "0 (galerkin", "1 (fem"]),
     ("SasaMarkers", "design_elements", 0, ["design_elements", "0", ">= 2"]),
+    ("SasaController", "sample_hold", 2, ["sample_hold", "2", "0 (", "1 ("]),
     ("SasaReference", "duration", 0.0, ["duration", "> 0"]),
     ("SasaReference", "profile", 3, ["profile", "0 (sine)"]),
 ])

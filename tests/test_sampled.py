@@ -37,9 +37,10 @@ def controller(gains: ControlGains = ControlGains(), config: int = 1) -> SasaCon
     return SasaController(MODEL, gains, (True, config == 2), P.V_max)
 
 
+@pytest.mark.parametrize("hold", ["theta", "model"])
 @pytest.mark.parametrize("name,gains,config", CASES, ids=[c[0] for c in CASES])
-def test_spectral_radius_below_one_at_5_10_20_ms_for_every_paper_case(name, gains, config):
-    st = SasaStability(gains=gains, drive=(True, config == 2))
+def test_spectral_radius_below_one_at_5_10_20_ms_for_every_paper_case(name, gains, config, hold):
+    st = SasaStability(gains=gains, drive=(True, config == 2), sample_hold=hold)
     for T in (5e-3, 1e-2, 2e-2):
         rho = st.spectral_radius(T, "sampled-data")
         assert rho < 1.0, (name, T, rho)
@@ -166,16 +167,20 @@ def _sampled_loop(sc: SampledController, y0: np.ndarray, steps: int, theta_d=lam
     return np.array(ys), np.array(Vs)
 
 
-def test_linear_analysis_predicts_the_nonlinear_sampled_loop():
+@pytest.mark.parametrize("hold", ["theta", "model"])
+def test_linear_analysis_predicts_the_nonlinear_sampled_loop(hold):
     """Phi^k x0 of sasa.stability against the nonlinear loop from a small initial state."""
     T = 0.01
     g = ControlGains(3.0, 0.5, 0.5, 0.5)
-    st = SasaStability(gains=g)
+    st = SasaStability(gains=g, sample_hold=hold)
     Phi, _ = st.sampled_data_phi(T, "sampled-data")
     y0 = np.zeros(10)
     y0[0], y0[1], y0[5] = -1e-6, 2e-9, 1e-7      # theta [rad], eta_1 [m], theta_dot [rad/s]
-    ys, _ = _sampled_loop(SampledController(controller(g), T), y0, 200)
-    x = np.concatenate([y0, np.zeros(4)])
+    ys, _ = _sampled_loop(SampledController(controller(g), T, hold=hold), y0, 200)
+    # state [y, eta_r_dot] (+ y_model for hold "model": the internal model starts at the first
+    # measured state)
+    x = np.concatenate([y0, np.zeros(4)] + ([y0] if hold == "model" else []))
+    assert Phi.shape == (x.size, x.size)
     lin = [x[:10]]
     for _ in range(200):
         x = Phi @ x
@@ -186,8 +191,9 @@ def test_linear_analysis_predicts_the_nonlinear_sampled_loop():
     assert dev < 1e-5
 
 
-def test_state_round_trip_and_sample_semantics():
-    sc = SampledController(controller(), 0.01)
+@pytest.mark.parametrize("hold", ["theta", "model"])
+def test_state_round_trip_and_sample_semantics(hold):
+    sc = SampledController(controller(), 0.01, hold=hold)
     peek = sc.output(MID)                 # before any sample: a fresh prediction, no state change
     assert not sc.eta_r_dot.any() and sc.last is None
     s0 = sc.get_state()
@@ -200,10 +206,15 @@ def test_state_round_trip_and_sample_semantics():
     assert b is not a and not np.array_equal(b.V, a.V)
     s1 = sc.get_state()
     sc.set_state(s0)
-    assert sc.last is None and not sc.eta_r_dot.any()
+    assert sc.last is None and not sc.eta_r_dot.any() and sc.y_model is None
     sc.set_state(s1)
     np.testing.assert_array_equal(sc.get_state(), s1)
     np.testing.assert_array_equal(sc.output(MID).V, a.V)
+    if hold == "model":      # the internal model is in the state: a restored copy samples alike
+        assert sc.y_model is not None and np.array_equal(sc.y_model, a.y_model)
+        again = SampledController(controller(), 0.01, hold=hold)
+        again.set_state(s1)
+        np.testing.assert_array_equal(again.sample(MID).V, sc.sample(MID).V)
 
 
 @pytest.mark.parametrize("bad", [0.0, -0.01, math.nan, math.inf])
@@ -213,22 +224,45 @@ def test_bad_period_names_the_field(bad):
     assert "sample_period" in str(exc.value)
 
 
+@pytest.mark.parametrize("hold", ["theta", "model"])
 @pytest.mark.parametrize("d31_factor", [1.2, 0.8])
-def test_controller_model_error_linear_analysis_agrees_with_the_nonlinear_loop(d31_factor):
+def test_controller_model_error_linear_analysis_agrees_with_the_nonlinear_loop(d31_factor, hold):
     """The controller's actuator constant off by +-20 % (its own model, the plant nominal):
     SasaStability(controller_params=...) gives the spectral radius; the nonlinear loop from a
     small initial state grows or decays accordingly, at that rate."""
     from dataclasses import replace
     T, g = 0.01, ControlGains(3.0, 0.5, 0.5, 1.0)
     cp = replace(P, d31=P.d31 * d31_factor)
-    rho = SasaStability(gains=g, controller_params=cp).spectral_radius(T, "sampled-data")
+    rho = SasaStability(gains=g, controller_params=cp, sample_hold=hold).spectral_radius(
+        T, "sampled-data")
     ctrl = SasaController(galerkin_model(cp, 4), g, (True, False), 1e9)   # no clipping
     y0 = np.zeros(10)
     y0[0], y0[1] = -1e-10, 2e-12    # at rest: zero angular momentum, so no drift along it
-    ys, Vs = _sampled_loop(SampledController(ctrl, T), y0, 60)
+    ys, Vs = _sampled_loop(SampledController(ctrl, T, hold=hold), y0, 60)
     # the dominant mode shows in the sample-to-sample change of the voltage after the transient
     # (with a model error the loop settles to a voltage that need not be 0)
     amp = np.abs(np.diff(Vs[:, 0]))
     rate = (amp[50:59].max() / amp[20:29].max()) ** (1 / 30)
-    print(f"d31 x {d31_factor}: rho {rho:.4f}, nonlinear per-sample rate of |V| {rate:.4f}")
+    print(f"{hold}, d31 x {d31_factor}: rho {rho:.4f}, nonlinear per-sample rate of |V| {rate:.4f}")
     assert (rho > 1) == (rate > 1) and abs(rate - rho) < 5e-3
+
+
+@pytest.mark.parametrize("delta", [1.0, 0.5])
+def test_model_hold_puts_the_attitude_where_the_continuous_law_puts_it(delta):
+    """hold = "model" on the controller's own model as the plant: theta at the samples is the
+    continuous law's (an independent Radau run of the continuous closed loop, rtol 1e-10) on a
+    2 s slew at 10 ms, up to the prediction's one exponential-Euler step per period (measured
+    2.0e-10 rad for delta 1, 4.6e-11 for delta 0.5); hold = "theta" is off it by 1.6e-6 and
+    7.1e-7 rad."""
+    from sasa.simulate import simulate_closed_loop
+    T, g = 0.01, ControlGains(3.0, 0.5, 0.5, delta)
+    ctrl = controller(g)
+    ref = simulate_closed_loop(EquationsOfMotion(MODEL), ctrl, lambda t: (1e-3, 0.0, 0.0), 2.0,
+                               t_eval=np.arange(201) * T)
+    step = lambda t: (1e-3, 0.0, 0.0)   # noqa: E731
+    dev = {}
+    for hold in ("model", "theta"):
+        ys, _ = _sampled_loop(SampledController(controller(g), T, hold=hold), np.zeros(10), 200, step)
+        dev[hold] = np.abs(ys[:, 0] - ref.theta).max()
+    print(f"delta {delta}: max |theta_sampled - theta_continuous| over 2 s: {dev}")
+    assert dev["model"] < 1e-9 and dev["theta"] > 100 * dev["model"]

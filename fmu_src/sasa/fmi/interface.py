@@ -481,6 +481,12 @@ def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                    "(Eqs. 63-65; docs/model.md section 11): the paper's W = I in the design "
                    "coordinates (euclidean), the coordinate-free W = A (mass), or the Galerkin-4 "
                    "Euclidean metric carried to the design basis (pullback)"))
+    # issue 13 (second part), appended after issue 17's parameters
+    v.append(_enum("sample_hold", 0, (("theta", "each prediction starts from the measured state"),
+                                     ("model", "from the controller's internal model, the plant's "
+                                               "attitude put where the law puts the model's (needs "
+                                               "the plant state: diverges behind the marker chain)")),
+                   "the sampled-data realisation's held voltage (sample_period > 0; sasa.sampled)"))
     return Interface("SasaController", "SASA nonlinear attitude controller (Nakka et al., Eqs. 34-37, "
                      "66-67) with voltage allocation and saturation", v, dict(N=N, n=n, M=M))
 
