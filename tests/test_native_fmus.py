@@ -1159,3 +1159,31 @@ def test_c_host_runs_native_sampled_controller(native_dir, tmp_path):
     for name in INTEROP_NAMES:
         k = columns.index(name)
         assert np.array_equal(data[:, k], r.column(name)), name
+
+
+@pytest.mark.parametrize("scenario,horizon", [("paper/tracking_cfg1_delta0.5.toml", 1.0),
+                                              ("interop/slew_100hz_jacobi.toml", None)])
+def test_compiled_loop_bit_identical_to_python_loop(native_dir, scenario, horizon):
+    """The master's compiled Gauss-Seidel/Jacobi loop (sasa.cosim.fixedstep) with the native
+    FMUs: every recorded value, the peaks and the step counts bit-identical to the Python loop
+    (Gauss-Seidel paper tracking at 5e-5 s for 1 s; the 100 Hz Jacobi slew)."""
+    from sasa.cosim import fixedstep
+    from sasa.cosim.master import Cosimulation
+    from sasa.cosim.scenario import load_scenario
+    if fixedstep.load() is None:
+        pytest.skip("the compiled loop did not build")
+    sc = load_scenario(ROOT / "scenarios" / scenario, build_dir=native_dir)
+    if horizon is not None:
+        n = round(horizon / sc.step)
+        sc = dataclasses.replace(sc, stop=sc.start + n * sc.step, n_steps=n)
+    runs = []
+    for compiled in (False, True):
+        c = Cosimulation(sc, progress=False, compiled=compiled)
+        r = c.run()
+        assert r.ok, r.error
+        assert c.loop_kind == ("compiled" if compiled else "python")
+        runs.append(r)
+    a, b = runs
+    assert a.columns == b.columns and np.array_equal(a.data, b.data)
+    assert a.peaks == b.peaks and a.instance_steps == b.instance_steps
+    assert np.max(np.abs(a.column("plant.theta"))) > 1e-6     # the bus moved

@@ -45,6 +45,14 @@ Failure
     (with the FMU's last log messages); the rows recorded so far are kept, plus for a non-finite
     value or a bound violation the row at the failing time (holding the offending value).
 
+Compiled loop
+    Gauss-Seidel and Jacobi run their macro steps in C (:mod:`sasa.cosim.fixedstep`, a block of
+    up to 1024 steps per call) when the C loop can be built and every instance's hot-path calls
+    are FMPy's ctypes functions (:func:`fast_call`): the same FMI calls with the same arguments,
+    the same checks, bit-identical results and the same failures. Otherwise (no C compiler,
+    ``SASA_NO_LOOP=1``, FMI 3 adapters, an FMI call logger, another algorithm) the Python loop
+    runs; ``Cosimulation(..., compiled=False)`` forces it. ``Cosimulation.loop_kind`` says which ran.
+
 Another algorithm (as :class:`sasa.cosim.implicit.Implicit`) plugs in by subclassing
 :class:`sasa.cosim.algorithm.Algorithm` (its options declared there, checked at validation) and
 registering it (:func:`sasa.cosim.algorithms.register_algorithm`); it gets the runtime
@@ -71,6 +79,7 @@ import numpy as np
 from ..errors import RunFailure
 from .algorithm import Algorithm, GaussSeidel, Jacobi
 from .algorithms import ALGORITHMS, register_algorithm
+from .fixedstep import FAIL_CHECK, FAIL_FMI, compiled_plan
 from .fmi3 import FMU3Adapter, is_fmi3
 from .scenario import Instance, Scenario
 
@@ -166,6 +175,7 @@ def fast_call(slave, name: str) -> Callable:
         return res
 
     call.__name__ = name
+    call._cfunc = f  # the ctypes function itself, for the compiled loop (sasa.cosim.fixedstep)
     return call
 
 
@@ -322,8 +332,13 @@ class _Progress:
 class Cosimulation:
     """Instantiate a validated scenario's FMUs and run one fixed-step co-simulation."""
 
-    def __init__(self, scenario: Scenario, progress: bool | None = None, pool=None):
+    def __init__(self, scenario: Scenario, progress: bool | None = None, pool=None,
+                 compiled: bool | None = None):
         self.sc = scenario
+        # compiled: None = the C loop of sasa.cosim.fixedstep when it can run the scenario (else
+        # the Python loop), False = the Python loop, True = the C loop or a failed run
+        self.compiled = compiled
+        self.loop_kind: str | None = None  # "compiled" | "python", set by run()
         self.progress_enabled = progress
         # pool: optional provider of instantiated slaves reused across runs (see _acquire_from_pool)
         self.pool = pool
@@ -588,15 +603,32 @@ class Cosimulation:
             every = sc.record_every
             n = self.n_steps
             row = self._row
+            plan = compiled_plan(self, alg) if self.compiled is not False else None
+            if self.compiled and plan is None:
+                raise RunFailure(None, sc.start, "the compiled loop cannot run this scenario")
+            self.loop_kind = "compiled" if plan is not None else "python"
             wall0 = time.perf_counter()
             try:
-                for k in range(n):
-                    step(k)
-                    k1 = k + 1
-                    if k1 % every == 0 or k1 == n:
-                        rows.append(row(self.time(k1)))
-                    if k1 & 1023 == 0:
-                        progress.update(k1)
+                if plan is not None:  # the same steps in C, a block of 1024 at a time
+                    k = 0
+                    while k < n:
+                        kind, k, i, fname, fmi_status = plan.run_block(k, min(n, (k | 1023) + 1), rows)
+                        if kind == FAIL_FMI:
+                            self.current = plan.instances[i]
+                            raise FMICallException(function=fname, status=fmi_status)
+                        if kind == FAIL_CHECK:
+                            self.check(plan.instances[i], self.time(k + 1))
+                            raise RuntimeError("compiled loop: a check failed in C but not in Python")
+                        if k & 1023 == 0:
+                            progress.update(k)
+                else:
+                    for k in range(n):
+                        step(k)
+                        k1 = k + 1
+                        if k1 % every == 0 or k1 == n:
+                            rows.append(row(self.time(k1)))
+                        if k1 & 1023 == 0:
+                            progress.update(k1)
                 k = n
             except FMICallException as e:
                 raise self._fmi_failure(e, self.time(k))

@@ -1,0 +1,95 @@
+"""The compiled loop of the Gauss-Seidel and Jacobi algorithms (sasa.cosim.fixedstep, issue 14)
+against the Python loop: the same scenario both ways gives the same RunResult, bit for bit
+(rows, status, error message, failing instance and time, step counts, peaks), completed or
+failed; and the cases it does not cover fall back to the Python loop."""
+from __future__ import annotations
+
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cosim_helpers import failing_text, loop_text, write
+from sasa.cosim import fixedstep
+from sasa.cosim.master import Cosimulation
+from sasa.cosim.scenario import load_scenario
+
+ROOT = Path(__file__).resolve().parents[1]
+pytestmark = pytest.mark.skipif(fixedstep.load() is None, reason="no C compiler for the loop")
+
+
+def both_ways(sc):
+    """(Python-loop result, compiled-loop result) of one scenario; the compiled one did run in C."""
+    py = Cosimulation(sc, progress=False, compiled=False)
+    a = py.run()
+    c = Cosimulation(sc, progress=False, compiled=True)
+    b = c.run()
+    assert (py.loop_kind, c.loop_kind) == ("python", "compiled"), b.error
+    return a, b
+
+
+def assert_same(a, b):
+    assert a.columns == b.columns
+    assert a.data.shape == b.data.shape
+    assert np.array_equal(a.data, b.data, equal_nan=True)
+    assert (a.status, a.error, a.failed_instance, a.failed_time) == \
+        (b.status, b.error, b.failed_instance, b.failed_time)
+    assert a.steps == b.steps and a.instance_steps == b.instance_steps
+    assert a.peaks == b.peaks
+    assert {k: type(v) for k, v in a.peaks.items()} == {k: type(v) for k, v in b.peaks.items()}
+
+
+MULTI = lambda t: t.replace("[instances.ctrl.parameters]", "step = 0.03\n[instances.ctrl.parameters]")
+EVERY = lambda t: t + '\n[output]\nrecord = ["plant.x", "plant.steps"]\nevery = 7\n'
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("edit", [lambda t: t, MULTI, EVERY], ids=["single", "multirate", "every7"])
+def test_toy_loop_bit_identical(fmus, tmp_path, algorithm, edit):
+    sc = load_scenario(write(tmp_path / "loop.toml", edit(loop_text(fmus, algorithm))))
+    a, b = both_ways(sc)
+    assert a.ok and a.steps == 100
+    assert_same(a, b)
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+@pytest.mark.parametrize("kw", [dict(fail_at=0.5), dict(nan_at=0.3),
+                                dict(extra='[bounds]\n"f.y" = [-1.0, 0.55]')],
+                         ids=["fmi-error", "nan", "bound"])
+def test_failures_bit_identical(fmus, tmp_path, algorithm, kw):
+    text = failing_text(fmus, **kw).replace("step = 0.1", f'step = 0.1\nalgorithm = "{algorithm}"')
+    sc = load_scenario(write(tmp_path / "fail.toml", text))
+    a, b = both_ways(sc)
+    assert a.status == "failed" and a.error
+    assert_same(a, b)
+
+
+def _paper(build_dir: Path, horizon: float, scenario: str = "paper/tracking_cfg1_delta0.5.toml"):
+    sc = load_scenario(ROOT / "scenarios" / scenario, build_dir=build_dir)
+    n = round(horizon / sc.step)
+    return dataclasses.replace(sc, stop=sc.start + n * sc.step, n_steps=n)
+
+
+def test_paper_tracking_pythonfmu_bit_identical(fmu_dir):
+    """Paper tracking at 5e-5 s with the pythonfmu FMUs, 0.1 s (2000 macro steps; record every
+    200, the theta bound, the voltage/tip/saturation peaks)."""
+    a, b = both_ways(_paper(fmu_dir, 0.1))
+    assert a.ok and a.data.shape[0] == 11
+    assert a.peaks["controller.V[1]"] > 0
+    assert_same(a, b)
+
+
+def test_fmi3_adapter_runs_the_python_loop(fmus, tmp_path, monkeypatch):
+    """A slave without FMPy's function table (as the FMI 3 adapter) cannot run in C: the default
+    falls back to the Python loop, compiled=True refuses."""
+    sc = load_scenario(write(tmp_path / "loop.toml", loop_text(fmus)))
+    import sasa.cosim.master as master
+    orig = master.fast_call
+    monkeypatch.setattr(master, "fast_call", lambda s, n: getattr(s, n, None) if n == "fmi2DoStep"
+                        else orig(s, n))
+    c = Cosimulation(sc, progress=False)
+    r = c.run()
+    assert r.ok and c.loop_kind == "python"
+    r = Cosimulation(sc, progress=False, compiled=True).run()
+    assert r.status == "failed" and "compiled loop cannot run" in r.error
