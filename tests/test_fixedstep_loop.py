@@ -93,3 +93,33 @@ def test_fmi3_adapter_runs_the_python_loop(fmus, tmp_path, monkeypatch):
     assert r.ok and c.loop_kind == "python"
     r = Cosimulation(sc, progress=False, compiled=True).run()
     assert r.status == "failed" and "compiled loop cannot run" in r.error
+
+
+def _stats_both_ways(sc):
+    out = []
+    for compiled in (False, True):
+        c = Cosimulation(sc, progress=False, compiled=compiled)
+        r = c.run()
+        assert c.loop_kind == ("compiled" if compiled else "python"), r.error
+        out.append((r, dict(c.implicit_stats)))
+    return out
+
+
+def test_implicit_pythonfmu_bit_identical(fmu_dir):
+    """The implicit master (adaptive substeps, ramps, Newton, FMU-state rollback) with its pass,
+    FMU-state calls and end-of-step checks in C: rows, peaks and every counter bit-identical to
+    its Python pass (stiff tracking, first 0.3 s, pythonfmu FMUs)."""
+    (a, sa), (b, sb) = _stats_both_ways(_paper(fmu_dir, 0.3, "stiff/tracking_cfg1_delta0.5.toml"))
+    assert a.ok and sa["newton"] > 0 and sa["rollbacks"] > 0 and sa["substeps"] > 30
+    assert_same(a, b)
+    assert sa == sb
+
+
+def test_implicit_bound_failure_bit_identical(fmu_dir):
+    """A bound left during an implicit run: the same message, time, rows and counts both ways."""
+    sc = _paper(fmu_dir, 0.5, "stiff/tracking_cfg1_delta0.5.toml")
+    sc = dataclasses.replace(sc, bounds={"plant.theta": (-1e-6, 1e-6)})
+    (a, sa), (b, sb) = _stats_both_ways(sc)
+    assert a.status == "failed" and "bound exceeded: plant.theta" in a.error, a.error
+    assert_same(a, b)
+    assert sa == sb

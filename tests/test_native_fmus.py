@@ -1187,3 +1187,27 @@ def test_compiled_loop_bit_identical_to_python_loop(native_dir, scenario, horizo
     assert a.columns == b.columns and np.array_equal(a.data, b.data)
     assert a.peaks == b.peaks and a.instance_steps == b.instance_steps
     assert np.max(np.abs(a.column("plant.theta"))) > 1e-6     # the bus moved
+
+
+def test_compiled_implicit_pass_bit_identical_to_python(native_dir):
+    """The implicit master's C pass, FMU-state calls and checks with the native FMUs: the stiff
+    tracking scenario's first 3 s bit-identical to its Python pass (rows, peaks, counters)."""
+    from sasa.cosim import fixedstep
+    from sasa.cosim.master import Cosimulation
+    from sasa.cosim.scenario import load_scenario
+    if fixedstep.load() is None:
+        pytest.skip("the compiled loop did not build")
+    sc = load_scenario(ROOT / "scenarios" / "stiff" / "tracking_cfg1_delta0.5.toml",
+                       build_dir=native_dir)
+    n = round(3.0 / sc.step)
+    sc = dataclasses.replace(sc, stop=sc.start + n * sc.step, n_steps=n)
+    out = []
+    for compiled in (False, True):
+        c = Cosimulation(sc, progress=False, compiled=compiled)
+        r = c.run()
+        assert r.ok, r.error
+        assert c.loop_kind == ("compiled" if compiled else "python")
+        out.append((r, dict(c.implicit_stats)))
+    (a, sa), (b, sb) = out
+    assert np.array_equal(a.data, b.data) and a.peaks == b.peaks and sa == sb
+    assert sa["rollbacks"] > 0

@@ -119,6 +119,11 @@ class Algorithm:
     def step(self, k: int) -> None:  # pragma: no cover - interface
         raise NotImplementedError
 
+    def finish(self) -> None:
+        """Called once when the run ends (completed or failed), before the result is made: copy
+        back into the runtime instances what the algorithm kept elsewhere (counts, time
+        spent, peaks). Nothing by default."""
+
 
 class GaussSeidel(Algorithm):
     name = "gauss-seidel"

@@ -27,7 +27,7 @@ import numpy as np
 
 from ..ccompiler import find_compiler
 
-__all__ = ["load", "compiled_plan", "CompiledPlan", "FUNCTION_IDS"]
+__all__ = ["load", "compiled_plan", "CompiledPlan", "implicit_pass", "ImplicitPass", "FUNCTION_IDS"]
 
 SOURCE = Path(__file__).with_name("fixedstep_loop.c")
 CFLAGS = ("-O2", "-std=c99", "-D_POSIX_C_SOURCE=199309L", "-ffp-contract=off", "-shared", "-fPIC")
@@ -36,7 +36,8 @@ T_REAL, T_INT = 0, 1
 FAIL_NONE, FAIL_FMI, FAIL_CHECK = 0, 1, 2
 FID_DOSTEP = -1
 FUNCTION_IDS = {"fmi2SetReal": 0, "fmi2SetInteger": 1, "fmi2SetBoolean": 2,
-                "fmi2GetReal": 3, "fmi2GetInteger": 4, "fmi2GetBoolean": 5}
+                "fmi2GetReal": 3, "fmi2GetInteger": 4, "fmi2GetBoolean": 5,
+                "fmi2SetRealInputDerivatives": 6}
 _FUNCTION_NAMES = {v: k for k, v in FUNCTION_IDS.items()} | {FID_DOSTEP: "fmi2DoStep"}
 
 _vp = ctypes.c_void_p
@@ -131,6 +132,18 @@ def load() -> ctypes.CDLL | None:
     fn.argtypes = [ctypes.POINTER(Loop), ctypes.c_longlong, ctypes.c_longlong, _vp,
                    ctypes.POINTER(ctypes.c_int)]
     fn.restype = ctypes.c_int
+    fn = lib.sasa_count_and_check
+    fn.argtypes = [ctypes.POINTER(Loop)]
+    fn.restype = ctypes.c_int
+    fn = lib.sasa_states
+    fn.argtypes = [ctypes.c_int, ctypes.c_int, _vp, _vp, _vp, ctypes.POINTER(ctypes.c_int)]
+    fn.restype = ctypes.c_int
+    fn = lib.sasa_copy_blocks
+    fn.argtypes = [ctypes.c_int, _vp, _vp, _vp]
+    fn.restype = None
+    fn = lib.sasa_implicit_pass
+    fn.argtypes = [_vp, ctypes.c_double, ctypes.c_double, _vp, ctypes.c_int, _vp]
+    fn.restype = ctypes.c_int
     _LIB = lib
     return lib
 
@@ -156,6 +169,69 @@ def _cfunc(call) -> tuple[int, int]:
     return ctypes.cast(f, _vp).value, FUNCTION_IDS.get(call.__name__, FID_DOSTEP)
 
 
+def _component(rt) -> int:
+    comp = rt.slave.component
+    comp = comp.value if isinstance(comp, ctypes.c_void_p) else comp
+    if not comp:
+        raise _Unsupported("no component")
+    return comp
+
+
+def _fill_inst(r: Inst, rt, keep: list, slot: dict | None = None,
+               peak_int: dict | None = None) -> None:
+    """The C view of a RuntimeInstance: component, doStep, input and fetch plans, the checks."""
+    r.component = _component(rt)
+    r.do_step, _ = _cfunc(rt.do_step)
+    r.mult = rt.mult
+    r.n_in, r.in_ = len(rt.input_plan), _addr(_input_groups(rt.input_plan, keep))
+    fetch = (Group * max(len(rt.fetch_plan), 1))()
+    for g, (getter, vrs, vals, n) in enumerate(rt.fetch_plan):
+        ty = _ctype(vals)
+        if ty is None:
+            raise _Unsupported("fetch type")
+        fn, fid = _cfunc(getter)
+        fetch[g] = Group(ty, fid, n, _addr(vrs), _addr(vals), fn, None, None)
+        keep += [vrs, vals]
+    r.n_fetch, r.fetch = len(rt.fetch_plan), _addr(fetch)
+    if rt.real_vals is not None:
+        r.real_vals, r.n_real = _addr(rt.real_vals), len(rt.real_vals)
+    bounds = (Watch * max(len(rt.bounds), 1))()
+    for b, (arr, j, lo, hi, _label) in enumerate(rt.bounds):
+        ty = _ctype(arr)
+        if ty is None:
+            raise _Unsupported("bound type")
+        bounds[b] = Watch(_addr(arr), j, ty, float(lo), float(hi), 0)
+    r.n_bounds, r.bounds = len(rt.bounds), _addr(bounds)
+    peaks = (Watch * max(len(rt.peaks), 1))()
+    if slot is not None:
+        for p, (arr, j, label) in enumerate(rt.peaks):
+            ty = _ctype(arr)
+            if ty is None:
+                raise _Unsupported("peak type")
+            peaks[p] = Watch(_addr(arr), j, ty, 0.0, 0.0, slot[label])
+            peak_int[label] = ty == T_INT
+        r.n_peaks = len(rt.peaks)
+    r.peaks = _addr(peaks)
+    r.time_spent, r.n_steps = rt.time_spent, rt.n_steps
+    keep += [fetch, bounds, peaks]
+
+
+def _input_groups(input_plan: list, keep: list):
+    """The C groups of RuntimeInstance.input_plan entries (setter, vrs, vals, n, gather)."""
+    groups = (Group * max(len(input_plan), 1))()
+    for g, (setter, vrs, vals, n, gather) in enumerate(input_plan):
+        ty = _ctype(vals)
+        if ty is None or any(_ctype(a) != ty for a, _ in gather):
+            raise _Unsupported("input types")
+        src = (_vp * n)(*[_addr(a) for a, _ in gather])
+        src_j = (ctypes.c_int * n)(*[j for _, j in gather])
+        fn, fid = _cfunc(setter)
+        groups[g] = Group(ty, fid, n, _addr(vrs), _addr(vals), fn, _addr(src), _addr(src_j))
+        keep += [src, src_j, vrs, vals, gather]
+    keep.append(groups)
+    return groups
+
+
 class CompiledPlan:
     """A prepared co-simulation as the C loop sees it; :meth:`run_block` runs macro steps."""
 
@@ -171,53 +247,7 @@ class CompiledPlan:
         slot = {q: i for i, q in enumerate(peak_labels)}
         insts = (Inst * len(self.instances))()
         for i, rt in enumerate(self.instances):
-            comp = rt.slave.component
-            comp = comp.value if isinstance(comp, ctypes.c_void_p) else comp
-            if not comp:
-                raise _Unsupported("no component")
-            r = insts[i]
-            r.component = comp
-            r.do_step, _ = _cfunc(rt.do_step)
-            r.mult = rt.mult
-            groups = (Group * max(len(rt.input_plan), 1))()
-            for g, (setter, vrs, vals, n, gather) in enumerate(rt.input_plan):
-                ty = _ctype(vals)
-                if ty is None or any(_ctype(a) != ty for a, _ in gather):
-                    raise _Unsupported("input types")
-                src = (_vp * n)(*[_addr(a) for a, _ in gather])
-                src_j = (ctypes.c_int * n)(*[j for _, j in gather])
-                fn, fid = _cfunc(setter)
-                groups[g] = Group(ty, fid, n, _addr(vrs), _addr(vals), fn, _addr(src), _addr(src_j))
-                self._keep += [src, src_j, vrs, vals, gather]
-            r.n_in, r.in_ = len(rt.input_plan), _addr(groups)
-            fetch = (Group * max(len(rt.fetch_plan), 1))()
-            for g, (getter, vrs, vals, n) in enumerate(rt.fetch_plan):
-                ty = _ctype(vals)
-                if ty is None:
-                    raise _Unsupported("fetch type")
-                fn, fid = _cfunc(getter)
-                fetch[g] = Group(ty, fid, n, _addr(vrs), _addr(vals), fn, None, None)
-                self._keep += [vrs, vals]
-            r.n_fetch, r.fetch = len(rt.fetch_plan), _addr(fetch)
-            if rt.real_vals is not None:
-                r.real_vals, r.n_real = _addr(rt.real_vals), len(rt.real_vals)
-            bounds = (Watch * max(len(rt.bounds), 1))()
-            for b, (arr, j, lo, hi, _label) in enumerate(rt.bounds):
-                ty = _ctype(arr)
-                if ty is None:
-                    raise _Unsupported("bound type")
-                bounds[b] = Watch(_addr(arr), j, ty, float(lo), float(hi), 0)
-            r.n_bounds, r.bounds = len(rt.bounds), _addr(bounds)
-            peaks = (Watch * max(len(rt.peaks), 1))()
-            for p, (arr, j, label) in enumerate(rt.peaks):
-                ty = _ctype(arr)
-                if ty is None:
-                    raise _Unsupported("peak type")
-                peaks[p] = Watch(_addr(arr), j, ty, 0.0, 0.0, slot[label])
-                self.peak_int[label] = ty == T_INT
-            r.n_peaks, r.peaks = len(rt.peaks), _addr(peaks)
-            r.time_spent, r.n_steps = rt.time_spent, rt.n_steps
-            self._keep += [groups, fetch, bounds, peaks]
+            _fill_inst(insts[i], rt, self._keep, slot, self.peak_int)
         self.insts = insts
         order = (ctypes.c_int * max(len(cs.order), 1))(*[index[id(rt)] for rt in cs.order])
         n_rec = len(cs._record_plan)
@@ -237,6 +267,14 @@ class CompiledPlan:
         self.block = 1024                               # the master's progress-update period
         self.rows = np.empty((self.block + 1, n_rec + 1))
         self._n_rows = ctypes.c_int(0)
+        self._check = lib.sasa_count_and_check
+        self._lref = ctypes.byref(self.loop)
+
+    def count_and_check(self) -> int:
+        """After a macro step of the implicit algorithm: each instance's step counted and its
+        check (in the Gauss-Seidel order); the index (in :attr:`instances`) of the first whose
+        check fails, or -1. Counts and peaks stay in C until :meth:`sync`."""
+        return self._check(self._lref)
 
     def run_block(self, k0: int, k_end: int, rows: list) -> tuple[int, int, int, str | None, int]:
         """Run macro steps k0..k_end-1 (at most :attr:`block` of them), append the rows recorded
@@ -299,3 +337,193 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
+
+
+# ----------------------------------------------------------------------------------------------
+# the implicit algorithm's pass
+
+
+class Item(ctypes.Structure):
+    _fields_ = [("src", _vp), ("prev", _vp), ("j", ctypes.c_int), ("tz", ctypes.c_int),
+                ("ri", ctypes.c_int)]
+
+
+class PassPlan(ctypes.Structure):
+    _fields_ = [("r", _vp), ("affected", ctypes.c_int), ("feedthrough", ctypes.c_int),
+                ("deriv", ctypes.c_int), ("n", ctypes.c_int), ("nr", ctypes.c_int),
+                ("items", _vp), ("vrs", _vp), ("vrs_all", _vp), ("held", _vp), ("end", _vp),
+                ("dvrs", _vp), ("orders", _vp), ("dvals", _vp), ("set_real", _vp),
+                ("set_deriv", _vp), ("n_other", ctypes.c_int), ("other", _vp)]
+
+
+class Pass(ctypes.Structure):
+    _fields_ = [("n_plans", ctypes.c_int), ("plans", _vp), ("nz", ctypes.c_int),
+                ("tear_src", _vp), ("tear_j", _vp), ("theta", ctypes.c_double),
+                ("fail_plan", ctypes.c_int), ("fail_fid", ctypes.c_int),
+                ("fail_status", ctypes.c_int)]
+
+
+class ImplicitPass:
+    """:meth:`sasa.cosim.implicit.Implicit._pass` in C (``sasa_implicit_pass``): call it with
+    (t, h, z, first) for the residual r = z - source(t + h), a new float64 array. ``prev``: the
+    algorithm's values at t_k per instance name (ctypes double arrays it updates in place)."""
+
+    def __init__(self, lib, alg, prev: dict):
+        self._fn = lib.sasa_implicit_pass
+        self._keep: list = []
+        cs = self.cosim = alg.cosim
+        plans = alg.plans
+        insts = (Inst * len(plans))()
+        cplans = (PassPlan * len(plans))()
+        self.rts = [p.rt for p in plans]
+        for q, p in enumerate(plans):
+            rt = p.rt
+            _fill_inst(insts[q], rt, self._keep)
+            cp = cplans[q]
+            cp.r = _addr(insts[q])
+            cp.affected, cp.feedthrough, cp.deriv = int(p.affected), int(p.feedthrough), int(p.deriv)
+            cp.n, cp.nr = p.n, p.nr
+            items = (Item * max(p.n, 1))()
+            for i, (_, src_vals, j, src_name, tz, ri) in enumerate(p.items):
+                items[i] = Item(_addr(src_vals), _addr(prev[src_name]), j, tz, ri)
+            cp.items = _addr(items)
+            cp.vrs, cp.held, cp.end = _addr(p.vrs), _addr(p.held), _addr(p.end)
+            if p.deriv:
+                cp.dvrs, cp.orders, cp.dvals = _addr(p.dvrs), _addr(p.orders), _addr(p.dvals)
+                cp.set_deriv, _ = _cfunc(rt.set_input_derivatives)
+            else:
+                cp.vrs_all = _addr(p.vrs_all)
+            cp.set_real, _ = _cfunc(rt.set_real)
+            cp.n_other, cp.other = len(p.other), _addr(_input_groups(p.other, self._keep))
+            self._keep += [items, p]
+        nz = alg.nz
+        tear_src = (_vp * max(nz, 1))(*[_addr(src.fetch_vals["Real"]) for src, _ in alg.tear])
+        tear_j = (ctypes.c_int * max(nz, 1))(*[j for _, j in alg.tear])
+        self._keep += [tear_src, tear_j]
+        self.insts, self.cplans = insts, cplans
+        self.P = Pass(n_plans=len(plans), plans=_addr(cplans), nz=nz, tear_src=_addr(tear_src),
+                      tear_j=_addr(tear_j), theta=alg.theta)
+        self._pref = ctypes.byref(self.P)
+        self.z = np.zeros(max(nz, 1))
+        self.r = np.zeros(max(nz, 1))
+        self._zp, self._rp = self.z.ctypes.data, self.r.ctypes.data
+        self.nz = nz
+
+    def __call__(self, t: float, h: float, z: np.ndarray, first: bool = False) -> np.ndarray:
+        nz = self.nz
+        if nz:
+            self.z[:nz] = z
+        bad = self._fn(self._pref, t, h, self._zp, first, self._rp)
+        if bad:
+            self.sync()
+            from fmpy.fmi1 import FMICallException
+            P = self.P
+            self.cosim.current = self.rts[P.fail_plan]
+            raise FMICallException(function=_FUNCTION_NAMES.get(P.fail_fid), status=P.fail_status)
+        return self.r[:nz].copy()
+
+    def sync(self) -> None:
+        """Copy the time spent in each instance's calls back (the C pass counts it)."""
+        for rt, r in zip(self.rts, self.insts):
+            rt.time_spent = r.time_spent
+
+
+def implicit_pass(alg, prev: dict) -> ImplicitPass | None:
+    """The C pass for an :class:`sasa.cosim.implicit.Implicit` algorithm, or None (its Python pass)."""
+    lib = load()
+    if lib is None:
+        return None
+    try:
+        return ImplicitPass(lib, alg, prev)
+    except _Unsupported:
+        return None
+
+
+def compiled_checks(cosim) -> CompiledPlan | None:
+    """A :class:`CompiledPlan` of a prepared co-simulation used only for
+    :meth:`CompiledPlan.count_and_check` (the implicit algorithm's end of step), or None."""
+    lib = load()
+    if lib is None:
+        return None
+    try:
+        return CompiledPlan(lib, cosim, jacobi=False)
+    except _Unsupported:
+        return None
+
+
+_STATE_FUNCTIONS = ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate")
+
+
+class StateBatch:
+    """fmi2GetFMUstate / fmi2SetFMUstate / fmi2FreeFMUstate of several instances in one C call
+    each, in the instances' order (what FMPy's getFMUstate... do one by one: a fresh state per
+    get, FMICallException above fmi2Warning; a failing set names its instance)."""
+
+    def __init__(self, lib, cosim, rts: list):
+        self._fn = lib.sasa_states
+        self.cosim, self.rts, self.n = cosim, list(rts), len(rts)
+        n = max(self.n, 1)
+        self.comps = (_vp * n)(*[_component(rt) for rt in rts])
+        self.fns = []
+        for name in _STATE_FUNCTIONS:
+            ptrs = []
+            for rt in rts:
+                funcs = getattr(rt.slave, "_functions", None)
+                if (not funcs or name not in funcs
+                        or getattr(rt.slave, "fmiCallLogger", None) is not None):
+                    raise _Unsupported(name)
+                ptrs.append(ctypes.cast(funcs[name], _vp).value)
+            self.fns.append((_vp * n)(*ptrs))
+        self._status = ctypes.c_int(0)
+        self._sref = ctypes.byref(self._status)
+        self._arr = _vp * n
+
+    def _call(self, what: int, states) -> None:
+        i = self._fn(what, self.n, self.fns[what], self.comps, states, self._sref)
+        if i >= 0:
+            from fmpy.fmi1 import FMICallException
+            if what == 1:
+                self.cosim.current = self.rts[i]
+            raise FMICallException(function=_STATE_FUNCTIONS[what], status=self._status.value)
+
+    def save(self):
+        states = self._arr()
+        self._call(0, states)
+        return states
+
+    def restore(self, states) -> None:
+        self._call(1, states)
+        self.cosim.current = None
+
+    def free(self, states) -> None:
+        self._call(2, states)
+
+
+class BlockCopy:
+    """Copy several ctypes arrays into others in one C call (``pairs``: (dst, src, bytes))."""
+
+    def __init__(self, lib, pairs: list):
+        n = max(len(pairs), 1)
+        self._fn, self.n = lib.sasa_copy_blocks, len(pairs)
+        self.dst = (_vp * n)(*[_addr(d) for d, _, _ in pairs])
+        self.src = (_vp * n)(*[_addr(s) for _, s, _ in pairs])
+        self.size = (ctypes.c_size_t * n)(*[b for _, _, b in pairs])
+        self._keep = pairs
+
+    def __call__(self) -> None:
+        self._fn(self.n, self.dst, self.src, self.size)
+
+
+def state_batch(cosim, rts: list) -> StateBatch | None:
+    lib = load()
+    if lib is None:
+        return None
+    try:
+        return StateBatch(lib, cosim, rts)
+    except _Unsupported:
+        return None
+
+
+def block_copy(pairs: list) -> BlockCopy | None:
+    lib = load()
+    return BlockCopy(lib, pairs) if lib is not None else None

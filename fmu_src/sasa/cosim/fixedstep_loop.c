@@ -240,3 +240,151 @@ int sasa_fixed_step_run(sasa_loop *L, long long k0, long long k_end, double *row
     *n_rows = m;
     return 0;
 }
+
+/* ---------------------------------------------------------------------------------------------
+ * One pass of the implicit algorithm (sasa.cosim.implicit.Implicit._pass), the same calls and
+ * arithmetic: per instance, its Real inputs held or ramped from prev (the values at t_k) to cur
+ * (the tear value z or the source's current value), the non-Real inputs, doStep(t, h), the end
+ * values for a feedthrough FMU, the outputs read; then r = z - source(t + h).
+ */
+typedef int (*set_deriv_fn)(void *, const unsigned int *, size_t, const int *, const double *);
+
+typedef struct {
+    const double *src;           /* the source's Real values now */
+    const double *prev;          /* the source's Real values at t_k */
+    int j;
+    int tz;                      /* tear index, or -1 */
+    int ri;                      /* index into the ramped inputs, or -1 */
+} sasa_item;
+
+typedef struct {
+    sasa_inst *r;                /* component, do_step, fetch groups, time_spent */
+    int affected;
+    int feedthrough;
+    int deriv;
+    int n, nr;
+    sasa_item *items;
+    const unsigned int *vrs;     /* the n held inputs */
+    const unsigned int *vrs_all; /* not deriv: held then rate inputs (n + nr) */
+    double *held;                /* n (deriv) or n + nr */
+    double *end;
+    const unsigned int *dvrs;    /* deriv: the ramped inputs, their orders (1) and rates */
+    const int *orders;
+    double *dvals;
+    void *set_real;
+    void *set_deriv;
+    int n_other;
+    sasa_group *other;           /* the non-Real input plans (RuntimeInstance.input_plan) */
+} sasa_plan;
+
+typedef struct {
+    int n_plans;
+    sasa_plan *plans;
+    int nz;
+    const double **tear_src;     /* tear values: tear_src[i][tear_j[i]] */
+    const int *tear_j;
+    double theta;
+    int fail_plan, fail_fid, fail_status;
+} sasa_pass;
+
+#define FID_SET_DERIV 6
+
+/* Returns 0 and r (nz values), or 1 at a status above fmi2Warning (fail_*). */
+int sasa_implicit_pass(sasa_pass *P, double t, double h, const double *z, int first, double *r)
+{
+    double th = P->theta;
+    for (int q = 0; q < P->n_plans; q++) {
+        sasa_plan *p = &P->plans[q];
+        if (!(first || p->affected)) continue;
+        sasa_inst *R = p->r;
+        void *c = R->component;
+        int fid = 0, s;
+        double t0 = now();
+        if (p->n) {
+            double *rates = p->deriv ? p->dvals : p->held;
+            int off = p->deriv ? 0 : p->n;
+            for (int i = 0; i < p->n; i++) {
+                sasa_item *it = &p->items[i];
+                double cur = it->tz >= 0 ? z[it->tz] : it->src[it->j];
+                double a = it->prev[it->j];
+                if (it->ri >= 0) {
+                    p->held[i] = a;
+                    rates[off + it->ri] = (cur - a) / h;
+                } else {
+                    p->held[i] = a + th * (cur - a);
+                }
+                p->end[i] = cur;
+            }
+            if (p->deriv) {
+                s = ((set_real_fn)p->set_real)(c, p->vrs, (size_t)p->n, p->held);
+                if (s > 1) { fid = 0; goto failed; }
+                s = ((set_deriv_fn)p->set_deriv)(c, p->dvrs, (size_t)p->nr, p->orders, p->dvals);
+                if (s > 1) { fid = FID_SET_DERIV; goto failed; }
+            } else {
+                s = ((set_real_fn)p->set_real)(c, p->vrs_all, (size_t)(p->n + p->nr), p->held);
+                if (s > 1) { fid = 0; goto failed; }
+            }
+        }
+        {
+            sasa_inst other = *R;            /* the non-Real input plans, as set_inputs */
+            other.n_in = p->n_other;
+            other.in = p->other;
+            if (set_inputs(&other, &fid, &s)) goto failed;
+        }
+        s = ((do_step_fn)R->do_step)(c, t, h, 1);
+        if (s > 1) { fid = FID_DOSTEP; goto failed; }
+        if (p->n && p->feedthrough) {
+            s = ((set_real_fn)p->set_real)(c, p->vrs, (size_t)p->n, p->end);
+            if (s > 1) { fid = 0; goto failed; }
+        }
+        if (fetch(R, &fid, &s)) goto failed;
+        R->time_spent += now() - t0;
+        continue;
+    failed:
+        P->fail_plan = q;
+        P->fail_fid = fid;
+        P->fail_status = s;
+        return 1;
+    }
+    for (int i = 0; i < P->nz; i++) r[i] = z[i] - P->tear_src[i][P->tear_j[i]];
+    return 0;
+}
+
+/* The implicit algorithm's end of a macro step (Implicit.step): for each instance in the
+ * Gauss-Seidel order one more step counted and Cosimulation.check. Returns the index of the
+ * first instance whose check fails (Python raises its message), or -1. */
+int sasa_count_and_check(sasa_loop *L)
+{
+    for (int o = 0; o < L->n_order; o++) {
+        int i = L->order[o];
+        L->inst[i].n_steps++;
+        if (check(L, &L->inst[i])) return i;
+    }
+    return -1;
+}
+
+/* fmi2GetFMUstate / fmi2SetFMUstate / fmi2FreeFMUstate of n instances, in order (what=0, 1, 2).
+ * Returns the index of the first call with a status above fmi2Warning (its status in *status),
+ * or -1. */
+typedef int (*state_ptr_fn)(void *, void **);
+typedef int (*state_set_fn)(void *, void *);
+
+int sasa_states(int what, int n, void *const *fns, void *const *comps, void **states, int *status)
+{
+    for (int i = 0; i < n; i++) {
+        int s = what == 1 ? ((state_set_fn)fns[i])(comps[i], states[i])
+                          : ((state_ptr_fn)fns[i])(comps[i], &states[i]);
+        if (s > 1) { *status = s; return i; }
+    }
+    return -1;
+}
+
+/* Copy n blocks (the implicit algorithm's values at t_k). */
+void sasa_copy_blocks(int n, void *const *dst, void *const *src, const size_t *size)
+{
+    for (int i = 0; i < n; i++) {
+        char *d = (char *)dst[i];
+        const char *s = (const char *)src[i];
+        for (size_t b = 0; b < size[i]; b++) d[b] = s[b];
+    }
+}

@@ -131,6 +131,44 @@ class _Plan:
             self.dvals = (ctypes.c_double * nr)()
 
 
+class _StateCalls:
+    """fmi2GetFMUstate / fmi2SetFMUstate / fmi2FreeFMUstate of one slave: FMPy's ctypes functions
+    called directly (as :func:`sasa.cosim.master.fast_call`, raising FMPy's FMICallException
+    above fmi2Warning) when it has its function table and no FMI call logger, else its methods
+    (the FMI 3 adapter)."""
+
+    def __init__(self, slave):
+        funcs = getattr(slave, "_functions", None)
+        names = ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate")
+        if (not funcs or any(n not in funcs for n in names)
+                or getattr(slave, "fmiCallLogger", None) is not None):
+            self.get, self.set, self.free = slave.getFMUstate, slave.setFMUstate, slave.freeFMUstate
+            return
+        from fmpy.fmi1 import FMICallException
+        from fmpy.fmi2 import fmi2FMUstate
+        g, s_, f = (funcs[n] for n in names)
+        byref = ctypes.byref
+
+        def get():
+            state = fmi2FMUstate()
+            res = g(slave.component, byref(state))
+            if res > 1:
+                raise FMICallException(function=names[0], status=res)
+            return state
+
+        def set_(state):
+            res = s_(slave.component, state)
+            if res > 1:
+                raise FMICallException(function=names[1], status=res)
+
+        def free(state):
+            res = f(slave.component, byref(state))
+            if res > 1:
+                raise FMICallException(function=names[2], status=res)
+
+        self.get, self.set, self.free = get, set_, free
+
+
 def _h_key(h: float) -> float:
     """A substep size as a dictionary key: equal up to the round-off of t_k+1 - t_k."""
     return float(f"{h:.10g}")
@@ -254,8 +292,15 @@ class Implicit(Algorithm):
         self.plans = [plans[rt.name] for rt in cs.order]
         self.rolled = [p.rt for p in self.plans if p.affected]
         self.nz = len(self.tear)
-        self.prev: dict[str, list[float]] = {}
-        self.history: list[tuple[float, np.ndarray]] = []   # accepted (time, z), last three
+        # each instance's Real outputs at t_k (ctypes arrays, updated in place by _snapshot)
+        self.prev: dict[str, ctypes.Array] = {}
+        self._prev_copy: list[tuple[ctypes.Array, ctypes.Array, int]] = []
+        for rt in cs.order:
+            vals = rt.fetch_vals["Real"]
+            self.prev[rt.name] = dst = (ctypes.c_double * len(vals))()
+            self._prev_copy.append((dst, vals, ctypes.sizeof(dst)))
+        # accepted (time, z, z as a list of floats), the last three
+        self.history: list[tuple[float, np.ndarray, list[float]]] = []
         self.Jinv_by_h: dict[float, np.ndarray] = {}          # interface Jacobians, per substep
         self.level = self.start_level if self.adaptive else 0   # 2**level substeps per macro step
         self.stats = {"passes": 0, "newton": 0, "jacobians": 0, "rollbacks": 0, "accepted_first": 0,
@@ -263,17 +308,38 @@ class Implicit(Algorithm):
         self.stats["ramped"] = {p.rt.name: ("input derivatives" if p.deriv else "rate inputs")
                                 for p in self.plans if p.nr}
         cs.implicit_stats = self.stats
+        self._state_calls = {rt.name: _StateCalls(rt.slave) for rt in cs.order}
+        # the pass in C (sasa.cosim.fixedstep) unless the master runs Python only or cannot
+        self._cpass = self._ccheck = self._copy_prev = None
+        self._batches: dict[int, object] = {}
+        if getattr(cs, "compiled", None) is not False:
+            from .fixedstep import compiled_checks, implicit_pass
+            self._cpass = implicit_pass(self, self.prev)
+            if self._cpass is not None:   # the end-of-step counts and checks in C as well
+                from .fixedstep import block_copy, state_batch
+                self._ccheck = compiled_checks(cs)
+                for insts in (self.rolled, cs.order):    # FMU-state save/restore/free
+                    b = state_batch(cs, insts)
+                    if b is not None:
+                        self._batches[id(insts)] = b
+                self._copy_prev = block_copy(self._prev_copy)
+        self.compiled = self._cpass is not None   # the master's loop_kind
         self._snapshot()
-        self.history.append((cs.start, self._tear_values()))
+        self.history.append(self._accepted(cs.start))
 
     # -- helpers ---------------------------------------------------------------------------
     def _snapshot(self) -> None:
-        for rt in self.cosim.order:
-            vals = rt.fetch_vals["Real"]
-            self.prev[rt.name] = list(vals) if vals is not None else []
+        if self._copy_prev is not None:
+            return self._copy_prev()
+        for dst, src, size in self._prev_copy:
+            ctypes.memmove(dst, src, size)
 
     def _tear_values(self) -> np.ndarray:
         return np.array([src.fetch_vals["Real"][j] for src, j in self.tear])
+
+    def _accepted(self, t: float) -> tuple[float, np.ndarray, list[float]]:
+        z = [src.fetch_vals["Real"][j] for src, j in self.tear]
+        return t, np.array(z), z
 
     def _predict(self, t: float) -> np.ndarray:
         """Extrapolate the accepted tear values to t (polynomial of degree ``predictor``)."""
@@ -284,27 +350,44 @@ class Implicit(Algorithm):
         pts = h[-deg - 1:]
         if not self.adaptive:        # equal steps: the classic weights
             return 2 * h[-1][1] - h[-2][1] if deg == 1 else 3 * h[-1][1] - 3 * h[-2][1] + h[-3][1]
-        z = np.zeros_like(h[-1][1])
-        for i, (ti, zi) in enumerate(pts):       # Lagrange extrapolation on the actual times
+        # Lagrange extrapolation on the actual times; element by element in Python floats, the
+        # same operations in the same order as z = 0; z += w_i z_i over numpy arrays
+        if deg == 2:                 # the weights below, written out (1.0 * x is x)
+            (t0, _, a), (t1, _, b), (t2, _, c) = pts
+            w0 = (t - t1) / (t0 - t1) * ((t - t2) / (t0 - t2))
+            w1 = (t - t0) / (t1 - t0) * ((t - t2) / (t1 - t2))
+            w2 = (t - t0) / (t2 - t0) * ((t - t1) / (t2 - t1))
+            return np.array([0.0 + w0 * x + w1 * y + w2 * v for x, y, v in zip(a, b, c)])
+        z = [0.0] * self.nz
+        for i, (ti, _, zi) in enumerate(pts):
             w = 1.0
-            for j, (tj, _) in enumerate(pts):
+            for j, (tj, _, _) in enumerate(pts):
                 if j != i:
                     w *= (t - tj) / (ti - tj)
-            z += w * zi
-        return z
+            z = [a + w * b for a, b in zip(z, zi)]
+        return np.array(z)
 
     def _interpolation_error(self) -> float:
         """h^2 |z''| / 8 over the last substep: how far the tear values' first-order hold can be
         from a smooth signal through the last three accepted values (second divided difference)."""
         if len(self.history) < 3:
             return 0.0
-        (t0, z0), (t1, z1), (t2, z2) = self.history[-3:]
-        dd = 2.0 * ((z2 - z1) / (t2 - t1) - (z1 - z0) / (t1 - t0)) / (t2 - t0)
-        return float(np.abs(dd).max()) * (t2 - t1) ** 2 / 8.0
+        (t0, _, z0), (t1, _, z1), (t2, _, z2) = self.history[-3:]
+        # in Python floats, the numpy expression 2 ((z2 - z1) / (t2 - t1) - (z1 - z0) / (t1 - t0))
+        # / (t2 - t0) element by element; max |dd| is NaN when any element is (as numpy's max)
+        a, b, c = t2 - t1, t1 - t0, t2 - t0
+        dd = [abs(2.0 * ((p2 - p1) / a - (p1 - p0) / b) / c)
+              for p0, p1, p2 in zip(z0, z1, z2)]
+        m = math.nan if any(v != v for v in dd) else max(dd)
+        return m * (t2 - t1) ** 2 / 8.0
 
     def _pass(self, t: float, h: float, z: np.ndarray, first: bool = False) -> np.ndarray:
         """Step the instances over [t, t + h] with tear values z (``first``: also those that
         do not depend on z); returns the residual r = z - source(t + h)."""
+        if self._cpass is not None:       # the same calls and arithmetic in C
+            r = self._cpass(t, h, z, first)
+            self.stats["passes"] += 1
+            return r
         cs = self.cosim
         th = self.theta
         prev = self.prev
@@ -345,19 +428,31 @@ class Implicit(Algorithm):
         self.stats["passes"] += 1
         return z - self._tear_values()
 
-    def _save(self, instances=None) -> list:
-        return [(rt, rt.slave.getFMUstate()) for rt in (self.rolled if instances is None else instances)]
+    def _save(self, instances=None):
+        insts = self.rolled if instances is None else instances
+        b = self._batches.get(id(insts))
+        if b is not None:                   # one C call for all of them
+            return b, b.save()
+        sc = self._state_calls
+        return [(rt, sc[rt.name].get()) for rt in insts]
 
-    def _restore(self, states: list) -> None:
-        for rt, s in states:
-            self.cosim.current = rt
-            rt.slave.setFMUstate(s)
-        self.cosim.current = None
+    def _restore(self, states) -> None:
+        if isinstance(states, tuple):
+            states[0].restore(states[1])
+        else:
+            sc = self._state_calls
+            for rt, s in states:
+                self.cosim.current = rt
+                sc[rt.name].set(s)
+            self.cosim.current = None
         self.stats["rollbacks"] += 1
 
-    def _free(self, states: list) -> None:
+    def _free(self, states) -> None:
+        if isinstance(states, tuple):
+            return states[0].free(states[1])
+        sc = self._state_calls
         for rt, s in states:
-            rt.slave.freeFMUstate(s)
+            sc[rt.name].free(s)
 
     def _jacobian(self, t: float, h: float, z: np.ndarray, r: np.ndarray, states: list) -> np.ndarray:
         nz = self.nz
@@ -414,7 +509,7 @@ class Implicit(Algorithm):
             self.stats["max_residual"] = max(self.stats["max_residual"], rn)
         finally:
             self._free(states)
-        self.history.append((t + h, self._tear_values()))
+        self.history.append(self._accepted(t + h))
         if len(self.history) > 3:
             del self.history[0]
         self._snapshot()
@@ -427,11 +522,26 @@ class Implicit(Algorithm):
             self._substep(t0, t1 - t0)
         else:
             self._adaptive_step(t0, t1)
+        if self._ccheck is not None:
+            i = self._ccheck.count_and_check()
+            if i >= 0:                      # Python says why (the same RunFailure)
+                rt = cs.current = self._ccheck.instances[i]
+                self._ccheck.sync()
+                cs.check(rt, t1)
+                raise RuntimeError("compiled check failed in C but not in Python")
+            return
         for rt in cs.order:
             rt.n_steps += 1
             cs.current = rt
             cs.check(rt, t1)
         cs.current = None
+
+    def finish(self) -> None:
+        """Counts, time spent and peaks kept in C back into the master's objects."""
+        if self._ccheck is not None:
+            self._ccheck.sync()
+        if self._cpass is not None:
+            self._cpass.sync()
 
     def _adaptive_step(self, t0: float, t1: float) -> None:
         """The macro step as 2**level equal substeps; redone finer while the interpolation error
@@ -442,7 +552,7 @@ class Implicit(Algorithm):
             m = 2 ** self.level
             redo = self.level < self.max_level
             start = self._save(self.cosim.order) if redo else []
-            history, prev = list(self.history), {k: list(v) for k, v in self.prev.items()}
+            history, prev = list(self.history), [(d, bytes(d), n) for d, _, n in self._prev_copy]
             try:
                 err = 0.0
                 for i in range(m):
@@ -454,7 +564,9 @@ class Implicit(Algorithm):
                         break
                 if redo and err > self.v_tol:
                     self._restore(start)
-                    self.history, self.prev = history, prev
+                    self.history = history
+                    for d, saved, n in prev:    # in place: the C pass points at these arrays
+                        ctypes.memmove(d, saved, n)
                     for rt in self.cosim.order:   # the outputs at t0 again
                         rt.fetch()
                     self.stats["rejected"] += 1

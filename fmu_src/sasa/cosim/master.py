@@ -589,6 +589,7 @@ class Cosimulation:
         t_init0 = time.perf_counter()
         wall0 = None
         progress = _Progress(self.n_steps, sc.stem, self.progress_enabled)
+        alg = None
         try:
             try:
                 self._instantiate()
@@ -604,9 +605,10 @@ class Cosimulation:
             n = self.n_steps
             row = self._row
             plan = compiled_plan(self, alg) if self.compiled is not False else None
-            if self.compiled and plan is None:
+            in_c = plan is not None or getattr(alg, "compiled", False)   # (the implicit pass)
+            if self.compiled and not in_c:
                 raise RunFailure(None, sc.start, "the compiled loop cannot run this scenario")
-            self.loop_kind = "compiled" if plan is not None else "python"
+            self.loop_kind = "compiled" if in_c else "python"
             wall0 = time.perf_counter()
             try:
                 if plan is not None:  # the same steps in C, a block of 1024 at a time
@@ -640,6 +642,8 @@ class Cosimulation:
             if f.add_row:
                 rows.append(self._row(f.t))
         finally:
+            if alg is not None:
+                alg.finish()
             wall = time.perf_counter() - wall0 if wall0 is not None else 0.0
             if wall0 is None:
                 init_time = time.perf_counter() - t_init0
