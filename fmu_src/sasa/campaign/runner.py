@@ -332,6 +332,21 @@ def _write_parquet(csv_path: Path) -> None:
         print(f"sasa sweep: runs.parquet not written: {e}", file=sys.stderr)
 
 
+def worker_start_method() -> str:
+    """How a LocalCluster starts its worker processes: ``$SASA_WORKER_START`` if set (spawn,
+    forkserver or fork), else ``fork`` on Linux, ``spawn`` elsewhere.
+
+    Measured on a 2-core machine (docs/performance.md section 9): starting two workers takes
+    2-3 s with spawn (each imports Python, Dask, numpy, sasa afresh) and 0.2-0.4 s with fork (a
+    copy of the client process, imports done). The client holds no FMU instance (it only reads
+    model descriptions), and each forked worker makes its own instance pool
+    (:func:`sasa.campaign.pool.process_pool` keys it by process id)."""
+    m = os.environ.get("SASA_WORKER_START", "").strip()
+    if m in ("spawn", "forkserver", "fork"):
+        return m
+    return "fork" if sys.platform.startswith("linux") else "spawn"
+
+
 def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int | None, scheduler: str | None,
              progress: bool | None, build_dir: Path | None, on_row, quiet: bool) -> int:
     dask, distributed = _import_distributed()
@@ -354,7 +369,9 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
               # every run for an hour (measured 1.5 MiB per 100 runs); campaigns do not need it
               "distributed.worker.profile.enabled": False,
               # per-task event logs, capped at this length (default 1000 events of a few KiB)
-              "distributed.admin.low-level-log-length": 100}
+              "distributed.admin.low-level-log-length": 100,
+              # how the LocalCluster starts its worker processes (see worker_start_method)
+              "distributed.worker.multiprocessing-method": worker_start_method()}
     with dask.config.set(config):
         if scheduler:
             try:
@@ -380,11 +397,19 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
             ac = as_completed()
             done = failed = crashed = 0
 
+            cap_cache = [0.0, 1]   # (time asked, threads): the scheduler asked at most once a second
+
             def capacity() -> int:
-                try:
-                    return max(1, sum(client.nthreads().values()))
-                except Exception:
-                    return 1
+                now = time.perf_counter()
+                if now - cap_cache[0] >= 1.0:
+                    try:
+                        cap_cache[1] = max(1, sum(client.nthreads().values()))
+                    except Exception:
+                        cap_cache[1] = 1
+                    cap_cache[0] = now
+                return cap_cache[1]
+
+            last_sync = [time.perf_counter()]
 
             def top_up() -> None:
                 cap = capacity()
@@ -399,6 +424,7 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
             try:
                 for fut in ac:
                     rid = inflight.pop(fut.key)
+                    top_up()    # the next run first: the worker need not wait for this row's writing
                     try:
                         row = fut.result()
                     except KilledWorker as e:
@@ -410,14 +436,19 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
                         row = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
                     fut.release()
                     row = _finish_row(campaign, runs[rid], row)
-                    table.append([row])
+                    # every row reaches the file at once; fsync at most twice a second (and at
+                    # the last row): an fsync per row cost about 5 ms of the client's time a run
+                    now = time.perf_counter()
+                    sync = now - last_sync[0] >= 0.5 or (not pending and not inflight)
+                    table.append([row], sync=sync)
+                    if sync:
+                        last_sync[0] = now
                     done += 1
                     failed += row["status"] != "completed"
                     crashed += row["status"] == "crashed"
                     bar.update(done, failed, crashed, force=not pending and not inflight)
                     if on_row is not None:
                         on_row(row)
-                    top_up()
             finally:
                 bar.close()
         finally:

@@ -106,13 +106,16 @@ class RunTable:
                 f.seek(cut)
                 f.truncate()
 
-    def append(self, rows: Iterable[dict[str, Any]]) -> None:
+    def append(self, rows: Iterable[dict[str, Any]], sync: bool = True) -> None:
+        """Append rows (written through to the OS at once: a process that dies keeps them);
+        ``sync``: also fsync (a machine that goes down keeps them), about 5 ms a call."""
         with open(self.path, "a", newline="") as f:
             w = csv.writer(f)
             for row in rows:
                 w.writerow([format_value(row.get(c)) for c in self.columns])
             f.flush()
-            os.fsync(f.fileno())
+            if sync:
+                os.fsync(f.fileno())
 
     def latest(self) -> dict[int, dict[str, Any]]:
         """run id -> its last recorded row."""
