@@ -141,6 +141,9 @@ def load() -> ctypes.CDLL | None:
     fn = lib.sasa_copy_blocks
     fn.argtypes = [ctypes.c_int, _vp, _vp, _vp]
     fn.restype = None
+    fn = lib.sasa_record_row
+    fn.argtypes = [ctypes.POINTER(Loop), ctypes.c_double, _vp]
+    fn.restype = None
     fn = lib.sasa_implicit_pass
     fn.argtypes = [_vp, ctypes.c_double, ctypes.c_double, _vp, ctypes.c_int, _vp]
     fn.restype = ctypes.c_int
@@ -269,6 +272,14 @@ class CompiledPlan:
         self._n_rows = ctypes.c_int(0)
         self._check = lib.sasa_count_and_check
         self._lref = ctypes.byref(self.loop)
+        self._record = lib.sasa_record_row
+        self._row = np.empty(n_rec + 1)
+        self._row_p = self._row.ctypes.data
+
+    def row(self, t: float) -> list[float]:
+        """Cosimulation._row in C: [t, the recorded values] (Integer values as floats)."""
+        self._record(self._lref, t, self._row_p)
+        return self._row.tolist()
 
     def count_and_check(self) -> int:
         """After a macro step of the implicit algorithm: each instance's step counted and its

@@ -388,3 +388,11 @@ void sasa_copy_blocks(int n, void *const *dst, void *const *src, const size_t *s
         for (size_t b = 0; b < size[i]; b++) d[b] = s[b];
     }
 }
+
+/* One row of the results: t, then the recorded values (Cosimulation._row). */
+void sasa_record_row(const sasa_loop *L, double t, double *row)
+{
+    row[0] = t;
+    for (int c = 0; c < L->n_rec; c++)
+        row[c + 1] = value(L->rec[c].arr, L->rec[c].j, L->rec[c].type);
+}

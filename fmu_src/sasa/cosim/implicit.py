@@ -171,7 +171,25 @@ class _StateCalls:
 
 def _h_key(h: float) -> float:
     """A substep size as a dictionary key: equal up to the round-off of t_k+1 - t_k."""
-    return float(f"{h:.10g}")
+    k = _H_KEYS.get(h)
+    if k is None:
+        if len(_H_KEYS) > 4096:
+            _H_KEYS.clear()
+        k = _H_KEYS[h] = float(f"{h:.10g}")
+    return k
+
+
+_H_KEYS: dict[float, float] = {}
+
+
+def _absmax(r: np.ndarray) -> float:
+    """float(np.abs(r).max()) of a short array in Python floats (NaN if any element is NaN, as
+    numpy's max)."""
+    vals = r.tolist()
+    if not vals:
+        raise ValueError("zero-size array")
+    m = max(map(abs, vals))
+    return math.nan if any(v != v for v in vals) else m
 
 
 def _can_interpolate(md) -> bool:
@@ -324,6 +342,8 @@ class Implicit(Algorithm):
                         self._batches[id(insts)] = b
                 self._copy_prev = block_copy(self._prev_copy)
         self.compiled = self._cpass is not None   # the master's loop_kind
+        if self._ccheck is not None:
+            self.row = self._ccheck.row              # the master records rows with it
         self._snapshot()
         self.history.append(self._accepted(cs.start))
 
@@ -479,7 +499,7 @@ class Implicit(Algorithm):
         try:
             z = self._predict(t + h)
             r = self._pass(t, h, z, first=True)
-            rn = float(np.abs(r).max())
+            rn = _absmax(r)
             if rn <= self.tol:
                 self.stats["accepted_first"] += 1
             else:
@@ -496,14 +516,14 @@ class Implicit(Algorithm):
                     self._restore(states)
                     r_new = self._pass(t, h, z)
                     self.stats["newton"] += 1
-                    rn_new = float(np.abs(r_new).max())
+                    rn_new = _absmax(r_new)
                     if rn_new > self.tol and rn_new > 0.5 * rn:
                         self._restore(states)      # poor contraction: fresh Jacobian here
                         r_new = self._pass(t, h, z)
                         Jinv = self._jacobian(t, h, z, r_new, states)
                         self._restore(states)
                         r_new = self._pass(t, h, z)
-                        rn_new = float(np.abs(r_new).max())
+                        rn_new = _absmax(r_new)
                     r, rn = r_new, rn_new
                     it += 1
             self.stats["max_residual"] = max(self.stats["max_residual"], rn)

@@ -603,7 +603,7 @@ class Cosimulation:
             step = alg.step
             every = sc.record_every
             n = self.n_steps
-            row = self._row
+            row = getattr(alg, "row", None) or self._row   # an algorithm may record in C
             plan = compiled_plan(self, alg) if self.compiled is not False else None
             in_c = plan is not None or getattr(alg, "compiled", False)   # (the implicit pass)
             if self.compiled and not in_c:
