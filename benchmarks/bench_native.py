@@ -4,10 +4,15 @@
   doStep at 10 ms (sample_period = 0.01 s, the paper's gains), through FMPy's low-level FMU2Slave
   API [us/call, best of 7 rounds];
 * Gauss-Seidel paper tracking (scenarios/paper/tracking_cfg1_delta0.5.toml, 5e-5 s) with the sasa
-  master: the native FMUs over the full horizon, both kinds over a common shorter horizon for
-  the ratio (--gs-common, default 2 s: the pythonfmu run costs about 4 s of wall time per
-  simulated second);
-* implicit-master tracking (scenarios/stiff/tracking_cfg1_delta0.5.toml, 10 ms), full 100 s.
+  master: both kinds of FMUs, each with the master's Python loop and its compiled loop
+  (sasa.cosim.fixedstep), over a common shorter horizon (--gs-common, default 2 s: the
+  pythonfmu run costs 2-4 s of wall time per simulated second), and the native FMUs with the
+  compiled loop over the full 100 s;
+* implicit-master tracking (scenarios/stiff/tracking_cfg1_delta0.5.toml, 10 ms), full 100 s, the
+  same four ways (the implicit algorithm's Python pass and its C pass).
+Each whole run is timed around ``Cosimulation.run()`` (initialisation included): wall time, and
+the process's CPU time in parentheses (less sensitive to other jobs on a shared machine); the
+load average is printed at the start and the end.
 
 Run: .venv/bin/python benchmarks/bench_native.py [--build build] [--native build/native]
 (FMUs built by `sasa build`; missing ones are built into a temporary directory).
@@ -111,30 +116,42 @@ def controller_sampled_dostep_us(path: Path, n: int) -> float:
     return us
 
 
-def run_scenario_wall(scenario: str, build_dir: Path, horizon: float | None) -> tuple[float, float]:
-    """(wall time [s], final theta [rad]) of a scenario run by the sasa master."""
+def run_scenario_wall(scenario: str, build_dir: Path, horizon: float | None,
+                      compiled: bool | None = None):
+    """(wall time [s], CPU time [s], RunResult) of a scenario run by the sasa master (its whole
+    ``run()``: instantiation and initialisation included); ``compiled`` as
+    :class:`sasa.cosim.master.Cosimulation` (False: the Python loop, True: the C loop)."""
     from sasa.cosim.master import Cosimulation
     from sasa.cosim.scenario import load_scenario
     sc = load_scenario(ROOT / "scenarios" / scenario, build_dir=build_dir)
     if horizon is not None:
         n = round(horizon / sc.step)
         sc = dataclasses.replace(sc, stop=sc.start + n * sc.step, n_steps=n)
-    t0 = time.perf_counter()
-    r = Cosimulation(sc, progress=False).run()
-    wall = time.perf_counter() - t0
+    c = Cosimulation(sc, progress=False, compiled=compiled)
+    t0, c0 = time.perf_counter(), time.process_time()
+    r = c.run()
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     if not r.ok:
         raise RuntimeError(r.error)
-    return wall, float(r.column("plant.theta")[-1])
+    if compiled is not None:
+        assert c.loop_kind == ("compiled" if compiled else "python"), c.loop_kind
+    return wall, cpu, r
+
+
+def _load() -> str:
+    return "load average %.2f %.2f %.2f" % os.getloadavg()
 
 
 def main(argv=None) -> int:
+    import numpy as np
+
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--build", type=Path, default=ROOT / "build")
     ap.add_argument("--native", type=Path, default=ROOT / "build" / "native")
     ap.add_argument("--gs-common", type=float, default=2.0,
-                    help="horizon [s] of the Gauss-Seidel run made with both kinds of FMUs")
+                    help="horizon [s] of the Gauss-Seidel runs made with both kinds of FMUs and loops")
     ap.add_argument("--gs-native", type=float, default=100.0,
-                    help="horizon [s] of the Gauss-Seidel run with the native FMUs")
+                    help="horizon [s] of the Gauss-Seidel run with the native FMUs (compiled loop)")
     ap.add_argument("--calls", type=int, default=5000)
     a = ap.parse_args(argv)
 
@@ -148,10 +165,15 @@ def main(argv=None) -> int:
         from sasa.fmi.cbuild import build_native_fmus
         native = tmp / "native"
         build_native_fmus(native, quiet=True)
+    from sasa.cosim import fixedstep
+    if fixedstep.load() is None:
+        print("# the master's compiled loop did not build (no C compiler?): only Python loops")
+        return 1
 
     print(f"# native vs pythonfmu FMUs, {platform.machine()}, {os.cpu_count()} cores, Python "
-          f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M')}")
+          f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}")
     print(f"# pythonfmu: {build}   native: {native}")
+    print(f"# start: {_load()}")
     rows = []
     for what, fn, n in (("plant doStep 10 ms [us]", plant_dostep_us, a.calls // 10),
                         ("controller doStep [us]", controller_dostep_us, a.calls // 2),
@@ -160,21 +182,36 @@ def main(argv=None) -> int:
         py = fn(build / ("SasaPlant.fmu" if "plant" in what else "SasaController.fmu"), n)
         nat = fn(native / ("SasaPlant.fmu" if "plant" in what else "SasaController.fmu"), n)
         rows.append((what, py, nat))
-    gs = "paper/tracking_cfg1_delta0.5.toml"
-    py_gs, th_py = run_scenario_wall(gs, build, a.gs_common)
-    nat_gs, th_nat = run_scenario_wall(gs, native, a.gs_common)
-    rows.append((f"Gauss-Seidel tracking {a.gs_common:g} s at 5e-5 s, wall [s]", py_gs, nat_gs))
-    nat_full, _ = run_scenario_wall(gs, native, a.gs_native)
-    im = "stiff/tracking_cfg1_delta0.5.toml"
-    py_im, _ = run_scenario_wall(im, build, None)
-    nat_im, _ = run_scenario_wall(im, native, None)
-    rows.append(("implicit-master tracking 100 s at 10 ms, wall [s]", py_im, nat_im))
     print(f"{'what':58s} {'pythonfmu':>12s} {'native':>12s} {'ratio':>8s}")
     for what, py, nat in rows:
         print(f"{what:58s} {py:12.3f} {nat:12.3f} {py / nat:8.1f}")
-    print(f"{'Gauss-Seidel tracking %g s at 5e-5 s, native only, wall [s]' % a.gs_native:58s} "
-          f"{'-':>12s} {nat_full:12.3f}")
-    print(f"# theta at {a.gs_common:g} s: pythonfmu {th_py!r}, native {th_nat!r}")
+
+    # whole runs: both kinds of FMUs, the master's Python loop and its compiled loop
+    gs = "paper/tracking_cfg1_delta0.5.toml"
+    im = "stiff/tracking_cfg1_delta0.5.toml"
+    runs = [(f"Gauss-Seidel tracking {a.gs_common:g} s at 5e-5 s", gs, a.gs_common),
+            ("implicit-master tracking 100 s at 10 ms", im, None)]
+    print(f"\n{'whole run, wall [s] (CPU [s])':44s} {'pythonfmu, Python loop':>23s} "
+          f"{'pythonfmu, C loop':>19s} {'native, Python loop':>20s} {'native, C loop':>16s}")
+    finals = {}
+    for what, scen, horizon in runs:
+        cells, res = [], {}
+        for kind, d in (("pythonfmu", build), ("native", native)):
+            for compiled in (False, True):
+                wall, cpu, r = run_scenario_wall(scen, d, horizon, compiled)
+                cells.append(f"{wall:.3f} ({cpu:.3f})")
+                res[kind, compiled] = r
+        print(f"{what:44s} {cells[0]:>23s} {cells[1]:>19s} {cells[2]:>20s} {cells[3]:>16s}")
+        same = all(np.array_equal(res[k, False].data, res[k, True].data) for k in ("pythonfmu", "native"))
+        th = {k: res[k, True].column("plant.theta") for k in ("pythonfmu", "native")}
+        finals[what] = (same, float(np.max(np.abs(th["pythonfmu"] - th["native"]))))
+    wall, cpu, r = run_scenario_wall(gs, native, a.gs_native, True)
+    print(f"{'Gauss-Seidel tracking %g s at 5e-5 s' % a.gs_native:44s} {'-':>23s} {'-':>19s} "
+          f"{'-':>20s} {f'{wall:.3f} ({cpu:.3f})':>16s}")
+    for what, (same, dth) in finals.items():
+        print(f"# {what}: compiled loop bit-identical to the Python loop: {same}; "
+              f"max |theta_pythonfmu - theta_native| = {dth:.3g} rad")
+    print(f"# end: {_load()}")
     return 0
 
 
