@@ -310,6 +310,25 @@ def test_a_worker_process_that_dies_costs_only_its_run(tmp_path, crash_fmu):
     assert again.executed == 1 and again.rows[2]["status"] == "crashed"
 
 
+def test_a_crash_inside_a_batch_of_runs_costs_only_its_run(tmp_path, crash_fmu, monkeypatch):
+    """Short runs go several per Dask task (runner.BATCH_SECONDS, forced large here so that
+    every task after the first two holds several runs): when a worker dies in such a task, its
+    runs are run again one per task, so only the crashing run is recorded crashed."""
+    from sasa.campaign import runner
+
+    monkeypatch.setattr(runner, "BATCH_SECONDS", 100.0)
+    values = ["1e300"] * 40
+    values[30] = "0.5"
+    text = TOY_CAMPAIGN.replace("values = [1e300, 1e300, 0.5, 1e300, 1e300, 1e300, 1e300, 1e300]",
+                                f"values = [{', '.join(values)}]")
+    p = _toy_campaign(tmp_path, crash_fmu, text)
+    (tmp_path / "toy.toml").write_text((tmp_path / "toy.toml").read_text().replace("sleep = 0.02", "sleep = 0.0"))
+    o = run_campaign(load_campaign(p), tmp_path / "out", workers=2, quiet=True, plots=False)
+    assert o.complete and [r["run"] for r in o.rows] == list(range(40))
+    assert [r["run"] for r in o.rows if r["status"] == "crashed"] == [30]
+    assert all(r["status"] == "completed" for r in o.rows if r["run"] != 30)
+
+
 def test_cli_sweep_records_a_failing_fmu_and_exits_0(tmp_path, crash_fmu):
     text = TOY_CAMPAIGN.replace("[parameters.crash]\ntarget = \"c.crash_at\"", "[parameters.fail]\ntarget = \"c.fail_at\"")
     text = text.replace("values = [1e300, 1e300, 0.5, 1e300, 1e300, 1e300, 1e300, 1e300]", "values = [1e300, 0.3, 1e300]")

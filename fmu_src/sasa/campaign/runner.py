@@ -332,6 +332,13 @@ def _write_parquet(csv_path: Path) -> None:
         print(f"sasa sweep: runs.parquet not written: {e}", file=sys.stderr)
 
 
+BATCH_SECONDS = 0.05
+"""Short runs go to the workers several per task, about this long [s] of runs each: a Dask task
+costs several milliseconds of scheduling and messages, as long as a 100 Hz run of the native
+FMUs (docs/performance.md section 9). Rows are still written run by run."""
+BATCH_MAX = 16
+
+
 def worker_start_method() -> str:
     """How a LocalCluster starts its worker processes: ``$SASA_WORKER_START`` if set (spawn,
     forkserver or fork), else ``fork`` on Linux, ``spawn`` elsewhere.
@@ -354,7 +361,7 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
     from distributed.client import FutureCancelledError
     from distributed.scheduler import KilledWorker
 
-    from .worker import run_task
+    from .worker import run_task, run_tasks
 
     metric_cols = campaign.metric_columns()
     tasks = {r.id: {"run": r.id, "scenario": str(campaign.scenario_path),
@@ -393,7 +400,9 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
             bar = SweepProgress(campaign.name, len(todo), progress)
             pending = list(todo)
             pending.reverse()
-            inflight: dict[str, int] = {}
+            inflight: dict[str, list[int]] = {}
+            singles: set[int] = set()   # runs of a batch whose worker died: re-run one per task
+            run_walls: list[float] = []
             ac = as_completed()
             done = failed = crashed = 0
 
@@ -411,44 +420,74 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
 
             last_sync = [time.perf_counter()]
 
+            def batch_size(cap: int) -> int:
+                """Runs per task: one until runs have been timed, then about BATCH_SECONDS of
+                runs (at most BATCH_MAX, and no more than an even share of what is left)."""
+                if not run_walls:
+                    return 1
+                mean = statistics.fmean(run_walls[-50:])
+                want = int(BATCH_SECONDS / max(mean, 1e-6))
+                return max(1, min(BATCH_MAX, want, -(-len(pending) // (2 * cap))))
+
             def top_up() -> None:
                 cap = capacity()
                 while pending and len(inflight) < cap:
-                    r = pending.pop()
-                    fut = client.submit(run_task, tasks[r.id], key=f"sasa-run-{campaign.fingerprint}-{r.id}",
-                                        pure=False, retries=0)
-                    inflight[fut.key] = r.id
+                    if pending[-1].id in singles:
+                        batch = [pending.pop()]
+                    else:
+                        batch = []
+                        size = batch_size(cap)
+                        while pending and len(batch) < size and pending[-1].id not in singles:
+                            batch.append(pending.pop())
+                    if len(batch) == 1:
+                        r = batch[0]
+                        fut = client.submit(run_task, tasks[r.id], key=f"sasa-run-{campaign.fingerprint}-{r.id}",
+                                            pure=False, retries=0)
+                    else:
+                        fut = client.submit(run_tasks, [tasks[r.id] for r in batch],
+                                            key=f"sasa-runs-{campaign.fingerprint}-{batch[0].id}-{len(batch)}",
+                                            pure=False, retries=0)
+                    inflight[fut.key] = [r.id for r in batch]
                     ac.add(fut)
 
             top_up()
             try:
                 for fut in ac:
-                    rid = inflight.pop(fut.key)
-                    top_up()    # the next run first: the worker need not wait for this row's writing
+                    rids = inflight.pop(fut.key)
                     try:
-                        row = fut.result()
+                        result = fut.result()
+                        rows = result if len(rids) > 1 else [result]
                     except KilledWorker as e:
-                        row = {"status": "crashed", "error": f"the worker process died while running this run "
-                                                            f"(KilledWorker: {e})"}
+                        if len(rids) > 1:   # which run killed it is unknown: each again on its own
+                            fut.release()
+                            singles.update(rids)
+                            pending.extend(runs[rid] for rid in reversed(rids))
+                            top_up()
+                            continue
+                        rows = [{"status": "crashed", "error": f"the worker process died while running this "
+                                                               f"run (KilledWorker: {e})"}]
                     except FutureCancelledError as e:
-                        row = {"status": "crashed", "error": f"cancelled: {e}"}
+                        rows = [{"status": "crashed", "error": f"cancelled: {e}"}] * len(rids)
                     except Exception as e:
-                        row = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
+                        rows = [{"status": "failed", "error": f"{type(e).__name__}: {e}"}] * len(rids)
                     fut.release()
-                    row = _finish_row(campaign, runs[rid], row)
+                    run_walls.extend(r["wall_time"] for r in rows if "wall_time" in r)
+                    top_up()    # the next runs first: the worker need not wait for the writing
                     # every row reaches the file at once; fsync at most twice a second (and at
                     # the last row): an fsync per row cost about 5 ms of the client's time a run
                     now = time.perf_counter()
                     sync = now - last_sync[0] >= 0.5 or (not pending and not inflight)
-                    table.append([row], sync=sync)
+                    for rid, row in zip(rids, rows):
+                        row = _finish_row(campaign, runs[rid], dict(row))
+                        table.append([row], sync=sync and rid == rids[-1])
+                        done += 1
+                        failed += row["status"] != "completed"
+                        crashed += row["status"] == "crashed"
+                        bar.update(done, failed, crashed, force=not pending and not inflight)
+                        if on_row is not None:
+                            on_row(row)
                     if sync:
                         last_sync[0] = now
-                    done += 1
-                    failed += row["status"] != "completed"
-                    crashed += row["status"] == "crashed"
-                    bar.update(done, failed, crashed, force=not pending and not inflight)
-                    if on_row is not None:
-                        on_row(row)
             finally:
                 bar.close()
         finally:

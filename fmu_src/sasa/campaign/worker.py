@@ -15,7 +15,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["run_task", "apply_overrides", "row_from_result", "rss_mb"]
+__all__ = ["run_task", "run_tasks", "apply_overrides", "row_from_result", "rss_mb"]
 
 _SCENARIOS: dict[tuple[str, str], tuple[int, Any]] = {}
 
@@ -104,3 +104,9 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     row["extractions"] = pool.stats["extractions"] - before["extractions"]
     return row
 
+
+
+def run_tasks(tasks: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Several runs in one Dask task (short runs: the scheduling of a task costs as much as a
+    run), one after the other; their rows in order."""
+    return [run_task(t) for t in tasks]
