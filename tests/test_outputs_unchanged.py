@@ -7,6 +7,13 @@ point, written with 17 significant digits (an exact round trip), by the code at 
 (the physics and FMUs of ecd8074 with the issue-12 repair, which changes no value). A change that
 moves any output by one unit in the last place fails here: regenerate the file only for a change
 meant to alter results, and say so in its commit.
+
+The last bits depend on the CPU's vector instructions (numpy's SIMD loops and OpenBLAS pick their
+kernels at run time): the file above was recorded on an AVX-512 machine;
+``tests/data/paper_slew_0.1s.avx2.csv`` holds the same run by the same code (commit c789b03,
+outputs unchanged since 1ed5c94 on AVX-512) recorded on an AMD EPYC without AVX-512 on
+2026-12-17. The two differ by at most 2.7e-11 (absolute, in any column). The test compares with
+the file of the machine's kind, bit for bit.
 """
 from __future__ import annotations
 
@@ -19,7 +26,17 @@ from sasa.cosim.master import run_scenario
 from sasa.cosim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-REFERENCE = Path(__file__).with_name("data") / "paper_slew_0.1s.csv"
+REFERENCES = {"avx512": Path(__file__).with_name("data") / "paper_slew_0.1s.csv",
+              "avx2": Path(__file__).with_name("data") / "paper_slew_0.1s.avx2.csv"}
+
+
+def simd_kind() -> str:
+    """"avx512" where numpy dispatches AVX-512 (Skylake-X set) loops, else "avx2"."""
+    from numpy._core._multiarray_umath import __cpu_features__ as features
+    return "avx512" if features.get("AVX512_SKX") else "avx2"
+
+
+REFERENCE = REFERENCES[simd_kind()]
 
 
 def paper_slew_outputs(build_dir: Path) -> tuple[list[str], np.ndarray]:
