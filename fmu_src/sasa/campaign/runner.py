@@ -332,7 +332,7 @@ def _write_parquet(csv_path: Path) -> None:
         print(f"sasa sweep: runs.parquet not written: {e}", file=sys.stderr)
 
 
-BATCH_SECONDS = 0.05
+BATCH_SECONDS = 0.2
 """Short runs go to the workers several per task, about this long [s] of runs each: a Dask task
 costs several milliseconds of scheduling and messages, as long as a 100 Hz run of the native
 FMUs (docs/performance.md section 9). Rows are still written run by run."""
@@ -341,17 +341,18 @@ BATCH_MAX = 16
 
 def worker_start_method() -> str:
     """How a LocalCluster starts its worker processes: ``$SASA_WORKER_START`` if set (spawn,
-    forkserver or fork), else ``fork`` on Linux, ``spawn`` elsewhere.
+    forkserver or fork), else ``forkserver`` on Linux, ``spawn`` elsewhere.
 
     Measured on a 2-core machine (docs/performance.md section 9): starting two workers takes
-    2-3 s with spawn (each imports Python, Dask, numpy, sasa afresh) and 0.2-0.4 s with fork (a
-    copy of the client process, imports done). The client holds no FMU instance (it only reads
-    model descriptions), and each forked worker makes its own instance pool
-    (:func:`sasa.campaign.pool.process_pool` keys it by process id)."""
+    2-3 s with spawn (each imports Python, Dask, numpy, sasa afresh), about 1.6 s with forkserver
+    (forked from a clean server process that has imported Dask) and 0.2-0.4 s with fork (a copy of
+    the client process). fork is not the default: forking the client, which runs threads (Dask's
+    event loop, the scheduler), hung once in about a dozen runs of the crash tests (a worker restarted
+    by its nanny after a crash never came back)."""
     m = os.environ.get("SASA_WORKER_START", "").strip()
     if m in ("spawn", "forkserver", "fork"):
         return m
-    return "fork" if sys.platform.startswith("linux") else "spawn"
+    return "forkserver" if sys.platform.startswith("linux") else "spawn"
 
 
 def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int | None, scheduler: str | None,
@@ -458,6 +459,7 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
                         result = fut.result()
                         rows = result if len(rids) > 1 else [result]
                     except KilledWorker as e:
+                        cap_cache[0] = -1.0   # a worker is gone: ask the scheduler again before submitting
                         if len(rids) > 1:   # which run killed it is unknown: each again on its own
                             fut.release()
                             singles.update(rids)
