@@ -332,6 +332,29 @@ def _write_parquet(csv_path: Path) -> None:
         print(f"sasa sweep: runs.parquet not written: {e}", file=sys.stderr)
 
 
+BATCH_SECONDS = 0.2
+"""Short runs go to the workers several per task, about this long [s] of runs each: a Dask task
+costs several milliseconds of scheduling and messages, as long as a 100 Hz run of the native
+FMUs (docs/performance.md section 9). Rows are still written run by run."""
+BATCH_MAX = 16
+
+
+def worker_start_method() -> str:
+    """How a LocalCluster starts its worker processes: ``$SASA_WORKER_START`` if set (spawn,
+    forkserver or fork), else ``forkserver`` on Linux, ``spawn`` elsewhere.
+
+    Measured on a 2-core machine (docs/performance.md section 9): starting two workers takes
+    2-3 s with spawn (each imports Python, Dask, numpy, sasa afresh), about 1.6 s with forkserver
+    (forked from a clean server process that has imported Dask) and 0.2-0.4 s with fork (a copy of
+    the client process). fork is not the default: forking the client, which runs threads (Dask's
+    event loop, the scheduler), hung once in about a dozen runs of the crash tests (a worker restarted
+    by its nanny after a crash never came back)."""
+    m = os.environ.get("SASA_WORKER_START", "").strip()
+    if m in ("spawn", "forkserver", "fork"):
+        return m
+    return "forkserver" if sys.platform.startswith("linux") else "spawn"
+
+
 def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int | None, scheduler: str | None,
              progress: bool | None, build_dir: Path | None, on_row, quiet: bool) -> int:
     dask, distributed = _import_distributed()
@@ -339,7 +362,7 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
     from distributed.client import FutureCancelledError
     from distributed.scheduler import KilledWorker
 
-    from .worker import run_task
+    from .worker import run_task, run_tasks
 
     metric_cols = campaign.metric_columns()
     tasks = {r.id: {"run": r.id, "scenario": str(campaign.scenario_path),
@@ -354,7 +377,9 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
               # every run for an hour (measured 1.5 MiB per 100 runs); campaigns do not need it
               "distributed.worker.profile.enabled": False,
               # per-task event logs, capped at this length (default 1000 events of a few KiB)
-              "distributed.admin.low-level-log-length": 100}
+              "distributed.admin.low-level-log-length": 100,
+              # how the LocalCluster starts its worker processes (see worker_start_method)
+              "distributed.worker.multiprocessing-method": worker_start_method()}
     with dask.config.set(config):
         if scheduler:
             try:
@@ -376,48 +401,95 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
             bar = SweepProgress(campaign.name, len(todo), progress)
             pending = list(todo)
             pending.reverse()
-            inflight: dict[str, int] = {}
+            inflight: dict[str, list[int]] = {}
+            singles: set[int] = set()   # runs of a batch whose worker died: re-run one per task
+            run_walls: list[float] = []
             ac = as_completed()
             done = failed = crashed = 0
 
+            cap_cache = [0.0, 1]   # (time asked, threads): the scheduler asked at most once a second
+
             def capacity() -> int:
-                try:
-                    return max(1, sum(client.nthreads().values()))
-                except Exception:
+                now = time.perf_counter()
+                if now - cap_cache[0] >= 1.0:
+                    try:
+                        cap_cache[1] = max(1, sum(client.nthreads().values()))
+                    except Exception:
+                        cap_cache[1] = 1
+                    cap_cache[0] = now
+                return cap_cache[1]
+
+            last_sync = [time.perf_counter()]
+
+            def batch_size(cap: int) -> int:
+                """Runs per task: one until runs have been timed, then about BATCH_SECONDS of
+                runs (at most BATCH_MAX, and no more than an even share of what is left)."""
+                if not run_walls:
                     return 1
+                mean = statistics.fmean(run_walls[-50:])
+                want = int(BATCH_SECONDS / max(mean, 1e-6))
+                return max(1, min(BATCH_MAX, want, -(-len(pending) // (2 * cap))))
 
             def top_up() -> None:
                 cap = capacity()
                 while pending and len(inflight) < cap:
-                    r = pending.pop()
-                    fut = client.submit(run_task, tasks[r.id], key=f"sasa-run-{campaign.fingerprint}-{r.id}",
-                                        pure=False, retries=0)
-                    inflight[fut.key] = r.id
+                    if pending[-1].id in singles:
+                        batch = [pending.pop()]
+                    else:
+                        batch = []
+                        size = batch_size(cap)
+                        while pending and len(batch) < size and pending[-1].id not in singles:
+                            batch.append(pending.pop())
+                    if len(batch) == 1:
+                        r = batch[0]
+                        fut = client.submit(run_task, tasks[r.id], key=f"sasa-run-{campaign.fingerprint}-{r.id}",
+                                            pure=False, retries=0)
+                    else:
+                        fut = client.submit(run_tasks, [tasks[r.id] for r in batch],
+                                            key=f"sasa-runs-{campaign.fingerprint}-{batch[0].id}-{len(batch)}",
+                                            pure=False, retries=0)
+                    inflight[fut.key] = [r.id for r in batch]
                     ac.add(fut)
 
             top_up()
             try:
                 for fut in ac:
-                    rid = inflight.pop(fut.key)
+                    rids = inflight.pop(fut.key)
                     try:
-                        row = fut.result()
+                        result = fut.result()
+                        rows = result if len(rids) > 1 else [result]
                     except KilledWorker as e:
-                        row = {"status": "crashed", "error": f"the worker process died while running this run "
-                                                            f"(KilledWorker: {e})"}
+                        cap_cache[0] = -1.0   # a worker is gone: ask the scheduler again before submitting
+                        if len(rids) > 1:   # which run killed it is unknown: each again on its own
+                            fut.release()
+                            singles.update(rids)
+                            pending.extend(runs[rid] for rid in reversed(rids))
+                            top_up()
+                            continue
+                        rows = [{"status": "crashed", "error": f"the worker process died while running this "
+                                                               f"run (KilledWorker: {e})"}]
                     except FutureCancelledError as e:
-                        row = {"status": "crashed", "error": f"cancelled: {e}"}
+                        rows = [{"status": "crashed", "error": f"cancelled: {e}"}] * len(rids)
                     except Exception as e:
-                        row = {"status": "failed", "error": f"{type(e).__name__}: {e}"}
+                        rows = [{"status": "failed", "error": f"{type(e).__name__}: {e}"}] * len(rids)
                     fut.release()
-                    row = _finish_row(campaign, runs[rid], row)
-                    table.append([row])
-                    done += 1
-                    failed += row["status"] != "completed"
-                    crashed += row["status"] == "crashed"
-                    bar.update(done, failed, crashed, force=not pending and not inflight)
-                    if on_row is not None:
-                        on_row(row)
-                    top_up()
+                    run_walls.extend(r["wall_time"] for r in rows if "wall_time" in r)
+                    top_up()    # the next runs first: the worker need not wait for the writing
+                    # every row reaches the file at once; fsync at most twice a second (and at
+                    # the last row): an fsync per row cost about 5 ms of the client's time a run
+                    now = time.perf_counter()
+                    sync = now - last_sync[0] >= 0.5 or (not pending and not inflight)
+                    for rid, row in zip(rids, rows):
+                        row = _finish_row(campaign, runs[rid], dict(row))
+                        table.append([row], sync=sync and rid == rids[-1])
+                        done += 1
+                        failed += row["status"] != "completed"
+                        crashed += row["status"] == "crashed"
+                        bar.update(done, failed, crashed, force=not pending and not inflight)
+                        if on_row is not None:
+                            on_row(row)
+                    if sync:
+                        last_sync[0] = now
             finally:
                 bar.close()
         finally:

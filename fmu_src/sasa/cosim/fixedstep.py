@@ -1,0 +1,540 @@
+"""The compiled inner loop of the Gauss-Seidel and Jacobi algorithms (``fixedstep_loop.c``), via ctypes.
+
+:func:`compiled_plan` describes a prepared :class:`sasa.cosim.master.Cosimulation` (its instances'
+value-reference arrays, the FMI 2 function pointers of FMPy's ``_functions`` table, the bounds,
+peaks and recorded values) to the C loop, which then runs blocks of macro steps with no Python
+per step. It makes the same FMI calls with the same arguments in the same order as
+:class:`sasa.cosim.algorithm.GaussSeidel` / :class:`~sasa.cosim.algorithm.Jacobi`, so results are
+bit-identical; the master turns a stop of the C loop into the Python loop's exception (same
+message, time, instance, rows). It returns None, and the master keeps the Python loop, when:
+the library cannot be loaded (no C compiler; ``SASA_NO_LOOP=1``), the algorithm is not exactly
+GaussSeidel or Jacobi, or an instance's hot-path calls are not plain FMPy table functions
+(FMI 3 adapters, an FMI call logger, anything replaced).
+
+The library is named after a hash of the C source (``_fixedstep_loop-<hash>.so`` beside it, or in
+``$SASA_CACHE_DIR``, default ``~/.cache/sasa``) and compiled on first use when missing.
+"""
+from __future__ import annotations
+
+import ctypes
+import hashlib
+import os
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from ..ccompiler import find_compiler
+
+__all__ = ["load", "compiled_plan", "CompiledPlan", "implicit_pass", "ImplicitPass", "FUNCTION_IDS"]
+
+SOURCE = Path(__file__).with_name("fixedstep_loop.c")
+CFLAGS = ("-O2", "-std=c99", "-D_POSIX_C_SOURCE=199309L", "-ffp-contract=off", "-shared", "-fPIC")
+
+T_REAL, T_INT = 0, 1
+FAIL_NONE, FAIL_FMI, FAIL_CHECK = 0, 1, 2
+FID_DOSTEP = -1
+FUNCTION_IDS = {"fmi2SetReal": 0, "fmi2SetInteger": 1, "fmi2SetBoolean": 2,
+                "fmi2GetReal": 3, "fmi2GetInteger": 4, "fmi2GetBoolean": 5,
+                "fmi2SetRealInputDerivatives": 6}
+_FUNCTION_NAMES = {v: k for k, v in FUNCTION_IDS.items()} | {FID_DOSTEP: "fmi2DoStep"}
+
+_vp = ctypes.c_void_p
+
+
+class Group(ctypes.Structure):
+    _fields_ = [("type", ctypes.c_int), ("fid", ctypes.c_int), ("n", ctypes.c_int),
+                ("vrs", _vp), ("vals", _vp), ("fn", _vp), ("src", _vp), ("src_j", _vp)]
+
+
+class Watch(ctypes.Structure):
+    _fields_ = [("arr", _vp), ("j", ctypes.c_int), ("type", ctypes.c_int),
+                ("lo", ctypes.c_double), ("hi", ctypes.c_double), ("slot", ctypes.c_int)]
+
+
+class Inst(ctypes.Structure):
+    _fields_ = [("component", _vp), ("do_step", _vp), ("mult", ctypes.c_int),
+                ("n_in", ctypes.c_int), ("in_", _vp), ("n_fetch", ctypes.c_int), ("fetch", _vp),
+                ("real_vals", _vp), ("n_real", ctypes.c_int),
+                ("n_bounds", ctypes.c_int), ("bounds", _vp), ("n_peaks", ctypes.c_int),
+                ("peaks", _vp), ("time_spent", ctypes.c_double), ("n_steps", ctypes.c_longlong)]
+
+
+class Loop(ctypes.Structure):
+    _fields_ = [("jacobi", ctypes.c_int), ("n_inst", ctypes.c_int), ("inst", _vp),
+                ("order", _vp), ("n_order", ctypes.c_int),
+                ("start", ctypes.c_double), ("h", ctypes.c_double), ("stop", ctypes.c_double),
+                ("n_steps", ctypes.c_longlong), ("every", ctypes.c_longlong),
+                ("n_rec", ctypes.c_int), ("rec", _vp), ("peak_values", _vp),
+                ("fail_kind", ctypes.c_int), ("fail_inst", ctypes.c_int),
+                ("fail_fid", ctypes.c_int), ("fail_status", ctypes.c_int),
+                ("fail_k", ctypes.c_longlong)]
+
+
+def library_name() -> str:
+    digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]
+    return f"_fixedstep_loop-{digest}.so"
+
+
+def _cache_dir() -> Path:
+    return Path(os.environ.get("SASA_CACHE_DIR", Path.home() / ".cache" / "sasa"))
+
+
+def compile_loop(dest_dir: Path | None = None) -> Path:
+    """Compile the loop into dest_dir (default: beside the source); RuntimeError without a compiler."""
+    cc = find_compiler()
+    if cc is None:
+        raise RuntimeError("no C compiler ($CC, cc, gcc or clang) found to build the master's loop")
+    dest_dir = Path(dest_dir) if dest_dir is not None else SOURCE.parent
+    dest_dir.mkdir(parents=True, exist_ok=True)
+    target = dest_dir / library_name()
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=dest_dir)
+    os.close(fd)
+    try:
+        proc = subprocess.run([*cc, *CFLAGS, SOURCE.name, "-o", tmp, "-lm"], cwd=SOURCE.parent,
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling {SOURCE.name} failed:\n{proc.stderr}")
+        os.chmod(tmp, 0o755)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target
+
+
+_LIB: ctypes.CDLL | None = None
+_TRIED = False
+
+
+def load() -> ctypes.CDLL | None:
+    """The loop library (compiled on first use if needed), or None: the Python loop."""
+    global _LIB, _TRIED
+    if os.environ.get("SASA_NO_LOOP", "") not in ("", "0"):
+        return None
+    if _LIB is not None or _TRIED:
+        return _LIB
+    _TRIED = True
+    name = library_name()
+    path = next((d / name for d in (SOURCE.parent, _cache_dir()) if (d / name).is_file()), None)
+    if path is None:
+        for d in (SOURCE.parent, _cache_dir()):
+            try:
+                path = compile_loop(d)
+                break
+            except (OSError, RuntimeError):
+                continue
+    if path is None:
+        return None
+    lib = ctypes.CDLL(str(path))
+    fn = lib.sasa_fixed_step_run
+    fn.argtypes = [ctypes.POINTER(Loop), ctypes.c_longlong, ctypes.c_longlong, _vp,
+                   ctypes.POINTER(ctypes.c_int)]
+    fn.restype = ctypes.c_int
+    fn = lib.sasa_count_and_check
+    fn.argtypes = [ctypes.POINTER(Loop)]
+    fn.restype = ctypes.c_int
+    fn = lib.sasa_states
+    fn.argtypes = [ctypes.c_int, ctypes.c_int, _vp, _vp, _vp, ctypes.POINTER(ctypes.c_int)]
+    fn.restype = ctypes.c_int
+    fn = lib.sasa_copy_blocks
+    fn.argtypes = [ctypes.c_int, _vp, _vp, _vp]
+    fn.restype = None
+    fn = lib.sasa_record_row
+    fn.argtypes = [ctypes.POINTER(Loop), ctypes.c_double, _vp]
+    fn.restype = None
+    fn = lib.sasa_implicit_pass
+    fn.argtypes = [_vp, ctypes.c_double, ctypes.c_double, _vp, ctypes.c_int, _vp]
+    fn.restype = ctypes.c_int
+    _LIB = lib
+    return lib
+
+
+def _addr(obj) -> int:
+    return ctypes.addressof(obj)
+
+
+def _ctype(arr) -> int | None:
+    t = getattr(arr, "_type_", None)
+    return T_REAL if t is ctypes.c_double else T_INT if t is ctypes.c_int else None
+
+
+class _Unsupported(Exception):
+    pass
+
+
+def _cfunc(call) -> tuple[int, int]:
+    """(function pointer, function id) of a :func:`sasa.cosim.master.fast_call` closure."""
+    f = getattr(call, "_cfunc", None)
+    if f is None:
+        raise _Unsupported(getattr(call, "__name__", repr(call)))
+    return ctypes.cast(f, _vp).value, FUNCTION_IDS.get(call.__name__, FID_DOSTEP)
+
+
+def _component(rt) -> int:
+    comp = rt.slave.component
+    comp = comp.value if isinstance(comp, ctypes.c_void_p) else comp
+    if not comp:
+        raise _Unsupported("no component")
+    return comp
+
+
+def _fill_inst(r: Inst, rt, keep: list, slot: dict | None = None,
+               peak_int: dict | None = None) -> None:
+    """The C view of a RuntimeInstance: component, doStep, input and fetch plans, the checks."""
+    r.component = _component(rt)
+    r.do_step, _ = _cfunc(rt.do_step)
+    r.mult = rt.mult
+    r.n_in, r.in_ = len(rt.input_plan), _addr(_input_groups(rt.input_plan, keep))
+    fetch = (Group * max(len(rt.fetch_plan), 1))()
+    for g, (getter, vrs, vals, n) in enumerate(rt.fetch_plan):
+        ty = _ctype(vals)
+        if ty is None:
+            raise _Unsupported("fetch type")
+        fn, fid = _cfunc(getter)
+        fetch[g] = Group(ty, fid, n, _addr(vrs), _addr(vals), fn, None, None)
+        keep += [vrs, vals]
+    r.n_fetch, r.fetch = len(rt.fetch_plan), _addr(fetch)
+    if rt.real_vals is not None:
+        r.real_vals, r.n_real = _addr(rt.real_vals), len(rt.real_vals)
+    bounds = (Watch * max(len(rt.bounds), 1))()
+    for b, (arr, j, lo, hi, _label) in enumerate(rt.bounds):
+        ty = _ctype(arr)
+        if ty is None:
+            raise _Unsupported("bound type")
+        bounds[b] = Watch(_addr(arr), j, ty, float(lo), float(hi), 0)
+    r.n_bounds, r.bounds = len(rt.bounds), _addr(bounds)
+    peaks = (Watch * max(len(rt.peaks), 1))()
+    if slot is not None:
+        for p, (arr, j, label) in enumerate(rt.peaks):
+            ty = _ctype(arr)
+            if ty is None:
+                raise _Unsupported("peak type")
+            peaks[p] = Watch(_addr(arr), j, ty, 0.0, 0.0, slot[label])
+            peak_int[label] = ty == T_INT
+        r.n_peaks = len(rt.peaks)
+    r.peaks = _addr(peaks)
+    r.time_spent, r.n_steps = rt.time_spent, rt.n_steps
+    keep += [fetch, bounds, peaks]
+
+
+def _input_groups(input_plan: list, keep: list):
+    """The C groups of RuntimeInstance.input_plan entries (setter, vrs, vals, n, gather)."""
+    groups = (Group * max(len(input_plan), 1))()
+    for g, (setter, vrs, vals, n, gather) in enumerate(input_plan):
+        ty = _ctype(vals)
+        if ty is None or any(_ctype(a) != ty for a, _ in gather):
+            raise _Unsupported("input types")
+        src = (_vp * n)(*[_addr(a) for a, _ in gather])
+        src_j = (ctypes.c_int * n)(*[j for _, j in gather])
+        fn, fid = _cfunc(setter)
+        groups[g] = Group(ty, fid, n, _addr(vrs), _addr(vals), fn, _addr(src), _addr(src_j))
+        keep += [src, src_j, vrs, vals, gather]
+    keep.append(groups)
+    return groups
+
+
+class CompiledPlan:
+    """A prepared co-simulation as the C loop sees it; :meth:`run_block` runs macro steps."""
+
+    def __init__(self, lib, cosim, jacobi: bool):
+        self._fn = lib.sasa_fixed_step_run
+        self._keep: list = []          # every ctypes object the C structures point to
+        cs = self.cosim = cosim
+        self.instances = list(cs.instances)
+        index = {id(rt): i for i, rt in enumerate(self.instances)}
+        peak_labels = list(cs._peak_values)
+        self.peak_labels = peak_labels
+        self.peak_int: dict[str, bool] = {}
+        slot = {q: i for i, q in enumerate(peak_labels)}
+        insts = (Inst * len(self.instances))()
+        for i, rt in enumerate(self.instances):
+            _fill_inst(insts[i], rt, self._keep, slot, self.peak_int)
+        self.insts = insts
+        order = (ctypes.c_int * max(len(cs.order), 1))(*[index[id(rt)] for rt in cs.order])
+        n_rec = len(cs._record_plan)
+        rec = (Watch * max(n_rec, 1))()
+        for c, (arr, j) in enumerate(cs._record_plan):
+            ty = _ctype(arr)
+            if ty is None:
+                raise _Unsupported("record type")
+            rec[c] = Watch(_addr(arr), j, ty, 0.0, 0.0, 0)
+        self.peak_values = (ctypes.c_double * max(len(peak_labels), 1))(
+            *[float(cs._peak_values[q]) for q in peak_labels])
+        self._keep += [order, rec]
+        self.loop = Loop(jacobi=int(jacobi), n_inst=len(self.instances), inst=_addr(insts),
+                         order=_addr(order), n_order=len(cs.order), start=cs.start, h=cs.h,
+                         stop=cs.stop, n_steps=cs.n_steps, every=cs.sc.record_every, n_rec=n_rec,
+                         rec=_addr(rec), peak_values=_addr(self.peak_values))
+        self.block = 1024                               # the master's progress-update period
+        self.rows = np.empty((self.block + 1, n_rec + 1))
+        self._n_rows = ctypes.c_int(0)
+        self._check = lib.sasa_count_and_check
+        self._lref = ctypes.byref(self.loop)
+        self._record = lib.sasa_record_row
+        self._row = np.empty(n_rec + 1)
+        self._row_p = self._row.ctypes.data
+
+    def row(self, t: float) -> list[float]:
+        """Cosimulation._row in C: [t, the recorded values] (Integer values as floats)."""
+        self._record(self._lref, t, self._row_p)
+        return self._row.tolist()
+
+    def count_and_check(self) -> int:
+        """After a macro step of the implicit algorithm: each instance's step counted and its
+        check (in the Gauss-Seidel order); the index (in :attr:`instances`) of the first whose
+        check fails, or -1. Counts and peaks stay in C until :meth:`sync`."""
+        return self._check(self._lref)
+
+    def run_block(self, k0: int, k_end: int, rows: list) -> tuple[int, int, int, str | None, int]:
+        """Run macro steps k0..k_end-1 (at most :attr:`block` of them), append the rows recorded
+        to ``rows`` and copy the counters and peaks back. Returns (kind, k, instance index,
+        FMI function name, status): kind FAIL_NONE, or the failing step k and what failed
+        (FAIL_FMI: a call returned status > fmi2Warning; FAIL_CHECK: Cosimulation.check of that
+        instance after step k raises)."""
+        L = self.loop
+        bad = self._fn(ctypes.byref(L), k0, k_end, self.rows.ctypes.data, ctypes.byref(self._n_rows))
+        m = self._n_rows.value
+        if m:
+            rows.extend(self.rows[:m].tolist())
+        self.sync()
+        if not bad:
+            return FAIL_NONE, k_end, -1, None, 0
+        return (L.fail_kind, L.fail_k, L.fail_inst, _FUNCTION_NAMES.get(L.fail_fid),
+                L.fail_status)
+
+    def sync(self) -> None:
+        """Copy time spent, step counts and peaks back into the master's objects."""
+        for rt, r in zip(self.instances, self.insts):
+            rt.time_spent, rt.n_steps = r.time_spent, r.n_steps
+        pv = self.cosim._peak_values
+        for i, q in enumerate(self.peak_labels):
+            v = self.peak_values[i]
+            if v != pv[q]:
+                pv[q] = int(v) if self.peak_int.get(q) else v
+
+
+def compiled_plan(cosim, alg) -> CompiledPlan | None:
+    """The C loop for ``alg`` on the prepared ``cosim``, or None (use the Python loop)."""
+    from .algorithm import GaussSeidel, Jacobi
+
+    if type(alg) not in (GaussSeidel, Jacobi):
+        return None
+    lib = load()
+    if lib is None:
+        return None
+    try:
+        return CompiledPlan(lib, cosim, jacobi=type(alg) is Jacobi)
+    except _Unsupported:
+        return None
+
+
+def main(argv=None) -> int:
+    """Compile the loop (the Makefile's setup runs this); without a compiler say so and go on."""
+    import sys
+
+    name = library_name()
+    found = next((d / name for d in (SOURCE.parent, _cache_dir()) if (d / name).is_file()), None)
+    try:
+        path = found or compile_loop()
+    except (OSError, RuntimeError) as e:
+        print(f"sasa: master loop not compiled ({e}); Gauss-Seidel and Jacobi run in Python",
+              file=sys.stderr)
+        return 0
+    print(f"master loop: {path}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
+
+
+# ----------------------------------------------------------------------------------------------
+# the implicit algorithm's pass
+
+
+class Item(ctypes.Structure):
+    _fields_ = [("src", _vp), ("prev", _vp), ("j", ctypes.c_int), ("tz", ctypes.c_int),
+                ("ri", ctypes.c_int)]
+
+
+class PassPlan(ctypes.Structure):
+    _fields_ = [("r", _vp), ("affected", ctypes.c_int), ("feedthrough", ctypes.c_int),
+                ("deriv", ctypes.c_int), ("n", ctypes.c_int), ("nr", ctypes.c_int),
+                ("items", _vp), ("vrs", _vp), ("vrs_all", _vp), ("held", _vp), ("end", _vp),
+                ("dvrs", _vp), ("orders", _vp), ("dvals", _vp), ("set_real", _vp),
+                ("set_deriv", _vp), ("n_other", ctypes.c_int), ("other", _vp)]
+
+
+class Pass(ctypes.Structure):
+    _fields_ = [("n_plans", ctypes.c_int), ("plans", _vp), ("nz", ctypes.c_int),
+                ("tear_src", _vp), ("tear_j", _vp), ("theta", ctypes.c_double),
+                ("fail_plan", ctypes.c_int), ("fail_fid", ctypes.c_int),
+                ("fail_status", ctypes.c_int)]
+
+
+class ImplicitPass:
+    """:meth:`sasa.cosim.implicit.Implicit._pass` in C (``sasa_implicit_pass``): call it with
+    (t, h, z, first) for the residual r = z - source(t + h), a new float64 array. ``prev``: the
+    algorithm's values at t_k per instance name (ctypes double arrays it updates in place)."""
+
+    def __init__(self, lib, alg, prev: dict):
+        self._fn = lib.sasa_implicit_pass
+        self._keep: list = []
+        cs = self.cosim = alg.cosim
+        plans = alg.plans
+        insts = (Inst * len(plans))()
+        cplans = (PassPlan * len(plans))()
+        self.rts = [p.rt for p in plans]
+        for q, p in enumerate(plans):
+            rt = p.rt
+            _fill_inst(insts[q], rt, self._keep)
+            cp = cplans[q]
+            cp.r = _addr(insts[q])
+            cp.affected, cp.feedthrough, cp.deriv = int(p.affected), int(p.feedthrough), int(p.deriv)
+            cp.n, cp.nr = p.n, p.nr
+            items = (Item * max(p.n, 1))()
+            for i, (_, src_vals, j, src_name, tz, ri) in enumerate(p.items):
+                items[i] = Item(_addr(src_vals), _addr(prev[src_name]), j, tz, ri)
+            cp.items = _addr(items)
+            cp.vrs, cp.held, cp.end = _addr(p.vrs), _addr(p.held), _addr(p.end)
+            if p.deriv:
+                cp.dvrs, cp.orders, cp.dvals = _addr(p.dvrs), _addr(p.orders), _addr(p.dvals)
+                cp.set_deriv, _ = _cfunc(rt.set_input_derivatives)
+            else:
+                cp.vrs_all = _addr(p.vrs_all)
+            cp.set_real, _ = _cfunc(rt.set_real)
+            cp.n_other, cp.other = len(p.other), _addr(_input_groups(p.other, self._keep))
+            self._keep += [items, p]
+        nz = alg.nz
+        tear_src = (_vp * max(nz, 1))(*[_addr(src.fetch_vals["Real"]) for src, _ in alg.tear])
+        tear_j = (ctypes.c_int * max(nz, 1))(*[j for _, j in alg.tear])
+        self._keep += [tear_src, tear_j]
+        self.insts, self.cplans = insts, cplans
+        self.P = Pass(n_plans=len(plans), plans=_addr(cplans), nz=nz, tear_src=_addr(tear_src),
+                      tear_j=_addr(tear_j), theta=alg.theta)
+        self._pref = ctypes.byref(self.P)
+        self.z = np.zeros(max(nz, 1))
+        self.r = np.zeros(max(nz, 1))
+        self._zp, self._rp = self.z.ctypes.data, self.r.ctypes.data
+        self.nz = nz
+
+    def __call__(self, t: float, h: float, z: np.ndarray, first: bool = False) -> np.ndarray:
+        nz = self.nz
+        if nz:
+            self.z[:nz] = z
+        bad = self._fn(self._pref, t, h, self._zp, first, self._rp)
+        if bad:
+            self.sync()
+            from fmpy.fmi1 import FMICallException
+            P = self.P
+            self.cosim.current = self.rts[P.fail_plan]
+            raise FMICallException(function=_FUNCTION_NAMES.get(P.fail_fid), status=P.fail_status)
+        return self.r[:nz].copy()
+
+    def sync(self) -> None:
+        """Copy the time spent in each instance's calls back (the C pass counts it)."""
+        for rt, r in zip(self.rts, self.insts):
+            rt.time_spent = r.time_spent
+
+
+def implicit_pass(alg, prev: dict) -> ImplicitPass | None:
+    """The C pass for an :class:`sasa.cosim.implicit.Implicit` algorithm, or None (its Python pass)."""
+    lib = load()
+    if lib is None:
+        return None
+    try:
+        return ImplicitPass(lib, alg, prev)
+    except _Unsupported:
+        return None
+
+
+def compiled_checks(cosim) -> CompiledPlan | None:
+    """A :class:`CompiledPlan` of a prepared co-simulation used only for
+    :meth:`CompiledPlan.count_and_check` (the implicit algorithm's end of step), or None."""
+    lib = load()
+    if lib is None:
+        return None
+    try:
+        return CompiledPlan(lib, cosim, jacobi=False)
+    except _Unsupported:
+        return None
+
+
+_STATE_FUNCTIONS = ("fmi2GetFMUstate", "fmi2SetFMUstate", "fmi2FreeFMUstate")
+
+
+class StateBatch:
+    """fmi2GetFMUstate / fmi2SetFMUstate / fmi2FreeFMUstate of several instances in one C call
+    each, in the instances' order (what FMPy's getFMUstate... do one by one: a fresh state per
+    get, FMICallException above fmi2Warning; a failing set names its instance)."""
+
+    def __init__(self, lib, cosim, rts: list):
+        self._fn = lib.sasa_states
+        self.cosim, self.rts, self.n = cosim, list(rts), len(rts)
+        n = max(self.n, 1)
+        self.comps = (_vp * n)(*[_component(rt) for rt in rts])
+        self.fns = []
+        for name in _STATE_FUNCTIONS:
+            ptrs = []
+            for rt in rts:
+                funcs = getattr(rt.slave, "_functions", None)
+                if (not funcs or name not in funcs
+                        or getattr(rt.slave, "fmiCallLogger", None) is not None):
+                    raise _Unsupported(name)
+                ptrs.append(ctypes.cast(funcs[name], _vp).value)
+            self.fns.append((_vp * n)(*ptrs))
+        self._status = ctypes.c_int(0)
+        self._sref = ctypes.byref(self._status)
+        self._arr = _vp * n
+
+    def _call(self, what: int, states) -> None:
+        i = self._fn(what, self.n, self.fns[what], self.comps, states, self._sref)
+        if i >= 0:
+            from fmpy.fmi1 import FMICallException
+            if what == 1:
+                self.cosim.current = self.rts[i]
+            raise FMICallException(function=_STATE_FUNCTIONS[what], status=self._status.value)
+
+    def save(self):
+        states = self._arr()
+        self._call(0, states)
+        return states
+
+    def restore(self, states) -> None:
+        self._call(1, states)
+        self.cosim.current = None
+
+    def free(self, states) -> None:
+        self._call(2, states)
+
+
+class BlockCopy:
+    """Copy several ctypes arrays into others in one C call (``pairs``: (dst, src, bytes))."""
+
+    def __init__(self, lib, pairs: list):
+        n = max(len(pairs), 1)
+        self._fn, self.n = lib.sasa_copy_blocks, len(pairs)
+        self.dst = (_vp * n)(*[_addr(d) for d, _, _ in pairs])
+        self.src = (_vp * n)(*[_addr(s) for _, s, _ in pairs])
+        self.size = (ctypes.c_size_t * n)(*[b for _, _, b in pairs])
+        self._keep = pairs
+
+    def __call__(self) -> None:
+        self._fn(self.n, self.dst, self.src, self.size)
+
+
+def state_batch(cosim, rts: list) -> StateBatch | None:
+    lib = load()
+    if lib is None:
+        return None
+    try:
+        return StateBatch(lib, cosim, rts)
+    except _Unsupported:
+        return None
+
+
+def block_copy(pairs: list) -> BlockCopy | None:
+    lib = load()
+    return BlockCopy(lib, pairs) if lib is not None else None
