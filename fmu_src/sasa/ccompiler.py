@@ -1,10 +1,20 @@
-"""The system C compiler, for the two small C libraries sasa builds (the plant kernel,
-:mod:`sasa.stepper_kernel`, and the FMU status shim, :mod:`sasa.fmi.native`)."""
+"""The system C compiler, for the small C libraries sasa builds (the plant kernel,
+:mod:`sasa.stepper_kernel`, the master's fixed-step loop, :mod:`sasa.cosim.fixedstep`, and the
+FMU status shim, :mod:`sasa.fmi.native`), and the cache of the libraries compiled on first use.
+
+A library compiled from ``source`` is named after a hash of the source
+(``_<stem>-<hash>.so``), so a stale library is never loaded; it lives beside the source or, where
+the package directory is not writable, in ``$SASA_CACHE_DIR`` (default ``~/.cache/sasa``).
+"""
 from __future__ import annotations
 
+import hashlib
 import os
 import shlex
 import shutil
+import subprocess
+import tempfile
+from pathlib import Path
 
 
 def find_compiler() -> list[str] | None:
@@ -19,4 +29,70 @@ def find_compiler() -> list[str] | None:
         path = shutil.which(name)
         if path:
             return [path]
+    return None
+
+
+def cache_dir() -> Path:
+    """Where libraries are compiled when the package directory is not writable."""
+    return Path(os.environ.get("SASA_CACHE_DIR", Path.home() / ".cache" / "sasa"))
+
+
+def library_name(source: Path, stem: str) -> str:
+    """File name of the library compiled from the current ``source``: ``_<stem>-<hash>.so``."""
+    digest = hashlib.sha256(Path(source).read_bytes()).hexdigest()[:12]
+    return f"_{stem}-{digest}.so"
+
+
+def compile_library(source: Path, stem: str, cflags, what: str,
+                    dest_dir: Path | None = None) -> Path:
+    """Compile ``source`` (with ``cflags``, linked to libm) into dest_dir (default: beside the
+    source) and return the library's path; ``what`` names it in errors.
+
+    The compiler runs in the source directory on the bare file name, so the output does not
+    depend on where the package lives (byte-identical FMU rebuilds); the library appears
+    atomically (concurrent compilers never see half a file). Raises RuntimeError if no compiler
+    is found or the compilation fails.
+    """
+    source = Path(source)
+    cc = find_compiler()
+    if cc is None:
+        raise RuntimeError(f"no C compiler ($CC, cc, gcc or clang) found to build {what}")
+    dest_dir = Path(dest_dir) if dest_dir is not None else source.parent
+    dest_dir.mkdir(parents=True, exist_ok=True)
+    target = dest_dir / library_name(source, stem)
+    fd, tmp = tempfile.mkstemp(suffix=".so", dir=dest_dir)
+    os.close(fd)
+    try:
+        proc = subprocess.run([*cc, *cflags, source.name, "-o", tmp, "-lm"], cwd=source.parent,
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise RuntimeError(f"compiling {source.name} failed:\n{proc.stderr}")
+        os.chmod(tmp, 0o755)
+        os.replace(tmp, target)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+    return target
+
+
+def find_library(source: Path, stem: str) -> Path | None:
+    """The library compiled from the current ``source``, beside it or in :func:`cache_dir`."""
+    name = library_name(source, stem)
+    for d in (Path(source).parent, cache_dir()):
+        if (d / name).is_file():
+            return d / name
+    return None
+
+
+def find_or_compile(source: Path, stem: str, cflags, what: str) -> Path | None:
+    """:func:`find_library`, else a compilation beside the source, else in the cache; None if
+    neither works (no compiler, no writable place)."""
+    path = find_library(source, stem)
+    if path is not None:
+        return path
+    for d in (Path(source).parent, cache_dir()):
+        try:
+            return compile_library(source, stem, cflags, what, d)
+        except (OSError, RuntimeError):
+            continue
     return None

@@ -11,14 +11,11 @@ Makefile's setup does).
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import subprocess
 import sys
-import tempfile
 from pathlib import Path
 
-from .ccompiler import find_compiler
+from . import ccompiler
 
 SOURCE = Path(__file__).with_name("stepper_kernel.c")
 CFLAGS = ("-O2", "-std=c99", "-shared", "-fPIC")
@@ -40,49 +37,18 @@ class StepMatrices(ctypes.Structure):
 
 def library_name() -> str:
     """File name of the compiled kernel for the current source."""
-    digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]
-    return f"_stepper_kernel-{digest}.so"
-
-
-def _cache_dir() -> Path:
-    return Path(os.environ.get("SASA_CACHE_DIR", Path.home() / ".cache" / "sasa"))
+    return ccompiler.library_name(SOURCE, "stepper_kernel")
 
 
 def compile_kernel(dest_dir: Path | None = None) -> Path:
-    """Compile the kernel into dest_dir (default: beside the source) and return its path.
-
-    The compiler runs in the source directory on the bare file name, so the output does not
-    depend on where the package lives (byte-identical FMU rebuilds). Raises RuntimeError if no
-    compiler is found or the compilation fails.
-    """
-    cc = find_compiler()
-    if cc is None:
-        raise RuntimeError("no C compiler ($CC, cc, gcc or clang) found to build the plant kernel")
-    dest_dir = Path(dest_dir) if dest_dir is not None else SOURCE.parent
-    dest_dir.mkdir(parents=True, exist_ok=True)
-    target = dest_dir / library_name()
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=dest_dir)
-    os.close(fd)
-    try:
-        proc = subprocess.run([*cc, *CFLAGS, SOURCE.name, "-o", tmp, "-lm"], cwd=SOURCE.parent,
-                              capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling {SOURCE.name} failed:\n{proc.stderr}")
-        os.chmod(tmp, 0o755)
-        os.replace(tmp, target)        # atomic: concurrent compilers never see half a file
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return target
+    """Compile the kernel into dest_dir (default: beside the source) and return its path
+    (:func:`sasa.ccompiler.compile_library`: RuntimeError without a compiler or on failure)."""
+    return ccompiler.compile_library(SOURCE, "stepper_kernel", CFLAGS, "the plant kernel", dest_dir)
 
 
 def find_library() -> Path | None:
     """The compiled kernel for the current source, if one exists (beside the source or in the cache)."""
-    name = library_name()
-    for d in (SOURCE.parent, _cache_dir()):
-        if (d / name).is_file():
-            return d / name
-    return None
+    return ccompiler.find_library(SOURCE, "stepper_kernel")
 
 
 _LIB: ctypes.CDLL | None = None
@@ -98,16 +64,9 @@ def load() -> ctypes.CDLL | None:
         return _LIB
     _TRIED = True
     try:
-        path = find_library()
+        path = ccompiler.find_or_compile(SOURCE, "stepper_kernel", CFLAGS, "the plant kernel")
     except OSError:        # the source is gone (an FMU's extraction directory was removed)
         return None
-    if path is None:
-        for d in (SOURCE.parent, _cache_dir()):
-            try:
-                path = compile_kernel(d)
-                break
-            except (OSError, RuntimeError):
-                continue
     if path is None:
         return None
     lib = ctypes.CDLL(str(path))

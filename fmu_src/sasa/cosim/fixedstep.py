@@ -17,15 +17,12 @@ The library is named after a hash of the C source (``_fixedstep_loop-<hash>.so``
 from __future__ import annotations
 
 import ctypes
-import hashlib
 import os
-import subprocess
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from ..ccompiler import find_compiler
+from .. import ccompiler
 
 __all__ = ["load", "compiled_plan", "CompiledPlan", "implicit_pass", "ImplicitPass", "FUNCTION_IDS"]
 
@@ -73,35 +70,12 @@ class Loop(ctypes.Structure):
 
 
 def library_name() -> str:
-    digest = hashlib.sha256(SOURCE.read_bytes()).hexdigest()[:12]
-    return f"_fixedstep_loop-{digest}.so"
-
-
-def _cache_dir() -> Path:
-    return Path(os.environ.get("SASA_CACHE_DIR", Path.home() / ".cache" / "sasa"))
+    return ccompiler.library_name(SOURCE, "fixedstep_loop")
 
 
 def compile_loop(dest_dir: Path | None = None) -> Path:
     """Compile the loop into dest_dir (default: beside the source); RuntimeError without a compiler."""
-    cc = find_compiler()
-    if cc is None:
-        raise RuntimeError("no C compiler ($CC, cc, gcc or clang) found to build the master's loop")
-    dest_dir = Path(dest_dir) if dest_dir is not None else SOURCE.parent
-    dest_dir.mkdir(parents=True, exist_ok=True)
-    target = dest_dir / library_name()
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=dest_dir)
-    os.close(fd)
-    try:
-        proc = subprocess.run([*cc, *CFLAGS, SOURCE.name, "-o", tmp, "-lm"], cwd=SOURCE.parent,
-                              capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"compiling {SOURCE.name} failed:\n{proc.stderr}")
-        os.chmod(tmp, 0o755)
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-    return target
+    return ccompiler.compile_library(SOURCE, "fixedstep_loop", CFLAGS, "the master's loop", dest_dir)
 
 
 _LIB: ctypes.CDLL | None = None
@@ -116,15 +90,7 @@ def load() -> ctypes.CDLL | None:
     if _LIB is not None or _TRIED:
         return _LIB
     _TRIED = True
-    name = library_name()
-    path = next((d / name for d in (SOURCE.parent, _cache_dir()) if (d / name).is_file()), None)
-    if path is None:
-        for d in (SOURCE.parent, _cache_dir()):
-            try:
-                path = compile_loop(d)
-                break
-            except (OSError, RuntimeError):
-                continue
+    path = ccompiler.find_or_compile(SOURCE, "fixedstep_loop", CFLAGS, "the master's loop")
     if path is None:
         return None
     lib = ctypes.CDLL(str(path))
@@ -334,10 +300,8 @@ def main(argv=None) -> int:
     """Compile the loop (the Makefile's setup runs this); without a compiler say so and go on."""
     import sys
 
-    name = library_name()
-    found = next((d / name for d in (SOURCE.parent, _cache_dir()) if (d / name).is_file()), None)
     try:
-        path = found or compile_loop()
+        path = ccompiler.find_library(SOURCE, "fixedstep_loop") or compile_loop()
     except (OSError, RuntimeError) as e:
         print(f"sasa: master loop not compiled ({e}); Gauss-Seidel and Jacobi run in Python",
               file=sys.stderr)
