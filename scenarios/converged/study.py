@@ -166,6 +166,7 @@ def run_gs(plant: str, design: str, metric: str, delta: float, gains: dict | Non
     row = dict(plant=plant, design=design, metric=metric, delta=delta, **gains)
     row.update(outcome(np.array(ts), np.array(es), np.array(Vs), np.array(sat)))
     row["diverged"] = diverged
+    row["final_V"] = float(Vs[-1][0])
     if diverged:
         row["settle_s"] = math.inf
         row["note"] = f"|theta| > {DIVERGED} rad at t = {ts[-1]:.3g} s"
