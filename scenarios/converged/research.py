@@ -154,6 +154,12 @@ def main(argv=None) -> int:
     ap.add_argument("--static", action="store_true")
     ap.add_argument("--linear", action="store_true")
     ap.add_argument("--runs", action="store_true")
+    ap.add_argument("--candidate", action="store_true",
+                    help="rightmost poles of CANDIDATE, continuous and Gauss-Seidel (candidate_poles.md)")
+    ap.add_argument("--report", action="store_true",
+                    help="research_runs.csv + research_candidate.csv with their poles (research_report.md)")
+    ap.add_argument("--locus", action="store_true", help="rightmost pole against K_theta (locus_table.md)")
+    ap.add_argument("--subset", action="store_true", help="--runs over SUBSET instead of the grid")
     ap.add_argument("--zeros", action="store_true", help="zeros of V_1 -> theta (zeros_table.md)")
     ap.add_argument("--screen", action="store_true", help="linear gain screen (research_screen.md)")
     ap.add_argument("--jobs", type=int, default=2)
@@ -163,6 +169,8 @@ def main(argv=None) -> int:
     ap.add_argument("--metrics", nargs="*", default=list(METRICS))
     ap.add_argument("--deltas", nargs="*", type=float, default=list(DELTAS))
     ap.add_argument("--out", default=None)
+    ap.add_argument("--gains", nargs=3, type=float, default=None, metavar=("LAMBDA", "K_THETA", "K_XI"),
+                    help="gains of --runs (default the paper's 3, 0.5, 0.5)")
     a = ap.parse_args(argv)
     if a.static:
         lines = static_table()
@@ -170,6 +178,17 @@ def main(argv=None) -> int:
     if a.linear:
         lines = linear_table(a)
         (HERE / (a.out or "research_linear")).with_suffix(".md").write_text("\n".join(lines) + "\n")
+    if a.report:
+        lines = report_table()
+        (HERE / "research_report.md").write_text("\n".join(lines) + "\n")
+        print("\n".join(lines))
+    if a.candidate:
+        lines = candidate_table()
+        (HERE / "candidate_poles.md").write_text("\n".join(lines) + "\n")
+        print("\n".join(lines))
+    if a.locus:
+        lines = locus_table()
+        (HERE / "locus_table.md").write_text("\n".join(lines) + "\n")
     if a.zeros:
         lines = zeros_table()
         (HERE / "zeros_table.md").write_text("\n".join(lines) + "\n")
@@ -177,8 +196,11 @@ def main(argv=None) -> int:
         lines = gain_screen(a)
         (HERE / (a.out or "research_screen")).with_suffix(".md").write_text("\n".join(lines) + "\n")
     if a.runs:
-        cases = [(pl, d, m, de, None, a.t_final) for pl in a.plants
+        g = None if a.gains is None else dict(zip(("lambda_theta", "K_theta", "K_xi"), a.gains))
+        cases = [(pl, d, m, de, g, a.t_final) for pl in a.plants
                  for d, m in configs(a.designs, a.metrics) for de in a.deltas]
+        if a.subset:
+            cases = [(pl, d, m, de, g, a.t_final) for pl, d, m, de in SUBSET]
         rows = []
         with ProcessPoolExecutor(a.jobs) as ex:
             for r in ex.map(_run_job, cases):
@@ -194,14 +216,14 @@ def _run_job(args):
 
 
 def write(rows: list[dict], stem: str) -> list[str]:
-    keys = ["plant", "design", "metric", "delta", "settle_s", "final_err_rad", "peak_V", "final_V",
+    keys = ["plant", "design", "metric", "delta", "lambda_theta", "K_theta", "K_xi", "settle_s", "final_err_rad", "peak_V", "final_V",
             "saturated", "diverged", "wall_s", "note"]
     with open(HERE / f"{stem}.csv", "w", newline="") as f:
         w = csv.DictWriter(f, keys)
         w.writeheader()
         for r in rows:
             w.writerow({k: r.get(k, "") for k in keys})
-    cols = ["plant", "design", "metric", "delta", "settle_s", "final_err_rad", "peak_V", "final_V",
+    cols = ["plant", "design", "metric", "delta", "lambda_theta", "K_theta", "K_xi", "settle_s", "final_err_rad", "peak_V", "final_V",
             "saturated", "diverged"]
     head = {"settle_s": "settling 2 % [s]", "final_err_rad": "error at t_final [rad]",
             "peak_V": "peak abs V [V]", "final_V": "V at t_final [V]", "design": "design model"}
@@ -248,6 +270,86 @@ def continuous_poles(plant: str, design: str, metric: str, delta: float, gains: 
     Wc = L.invariants(T)[L.W.shape[0]:]
     W = np.vstack([np.hstack([Wp, np.zeros((2, ne))]), Wc])
     return reduced_spectrum(Acl, W).eigenvalues
+
+
+def locus_table() -> list[str]:
+    """The rightmost pole as K_theta grows (delta 0.5, lambda 3, K_xi 0.5): where the fast loop goes."""
+    kts = (0.05, 0.5, 5.0, 50.0, 500.0)
+    lines = ["| plant | design model | metric | " + " | ".join(f"K_theta = {k:g}" for k in kts) + " |",
+             "|---|---|---|" + "---|" * len(kts)]
+    for d, m in (("fem8", "spectral:-2"), ("galerkin4", "spectral:-2"), ("fem4", "spectral:-1"),
+                 ("galerkin4", "euclidean")):
+        for pl in ("fem8", "fem16"):
+            ps = [pole(rightmost_pole(continuous_poles(pl, d, m, 0.5, dict(K_theta=k)))) for k in kts]
+            lines.append(f"| {pl} | {d} | {m} | " + " | ".join(ps) + " |")
+            print(lines[-1], flush=True)
+    return lines
+
+
+def report_table(stems=("research_runs", "research_candidate")) -> list[str]:
+    """The runs of the csv files ``stems`` with the rightmost pole of their continuous linear loop."""
+    cols = ["plant", "design", "metric", "delta", "lambda_theta", "K_theta", "K_xi"]
+    lines = ["| plant | design model | metric | delta | lambda_theta | K_theta | K_xi | settling 2 % [s] | "
+             "error at t_final [rad] | peak abs V [V] | V at t_final [V] | saturated | diverged | "
+             "rightmost pole, linear loop [1/s] | note |", "|" + "---|" * 15]
+    for stem in stems:
+        with open(HERE / f"{stem}.csv") as f:
+            for r in csv.DictReader(f):
+                g = {k: float(r[k]) for k in cols[4:]}
+                p = rightmost_pole(continuous_poles(r["plant"], r["design"], r["metric"], float(r["delta"]), g))
+                num = lambda k: study.fmt(float(r[k]))  # noqa: E731
+                lines.append("| " + " | ".join([r["plant"], r["design"], r["metric"], num("delta")]
+                                               + [num(k) for k in cols[4:]]
+                                               + [num("settle_s"), num("final_err_rad"), num("peak_V"),
+                                                  num("final_V"), r["saturated"], r["diverged"], pole(p),
+                                                  r.get("note", "").replace("|theta|", "abs(theta)")]) + " |")
+    return lines
+
+
+# the nonlinear runs (the full grid at 25-40 s a run on the shared machine does not fit; the linear
+# screen covers it): representatives of every metric family and truncation, and the deltas of
+# the stiffness metric and of the 1-mode design
+SUBSET = [("fem8", d, m, de) for d, m, de in (
+    ("galerkin4", "spectral:2", 0.5), ("galerkin4", "spectral:-1", 0.5), ("galerkin4", "spectral:-2", 0.5),
+    ("fem1", "euclidean", 1.0), ("fem1", "euclidean", 0.5), ("fem1", "euclidean", 0.0),
+    ("fem2", "spectral:2", 0.5), ("fem3", "euclidean", 0.5), ("fem3", "spectral:-2", 0.5),
+    ("fem8", "spectral:2", 1.0), ("fem8", "spectral:2", 0.5), ("fem8", "spectral:2", 0.0),
+    ("fem8", "spectral:4", 0.5), ("fem8", "spectral:-1", 0.5), ("fem8", "spectral:-2", 0.5))] + \
+    [("fem16", d, m, 0.5) for d, m in (("fem1", "euclidean"), ("fem8", "spectral:2"), ("fem8", "spectral:-2"))]
+
+
+def gauss_seidel_poles(plant: str, design: str, metric: str, delta: float, gains: dict | None,
+                       T: float) -> np.ndarray:
+    """log(mu)/T [1/s] of the eigenvalues mu of the Gauss-Seidel one-step matrix at period T
+    (sasa.stability.LinearLoop.phi), the plant's two momentum invariants written out."""
+    from sasa.stability import reduced_spectrum, sasa_loop
+    pm, dm = study.structural(plant), study.structural(design)
+    P = None if plant == design else basis_change(pm.deflection_basis, dm.deflection_basis,
+                                                  pm.info["edges"])
+    gains = dict(lambda_theta=3.0, K_theta=0.5, K_xi=0.5) | (gains or {})
+    c = SasaController(dm, ControlGains(delta=delta, **gains), [True, False], 200.0,
+                       metric=metric_for(metric, dm))
+    L = sasa_loop(pm, c, to_galerkin=P)
+    n, ny, ne = pm.n, 2 * pm.n + 2, dm.n
+    Wp = np.zeros((2, ny))
+    Wp[0, 0], Wp[0, 1:n + 1] = pm.J0, 2.0 * pm.C
+    Wp[1, n + 1], Wp[1, n + 2:] = pm.J0, 2.0 * pm.C
+    W = np.vstack([np.hstack([Wp, np.zeros((2, ne))]), L.invariants(T)[L.W.shape[0]:]])
+    return np.log(reduced_spectrum(L.phi(T), W).eigenvalues.astype(complex)) / T
+
+
+CANDIDATE = ("fem8", "euclidean", 1.0, dict(lambda_theta=1.0, K_theta=0.05, K_xi=5.0))
+
+
+def candidate_table() -> list[str]:
+    """The screen's one linearly stable law: continuous poles, and those of Gauss-Seidel at T."""
+    d, m, de, g = CANDIDATE
+    lines = ["| plant | continuous loop | Gauss-Seidel T = 1e-6 s | 1e-5 s | 5e-5 s |", "|---|---|---|---|---|"]
+    for pl in ("fem8", "fem16"):
+        ps = [pole(rightmost_pole(continuous_poles(pl, d, m, de, g)))]
+        ps += [pole(rightmost_pole(gauss_seidel_poles(pl, d, m, de, g, T))) for T in (1e-6, 1e-5, 5e-5)]
+        lines.append(f"| {pl} | " + " | ".join(ps) + " |")
+    return lines
 
 
 def rightmost_pole(ev: np.ndarray) -> complex:
