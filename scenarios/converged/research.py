@@ -5,7 +5,9 @@ Physics level (plain numpy/scipy and the machinery of study.py); Table 1, config
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python scenarios/converged/research.py --static   # static_table.md
     OPENBLAS_NUM_THREADS=1 .venv/bin/python scenarios/converged/research.py --linear   # research_linear.md
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python scenarios/converged/research.py --runs     # research.csv, research_table.md
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python scenarios/converged/research.py --runs --subset --out research_runs
+    (also --zeros, --screen, --locus, --report, --candidate; scenarios/converged/RESULTS.md, section
+    "Second round", lists every command and its output file)
 
 Static feasibility: with no external torque (bearing_friction = 0 in Table 1) the angular momentum
 m11 theta_dot + 2 C eta_dot is conserved (zero from rest), so to first order J0 theta + 2 C eta = 0
@@ -154,6 +156,8 @@ def main(argv=None) -> int:
     ap.add_argument("--static", action="store_true")
     ap.add_argument("--linear", action="store_true")
     ap.add_argument("--runs", action="store_true")
+    ap.add_argument("--candidate-radau", action="store_true",
+                    help="CANDIDATE as the continuous law, monolithic Radau (study.run), on fem8 and fem16")
     ap.add_argument("--candidate", action="store_true",
                     help="rightmost poles of CANDIDATE, continuous and Gauss-Seidel (candidate_poles.md)")
     ap.add_argument("--report", action="store_true",
@@ -186,6 +190,10 @@ def main(argv=None) -> int:
         lines = candidate_table()
         (HERE / "candidate_poles.md").write_text("\n".join(lines) + "\n")
         print("\n".join(lines))
+    if a.candidate_radau:
+        d, m, de, g = CANDIDATE
+        for pl in ("fem8", "fem16"):
+            print(study.run(pl, d, m, de, g, t_final=a.t_final, wall_cap=400.0), flush=True)
     if a.locus:
         lines = locus_table()
         (HERE / "locus_table.md").write_text("\n".join(lines) + "\n")
@@ -230,7 +238,7 @@ def write(rows: list[dict], stem: str) -> list[str]:
     lines = ["| " + " | ".join(head.get(c, c) for c in cols) + " |", "|" + "---|" * len(cols)]
     for r in rows:
         lines.append("| " + " | ".join(study.fmt(r.get(c, math.nan)) for c in cols) + " |")
-    (HERE / f"{stem}_table.md").write_text("\n".join(lines) + "\n")
+    (HERE / (stem + "_table" + ".md")).write_text("\n".join(lines) + "\n")
     return lines
 
 
