@@ -164,6 +164,7 @@ def main(argv=None) -> int:
                     help="research_runs.csv + research_candidate.csv with their poles (research_report.md)")
     ap.add_argument("--locus", action="store_true", help="rightmost pole against K_theta (locus_table.md)")
     ap.add_argument("--subset", action="store_true", help="--runs over SUBSET instead of the grid")
+    ap.add_argument("--rest", action="store_true", help="--runs over the grid without the SUBSET rows")
     ap.add_argument("--zeros", action="store_true", help="zeros of V_1 -> theta (zeros_table.md)")
     ap.add_argument("--screen", action="store_true", help="linear gain screen (research_screen.md)")
     ap.add_argument("--jobs", type=int, default=2)
@@ -209,6 +210,8 @@ def main(argv=None) -> int:
                  for d, m in configs(a.designs, a.metrics) for de in a.deltas]
         if a.subset:
             cases = [(pl, d, m, de, g, a.t_final) for pl, d, m, de in SUBSET]
+        elif a.rest:
+            cases = [c for c in cases if tuple(c[:4]) not in SUBSET]
         rows = []
         with ProcessPoolExecutor(a.jobs) as ex:
             for r in ex.map(_run_job, cases):
@@ -294,13 +297,16 @@ def locus_table() -> list[str]:
     return lines
 
 
-def report_table(stems=("research_runs", "research_candidate")) -> list[str]:
-    """The runs of the csv files ``stems`` with the rightmost pole of their continuous linear loop."""
+def report_table(stems=("research_runs", "research_rest", "research_candidate")) -> list[str]:
+    """The runs of the csv files ``stems`` (those that exist) with the rightmost pole of their
+    continuous linear loop."""
     cols = ["plant", "design", "metric", "delta", "lambda_theta", "K_theta", "K_xi"]
     lines = ["| plant | design model | metric | delta | lambda_theta | K_theta | K_xi | settling 2 % [s] | "
              "error at t_final [rad] | peak abs V [V] | V at t_final [V] | saturated | diverged | "
              "rightmost pole, linear loop [1/s] | note |", "|" + "---|" * 15]
     for stem in stems:
+        if not (HERE / f"{stem}.csv").exists():
+            continue
         with open(HERE / f"{stem}.csv") as f:
             for r in csv.DictReader(f):
                 g = {k: float(r[k]) for k in cols[4:]}
