@@ -19,11 +19,12 @@ FMUs; :mod:`sasa.cosim.libcosim` and :mod:`sasa.cosim.ecos` make them on the fly
 from __future__ import annotations
 
 import hashlib
-import os
 import tempfile
 import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
+
+from ..cosim.csvfile import atomic_write
 
 __all__ = ["has_enumerations", "integer_coded_model_description", "integer_coded_fmu",
            "integer_coded_copy"]
@@ -63,20 +64,13 @@ def integer_coded_fmu(src: Path | str, dst: Path | str) -> Path:
     """Write a copy of the FMU ``src`` to ``dst`` with :func:`integer_coded_model_description`
     (atomically: a failure leaves no partial file)."""
     src, dst = Path(src), Path(dst)
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=dst.parent, prefix=f".{dst.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        with zipfile.ZipFile(src) as zin, zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zout:
-            for info in zin.infolist():
-                data = zin.read(info.filename)
-                if info.filename == "modelDescription.xml":
-                    data = integer_coded_model_description(data)
-                zout.writestr(info, data)
-        os.replace(tmp, dst)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    with zipfile.ZipFile(src) as zin:
+        entries = [(info, zin.read(info.filename)) for info in zin.infolist()]
+    with atomic_write(dst, "wb") as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info, data in entries:
+            if info.filename == "modelDescription.xml":
+                data = integer_coded_model_description(data)
+            zout.writestr(info, data)
     return dst
 
 

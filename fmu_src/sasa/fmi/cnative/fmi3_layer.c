@@ -168,7 +168,7 @@ short_buffer:
 }
 
 static fmi3Status get_ints(fmi3Instance instance, const fmi3ValueReference vrs[], size_t nvr,
-                           int32_t *ints, bool *bools, size_t nValues, char type)
+                           int32_t *ints, int64_t *longs, bool *bools, size_t nValues, char type)
 {
     size_t k = 0;
     if (instance == NULL) return fmi3Error;
@@ -182,7 +182,7 @@ static fmi3Status get_ints(fmi3Instance instance, const fmi3ValueReference vrs[]
         for (int j = 0; j < count; j++, k++) {
             int v;
             if (sasa_get_int(INST, first + j, &v) != SASA_OK) return fmi3Error;
-            if (ints) ints[k] = v; else bools[k] = v != 0;
+            if (ints) ints[k] = v; else if (longs) longs[k] = v; else bools[k] = v != 0;
         }
     }
     return fmi3OK;
@@ -191,18 +191,18 @@ static fmi3Status get_ints(fmi3Instance instance, const fmi3ValueReference vrs[]
 fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
     size_t nValueReferences, fmi3Int32 values[], size_t nValues)
 {
-    return get_ints(instance, valueReferences, nValueReferences, values, NULL, nValues, 'I');
+    return get_ints(instance, valueReferences, nValueReferences, values, NULL, NULL, nValues, 'I');
 }
 
 fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
     size_t nValueReferences, fmi3Boolean values[], size_t nValues)
 {
-    return get_ints(instance, valueReferences, nValueReferences, NULL, values, nValues, 'B');
+    return get_ints(instance, valueReferences, nValueReferences, NULL, NULL, values, nValues, 'B');
 }
 
 static fmi3Status set_values(fmi3Instance instance, const fmi3ValueReference vrs[], size_t nvr,
-                             const double *reals, const int32_t *ints, const bool *bools,
-                             size_t nValues, char type)
+                             const double *reals, const int32_t *ints, const int64_t *longs,
+                             const bool *bools, size_t nValues, char type)
 {
     size_t k = 0;
     if (instance == NULL) return fmi3Error;
@@ -218,7 +218,13 @@ static fmi3Status set_values(fmi3Instance instance, const fmi3ValueReference vrs
             return fmi3Error;
         }
         for (int j = 0; j < count; j++, k++) {
-            const double v = reals ? reals[k] : ints ? (double)ints[k] : (double)bools[k];
+            if (longs && (longs[k] < INT_MIN || longs[k] > INT_MAX)) {
+                sasa_logf(INST, SASA_ERROR, "%s = %lld: out of range", VARIABLES[first + j].name,
+                          (long long)longs[k]);
+                return fmi3Error;
+            }
+            const double v = reals ? reals[k] : ints ? (double)ints[k] : longs ? (double)longs[k]
+                                                                             : (double)bools[k];
             if (sasa_set_value(INST, first + j, v) != SASA_OK) return fmi3Error;
         }
     }
@@ -228,19 +234,19 @@ static fmi3Status set_values(fmi3Instance instance, const fmi3ValueReference vrs
 fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
     size_t nValueReferences, const fmi3Float64 values[], size_t nValues)
 {
-    return set_values(instance, valueReferences, nValueReferences, values, NULL, NULL, nValues, 'R');
+    return set_values(instance, valueReferences, nValueReferences, values, NULL, NULL, NULL, nValues, 'R');
 }
 
 fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
     size_t nValueReferences, const fmi3Int32 values[], size_t nValues)
 {
-    return set_values(instance, valueReferences, nValueReferences, NULL, values, NULL, nValues, 'I');
+    return set_values(instance, valueReferences, nValueReferences, NULL, values, NULL, NULL, nValues, 'I');
 }
 
 fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
     size_t nValueReferences, const fmi3Boolean values[], size_t nValues)
 {
-    return set_values(instance, valueReferences, nValueReferences, NULL, NULL, values, nValues, 'B');
+    return set_values(instance, valueReferences, nValueReferences, NULL, NULL, NULL, values, nValues, 'B');
 }
 
 /* ---- FMU state: a copy of the Snapshot (as in fmi2_layer.c) ----------------------------------- */
@@ -410,22 +416,7 @@ fmi3Status fmi3GetInt64(fmi3Instance instance,
     fmi3Int64 values[],
     size_t nValues)
 {
-    size_t k = 0;
-    if (instance == NULL) return fmi3Error;
-    for (size_t i = 0; i < nValueReferences; i++) {
-        int first, count;
-        if (!elements(instance, valueReferences[i], 'E', &first, &count)) return fmi3Error;
-        if (k + (size_t)count > nValues) {
-            sasa_logf(INST, SASA_ERROR, "nValues = %zu is too small", nValues);
-            return fmi3Error;
-        }
-        for (int j = 0; j < count; j++) {
-            int v;
-            if (sasa_get_int(INST, first + j, &v) != SASA_OK) return fmi3Error;
-            values[k++] = v;
-        }
-    }
-    return fmi3OK;
+    return get_ints(instance, valueReferences, nValueReferences, NULL, values, NULL, nValues, 'E');
 }
 
 fmi3Status fmi3GetUInt64(fmi3Instance instance,
@@ -524,25 +515,8 @@ fmi3Status fmi3SetInt64(fmi3Instance instance,
     const fmi3Int64 values[],
     size_t nValues)
 {
-    size_t k = 0;
-    if (instance == NULL) return fmi3Error;
-    for (size_t i = 0; i < nValueReferences; i++) {
-        int first, count;
-        if (!elements(instance, valueReferences[i], 'E', &first, &count)) return fmi3Error;
-        if (k + (size_t)count > nValues) {
-            sasa_logf(INST, SASA_ERROR, "nValues = %zu is too small", nValues);
-            return fmi3Error;
-        }
-        for (int j = 0; j < count; j++, k++) {
-            if (values[k] < INT_MIN || values[k] > INT_MAX) {
-                sasa_logf(INST, SASA_ERROR, "%s = %lld: out of range", VARIABLES[first + j].name,
-                          (long long)values[k]);
-                return fmi3Error;
-            }
-            if (sasa_set_value(INST, first + j, (double)values[k]) != SASA_OK) return fmi3Error;
-        }
-    }
-    return fmi3OK;
+    return set_values(instance, valueReferences, nValueReferences, NULL, NULL, values, NULL, nValues,
+                      'E');
 }
 
 fmi3Status fmi3SetUInt64(fmi3Instance instance,
