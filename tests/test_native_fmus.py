@@ -559,26 +559,44 @@ def _run(scenario: str, build_dir: Path, horizon: float):
 
 
 def test_gauss_seidel_paper_slew_agrees_with_pythonfmu(native_dir, fmu_dir):
-    """Paper slew (configuration 1, delta 0.5) at 5e-5 s, Gauss-Seidel, first 1 s: theta within
-    1e-12 rad of the pythonfmu FMUs (measured 8.5e-13)."""
-    a = _run("paper/slewing_cfg1_delta0.5.toml", fmu_dir, 1.0)
-    b = _run("paper/slewing_cfg1_delta0.5.toml", native_dir, 1.0)
+    """Paper slew (configuration 1, delta 0.5) at 5e-5 s, Gauss-Seidel, first 3 s: theta within
+    1e-12 rad of the pythonfmu FMUs (issue 14). Measured over the whole 10 s slew
+    (benchmarks/agreement_native.py): 1.2e-13 rad; 1.57e-11 before the plant's momentum
+    projection and its Al-Mohy-Higham matrix exponential (then 1.5e-12 over 2 s, 4.1e-12 over
+    4 s)."""
+    a = _run("paper/slewing_cfg1_delta0.5.toml", fmu_dir, 3.0)
+    b = _run("paper/slewing_cfg1_delta0.5.toml", native_dir, 3.0)
     assert np.array_equal(a.column("time"), b.column("time"))
     assert np.max(np.abs(a.column("plant.theta") - b.column("plant.theta"))) <= 1e-12
-    assert np.max(np.abs(a.column("plant.theta"))) > 3e-4     # the slew moved the bus
+    assert np.max(np.abs(a.column("plant.theta"))) > 8e-4     # the slew moved the bus
 
 
-def test_implicit_master_tracking_agrees_with_pythonfmu(native_dir, fmu_dir):
+def _run_implicit(build_dir: Path, horizon: float, **options):
+    import tomllib
+    from sasa.cosim.master import run_scenario
+    from sasa.cosim.scenario import load_scenario_doc
+    path = ROOT / "scenarios" / "stiff" / "tracking_cfg1_delta0.5.toml"
+    doc = tomllib.loads(path.read_text())
+    doc["simulation"]["stop"] = horizon
+    doc["simulation"]["options"] = {**doc["simulation"].get("options", {}), **options}
+    sc = load_scenario_doc(doc, path, build_dir=build_dir)
+    assert all(str(i.fmu).startswith(str(build_dir)) for i in sc.instances.values())
+    r = run_scenario(sc, progress=False)
+    assert r.ok, r.error
+    return r
+
+
+@pytest.mark.parametrize("tol,bound", [(None, 1e-9), (1e-10, 1e-12)])
+def test_implicit_master_tracking_agrees_with_pythonfmu(native_dir, fmu_dir, tol, bound):
     """Implicit master (voltage ramps through fmi2SetRealInputDerivatives, adaptive substeps,
-    FMU-state rollback), 10 ms macro step, first 10 s of the stiff tracking scenario. Measured
-    2.2e-10 rad; the scenario's own round-off sensitivity is of that size: changing J_theta by
-    1e-12 relative (J0 by about 1.3e-15, a few ulps) moves theta by 3.2e-10 rad over the same
-    10 s (native FMUs both times), so 1e-12 rad is not reachable without bit-identical
-    arithmetic. Bound: 1e-9 rad."""
-    a = _run("stiff/tracking_cfg1_delta0.5.toml", fmu_dir, 10.0)
-    b = _run("stiff/tracking_cfg1_delta0.5.toml", native_dir, 10.0)
+    FMU-state rollback), 10 ms macro step, first 10 s of the stiff tracking scenario. With the
+    coupling solved to 1e-10 V (max_iter 30) the two kinds agree to 1e-12 rad (measured
+    7.1e-14; 4.2e-12 before the plant's momentum projection); at the default tolerance 1e-6 V
+    each kind stops its Newton iteration at a different iterate, 2.0e-10 rad apart (bound 1e-9)."""
+    opts = {} if tol is None else {"tol": tol, "max_iter": 30}
+    a, b = _run_implicit(fmu_dir, 10.0, **opts), _run_implicit(native_dir, 10.0, **opts)
     assert np.array_equal(a.column("time"), b.column("time"))
-    assert np.max(np.abs(a.column("plant.theta") - b.column("plant.theta"))) <= 1e-9
+    assert np.max(np.abs(a.column("plant.theta") - b.column("plant.theta"))) <= bound
     assert np.max(np.abs(a.column("plant.theta"))) > 5e-4
 
 

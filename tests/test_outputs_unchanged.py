@@ -1,19 +1,24 @@
-"""The FMU outputs over the first 0.1 s of the paper slew are bit-identical to a result file
-recorded before the co-simulation layer was restructured (issue 16).
+"""The FMU outputs over the first 0.1 s of the paper slew are bit-identical to a recorded result file.
 
-``tests/data/paper_slew_0.1s.csv`` holds every output of every FMU of
+``tests/data/paper_slew_0.1s.avx2.csv`` holds every output of every FMU of
 ``scenarios/paper/slewing_cfg1_delta0.5.toml`` (Gauss-Seidel, 5e-5 s), every 10th communication
-point, written with 17 significant digits (an exact round trip), by the code at commit 1ed5c94
-(the physics and FMUs of ecd8074 with the issue-12 repair, which changes no value). A change that
-moves any output by one unit in the last place fails here: regenerate the file only for a change
-meant to alter results, and say so in its commit.
+point, written with 17 significant digits (an exact round trip). A change that moves any output by
+one unit in the last place fails here: regenerate the file only for a change meant to alter
+results (``python tests/test_outputs_unchanged.py --record``), and say so in its commit.
+
+History: recorded before the co-simulation layer was restructured (issue 16, commit 1ed5c94);
+re-recorded on 2026-12-17 for the plant's momentum projection (``sasa.stepper``: each step ends
+on the invariant I = m11 theta_dot + 2 C . eta_dot + b theta), which moves the outputs by
+round-off only (theta by 9.7e-17 rad over these 0.1 s; any column by at most 1.5e-12 of its
+largest value, except the angular momentum, 1e-16 of drift before, 1e-20 of round-off after).
 
 The last bits depend on the CPU's vector instructions (numpy's SIMD loops and OpenBLAS pick their
-kernels at run time): the file above was recorded on an AVX-512 machine;
-``tests/data/paper_slew_0.1s.avx2.csv`` holds the same run by the same code (commit c789b03,
-outputs unchanged since 1ed5c94 on AVX-512) recorded on an AMD EPYC without AVX-512 on
-2026-12-17. The two differ by at most 2.7e-11 (absolute, in any column). The test compares with
-the file of the machine's kind, bit for bit.
+kernels at run time). The file was recorded on an AMD EPYC without AVX-512 (numpy's AVX2 loops);
+on such a machine the test compares bit for bit. Elsewhere (an AVX-512 machine) it compares each
+column to 1e-9 of the column's largest value plus 1e-15 (the angular momentum column is
+round-off, about 1e-20 kg m^2/s, since the projection): the code before the projection differed between the
+two kinds by at most 2.7e-11 in any column (measured on both kinds), while a change of the physics
+moves far more digits. (An AVX-512 file cannot be re-recorded on the machine that made this change.)
 """
 from __future__ import annotations
 
@@ -26,17 +31,16 @@ from sasa.cosim.master import run_scenario
 from sasa.cosim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]
-REFERENCES = {"avx512": Path(__file__).with_name("data") / "paper_slew_0.1s.csv",
-              "avx2": Path(__file__).with_name("data") / "paper_slew_0.1s.avx2.csv"}
+REFERENCE = Path(__file__).with_name("data") / "paper_slew_0.1s.avx2.csv"
+RECORDED_KIND = "avx2"       # the SIMD kind of the machine that recorded REFERENCE
+CROSS_KIND_RTOL = 1e-9       # elsewhere: per column, relative to the column's largest |value|,
+CROSS_KIND_ATOL = 1e-15      # plus this (SI units): plant.angular_momentum is round-off (~1e-20)
 
 
 def simd_kind() -> str:
     """"avx512" where numpy dispatches AVX-512 (Skylake-X set) loops, else "avx2"."""
     from numpy._core._multiarray_umath import __cpu_features__ as features
     return "avx512" if features.get("AVX512_SKX") else "avx2"
-
-
-REFERENCE = REFERENCES[simd_kind()]
 
 
 def paper_slew_outputs(build_dir: Path) -> tuple[list[str], np.ndarray]:
@@ -57,7 +61,35 @@ def test_paper_slew_outputs_are_bit_identical_to_the_recorded_file(fmu_dir):
     got_columns, got = paper_slew_outputs(fmu_dir)
     assert got_columns == columns
     assert got.shape == expected.shape == (201, len(columns))
-    differ = [c for j, c in enumerate(columns) if not np.array_equal(got[:, j], expected[:, j])]
+    if simd_kind() == RECORDED_KIND:
+        differ = [c for j, c in enumerate(columns) if not np.array_equal(got[:, j], expected[:, j])]
+    else:
+        scale = np.max(np.abs(expected), axis=0)
+        differ = [c for j, c in enumerate(columns)
+                  if not np.all(np.abs(got[:, j] - expected[:, j])
+                                <= CROSS_KIND_RTOL * scale[j] + CROSS_KIND_ATOL)]
     assert not differ, {c: float(np.max(np.abs(got[:, columns.index(c)] -
                                                 expected[:, columns.index(c)])))
                         for c in differ}
+
+
+def record(path: Path = REFERENCE) -> None:
+    """Write the result file from the FMUs of this checkout (built into a temporary directory)."""
+    import tempfile
+
+    from sasa.fmi.build import build_fmus
+    if simd_kind() != RECORDED_KIND:
+        raise SystemExit(f"this machine is {simd_kind()}; {path.name} is the {RECORDED_KIND} file")
+    with tempfile.TemporaryDirectory() as d:
+        build_fmus(Path(d), quiet=True)
+        columns, data = paper_slew_outputs(Path(d))
+    rows = [",".join(columns)] + [",".join(f"{x:.17g}" for x in row) for row in data]
+    path.write_text("\n".join(rows) + "\n")
+    print(f"{path}: {data.shape[0]} rows x {data.shape[1]} columns")
+
+
+if __name__ == "__main__":
+    import sys
+    if sys.argv[1:] != ["--record"]:
+        raise SystemExit("usage: python tests/test_outputs_unchanged.py --record")
+    record()

@@ -119,3 +119,41 @@ def test_sasa_no_kernel_forces_the_numpy_stepper():
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
                          env={**os.environ, "SASA_NO_KERNEL": "1"}).stdout.strip()
     assert out == "False"
+
+
+@pytest.mark.parametrize("use_kernel", [True, False])
+@pytest.mark.parametrize("name", ["galerkin4", "galerkin6_friction", "fem_modal8_testbed"])
+def test_each_step_conserves_the_momentum_invariant(name, use_kernel):
+    """I = m11 theta_dot + 2 C . eta_dot + b theta is constant along every solution (the patches'
+    moments are internal, Eq. 30 with the bearing friction's impulse): the stepper's projection
+    keeps it to round-off over 400 steps of ramped voltages at 5 ms: measured 4e-15 .. 3.6e-14 of
+    the size of its terms, where the substeps alone (the projection removed) drift by 2.8e-6
+    (Galerkin 4), 1e-5 (Galerkin 6, friction) and 1.3e-2 (FE, 8 modes) at these large rates: the
+    truncation error of the nonlinear remainder, besides the biased round-off of the paper slew."""
+    model = MODELS[name]()
+    st = PlantStepper(model, max_substep=1e-3, use_kernel=use_kernel)
+    n = model.n
+    rng = np.random.default_rng(5)
+    y = np.zeros(2 * n + 2)
+    y[1:n + 1] = 1e-5 * rng.standard_normal(n)
+    y[n + 1] = 1e-3
+    y[n + 2:] = 1e-4 * rng.standard_normal(n)
+    I0, m11 = st.invariant(y)
+    scale = m11 * abs(y[n + 1]) + np.abs(2.0 * model.C) @ np.abs(y[n + 2:])   # [kg m^2/s]
+    worst = 0.0
+    for k in range(400):
+        V = np.array([150.0 * np.sin(7.0 * k * 5e-3), -80.0])
+        y = st.step(y, V, 5e-3, V_rate=np.array([30.0, -10.0]))
+        worst = max(worst, abs(st.invariant(y)[0] - I0))
+    assert worst <= 1e-13 * scale, (worst, scale)
+    assert abs(y[0]) > 0 and np.all(np.isfinite(y))
+
+
+def test_a_clamped_plant_is_not_projected():
+    """theta held (clamped): the bus is not free, I is not conserved, the stepper leaves it alone."""
+    model = MODELS["galerkin4_clamped"]()
+    st = PlantStepper(model, max_substep=1e-3, use_kernel=False)
+    y = np.zeros(10)
+    y[1] = 1e-5
+    y2 = st.conserve_momentum(123.0, y)
+    assert np.array_equal(y2, y)

@@ -10,6 +10,14 @@ nonlinear remainder carries a (fourth-order) truncation error.
 Cox & Matthews (2002) ETDRK4 in the phi-function form of Hochbruck & Ostermann (2005); the
 phi-functions phi_k(hL) come from one augmented matrix exponential (Sidje 1998), cached per h.
 
+Each step ends with a projection onto the invariant I = m11 theta_dot + 2 C . eta_dot + b theta
+(the total angular momentum, Eq. 30, plus the bearing friction's angular impulse; the patches'
+moments are internal): theta_dot is corrected by (I0 - I) / m11, a change of the size of the
+scheme's error. The projection (Hairer, Lubich & Wanner, Geometric Numerical Integration, section
+IV.4) keeps the scheme's order and removes the one error the closed loop cannot correct: an error
+in I (biased round-off, or the nonlinear remainder's truncation at large rates) makes the bus
+drift at (I - I0) / J (docs/model.md section 4).
+
 The substep loop runs in compiled code when :mod:`sasa.stepper_kernel` is available (the same
 operations in C, about 20 times faster); this numpy code is the reference and the fallback.
 """
@@ -115,9 +123,10 @@ class PlantStepper:
         """Contiguous copies of the constants of g, in the layout of ``sasa_plant_terms``."""
         eom, n, p = self.eom, self._n, self._Bacc.shape[1]
         keep = {"S": eom.S, "Minv_t": self._Minv_t, "Minv_e": self._Minv_e, "w": eom.w,
-                "lin_row": self._lin_row, "Bacc": self._Bacc, "bw": self._bw}
+                "lin_row": self._lin_row, "Bacc": self._Bacc, "bw": self._bw, "twoC": self._twoC}
         self._kernel_arrays = {k: np.ascontiguousarray(v, dtype=float) for k, v in keep.items()}
         terms = stepper_kernel.PlantTerms(n=n, p=p, clamped=int(self.model.clamped),
+                                          J0=float(self.model.J0), b=float(eom.b),
                                           **{k: _ptr(v) for k, v in self._kernel_arrays.items()})
         self._kernel_terms = terms
         self._kernel_terms_ref = ctypes.byref(terms)
@@ -145,6 +154,27 @@ class PlantStepper:
         G[1:] = eom.G
         self._Bacc = Minv @ G
         self._bw = w @ G
+        self._twoC = 2.0 * np.asarray(self.model.C, dtype=float)
+
+    def invariant(self, y: np.ndarray) -> tuple[float, float]:
+        """(I, m11): I = m11(eta) theta_dot + 2 C . eta_dot + b theta [kg m^2/s], the total angular
+        momentum (Eq. 30) plus the bearing friction's angular impulse, and m11 = J0 + 2 eta^T S eta.
+        The patches exert internal moments only, so I is constant along every solution."""
+        n = self._n
+        eta = y[1:n + 1]
+        m11 = float(self.model.J0) + 2.0 * float(eta @ (self.eom.S @ eta))
+        return m11 * y[n + 1] + float(self._twoC @ y[n + 2:]) + self.eom.b * y[0], m11
+
+    def conserve_momentum(self, I0: float, y: np.ndarray) -> np.ndarray:
+        """y moved along theta_dot back onto I = I0 (a free bus). The substeps conserve I only
+        approximately; without the projection the bus drifts at (I - I0) / J, which no internal
+        control corrects (docs/model.md section 4)."""
+        if self.model.clamped:
+            return y
+        I, m11 = self.invariant(y)
+        y = y.copy()
+        y[self._n + 1] += (I0 - I) / m11
+        return y
 
     def _nonlinear(self, y: np.ndarray, GV_acc: np.ndarray, wGV: float) -> np.ndarray:
         """g(y, V) = f(y, V) - L y: the voltage forcing and the nonlinear remainder (Eqs. 56-58).
@@ -214,6 +244,7 @@ class PlantStepper:
         rate = None if V_rate is None else np.asarray(V_rate, dtype=float)
         f1 = self._forcing(V)
         u = np.array(y, dtype=float)
+        I0 = self.invariant(u)[0]
         g = self._nonlinear
         for s in range(k):
             f0 = f1
@@ -235,4 +266,4 @@ class PlantStepper:
             cc = c.E2 @ a + c.Q2 @ (2.0 * Nb - Nu)
             Nc = g(cc, *f1)
             u = c.E @ u + c.F1 @ Nu + c.F2 @ (Na + Nb) + c.F3 @ Nc
-        return u
+        return self.conserve_momentum(I0, u)

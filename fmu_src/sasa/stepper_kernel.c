@@ -21,6 +21,9 @@ typedef struct {
     const double *lin_row; /* m, w . f_lin as a row over y */
     const double *Bacc;    /* (n + 1) x p, M0^-1 [0; G]: acceleration per volt */
     const double *bw;      /* p, w . [0; G] */
+    const double *twoC;    /* n, 2 C: the bus-beam coupling row of M (Eq. 56) */
+    double J0;             /* bus + undeformed beams moment of inertia [kg m^2] */
+    double b;              /* bearing friction [N m s/rad] */
 } sasa_plant_terms;
 
 typedef struct {
@@ -67,6 +70,36 @@ static void nonlinear(const sasa_plant_terms *t, const double *y, const double *
     }
 }
 
+/* I(y) = m11(eta) theta_dot + 2 C . eta_dot + b theta, m11 = J0 + 2 eta^T S eta: the total angular
+ * momentum (Eq. 30) plus the bearing friction's angular impulse. The patches exert internal moments
+ * only, so dI/dt = 0 along every solution, whatever the voltages. Returns I, sets *m11. */
+static double invariant(const sasa_plant_terms *t, const double *y, double *m11)
+{
+    const int n = t->n;
+    const double *eta = y + 1, *etad = y + n + 2;
+    double q = 0.0, c = 0.0;
+    for (int i = 0; i < n; i++) {
+        double s = 0.0;
+        const double *row = t->S + (size_t)i * n;
+        for (int j = 0; j < n; j++) s += row[j] * eta[j];
+        q += eta[i] * s;
+    }
+    for (int i = 0; i < n; i++) c += t->twoC[i] * etad[i];
+    *m11 = t->J0 + 2.0 * q;
+    return *m11 * y[n + 1] + c + t->b * y[0];
+}
+
+/* Project y back onto I = I0 along theta_dot (a free bus: not clamped). The substeps conserve I
+ * only approximately (biased round-off; the nonlinear remainder's truncation at large rates):
+ * without this projection the bus drifts at (I - I0) / J, which no internal control can correct
+ * (docs/model.md section 4). */
+static void conserve_momentum(const sasa_plant_terms *t, double I0, double *y)
+{
+    double m11;
+    const double I = invariant(t, y, &m11);
+    y[t->n + 1] += (I0 - I) / m11;
+}
+
 /* out = A x (m x m), out may not alias x */
 static void matvec(const double *A, const double *x, double *out, int m)
 {
@@ -109,6 +142,7 @@ static double forcing(const sasa_plant_terms *t, const double *V, const double *
 /* Advance y in place by k substeps of hs [s] with voltages V + t Vrate (t from the start of the
  * step; Vrate NULL: V held); etd2 selects ETD2RK instead of ETDRK4. The stages see the voltage at
  * their own times, which makes both schemes exact for the linear response to a voltage ramp.
+ * A free bus ends the step on the invariant I of the step's start (conserve_momentum).
  * Returns 0, or 1 if the result is not finite (y is then left unchanged). */
 int sasa_plant_substeps(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
                         double hs, const double *V, const double *Vrate, double *y)
@@ -116,7 +150,8 @@ int sasa_plant_substeps(const sasa_plant_terms *t, const sasa_step_matrices *c, 
     const int n = t->n, n1 = n + 1, m = 2 * n + 2;
     double G0[n1], Gh[n1], G1[n1], u[m], a[m], b[m], cc[m], tmp[m];
     double Nu[n1], Na[n1], Nb[n1], Nc[n1], Se[n > 0 ? n : 1], dfe[n > 0 ? n : 1];
-    double w0, wh, w1;
+    double w0, wh, w1, I0 = 0.0, m11;
+    if (!t->clamped) I0 = invariant(t, y, &m11);
     w1 = forcing(t, V, Vrate, 0.0, G1);
     memcpy(u, y, sizeof(double) * m);
     for (int s = 0; s < k; s++) {
@@ -158,6 +193,7 @@ int sasa_plant_substeps(const sasa_plant_terms *t, const sasa_step_matrices *c, 
         matvec_lower_add(c->F3, Nc, a, m, n1);
         memcpy(u, a, sizeof(double) * m);
     }
+    if (!t->clamped) conserve_momentum(t, I0, u);
     for (int i = 0; i < m; i++)
         if (!isfinite(u[i])) return 1;
     memcpy(y, u, sizeof(double) * m);

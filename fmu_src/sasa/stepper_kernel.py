@@ -27,7 +27,8 @@ class PlantTerms(ctypes.Structure):
     """``sasa_plant_terms``: constants of the nonlinear remainder g (see the C source)."""
     _fields_ = [("n", ctypes.c_int), ("p", ctypes.c_int), ("clamped", ctypes.c_int),
                 ("S", _dbl), ("Minv_t", _dbl), ("Minv_e", _dbl), ("w", _dbl), ("lin_row", _dbl),
-                ("Bacc", _dbl), ("bw", _dbl)]
+                ("Bacc", _dbl), ("bw", _dbl), ("twoC", _dbl), ("J0", ctypes.c_double),
+                ("b", ctypes.c_double)]
 
 
 class StepMatrices(ctypes.Structure):

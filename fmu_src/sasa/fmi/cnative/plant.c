@@ -96,6 +96,7 @@ int model_build(ModelInstance *inst)
     }
     d->J0 = g.J0;
     for (int i = 0; i < NF * NF; i++) { d->S[i] = d->A[i] - d->B[i]; twoE[i] = 2.0 * d->E[i]; }
+    for (int j = 0; j < NF; j++) d->twoC[j] = 2.0 * d->C[j];
     for (int j = 0; j < NF; j++)              /* G = 2 Phi diag(c) (Eq. 63) */
         for (int i = 0; i < N_PATCH; i++) G[j * N_PATCH + i] = 2.0 * d->Phi[j * N_PATCH + i] * d->c[i];
 
@@ -182,7 +183,9 @@ singular:
 }
 
 /* [exp(Z), phi_1(Z), phi_2(Z), phi_3(Z)] from one exponential of [[Z, I, 0, 0], [0, 0, I, 0],
- * [0, 0, 0, I], [0, 0, 0, 0]] (Sidje 1998; sasa.stepper.phi_functions) */
+ * [0, 0, 0, I], [0, 0, 0, 0]] (Sidje 1998; sasa.stepper.phi_functions), by the algorithm of
+ * scipy's expm (Al-Mohy & Higham 2009: here degree 9, no squaring; the plain scaling and squaring
+ * of sasa_expm squares 11 times at 5e-5 s and is 200 times less accurate, docs/performance.md 9) */
 static int phi_functions(const double *Z, double *out[4])
 {
     enum { BIG = 4 * MS };
@@ -194,7 +197,7 @@ static int phi_functions(const double *Z, double *out[4])
         for (int j = 0; j < MS; j++) big[i * BIG + j] = Z[i * MS + j];
     for (int k = 0; k < 3; k++)
         for (int i = 0; i < MS; i++) big[(k * MS + i) * BIG + (k + 1) * MS + i] = 1.0;
-    r = sasa_expm(BIG, big, ex);
+    r = sasa_expm_ah2009(BIG, big, ex);
     for (int k = 0; k < 4; k++)
         for (int i = 0; i < MS; i++)
             for (int j = 0; j < MS; j++) out[k][i * MS + j] = ex[i * BIG + k * MS + j];
@@ -258,7 +261,7 @@ int model_step(ModelInstance *inst, double t, double h)
     const double hs = h / k;
     const PlantCoefficients *c = coefficients(inst, hs);
     sasa_plant_terms terms = {NF, N_PATCH, v->clamped != 0, d->S, d->Minv_t, d->Minv_e, d->w,
-                              d->lin_row, d->Bacc, d->bw};
+                              d->lin_row, d->Bacc, d->bw, d->twoC, d->J0, v->bearing_friction};
     sasa_step_matrices m;
     int ramp = 0;
     (void)t;

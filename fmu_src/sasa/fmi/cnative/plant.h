@@ -24,7 +24,7 @@ typedef struct {
     /* the structural model (sasa.model.StructuralModel) */
     double A[N_FUN * N_FUN], B[N_FUN * N_FUN], D_f[N_FUN * N_FUN], E[N_FUN * N_FUN];
     double S[N_FUN * N_FUN];        /* A - B */
-    double C[N_FUN], J0;
+    double C[N_FUN], twoC[N_FUN], J0;
     double Phi[N_FUN * N_PATCH], c[N_PATCH];
     /* the stepper (sasa.stepper.PlantStepper) */
     double L[PLANT_M * PLANT_M];

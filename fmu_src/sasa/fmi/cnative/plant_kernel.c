@@ -1,6 +1,6 @@
 /* The plant's substep loop with the step matrices stored by columns (transposed): the ETDRK4 /
- * ETD2RK substeps of stepper_kernel.c (included below, unchanged, for its nonlinear remainder and
- * voltage forcing), with every matrix-vector product accumulated over the columns in the same
+ * ETD2RK substeps of stepper_kernel.c (included below, unchanged, for its nonlinear remainder,
+ * voltage forcing and momentum projection), with every matrix-vector product accumulated over the columns in the same
  * order as its row-by-row dot products, so the results are bit-identical to stepper_kernel.c
  * (tests/test_native_fmus.py), while the loops over the rows are independent and vectorise.
  * The state size KM = 2 N + 2 is fixed at build (config.h). */
@@ -39,8 +39,9 @@ int sasa_plant_substeps_t(const sasa_plant_terms *t, const sasa_step_matrices *c
 {
     double G0[K1], Gh[K1], G1[K1], u[KM], a[KM], b[KM], cc[KM], tmp[KM], Eu[KM];
     double Nu[K1], Na[K1], Nb[K1], Nc[K1], Se[N_FUN], dfe[N_FUN];
-    double w0, wh, w1;
+    double w0, wh, w1, I0 = 0.0, m11;
     if (t->n != N_FUN) return 1;
+    if (!t->clamped) I0 = invariant(t, y, &m11);
     w1 = forcing(t, V, Vrate, 0.0, G1);
     memcpy(u, y, sizeof u);
     for (int s = 0; s < k; s++) {
@@ -81,6 +82,7 @@ int sasa_plant_substeps_t(const sasa_plant_terms *t, const sasa_step_matrices *c
         matvec_lower_add_t(c->F3, Nc, a);
         memcpy(u, a, sizeof u);
     }
+    if (!t->clamped) conserve_momentum(t, I0, u);
     for (int i = 0; i < KM; i++)
         if (!isfinite(u[i])) return 1;
     memcpy(y, u, sizeof u);

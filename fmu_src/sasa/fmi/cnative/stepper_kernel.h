@@ -15,6 +15,9 @@ typedef struct {
     const double *lin_row; /* m, w . f_lin as a row over y */
     const double *Bacc;    /* (n + 1) x p, M0^-1 [0; G]: acceleration per volt */
     const double *bw;      /* p, w . [0; G] */
+    const double *twoC;    /* n, 2 C: the bus-beam coupling row of M (Eq. 56) */
+    double J0;             /* bus + undeformed beams moment of inertia [kg m^2] */
+    double b;              /* bearing friction [N m s/rad] */
 } sasa_plant_terms;
 
 typedef struct {
