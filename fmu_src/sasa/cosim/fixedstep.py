@@ -24,7 +24,8 @@ import numpy as np
 
 from .. import ccompiler
 
-__all__ = ["load", "compiled_plan", "CompiledPlan", "implicit_pass", "ImplicitPass", "FUNCTION_IDS"]
+__all__ = ["load", "compiled_plan", "CompiledPlan", "implicit_pass", "ImplicitPass", "implicit_steps",
+           "ImplicitSteps", "FUNCTION_IDS"]
 
 SOURCE = Path(__file__).with_name("fixedstep_loop.c")
 CFLAGS = ("-O2", "-std=c99", "-D_POSIX_C_SOURCE=199309L", "-ffp-contract=off", "-shared", "-fPIC")
@@ -112,6 +113,9 @@ def load() -> ctypes.CDLL | None:
     fn.restype = None
     fn = lib.sasa_implicit_pass
     fn.argtypes = [_vp, ctypes.c_double, ctypes.c_double, _vp, ctypes.c_int, _vp]
+    fn.restype = ctypes.c_int
+    fn = lib.sasa_implicit_step
+    fn.argtypes = [_vp, ctypes.c_double, ctypes.c_double]
     fn.restype = ctypes.c_int
     _LIB = lib
     return lib
@@ -502,3 +506,164 @@ def state_batch(cosim, rts: list) -> StateBatch | None:
 def block_copy(pairs: list) -> BlockCopy | None:
     lib = load()
     return BlockCopy(lib, pairs) if lib is not None else None
+
+
+# ----------------------------------------------------------------------------------------------
+# the implicit algorithm's whole macro step
+
+_CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_int, ctypes.c_double)
+IF_PASS, IF_STATES, IF_NO_CONVERGENCE, IF_CALLBACK, IF_FETCH, IF_CHECK, IF_LEVEL = range(1, 8)
+
+
+class StateSet(ctypes.Structure):
+    _fields_ = [("n", ctypes.c_int), ("fns", _vp * 3), ("comps", _vp), ("states", _vp)]
+
+
+class ImplicitState(ctypes.Structure):
+    _fields_ = [("pass_", _vp), ("checks", _vp), ("nz", ctypes.c_int), ("adaptive", ctypes.c_int),
+                ("predictor", ctypes.c_int), ("max_iter", ctypes.c_int),
+                ("max_level", ctypes.c_int), ("tol", ctypes.c_double),
+                ("v_tol", ctypes.c_double), ("fd_step", ctypes.c_double),
+                ("rolled", StateSet), ("all", StateSet),
+                ("z", _vp), ("r", _vp), ("zn", _vp), ("J", _vp), ("rr", _vp), ("zz", _vp),
+                ("rj", _vp), ("n_hist", ctypes.c_int), ("hist_t", ctypes.c_double * 3),
+                ("hist_z", _vp), ("saved_n_hist", ctypes.c_int),
+                ("saved_hist_t", ctypes.c_double * 3), ("saved_hist_z", _vp),
+                ("n_prev", ctypes.c_int), ("prev", _vp), ("prev_src", _vp), ("prev_saved", _vp),
+                ("prev_size", _vp), ("level", ctypes.c_int), ("cb", _CALLBACK),
+                ("passes", ctypes.c_longlong), ("newton", ctypes.c_longlong),
+                ("rollbacks", ctypes.c_longlong), ("accepted_first", ctypes.c_longlong),
+                ("substeps", ctypes.c_longlong), ("rejected", ctypes.c_longlong),
+                ("max_residual", ctypes.c_double), ("finest_level", ctypes.c_int),
+                ("fail_kind", ctypes.c_int), ("fail_what", ctypes.c_int),
+                ("fail_set", ctypes.c_int), ("fail_index", ctypes.c_int),
+                ("fail_status", ctypes.c_int), ("fail_t", ctypes.c_double),
+                ("fail_rn", ctypes.c_double)]
+
+
+_COUNTERS = ("passes", "newton", "rollbacks", "accepted_first", "substeps", "rejected")
+
+
+def _state_set(batch: StateBatch, keep: list) -> StateSet:
+    """The C view of a :class:`StateBatch` with its own slots for the states."""
+    slots = batch._arr()
+    keep.append(slots)
+    return StateSet(batch.n, (_vp * 3)(*[_addr(f) for f in batch.fns]), _addr(batch.comps),
+                    _addr(slots))
+
+
+class ImplicitSteps:
+    """:meth:`sasa.cosim.implicit.Implicit.step` in C (``sasa_implicit_step``): the whole macro
+    step (adaptive substeps, prediction, passes, Newton, FMU-state rollback, the end-of-step
+    counts and checks). Call it with (t0, t1): the instance index whose check failed, or -1; an
+    FMI, convergence or Python failure raises what the Python step raises. The Newton update and
+    the inverse of a new Jacobian are the algorithm's (``alg.newton_update``, ``alg.new_inverse``),
+    called back from C; the counters, level and history stay in C until :meth:`sync`."""
+
+    def __init__(self, lib, alg, cpass: ImplicitPass, checks: CompiledPlan, rolled: StateBatch,
+                 every: StateBatch, copy_prev: BlockCopy):
+        self._fn = lib.sasa_implicit_step
+        self.alg, self.cosim, self.checks = alg, alg.cosim, checks
+        self.batches = (rolled, every)
+        nz = self.nz = alg.nz
+        self.buf = {k: np.zeros(nz * (nz if k == "J" else 3 if "hist" in k else 1))
+                    for k in ("z", "r", "zn", "J", "rr", "zz", "rj", "hist_z", "saved_hist_z")}
+        self.z, self.r, self.zn = self.buf["z"], self.buf["r"], self.buf["zn"]
+        self.J = self.buf["J"].reshape(nz, nz)
+        self.prev_saved = [(ctypes.c_char * size)() for size in copy_prev.size[:copy_prev.n]]
+        prev_saved = (_vp * max(copy_prev.n, 1))(*[_addr(b) for b in self.prev_saved])
+        self._cb = _CALLBACK(self._callback)
+        self._error: BaseException | None = None
+        self._keep: list = [cpass, checks, rolled, every, copy_prev, prev_saved]
+        S = self.S = ImplicitState(
+            pass_=_addr(cpass.P), checks=_addr(checks.loop), nz=nz, adaptive=int(alg.adaptive),
+            predictor=alg.predictor, max_iter=alg.max_iter, max_level=alg.max_level, tol=alg.tol,
+            v_tol=alg.v_tol, fd_step=alg.fd_step, rolled=_state_set(rolled, self._keep),
+            all=_state_set(every, self._keep), n_prev=copy_prev.n, prev=_addr(copy_prev.dst),
+            prev_src=_addr(copy_prev.src), prev_saved=_addr(prev_saved),
+            prev_size=_addr(copy_prev.size), level=alg.level, cb=self._cb,
+            max_residual=alg.stats["max_residual"], finest_level=alg.stats["finest_level"],
+            **{k: v.ctypes.data for k, v in self.buf.items()})
+        self.load_history(alg.history)
+        self._sref = ctypes.byref(S)
+
+    def load_history(self, history: list) -> None:
+        """The accepted (t, z, z as floats) into C (the last three)."""
+        S, hz = self.S, self.buf["hist_z"]
+        S.n_hist = len(history)
+        for i, (t, _, z) in enumerate(history):
+            S.hist_t[i] = t
+            hz[i * self.nz:(i + 1) * self.nz] = z
+
+    def _callback(self, what: int, h: float) -> int:
+        """What C asks Python for: 0 whether the algorithm has an interface Jacobian for a
+        substep of h (1 or 0), 1 the Newton update zn = z - Jinv @ r, 2 the inverse of the
+        new Jacobian J. -1 if Python raised (re-raised after the C step returns)."""
+        try:
+            if what == 0:
+                return int(self.alg.has_jacobian(h))
+            if what == 1:
+                self.alg.newton_update(h, self.z, self.r, self.zn)
+            else:
+                self.alg.new_inverse(h, self.J)
+            return 0
+        except BaseException as e:     # noqa: BLE001 (raised again in __call__)
+            self._error = e
+            return -1
+
+    def __call__(self, t0: float, t1: float) -> int:
+        if not self._fn(self._sref, t0, t1):
+            return -1
+        S = self.S
+        if S.fail_kind == IF_CHECK:
+            return S.fail_index
+        self._raise(S)
+
+    def _raise(self, S: ImplicitState):
+        from fmpy.fmi1 import FMICallException
+
+        from ..errors import RunFailure
+        kind, cs = S.fail_kind, self.cosim
+        if kind == IF_CALLBACK:
+            e, self._error = self._error, None
+            raise e
+        if kind == IF_PASS:
+            P = self.alg._cpass.P
+            cs.current = self.alg._cpass.rts[P.fail_plan]
+            raise FMICallException(function=_FUNCTION_NAMES.get(P.fail_fid), status=P.fail_status)
+        if kind == IF_STATES:
+            if S.fail_what == 1:
+                cs.current = self.batches[S.fail_set].rts[S.fail_index]
+            raise FMICallException(function=_STATE_FUNCTIONS[S.fail_what], status=S.fail_status)
+        if kind == IF_FETCH:
+            raise FMICallException(function=_FUNCTION_NAMES.get(S.fail_what), status=S.fail_status)
+        if kind == IF_NO_CONVERGENCE:
+            a = self.alg
+            raise RunFailure(None, S.fail_t, f"implicit coupling did not converge in {a.max_iter} "
+                             f"iterations (max |r| = {S.fail_rn:.3e} > tol = {a.tol:g})")
+        if kind == IF_LEVEL:
+            raise OverflowError("cannot convert float infinity to integer")
+        raise RuntimeError(f"sasa_implicit_step failed ({kind})")
+
+    def sync(self) -> None:
+        """The counters, level and history kept in C into the algorithm's objects."""
+        S, st, alg = self.S, self.alg.stats, self.alg
+        for k in _COUNTERS:
+            st[k] += getattr(S, k)
+            setattr(S, k, 0)
+        st["max_residual"], st["finest_level"] = S.max_residual, S.finest_level
+        alg.level = S.level
+        hz = self.buf["hist_z"]
+        alg.history = [(S.hist_t[i], hz[i * self.nz:(i + 1) * self.nz].copy(),
+                        hz[i * self.nz:(i + 1) * self.nz].tolist()) for i in range(S.n_hist)]
+
+
+def implicit_steps(alg) -> ImplicitSteps | None:
+    """The C macro step for an :class:`sasa.cosim.implicit.Implicit` algorithm whose pass,
+    checks, FMU-state batches and snapshot copy are compiled, with tear values; else None."""
+    lib = load()
+    rolled, every = (alg._batches.get(id(x)) for x in (alg.rolled, alg.cosim.order))
+    if (lib is None or alg._cpass is None or alg._ccheck is None or rolled is None
+            or every is None or alg._copy_prev is None or alg.nz == 0):
+        return None
+    return ImplicitSteps(lib, alg, alg._cpass, alg._ccheck, rolled, every, alg._copy_prev)

@@ -396,3 +396,300 @@ void sasa_record_row(const sasa_loop *L, double t, double *row)
     for (int c = 0; c < L->n_rec; c++)
         row[c + 1] = value(L->rec[c].arr, L->rec[c].j, L->rec[c].type);
 }
+
+/* ---------------------------------------------------------------------------------------------
+ * A whole macro step of the implicit algorithm (Implicit.step: _adaptive_step, _substep,
+ * _predict, _interpolation_error, _jacobian's passes, the Newton iteration, the end-of-step
+ * counts and checks), the same FMI calls in the same order and the same arithmetic as the
+ * Python code. Two things stay in Python, called back through cb(what, h): the Newton update
+ * zn = z - Jinv @ r (numpy's matrix product: BLAS's rounding) and the inverse of a new Jacobian
+ * (LAPACK), with the interface Jacobians kept per substep size in Python.
+ */
+enum { CB_HAS_JACOBIAN = 0, CB_NEWTON = 1, CB_INVERT = 2 };
+enum { IF_PASS = 1, IF_STATES = 2, IF_NO_CONVERGENCE = 3, IF_CALLBACK = 4, IF_FETCH = 5,
+       IF_CHECK = 6, IF_LEVEL = 7 };
+typedef int (*sasa_callback)(int what, double h);
+
+/* libm's pow and log called at run time, as CPython's ** and math.log do (the compiler may
+ * otherwise rewrite pow(x, 2.0) into x * x or fold log(4.0), which can round differently) */
+static double (*volatile libm_pow)(double, double) = pow;
+static double (*volatile libm_log)(double) = log;
+
+typedef struct {                 /* FMU-state calls of some instances (as sasa_states) */
+    int n;
+    void *const *fns[3];         /* fmi2GetFMUstate, fmi2SetFMUstate, fmi2FreeFMUstate */
+    void *const *comps;
+    void **states;               /* n slots */
+} sasa_state_set;
+
+typedef struct {
+    sasa_pass *pass;
+    sasa_loop *checks;           /* count_and_check; its instances fetched on a rejection */
+    int nz, adaptive, predictor, max_iter, max_level;
+    double tol, v_tol, fd_step;
+    sasa_state_set rolled, all;  /* a substep's rollback; a macro step's (start) */
+    double *z, *r, *zn, *J;      /* shared with the callback: z, r, zn = z - Jinv @ r, J (nz x nz) */
+    double *rr, *zz, *rj;        /* scratch (nz each) */
+    int n_hist;                  /* accepted (t, tear values), oldest first, at most 3 */
+    double hist_t[3];
+    double *hist_z;              /* 3 x nz */
+    int saved_n_hist;            /* the history at the start of the macro step */
+    double saved_hist_t[3];
+    double *saved_hist_z;
+    int n_prev;                  /* the values at t_k (Implicit.prev) and their sources */
+    void *const *prev, *const *prev_src, *const *prev_saved;
+    const size_t *prev_size;
+    int level;
+    sasa_callback cb;
+    long long passes, newton, rollbacks, accepted_first, substeps, rejected;
+    double max_residual;
+    int finest_level;
+    /* out: what failed */
+    int fail_kind, fail_what, fail_set, fail_index, fail_status;
+    double fail_t, fail_rn;
+} sasa_implicit;
+
+static int ifail(sasa_implicit *S, int kind, int what, int index, int status)
+{
+    S->fail_kind = kind;
+    S->fail_what = what;
+    S->fail_index = index;
+    S->fail_status = status;
+    return 1;
+}
+
+/* get (0), set (1) or free (2) the FMU states of a set; set counts a rollback */
+static int states(sasa_implicit *S, sasa_state_set *B, int what)
+{
+    int status = 0;
+    int i = sasa_states(what, B->n, B->fns[what], B->comps, B->states, &status);
+    if (i >= 0) {
+        S->fail_set = B == &S->all;
+        return ifail(S, IF_STATES, what, i, status);
+    }
+    if (what == 1) S->rollbacks++;
+    return 0;
+}
+
+static int ipass(sasa_implicit *S, double t, double h, const double *z, int first, double *r)
+{
+    if (sasa_implicit_pass(S->pass, t, h, z, first, r)) return ifail(S, IF_PASS, 0, 0, 0);
+    S->passes++;
+    return 0;
+}
+
+static int callback(sasa_implicit *S, int what, double h)
+{
+    int res = S->cb(what, h);
+    if (res < 0) ifail(S, IF_CALLBACK, what, 0, 0);
+    return res;
+}
+
+/* _absmax: max |v|, NaN if any element is NaN */
+static double absmax(const double *v, int n)
+{
+    double m = fabs(v[0]);
+    int nan = isnan(v[0]);
+    for (int i = 1; i < n; i++) {
+        double a = fabs(v[i]);
+        if (a > m) m = a;
+        nan |= isnan(v[i]);
+    }
+    return nan ? NAN : m;
+}
+
+/* _predict: the accepted tear values extrapolated to t */
+static void predict(sasa_implicit *S, double t, double *z)
+{
+    int nz = S->nz, deg = S->n_hist - 1 < S->predictor ? S->n_hist - 1 : S->predictor;
+    const double *last = S->hist_z + (size_t)(S->n_hist - 1) * nz;
+    if (deg == 0) {
+        for (int k = 0; k < nz; k++) z[k] = last[k];
+        return;
+    }
+    if (!S->adaptive) {          /* equal steps: 2 a - b, 3 a - 3 b + c */
+        const double *b = last - nz, *c = last - 2 * nz;
+        for (int k = 0; k < nz; k++)
+            z[k] = deg == 1 ? 2.0 * last[k] - b[k] : 3.0 * last[k] - 3.0 * b[k] + c[k];
+        return;
+    }
+    int first = S->n_hist - 1 - deg;   /* Lagrange weights on the actual times */
+    for (int k = 0; k < nz; k++) z[k] = 0.0;
+    for (int i = first; i < S->n_hist; i++) {
+        double w = 1.0;
+        for (int j = first; j < S->n_hist; j++)
+            if (j != i) w *= (t - S->hist_t[j]) / (S->hist_t[i] - S->hist_t[j]);
+        const double *zi = S->hist_z + (size_t)i * nz;
+        for (int k = 0; k < nz; k++) z[k] = z[k] + w * zi[k];
+    }
+}
+
+/* _interpolation_error: h^2 |z''| / 8 over the last substep (0 before three values) */
+static double interpolation_error(const sasa_implicit *S)
+{
+    if (S->n_hist < 3) return 0.0;
+    int nz = S->nz;
+    double t0 = S->hist_t[0], t1 = S->hist_t[1], t2 = S->hist_t[2];
+    double a = t2 - t1, b = t1 - t0, c = t2 - t0;
+    const double *z0 = S->hist_z, *z1 = z0 + nz, *z2 = z1 + nz;
+    for (int k = 0; k < nz; k++) S->rj[k] = 2.0 * ((z2[k] - z1[k]) / a - (z1[k] - z0[k]) / b) / c;
+    return absmax(S->rj, nz) * libm_pow(fabs(t2 - t1), 2.0) / 8.0;
+}
+
+/* _jacobian's passes: the columns (r(z + d e_j) - r) / d into J, then Python inverts it */
+static int jacobian(sasa_implicit *S, double t, double h, const double *z, const double *r)
+{
+    int nz = S->nz;
+    for (int j = 0; j < nz; j++) {
+        double a = fabs(z[j]);
+        double d = S->fd_step * (a > 1.0 ? a : 1.0);
+        for (int k = 0; k < nz; k++) S->zz[k] = z[k];
+        S->zz[j] += d;
+        if (states(S, &S->rolled, 1) || ipass(S, t, h, S->zz, 0, S->rj)) return 1;
+        for (int i = 0; i < nz; i++) S->J[(size_t)i * nz + j] = (S->rj[i] - r[i]) / d;
+    }
+    return callback(S, CB_INVERT, h) != 0;
+}
+
+/* _substep's coupling solve from the saved states: prediction, first pass, Newton */
+static int solve(sasa_implicit *S, double t, double h)
+{
+    int nz = S->nz;
+    double *z = S->z, *r = S->r, *rr = S->rr;
+    predict(S, t + h, z);
+    if (ipass(S, t, h, z, 1, r)) return 1;
+    double rn = absmax(r, nz);
+    if (rn <= S->tol) {
+        S->accepted_first++;
+    } else {
+        int has = callback(S, CB_HAS_JACOBIAN, h);
+        if (has < 0 || (!has && jacobian(S, t, h, z, r))) return 1;
+        for (int it = 0; rn > S->tol; it++) {
+            if (it >= S->max_iter) {
+                S->fail_t = t + h;
+                S->fail_rn = rn;
+                return ifail(S, IF_NO_CONVERGENCE, 0, 0, 0);
+            }
+            if (callback(S, CB_NEWTON, h)) return 1;
+            for (int k = 0; k < nz; k++) z[k] = S->zn[k];
+            if (states(S, &S->rolled, 1) || ipass(S, t, h, z, 0, rr)) return 1;
+            S->newton++;
+            double rn_new = absmax(rr, nz);
+            if (rn_new > S->tol && rn_new > 0.5 * rn) {    /* poor contraction: fresh Jacobian */
+                if (states(S, &S->rolled, 1) || ipass(S, t, h, z, 0, rr)
+                    || jacobian(S, t, h, z, rr)
+                    || states(S, &S->rolled, 1) || ipass(S, t, h, z, 0, rr)) return 1;
+                rn_new = absmax(rr, nz);
+            }
+            for (int k = 0; k < nz; k++) r[k] = rr[k];
+            rn = rn_new;
+        }
+    }
+    if (rn > S->max_residual) S->max_residual = rn;
+    return 0;
+}
+
+/* _substep: save, solve, free (also after a failure: the last failure is reported), then the
+ * accepted tear values into the history and the values at t_k updated */
+static int substep(sasa_implicit *S, double t, double h)
+{
+    int nz = S->nz;
+    S->substeps++;
+    if (states(S, &S->rolled, 0)) return 1;
+    int bad = solve(S, t, h);
+    if (states(S, &S->rolled, 2) || bad) return 1;
+    if (S->n_hist == 3) {        /* keep the last three */
+        S->hist_t[0] = S->hist_t[1];
+        S->hist_t[1] = S->hist_t[2];
+        for (int k = 0; k < 2 * nz; k++) S->hist_z[k] = S->hist_z[k + nz];
+        S->n_hist = 2;
+    }
+    S->hist_t[S->n_hist] = t + h;
+    double *zh = S->hist_z + (size_t)S->n_hist * nz;
+    for (int k = 0; k < nz; k++) zh[k] = S->pass->tear_src[k][S->pass->tear_j[k]];
+    S->n_hist++;
+    sasa_copy_blocks(S->n_prev, S->prev, S->prev_src, S->prev_size);
+    return 0;
+}
+
+/* the history and the values at t_k saved (0) or put back (1) around a macro step */
+static void keep_start(sasa_implicit *S, int back)
+{
+    int nz = S->nz;
+    if (!back) {
+        S->saved_n_hist = S->n_hist;
+        for (int i = 0; i < 3; i++) S->saved_hist_t[i] = S->hist_t[i];
+        for (int k = 0; k < 3 * nz; k++) S->saved_hist_z[k] = S->hist_z[k];
+        sasa_copy_blocks(S->n_prev, S->prev_saved, S->prev, S->prev_size);
+    } else {
+        S->n_hist = S->saved_n_hist;
+        for (int i = 0; i < 3; i++) S->hist_t[i] = S->saved_hist_t[i];
+        for (int k = 0; k < 3 * nz; k++) S->hist_z[k] = S->saved_hist_z[k];
+        sasa_copy_blocks(S->n_prev, S->prev, S->prev_saved, S->prev_size);
+    }
+}
+
+/* a rejected macro step: every instance back to the start, its outputs read again, the level
+ * raised by ceil(log4(err / v_tol)) (at least 1) */
+static int reject(sasa_implicit *S, double err)
+{
+    if (states(S, &S->all, 1)) return 1;
+    keep_start(S, 1);
+    sasa_loop *L = S->checks;
+    for (int o = 0; o < L->n_order; o++) {
+        int fid = 0, status = 0;
+        if (fetch(&L->inst[L->order[o]], &fid, &status)) return ifail(S, IF_FETCH, fid, o, status);
+    }
+    S->rejected++;
+    double up = ceil(libm_log(err / S->v_tol) / libm_log(4.0));
+    if (!isfinite(up)) return ifail(S, IF_LEVEL, 0, 0, 0);
+    if (up < 1.0) up = 1.0;
+    S->level = (double)S->level + up < (double)S->max_level ? S->level + (int)up : S->max_level;
+    return 0;
+}
+
+/* _adaptive_step: 2**level equal substeps, redone finer while the interpolation error exceeds
+ * v_tol, one level coarser next time when it stayed 8 times below */
+static int adaptive_step(sasa_implicit *S, double t0, double t1)
+{
+    if (S->n_hist < 3) S->level = S->max_level;
+    for (;;) {
+        long long m = 1LL << S->level;
+        int redo = S->level < S->max_level;
+        if (redo) {
+            if (states(S, &S->all, 0)) return 1;
+            keep_start(S, 0);
+        }
+        double err = 0.0;
+        int bad = 0;
+        for (long long i = 0; i < m; i++) {
+            double ts = t0 + (t1 - t0) * (double)i / (double)m;
+            double te = i == m - 1 ? t1 : t0 + (t1 - t0) * (double)(i + 1) / (double)m;
+            if (substep(S, ts, te - ts)) { bad = 1; break; }
+            double e = interpolation_error(S);
+            if (e > err) err = e;
+            if (redo && err > S->v_tol) break;
+        }
+        int again = !bad && redo && err > S->v_tol;
+        if (again) {
+            bad = reject(S, err);
+        } else if (!bad) {
+            if (err < S->v_tol / 8 && S->level > 0) S->level--;
+            if (S->level > S->finest_level) S->finest_level = S->level;
+        }
+        if (redo && states(S, &S->all, 2)) bad = 1;     /* Python's finally */
+        if (bad) return 1;
+        if (!again) return 0;
+    }
+}
+
+/* Implicit.step: the macro step [t0, t1], then each instance's step counted and checked.
+ * Returns 0, or 1 (fail_*; IF_CHECK: the instance index in fail_index). */
+int sasa_implicit_step(sasa_implicit *S, double t0, double t1)
+{
+    S->fail_kind = 0;
+    int bad = S->adaptive ? adaptive_step(S, t0, t1) : substep(S, t0, t1 - t0);
+    if (bad) return 1;
+    int i = sasa_count_and_check(S->checks);
+    return i >= 0 ? ifail(S, IF_CHECK, 0, i, 0) : 0;
+}

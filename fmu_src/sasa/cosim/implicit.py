@@ -357,6 +357,10 @@ class Implicit(Algorithm):
             self.row = self._ccheck.row              # the master records rows with it
         self._snapshot()
         self.history.append(self._accepted(cs.start))
+        self._csteps = None                       # the whole macro step in C, when it can
+        if self._cpass is not None:
+            from .fixedstep import implicit_steps
+            self._csteps = implicit_steps(self)
 
     # -- helpers ---------------------------------------------------------------------------
     def _snapshot(self) -> None:
@@ -494,9 +498,23 @@ class Implicit(Algorithm):
             zz[j] += d
             self._restore(states)
             J[:, j] = (self._pass(t, h, zz) - r) / d
+        return self.new_inverse(h, J)
+
+    # -- what the C macro step (sasa.cosim.fixedstep.ImplicitSteps) asks back -------------------
+    def new_inverse(self, h: float, J: np.ndarray) -> np.ndarray:
+        """The inverse of a new interface Jacobian J for substeps of h, kept and returned."""
         Jinv = self.Jinv_by_h[_h_key(h)] = np.linalg.inv(J)
         self.stats["jacobians"] += 1
         return Jinv
+
+    def has_jacobian(self, h: float) -> bool:
+        """Whether an interface Jacobian is kept for substeps of h."""
+        return _h_key(h) in self.Jinv_by_h
+
+    def newton_update(self, h: float, z: np.ndarray, r: np.ndarray, out: np.ndarray) -> None:
+        """The Newton step out = z - Jinv @ r with the Jacobian kept for h (numpy's product, as
+        in :meth:`_substep`)."""
+        np.subtract(z, self.Jinv_by_h[_h_key(h)] @ r, out=out)
 
     # -- one substep ------------------------------------------------------------------------
     def _substep(self, t: float, h: float) -> None:
@@ -549,12 +567,15 @@ class Implicit(Algorithm):
     def step(self, k: int) -> None:
         cs = self.cosim
         t0, t1 = cs.time(k), cs.time(k + 1)
-        if not self.adaptive:
+        if self._csteps is not None:      # the macro step, counts and checks in C
+            i = self._csteps(t0, t1)
+        elif not self.adaptive:
             self._substep(t0, t1 - t0)
         else:
             self._adaptive_step(t0, t1)
         if self._ccheck is not None:
-            i = self._ccheck.count_and_check()
+            if self._csteps is None:
+                i = self._ccheck.count_and_check()
             if i >= 0:                      # Python says why (the same RunFailure)
                 rt = cs.current = self._ccheck.instances[i]
                 self._ccheck.sync()
@@ -569,6 +590,8 @@ class Implicit(Algorithm):
 
     def finish(self) -> None:
         """Counts, time spent and peaks kept in C back into the master's objects."""
+        if self._csteps is not None:
+            self._csteps.sync()
         if self._ccheck is not None:
             self._ccheck.sync()
         if self._cpass is not None:
