@@ -123,3 +123,64 @@ def test_implicit_bound_failure_bit_identical(fmu_dir):
     assert a.status == "failed" and "bound exceeded: plant.theta" in a.error, a.error
     assert_same(a, b)
     assert sa == sb
+
+
+def _late_slew(fmu_dir, horizon: float = 0.7, **options):
+    """The paper slew starting at t = 0.5 s under the implicit master at 10 ms (adaptive: coarse
+    substeps by then, the jump rejected and redone finer)."""
+    sc = _paper(fmu_dir, horizon, "paper/slewing_cfg1_delta0.5.toml")
+    ref = sc.instances["reference"]
+    inst = {**sc.instances, "reference": dataclasses.replace(
+        ref, parameters={**ref.parameters, "start_time": 0.5})}
+    return dataclasses.replace(sc, instances=inst, step=0.01, n_steps=round(horizon / 0.01),
+                               stop=round(horizon / 0.01) * 0.01, record_every=1,
+                               algorithm="implicit", options=options)
+
+
+@pytest.mark.parametrize("options", [dict(adaptive=True), dict(adaptive=True, predictor=1),
+                                     dict(predictor=2), dict(predictor=1), dict(predictor=0)],
+                         ids=["adaptive", "adaptive-linear", "fixed-quadratic", "fixed-linear",
+                              "fixed-constant"])
+def test_implicit_macro_step_in_c_bit_identical(fmu_dir, options):
+    """The implicit macro step in C (sasa_implicit_step: substeps, rejections and refinement,
+    predictors, Newton, fresh Jacobians) against the Python step: rows, peaks, counters."""
+    (a, sa), (b, sb) = _stats_both_ways(_late_slew(fmu_dir, **options))
+    assert a.ok and sa["newton"] > 0
+    if options.get("adaptive"):
+        assert sa["rejected"] >= 1 and sa["finest_level"] == 6
+    assert_same(a, b)
+    assert sa == sb
+
+
+def test_implicit_no_convergence_bit_identical(fmu_dir):
+    """Newton limited to one iteration with a tolerance it cannot meet: the same failure (message,
+    time), rows and counters both ways."""
+    sc = _paper(fmu_dir, 0.1, "stiff/tracking_cfg1_delta0.5.toml")
+    sc = dataclasses.replace(sc, options={**sc.options, "max_iter": 1, "tol": 1e-13})
+    (a, sa), (b, sb) = _stats_both_ways(sc)
+    assert a.status == "failed" and "did not converge in 1 iterations" in a.error, a.error
+    assert_same(a, b)
+    assert sa == sb
+
+
+def test_implicit_python_error_in_callback_as_in_python(fmu_dir, monkeypatch):
+    """An exception in what the C step calls back (here the second Jacobian's inverse) leaves
+    the run as it leaves the Python step: raised, after the same calls and counts."""
+    from sasa.cosim.implicit import Implicit
+    orig, calls = Implicit.new_inverse, []
+
+    def new_inverse(self, h, J):
+        calls.append(h)
+        if len(calls) % 2 == 0:
+            raise np.linalg.LinAlgError("Singular matrix")
+        return orig(self, h, J)
+    monkeypatch.setattr(Implicit, "new_inverse", new_inverse)
+    sc = _paper(fmu_dir, 0.3, "stiff/tracking_cfg1_delta0.5.toml")
+    out = []
+    for compiled in (False, True):
+        c = Cosimulation(sc, progress=False, compiled=compiled)
+        with pytest.raises(np.linalg.LinAlgError, match="Singular matrix"):
+            c.run()
+        out.append((dict(c.implicit_stats), [rt.n_steps for rt in c.order]))
+    assert len(calls) == 4 and calls[0] == calls[2] and calls[1] == calls[3]
+    assert out[0] == out[1]
