@@ -16,6 +16,8 @@ load average is printed at the start and the end.
 
 Run: .venv/bin/python benchmarks/bench_native.py [--build build] [--native build/native]
 (FMUs built by `sasa build`; missing ones are built into a temporary directory).
+``--only implicit``: just the implicit-master 100 s run with the native FMUs and the compiled
+pass, ``--repeat`` times (default 3; the best wall and CPU time are the least disturbed).
 """
 from __future__ import annotations
 
@@ -138,6 +140,21 @@ def run_scenario_wall(scenario: str, build_dir: Path, horizon: float | None,
     return wall, cpu, r
 
 
+def implicit_only(native: Path, repeat: int) -> int:
+    """The implicit-master 100 s tracking run, native FMUs, compiled pass: each run's wall and
+    CPU time, then the best of each."""
+    walls, cpus = [], []
+    for i in range(repeat):
+        wall, cpu, _ = run_scenario_wall("stiff/tracking_cfg1_delta0.5.toml", native, None, True)
+        walls.append(wall)
+        cpus.append(cpu)
+        print(f"implicit-master tracking 100 s at 10 ms, native, C pass, run {i + 1}: "
+              f"{wall:.3f} s wall ({cpu:.3f} s CPU)")
+    print(f"best of {repeat}: {min(walls):.3f} s wall, {min(cpus):.3f} s CPU")
+    print(f"# end: {_load()}")
+    return 0
+
+
 def _load() -> str:
     return "load average %.2f %.2f %.2f" % os.getloadavg()
 
@@ -153,6 +170,9 @@ def main(argv=None) -> int:
     ap.add_argument("--gs-native", type=float, default=100.0,
                     help="horizon [s] of the Gauss-Seidel run with the native FMUs (compiled loop)")
     ap.add_argument("--calls", type=int, default=5000)
+    ap.add_argument("--only", choices=("all", "implicit"), default="all",
+                    help="implicit: only the implicit-master 100 s run, native FMUs, C pass")
+    ap.add_argument("--repeat", type=int, default=3, help="runs of --only implicit")
     a = ap.parse_args(argv)
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_native_"))
@@ -174,6 +194,8 @@ def main(argv=None) -> int:
           f"{platform.python_version()}, {time.strftime('%Y-%m-%d %H:%M')}, {platform.node()}")
     print(f"# pythonfmu: {build}   native: {native}")
     print(f"# start: {_load()}")
+    if a.only == "implicit":
+        return implicit_only(native, a.repeat)
     rows = []
     for what, fn, n in (("plant doStep 10 ms [us]", plant_dostep_us, a.calls // 10),
                         ("controller doStep [us]", controller_dostep_us, a.calls // 2),

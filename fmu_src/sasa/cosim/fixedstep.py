@@ -1,4 +1,5 @@
-"""The compiled inner loop of the Gauss-Seidel and Jacobi algorithms (``fixedstep_loop.c``), via ctypes.
+"""The compiled inner loop of the Gauss-Seidel and Jacobi algorithms and of the implicit one
+(``fixedstep_loop.c``), via ctypes.
 
 :func:`compiled_plan` describes a prepared :class:`sasa.cosim.master.Cosimulation` (its instances'
 value-reference arrays, the FMI 2 function pointers of FMPy's ``_functions`` table, the bounds,
@@ -10,6 +11,11 @@ message, time, instance, rows). It returns None, and the master keeps the Python
 the library cannot be loaded (no C compiler; ``SASA_NO_LOOP=1``), the algorithm is not exactly
 GaussSeidel or Jacobi, or an instance's hot-path calls are not plain FMPy table functions
 (FMI 3 adapters, an FMI call logger, anything replaced).
+
+For the implicit algorithm (:mod:`sasa.cosim.implicit`): :func:`implicit_pass` (one pass),
+:func:`state_batch` (FMU-state calls of several instances), :func:`compiled_checks` (the
+end-of-step counts and checks) and :func:`implicit_steps` (the whole macro step, with callbacks
+into the algorithm for the Newton update and a new Jacobian's inverse), under the same conditions.
 
 The library is named after a hash of the C source (``_fixedstep_loop-<hash>.so`` beside it, or in
 ``$SASA_CACHE_DIR``, default ``~/.cache/sasa``) and compiled on first use when missing.

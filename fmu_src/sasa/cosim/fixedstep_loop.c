@@ -13,6 +13,10 @@
  * step k with (k+1) % every == 0 or k+1 == K). It stops at the first FMI status above fmi2Warning
  * or failed check and says where (fail_*): Python then raises what the Python loop raises.
  * Compiled with -ffp-contract=off: no fused multiply-add, the same rounding as CPython.
+ *
+ * Below them, the implicit algorithm (sasa.cosim.implicit) the same way: one pass
+ * (sasa_implicit_pass), FMU-state calls (sasa_states), its end-of-step checks
+ * (sasa_count_and_check) and its whole macro step (sasa_implicit_step).
  */
 #include <math.h>
 #include <stddef.h>

@@ -74,16 +74,21 @@ starts at ``max_level`` (no curvature estimate before three values), later macro
 tracking run at a 10 ms macro step is within 5e-8 rad of the continuous loop with about 2 %
 extra substeps, every paper scenario within 4.1e-7 rad over its whole run.
 
-Compiled pass
--------------
+Compiled pass and macro step
+----------------------------
 When the master's C library (:mod:`sasa.cosim.fixedstep`) loads and every instance's calls are
 FMPy's ctypes functions, a pass (inputs held or ramped, doStep, end values, outputs read, the
 residual), the FMU-state get/set/free of all rolled-back instances, the end-of-step counts,
 bounds, non-finite checks and peaks, and the recorded rows run in C, with the same calls and
 arithmetic (-ffp-contract=off) as the Python code here, which remains the fallback
 (``Cosimulation(..., compiled=False)``); the prediction and the interpolation error use Python
-floats in the order of the numpy expressions they replace. Results, counters and failures are
-bit-identical either way (tests/test_fixedstep_loop.py, tests/test_native_fmus.py).
+floats in the order of the numpy expressions they replace. With at least one tear value the whole
+macro step runs in C as well (``sasa_implicit_step``: the adaptive substeps and rejections, the
+prediction, the Newton iteration, the Jacobian's passes, the history); C calls back only for the
+Newton update z - Jinv @ r (:meth:`Implicit.newton_update`: numpy's product, whose rounding is
+BLAS's and differs from a plain sum on this machine) and a new Jacobian's inverse
+(:meth:`Implicit.new_inverse`). Results, counters and failures are bit-identical either way
+(tests/test_fixedstep_loop.py, tests/test_native_fmus.py).
 
 Options (``[simulation.options]``): ``theta`` (default 0.5), ``input_rates`` (default true),
 ``tol`` (absolute, in the units of the tear variables, default 1e-6), ``max_iter`` (default 8), ``predictor`` (default 2),
