@@ -184,3 +184,20 @@ def test_implicit_python_error_in_callback_as_in_python(fmu_dir, monkeypatch):
         out.append((dict(c.implicit_stats), [rt.n_steps for rt in c.order]))
     assert len(calls) == 4 and calls[0] == calls[2] and calls[1] == calls[3]
     assert out[0] == out[1]
+
+
+def test_implicit_without_table_functions_runs_the_python_step(fmu_dir, monkeypatch):
+    """An instance whose doStep is not FMPy's table function (as under an FMI call logger or
+    the FMI 3 adapter): no C pass and no C macro step, the Python step, the same rows."""
+    import sasa.cosim.master as master
+    sc = _paper(fmu_dir, 0.1, "stiff/tracking_cfg1_delta0.5.toml")
+    c = Cosimulation(sc, progress=False, compiled=True)
+    b = c.run()
+    orig = master.fast_call
+    monkeypatch.setattr(master, "fast_call", lambda s, n: getattr(s, n, None) if n == "fmi2DoStep"
+                        else orig(s, n))
+    py = Cosimulation(sc, progress=False)
+    a = py.run()
+    assert (py.loop_kind, c.loop_kind) == ("python", "compiled")
+    assert a.ok and py.implicit_stats == c.implicit_stats
+    assert_same(a, b)

@@ -25,6 +25,7 @@ from __future__ import annotations
 import ctypes
 import os
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
@@ -571,9 +572,11 @@ class ImplicitSteps:
         self._fn = lib.sasa_implicit_step
         self.alg, self.cosim, self.checks = alg, alg.cosim, checks
         self.batches = (rolled, every)
+        self.cpass = cpass
         nz = self.nz = alg.nz
-        self.buf = {k: np.zeros(nz * (nz if k == "J" else 3 if "hist" in k else 1))
-                    for k in ("z", "r", "zn", "J", "rr", "zz", "rj", "hist_z", "saved_hist_z")}
+        sizes = {"z": nz, "r": nz, "zn": nz, "J": nz * nz, "rr": nz, "zz": nz, "rj": nz,
+                 "hist_z": 3 * nz, "saved_hist_z": 3 * nz}     # the C buffers, float64
+        self.buf = {k: np.zeros(n) for k, n in sizes.items()}
         self.z, self.r, self.zn = self.buf["z"], self.buf["r"], self.buf["zn"]
         self.J = self.buf["J"].reshape(nz, nz)
         self.prev_saved = [(ctypes.c_char * size)() for size in copy_prev.size[:copy_prev.n]]
@@ -618,6 +621,7 @@ class ImplicitSteps:
             return -1
 
     def __call__(self, t0: float, t1: float) -> int:
+        """The macro step [t0, t1]: -1, or the index (in the checks' instances) whose check failed."""
         if not self._fn(self._sref, t0, t1):
             return -1
         S = self.S
@@ -625,7 +629,8 @@ class ImplicitSteps:
             return S.fail_index
         self._raise(S)
 
-    def _raise(self, S: ImplicitState):
+    def _raise(self, S: ImplicitState) -> NoReturn:
+        """Raise what the Python step raises at the failure C reports."""
         from fmpy.fmi1 import FMICallException
 
         from ..errors import RunFailure
@@ -634,8 +639,8 @@ class ImplicitSteps:
             e, self._error = self._error, None
             raise e
         if kind == IF_PASS:
-            P = self.alg._cpass.P
-            cs.current = self.alg._cpass.rts[P.fail_plan]
+            P = self.cpass.P
+            cs.current = self.cpass.rts[P.fail_plan]
             raise FMICallException(function=_FUNCTION_NAMES.get(P.fail_fid), status=P.fail_status)
         if kind == IF_STATES:
             if S.fail_what == 1:
@@ -664,12 +669,13 @@ class ImplicitSteps:
                         hz[i * self.nz:(i + 1) * self.nz].tolist()) for i in range(S.n_hist)]
 
 
-def implicit_steps(alg) -> ImplicitSteps | None:
-    """The C macro step for an :class:`sasa.cosim.implicit.Implicit` algorithm whose pass,
-    checks, FMU-state batches and snapshot copy are compiled, with tear values; else None."""
+def implicit_steps(alg, cpass: ImplicitPass | None, checks: CompiledPlan | None,
+                   rolled: StateBatch | None, every: StateBatch | None,
+                   copy_prev: BlockCopy | None) -> ImplicitSteps | None:
+    """The C macro step of an :class:`sasa.cosim.implicit.Implicit` algorithm with tear values
+    from its compiled pass, checks, FMU-state batches (rolled-back instances, every instance)
+    and snapshot copy; None (its Python step) when one of them is missing."""
     lib = load()
-    rolled, every = (alg._batches.get(id(x)) for x in (alg.rolled, alg.cosim.order))
-    if (lib is None or alg._cpass is None or alg._ccheck is None or rolled is None
-            or every is None or alg._copy_prev is None or alg.nz == 0):
+    if lib is None or alg.nz == 0 or None in (cpass, checks, rolled, every, copy_prev):
         return None
-    return ImplicitSteps(lib, alg, alg._cpass, alg._ccheck, rolled, every, alg._copy_prev)
+    return ImplicitSteps(lib, alg, cpass, checks, rolled, every, copy_prev)

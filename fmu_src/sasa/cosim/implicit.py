@@ -365,7 +365,9 @@ class Implicit(Algorithm):
         self._csteps = None                       # the whole macro step in C, when it can
         if self._cpass is not None:
             from .fixedstep import implicit_steps
-            self._csteps = implicit_steps(self)
+            self._csteps = implicit_steps(self, self._cpass, self._ccheck,
+                                          self._batches.get(id(self.rolled)),
+                                          self._batches.get(id(cs.order)), self._copy_prev)
 
     # -- helpers ---------------------------------------------------------------------------
     def _snapshot(self) -> None:
