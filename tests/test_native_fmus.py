@@ -1008,9 +1008,10 @@ def test_column_stored_kernel_bit_identical_to_stepper_kernel(native_dir, tmp_pa
     arrays = {"S": rng.standard_normal((n, n)), "Minv_t": rng.standard_normal(n + 1),
               "Minv_e": rng.standard_normal((n + 1, n)), "w": rng.standard_normal(n + 1),
               "lin_row": rng.standard_normal(m), "Bacc": rng.standard_normal((n + 1, p)),
-              "bw": rng.standard_normal(p)}
+              "bw": rng.standard_normal(p), "twoC": rng.standard_normal(n)}
     arrays = {k: np.ascontiguousarray(v * 0.1) for k, v in arrays.items()}
-    terms = PlantTerms(n=n, p=p, clamped=0, **{k: P(v) for k, v in arrays.items()})
+    terms = PlantTerms(n=n, p=p, clamped=0, J0=2.0, b=0.05,     # the momentum projection too
+                       **{k: P(v) for k, v in arrays.items()})
     names = ("E", "E2", "Q2", "F1", "F2", "F3", "P1", "P2")
     mats = {k: np.ascontiguousarray(0.3 * rng.standard_normal((m, m))) for k in names}
     mats_t = {k: np.ascontiguousarray(v.T) for k, v in mats.items()}
