@@ -1008,7 +1008,10 @@ def test_column_stored_kernel_bit_identical_to_stepper_kernel(native_dir, tmp_pa
     arrays = {"S": rng.standard_normal((n, n)), "Minv_t": rng.standard_normal(n + 1),
               "Minv_e": rng.standard_normal((n + 1, n)), "w": rng.standard_normal(n + 1),
               "lin_row": rng.standard_normal(m), "Bacc": rng.standard_normal((n + 1, p)),
-              "bw": rng.standard_normal(p), "twoC": rng.standard_normal(n)}
+              "bw": rng.standard_normal(p),
+              # a generator of its own: rng's later draws make step matrices whose 7 substeps
+              # stay bounded, as drawn before the projection's terms were added
+              "twoC": np.random.default_rng(99).standard_normal(n)}
     arrays = {k: np.ascontiguousarray(v * 0.1) for k, v in arrays.items()}
     terms = PlantTerms(n=n, p=p, clamped=0, J0=2.0, b=0.05,     # the momentum projection too
                        **{k: P(v) for k, v in arrays.items()})
