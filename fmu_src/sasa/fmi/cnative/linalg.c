@@ -82,26 +82,7 @@ static double norm1(int n, const double *A)
     return best;
 }
 
-static int pade_and_squaring(int n, const double *A, int m, int s, int via_u, double *E);
-
-int sasa_expm(int n, const double *A, double *E)
-{
-    static const double theta[] = {1.495585217958292e-2, 2.539398330063230e-1,
-                                   9.504178996162932e-1, 2.097847961257068e0};
-    static const int degrees[] = {3, 5, 7, 9};
-    const double a1 = norm1(n, A);
-    int s = 0, m = 13;
-
-    if (!isfinite(a1)) return 1;
-    for (int k = 0; k < 4; k++) {
-        if (a1 <= theta[k]) {
-            m = degrees[k];
-            break;
-        }
-    }
-    if (m == 13 && a1 > 5.371920351148152) s = (int)ceil(log2(a1 / 5.371920351148152));
-    return pade_and_squaring(n, A, m, s, 0, E);
-}
+static int pade_and_squaring(int n, const double *A, int m, int s, double *E);
 
 /* || |A|^p ||_1, the largest column sum of |A|^p: v <- |A|^T v from v = 1, p times */
 static double abs_power_norm1(int n, const double *A, int p, double *v, double *t)
@@ -143,7 +124,7 @@ int sasa_expm_ah2009(int n, const double *A, double *E)
     int m = 13, s = 0, status;
 
     if (!isfinite(normA)) return 1;
-    if (normA == 0.0) return pade_and_squaring(n, A, 3, 0, 1, E);
+    if (normA == 0.0) return pade_and_squaring(n, A, 3, 0, E);
     w = calloc(nn * 6 + 2 * (size_t)n, sizeof(double));
     if (w == NULL) return 2;
     A2 = w; A4 = w + nn; A6 = w + 2 * nn; A8 = w + 3 * nn; A10 = w + 4 * nn; As = w + 5 * nn;
@@ -172,13 +153,13 @@ int sasa_expm_ah2009(int n, const double *A, double *E)
     }
 done:
     free(w);
-    status = pade_and_squaring(n, A, m, s, 1, E);
+    status = pade_and_squaring(n, A, m, s, E);
     return status;
 }
 
 /* E = r_m(2^-s A)^(2^s): the degree-m Pade approximant of the scaled matrix, squared s times;
- * r_m = (V - U)^-1 (V + U) solved as written (via_u = 0) or as I + 2 (V - U)^-1 U (via_u = 1) */
-static int pade_and_squaring(int n, const double *A, int m, int s, int via_u, double *E)
+ * r_m = (V - U)^-1 (V + U) solved as I + 2 (V - U)^-1 U, as scipy does */
+static int pade_and_squaring(int n, const double *A, int m, int s, double *E)
 {
     static const double b3[] = {120., 60., 12., 1.};
     static const double b5[] = {30240., 15120., 3360., 420., 30., 1.};
@@ -233,15 +214,11 @@ static int pade_and_squaring(int n, const double *A, int m, int s, int via_u, do
         }
         sasa_matmul(n, As, P, U);
     }
-    if (via_u) {          /* (V - U) X = U, E = I + 2 X */
-        for (size_t i = 0; i < nn; i++) { T[i] = V[i] - U[i]; E[i] = U[i]; }
-        if (sasa_lu_solve(n, T, E, n)) status = 1;
-        for (size_t i = 0; i < nn; i++) E[i] *= 2.0;
-        for (int i = 0; i < n; i++) E[(size_t)i * n + i] += 1.0;
-    } else {              /* (V - U) E = V + U */
-        for (size_t i = 0; i < nn; i++) { T[i] = V[i] - U[i]; E[i] = V[i] + U[i]; }
-        if (sasa_lu_solve(n, T, E, n)) status = 1;
-    }
+    /* (V - U) X = U, E = I + 2 X */
+    for (size_t i = 0; i < nn; i++) { T[i] = V[i] - U[i]; E[i] = U[i]; }
+    if (sasa_lu_solve(n, T, E, n)) status = 1;
+    for (size_t i = 0; i < nn; i++) E[i] *= 2.0;
+    for (int i = 0; i < n; i++) E[(size_t)i * n + i] += 1.0;
     for (int k = 0; k < s && !status; k++) {
         sasa_matmul(n, E, E, T);
         memcpy(E, T, sizeof(double) * nn);

@@ -9,14 +9,11 @@ void sasa_matmul(int n, const double *A, const double *B, double *C);
 int sasa_lu_solve(int n, double *A, double *B, int nrhs);
 /* Ainv = A^-1 (n x n); returns 0, or 1 if A is singular */
 int sasa_inverse(int n, const double *A, double *Ainv);
-/* E = exp(A), n x n: scaling and squaring with a Pade approximant of degree 3, 5, 7, 9 or 13
- * (Higham 2005, the algorithm of scipy.linalg.expm before its 2009 refinements). Returns 0, 1 if
- * A is not finite, 2 if out of memory. */
-int sasa_expm(int n, const double *A, double *E);
-/* E = exp(A) with the choice of degree and scaling of Al-Mohy & Higham 2009 (Algorithm 5.1, with
- * exact 1-norms of the powers, as scipy.linalg.expm since scipy 1.9), which avoids the
- * overscaling of sasa_expm for a badly scaled or non-normal A; the same Pade evaluation. Returns
- * as sasa_expm. */
+/* E = exp(A), n x n: scaling and squaring with a Pade approximant of degree 3, 5, 7, 9 or 13,
+ * the choice of degree and scaling of Al-Mohy & Higham 2009 (Algorithm 5.1, with exact 1-norms of
+ * the powers, as scipy.linalg.expm since scipy 1.9), which avoids the overscaling of Higham
+ * 2005's choice for a badly scaled or non-normal A (the plant's step matrices, the sampled
+ * controller's prediction). Returns 0, 1 if A is not finite, 2 if out of memory. */
 int sasa_expm_ah2009(int n, const double *A, double *E);
 
 
