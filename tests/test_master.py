@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 
 import numpy as np
 import pytest
@@ -170,6 +171,22 @@ def test_failed_run_never_overwrites_an_earlier_complete_result(fmus, tmp_path):
     write_run(again, out)
     assert not (d / "summary.partial.json").exists() and not (d / "results.partial.csv").exists()
     assert not any(p.name.endswith(".tmp") for p in d.iterdir())
+
+
+def test_result_files_get_the_mode_of_a_new_file(fmus, tmp_path):
+    """Atomic writes go through mkstemp (mode 0600); the results must still be readable by the
+    people a user shares them with, as any file they write: 0644 under umask 022."""
+    import stat
+    res = run_scenario(load_scenario(write(tmp_path / "s.toml", failing_text(fmus))), progress=False)
+    write_run(res, tmp_path / "out")
+    for p in (tmp_path / "out" / "s").iterdir():
+        assert stat.S_IMODE(p.stat().st_mode) == 0o666 & ~_umask(), p.name
+
+
+def _umask() -> int:
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return mask
 
 
 def test_many_runs_in_one_process(fmus, tmp_path):

@@ -13,8 +13,19 @@ import numpy as np
 __all__ = ["atomic_write", "write_csv", "read_csv"]
 
 
+def _file_mode() -> int:
+    """The mode open() gives a new file: 0o666 less the process's umask (mkstemp's is 0o600)."""
+    mask = os.umask(0o022)
+    os.umask(mask)
+    return 0o666 & ~mask
+
+
+_FILE_MODE = _file_mode()
+
+
 class atomic_write:
-    """``with atomic_write(path, "w") as f:`` writes to a temp file renamed over ``path`` on success."""
+    """``with atomic_write(path, "w") as f:`` writes to a temp file renamed over ``path`` on success;
+    the file gets the mode open() would give it (readable by others under the usual umask 022)."""
 
     def __init__(self, path: Path | str, mode: str = "w"):
         self.path = Path(path)
@@ -23,6 +34,8 @@ class atomic_write:
     def __enter__(self):
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, self.tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".tmp", dir=self.path.parent)
+        if hasattr(os, "fchmod"):          # POSIX (Windows has it from Python 3.13)
+            os.fchmod(fd, _FILE_MODE)
         self.f = os.fdopen(fd, self.mode)
         return self.f
 
