@@ -10,6 +10,21 @@
 #include <math.h>
 #include <string.h>
 
+/* The sizes n and p are t->n and t->p; a file that includes this one may fix them at compile time
+ * (SASA_KERNEL_N, SASA_KERNEL_P: plant_kernel.c, for the native plant, whose sizes are fixed at
+ * build), so that the loops have constant trip counts. Only the sizes change, not the operations
+ * or their order. */
+#ifdef SASA_KERNEL_N
+#define KERNEL_N(t) SASA_KERNEL_N
+#else
+#define KERNEL_N(t) ((t)->n)
+#endif
+#ifdef SASA_KERNEL_P
+#define KERNEL_P(t) SASA_KERNEL_P
+#else
+#define KERNEL_P(t) ((t)->p)
+#endif
+
 typedef struct {
     int n;                 /* number of beam coordinates */
     int p;                 /* number of patch voltages */
@@ -31,11 +46,12 @@ typedef struct {
     const double *P1, *P2;                     /* ETD2RK (m x m) */
 } sasa_step_matrices;
 
-/* acc = the lower half of g(y, V) (stepper.PlantStepper._nonlinear) */
-static void nonlinear(const sasa_plant_terms *t, const double *y, const double *GVacc, double wGV,
-                      double *acc, double *Se, double *dfe)
+/* acc = the lower half of g(y, V) (stepper.PlantStepper._nonlinear); the arrays do not overlap */
+static void nonlinear(const sasa_plant_terms *t, const double *restrict y,
+                      const double *restrict GVacc, double wGV, double *restrict acc,
+                      double *restrict Se, double *restrict dfe)
 {
-    const int n = t->n, n1 = n + 1;
+    const int n = KERNEL_N(t), n1 = n + 1;
     const double *eta = y + 1, *etad = y + n + 2;
     const double thd = y[n + 1];
     double etadSe = 0.0, d = 0.0;
@@ -75,7 +91,7 @@ static void nonlinear(const sasa_plant_terms *t, const double *y, const double *
  * only, so dI/dt = 0 along every solution, whatever the voltages. Returns I, sets *m11. */
 static double invariant(const sasa_plant_terms *t, const double *y, double *m11)
 {
-    const int n = t->n;
+    const int n = KERNEL_N(t);
     const double *eta = y + 1, *etad = y + n + 2;
     double q = 0.0, c = 0.0;
     for (int i = 0; i < n; i++) {
@@ -97,7 +113,7 @@ static void conserve_momentum(const sasa_plant_terms *t, double I0, double *y)
 {
     double m11;
     const double I = invariant(t, y, &m11);
-    y[t->n + 1] += (I0 - I) / m11;
+    y[KERNEL_N(t) + 1] += (I0 - I) / m11;
 }
 
 /* out = A x (m x m), out may not alias x */
@@ -126,7 +142,7 @@ static void matvec_lower_add(const double *A, const double *a, double *out, int 
 static double forcing(const sasa_plant_terms *t, const double *V, const double *Vrate, double tt,
                       double *GVacc)
 {
-    const int n1 = t->n + 1, p = t->p;
+    const int n1 = KERNEL_N(t) + 1, p = KERNEL_P(t);
     double Vt[p > 0 ? p : 1], wGV = 0.0;
     for (int j = 0; j < p; j++) Vt[j] = Vrate ? V[j] + tt * Vrate[j] : V[j];
     for (int i = 0; i < n1; i++) {
@@ -143,7 +159,8 @@ static double forcing(const sasa_plant_terms *t, const double *V, const double *
  * step; Vrate NULL: V held); etd2 selects ETD2RK instead of ETDRK4. The stages see the voltage at
  * their own times, which makes both schemes exact for the linear response to a voltage ramp.
  * A free bus ends the step on the invariant I of the step's start (conserve_momentum).
- * Returns 0, or 1 if the result is not finite (y is then left unchanged). */
+ * Returns 0, or 1 if the result is not finite (y is then left unchanged) or, with the sizes fixed
+ * at compile time, if t->n or t->p differ from them. */
 int sasa_plant_substeps(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
                         double hs, const double *V, const double *Vrate, double *y)
 {
@@ -151,6 +168,12 @@ int sasa_plant_substeps(const sasa_plant_terms *t, const sasa_step_matrices *c, 
     double G0[n1], Gh[n1], G1[n1], u[m], a[m], b[m], cc[m], tmp[m];
     double Nu[n1], Na[n1], Nb[n1], Nc[n1], Se[n > 0 ? n : 1], dfe[n > 0 ? n : 1];
     double w0, wh, w1, I0 = 0.0, m11;
+#ifdef SASA_KERNEL_N
+    if (t->n != SASA_KERNEL_N) return 1;
+#endif
+#ifdef SASA_KERNEL_P
+    if (t->p != SASA_KERNEL_P) return 1;
+#endif
     if (!t->clamped) I0 = invariant(t, y, &m11);
     w1 = forcing(t, V, Vrate, 0.0, G1);
     memcpy(u, y, sizeof(double) * m);

@@ -1,12 +1,15 @@
 /* The plant's substep loop with the step matrices stored by columns (transposed): the ETDRK4 /
  * ETD2RK substeps of stepper_kernel.c (included below, unchanged, for its nonlinear remainder,
- * voltage forcing and momentum projection), with every matrix-vector product accumulated over the columns in the same
- * order as its row-by-row dot products, so the results are bit-identical to stepper_kernel.c
- * (tests/test_native_fmus.py), while the loops over the rows are independent and vectorise.
- * The state size KM = 2 N + 2 is fixed at build (config.h). */
-#include "stepper_kernel.inc"
-
+ * voltage forcing and momentum projection), with every matrix-vector product accumulated over the
+ * columns in the same order as its row-by-row dot products, so the results are bit-identical to
+ * stepper_kernel.c (tests/test_native_fmus.py), while the loops over the rows are independent and
+ * vectorise. The sizes (N_FUN, N_PATCH; the state size KM = 2 N + 2) are fixed at build
+ * (config.h), for stepper_kernel.inc's loops too (SASA_KERNEL_N, SASA_KERNEL_P). */
 #include "config.h"
+
+#define SASA_KERNEL_N N_FUN     /* the kernel's loops with constant trip counts */
+#define SASA_KERNEL_P N_PATCH
+#include "stepper_kernel.inc"
 
 #define KM (2 * N_FUN + 2)
 #define K1 (N_FUN + 1)
@@ -33,14 +36,15 @@ static void matvec_lower_add_t(const double *AT, const double *a, double *out)
     for (int i = 0; i < KM; i++) out[i] += s[i];
 }
 
-/* sasa_plant_substeps with transposed step matrices (c->E etc. hold A^T); t->n must be N_FUN */
+/* sasa_plant_substeps with transposed step matrices (c->E etc. hold A^T); t->n must be N_FUN and
+ * t->p N_PATCH */
 int sasa_plant_substeps_t(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
                           double hs, const double *V, const double *Vrate, double *y)
 {
     double G0[K1], Gh[K1], G1[K1], u[KM], a[KM], b[KM], cc[KM], tmp[KM], Eu[KM];
     double Nu[K1], Na[K1], Nb[K1], Nc[K1], Se[N_FUN], dfe[N_FUN];
     double w0, wh, w1, I0 = 0.0, m11;
-    if (t->n != N_FUN) return 1;
+    if (t->n != N_FUN || t->p != N_PATCH) return 1;
     if (!t->clamped) I0 = invariant(t, y, &m11);
     w1 = forcing(t, V, Vrate, 0.0, G1);
     memcpy(u, y, sizeof u);
