@@ -42,7 +42,7 @@ MODEL_FILES = {
     "SasaReference": ["reference.h", "reference.c"],
     "SasaVoltage": ["voltage.h", "voltage.c"],
     "SasaPlant": ["plant.h", "plant.c", "galerkin.h", "galerkin.c", "linalg.h", "linalg.c",
-                  "stepper_kernel.h", "stepper_kernel.inc", "plant_kernel.c"],
+                  "stepper_kernel.h", "stepper_kernel.inc", "plant_kernel.c", "plant_kernel_avx2.c"],
     "SasaController": ["controller.h", "controller.c", "galerkin.h", "galerkin.c", "linalg.h",
                        "linalg.c"],
     "SasaMarkers": ["markers.h", "markers.c", "galerkin.h", "galerkin.c", "linalg.h", "linalg.c"],
@@ -53,9 +53,11 @@ NATIVE_COMPONENTS = tuple(MODEL_FILES)
 _ZIP_DATE = (2020, 1, 1, 0, 0, 0)
 OPT = "-O3"
 """Optimisation of the shipped binaries, as FMPy's CMake Release build of sources/: -O3 lets the
-plant's column-stored matrix-vector loops vectorise (plant doStep at 10 ms through FMPy, best of
-15 interleaved rounds: 3.4 us, against 5.0 us at -O2 and 6.2 us for the row-stored loop of
-stepper_kernel.c at -O2). No -ffast-math: the operations and their order are as written."""
+plant's column-stored matrix-vector loops vectorise. No -ffast-math: the operations and their order
+are as written (and -ffp-contract=off, :data:`CFLAGS`: no multiply-add is fused even where the
+target has FMA). The plant's substeps also have an AVX2 copy chosen at run time
+(``plant_kernel_avx2.c``); docs/performance.md section 9 has the timings."""
+CFLAGS = (OPT, "-ffp-contract=off")
 _GUID_NAMESPACE = uuid.UUID("0b5e7c52-3f4c-4d0a-8a51-5a5a0c0ffee1")
 _C_NAME = re.compile(r"^[A-Za-z_]\w*$")
 _C_KEYWORDS = {"auto", "break", "case", "char", "const", "continue", "default", "do", "double",
@@ -343,8 +345,8 @@ def stage_sources(component: str, N: int, n: int, M: int, fmi_version: int = 2
 
 
 def compile_binary(source_dir: Path, out: Path, c_files: list[str]) -> None:
-    """cc -O2 -shared -fPIC the sources into out (libm only)."""
-    cmd = [*compiler(), OPT, "-shared", "-fPIC", "-std=gnu99", "-Wall", "-Wno-unused-function",
+    """cc -O3 -shared -fPIC the sources into out (libm only)."""
+    cmd = [*compiler(), *CFLAGS, "-shared", "-fPIC", "-std=gnu99", "-Wall", "-Wno-unused-function",
            "-I", str(source_dir), "-I", str(fmi_headers()),
            *[str(source_dir / f) for f in c_files], "-o", str(out), "-lm"]
     r = subprocess.run(cmd, capture_output=True, text=True)

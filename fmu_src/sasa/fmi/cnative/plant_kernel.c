@@ -4,11 +4,24 @@
  * columns in the same order as its row-by-row dot products, so the results are bit-identical to
  * stepper_kernel.c (tests/test_native_fmus.py), while the loops over the rows are independent and
  * vectorise. The sizes (N_FUN, N_PATCH; the state size KM = 2 N + 2) are fixed at build
- * (config.h), for stepper_kernel.inc's loops too (SASA_KERNEL_N, SASA_KERNEL_P). */
+ * (config.h), for stepper_kernel.inc's loops too (SASA_KERNEL_N, SASA_KERNEL_P).
+ *
+ * plant_kernel_avx2.c compiles this file a second time for AVX2 (GCC on x86-64), and
+ * sasa_plant_substeps_t runs that copy when the CPU has AVX2: the same operations in the same
+ * order, on 4 rows at a time instead of 2 (SSE2), and bit-identical, since AVX2 has no fused
+ * multiply-add (FMA is a separate extension, not enabled) and nothing is reassociated. */
 #include "config.h"
 
 #define SASA_KERNEL_N N_FUN     /* the kernel's loops with constant trip counts */
 #define SASA_KERNEL_P N_PATCH
+#ifdef SASA_PLANT_KERNEL_AVX2
+#define sasa_plant_substeps sasa_plant_substeps_avx2    /* not called: the row-stored loop */
+#define SUBSTEPS_LINKAGE                                /* hidden: plant_kernel_avx2.c */
+#define SUBSTEPS_T sasa_plant_substeps_t_avx2
+#else
+#define SUBSTEPS_LINKAGE static
+#define SUBSTEPS_T substeps_t
+#endif
 #include "stepper_kernel.inc"
 
 #define KM (2 * N_FUN + 2)
@@ -38,8 +51,8 @@ static void matvec_lower_add_t(const double *AT, const double *a, double *out)
 
 /* sasa_plant_substeps with transposed step matrices (c->E etc. hold A^T); t->n must be N_FUN and
  * t->p N_PATCH */
-int sasa_plant_substeps_t(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
-                          double hs, const double *V, const double *Vrate, double *y)
+SUBSTEPS_LINKAGE int SUBSTEPS_T(const sasa_plant_terms *t, const sasa_step_matrices *c, int k,
+                                int etd2, double hs, const double *V, const double *Vrate, double *y)
 {
     double G0[K1], Gh[K1], G1[K1], u[KM], a[KM], b[KM], cc[KM], tmp[KM], Eu[KM];
     double Nu[K1], Na[K1], Nb[K1], Nc[K1], Se[N_FUN], dfe[N_FUN];
@@ -92,3 +105,22 @@ int sasa_plant_substeps_t(const sasa_plant_terms *t, const sasa_step_matrices *c
     memcpy(y, u, sizeof u);
     return 0;
 }
+
+#ifndef SASA_PLANT_KERNEL_AVX2
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && !defined(SASA_NO_AVX2)
+#define HAVE_AVX2_KERNEL 1
+int sasa_plant_substeps_t_avx2(const sasa_plant_terms *t, const sasa_step_matrices *c, int k,
+                               int etd2, double hs, const double *V, const double *Vrate, double *y);
+#endif
+
+/* the AVX2 copy if the CPU (and the operating system) support it, else this file's */
+int sasa_plant_substeps_t(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
+                          double hs, const double *V, const double *Vrate, double *y)
+{
+#ifdef HAVE_AVX2_KERNEL
+    if (__builtin_cpu_supports("avx2"))
+        return sasa_plant_substeps_t_avx2(t, c, k, etd2, hs, V, Vrate, y);
+#endif
+    return substeps_t(t, c, k, etd2, hs, V, Vrate, y);
+}
+#endif
