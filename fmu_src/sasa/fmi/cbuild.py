@@ -111,6 +111,12 @@ def _fields(iface: Interface) -> list[tuple[str, str, int | None, int]]:
     return out
 
 
+def _real_inputs(iface: Interface) -> list[int]:
+    """Value references of the Real inputs, ascending."""
+    return [vr for vr, spec in enumerate(iface.variables)
+            if spec.causality == "input" and spec.type == "Real"]
+
+
 def generate_config(iface: Interface, token: str) -> str:
     """config.h: sizes, value references, ModelData, the model's own header."""
     d = iface.dims or {}
@@ -122,6 +128,7 @@ def generate_config(iface: Interface, token: str) -> str:
              f"#define N_PATCH {d.get('n', 0)}    /* PZT patches n */",
              f"#define N_MARK {d.get('M', 0)}     /* markers M */",
              f"#define N_VARIABLES {len(iface)}",
+             f"#define N_REAL_INPUTS {len(_real_inputs(iface))}   /* REAL_INPUTS: checked by each doStep */",
              f"#define N_VARIABLES3 {len(fmi3_variables(iface))}", "",
              "/* value references (FMI 2.0); an indexed group's elements follow its first */",
              "typedef enum {"]
@@ -183,7 +190,11 @@ def generate_variables(iface: Interface) -> str:
             f"offsetof(ModelData, {member}), {_c_double(start)}, {has_lo}, "
             f"{int(bool(rng and rng.lo_open))}, {has_hi}, {int(bool(rng and rng.hi_open))}, "
             f"{_c_double(lo)}, {_c_double(hi)}, {len(choices)}, {ch}, {_c_string(text)}, {rate}}},")
-    lines += ["};", "", "const Var3Info VARIABLES3[N_VARIABLES3] = {"]
+    inputs = _real_inputs(iface)
+    lines += ["};", "", "/* the Real inputs' value references (sasa_do_step's finiteness check) */",
+              "const int REAL_INPUTS[N_REAL_INPUTS > 0 ? N_REAL_INPUTS : 1] = {"
+              + ", ".join(map(str, inputs or [-1])) + "};",
+              "", "const Var3Info VARIABLES3[N_VARIABLES3] = {"]
     for k, v3 in enumerate(fmi3_variables(iface)):
         lines.append(f"    /* {k:3d} */ {{{_c_string(v3.name)}, {v3.positions[0]}, {len(v3.positions)}}},")
     lines += ["};", ""]

@@ -105,8 +105,9 @@ int sasa_do_step(ModelInstance *inst, double t, double h)
         sasa_logf(inst, SASA_ERROR, "communication step size %.17g: allowed a finite value > 0 s", h);
         return SASA_ERROR;
     }
-    for (int vr = 0; vr < N_VARIABLES; vr++) {
-        if (VARIABLES[vr].causality == 'i' && VARIABLES[vr].type == 'R' && !isfinite(*sasa_real(inst, vr))) {
+    for (int k = 0; k < N_REAL_INPUTS; k++) {
+        const int vr = REAL_INPUTS[k];
+        if (!isfinite(*sasa_real(inst, vr))) {
             sasa_logf(inst, SASA_ERROR, "non-finite input %s = %g at t = %.17g s: step rejected, "
                       "state unchanged", VARIABLES[vr].name, *sasa_real(inst, vr), t);
             return SASA_ERROR;

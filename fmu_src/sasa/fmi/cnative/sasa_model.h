@@ -46,6 +46,7 @@ typedef struct {
 
 extern const VarInfo VARIABLES[N_VARIABLES];
 extern const Var3Info VARIABLES3[N_VARIABLES3];
+extern const int REAL_INPUTS[N_REAL_INPUTS > 0 ? N_REAL_INPUTS : 1];   /* value references */
 
 typedef struct {
     ModelData v;        /* every variable's value; VARIABLES[vr].offset locates it */
