@@ -1032,6 +1032,39 @@ def test_column_stored_kernel_bit_identical_to_stepper_kernel(native_dir, tmp_pa
     assert np.array_equal(ya, yb)
 
 
+@pytest.mark.parametrize("h,ramp,clamped", [(0.01, True, False), (5e-5, False, False),
+                                            (0.003, False, True)])
+def test_plant_sse2_copy_bit_identical_to_shipped_binary(native_dir, tmp_path, h, ramp, clamped):
+    """The plant compiled with -DSASA_NO_AVX2 (only plant_kernel.c's own copy of the substeps)
+    against the shipped binary (its AVX2 copy, plant_kernel_avx2.c, on a CPU with AVX2): the
+    same outputs bit for bit (ETDRK4 with a voltage ramp, ETD2RK, clamped)."""
+    sse2 = tmp_path / "sse2"
+    fmpy.extract(str(_native(native_dir, "SasaPlant")), str(sse2))
+    src = sse2 / "sources"
+    c_files = sorted(p.name for p in src.glob("*.c"))
+    subprocess.run([*cbuild.compiler(), *cbuild.CFLAGS, "-DSASA_NO_AVX2", "-shared", "-fPIC",
+                    "-std=gnu99", "-I", str(src), "-I", str(cbuild.fmi_headers()),
+                    *[str(src / f) for f in c_files], "-o",
+                    str(sse2 / "binaries" / "linux64" / "SasaPlant.so"), "-lm"], check=True)
+    runs = []
+    for path in (_native(native_dir, "SasaPlant"), sse2):
+        f = Fmu(path, tmp_path, name=f"x{len(runs)}",
+                params={"eta_0[1]": 1e-5, "theta_dot_0": 1e-4, "clamped": clamped})
+        out, t = [], 0.0
+        for _ in range(200):
+            f.slave.setReal([f.vr["V[1]"], f.vr["V[2]"]], [100.0 * math.sin(3.0 * t), -40.0])
+            if ramp:
+                f.slave.setRealInputDerivatives([f.vr["V[1]"], f.vr["V[2]"]], [1, 1],
+                                                [300.0 * math.cos(3.0 * t), 5.0])
+            f.slave.doStep(t, h)
+            t += h
+            out.append(f.get(PLANT_OUTPUTS))
+        f.free()
+        runs.append(np.array(out))
+    assert np.all(np.isfinite(runs[0])) and np.any(runs[0] != runs[0][0])
+    assert runs[0].tobytes() == runs[1].tobytes()
+
+
 def test_native_rebuild_is_byte_identical(native_dir, tmp_path):
     paths = cbuild.build_native_fmus(tmp_path, quiet=True)
     assert len(paths) == 2 * len(cbuild.NATIVE_COMPONENTS)

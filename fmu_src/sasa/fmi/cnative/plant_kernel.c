@@ -28,7 +28,7 @@
 #define K1 (N_FUN + 1)
 
 /* out = A x, AT = A^T */
-static void matvec_t(const double *AT, const double *x, double *out)
+static void matvec_t(const double *restrict AT, const double *restrict x, double *restrict out)
 {
     for (int i = 0; i < KM; i++) out[i] = 0.0;
     for (int j = 0; j < KM; j++) {
@@ -37,8 +37,23 @@ static void matvec_t(const double *AT, const double *x, double *out)
     }
 }
 
+/* out = A x and out2 = B x in one pass over x (AT = A^T, BT = B^T): matvec_t of each */
+static void matvec2_t(const double *restrict AT, const double *restrict BT, const double *restrict x,
+                      double *restrict out, double *restrict out2)
+{
+    for (int i = 0; i < KM; i++) out[i] = out2[i] = 0.0;
+    for (int j = 0; j < KM; j++) {
+        const double xj = x[j], *col = AT + (size_t)j * KM, *col2 = BT + (size_t)j * KM;
+        for (int i = 0; i < KM; i++) {
+            out[i] += col[i] * xj;
+            out2[i] += col2[i] * xj;
+        }
+    }
+}
+
 /* out += A[:, K1:] a (the columns that meet the non-zero lower half of g), AT = A^T */
-static void matvec_lower_add_t(const double *AT, const double *a, double *out)
+static void matvec_lower_add_t(const double *restrict AT, const double *restrict a,
+                               double *restrict out)
 {
     double s[KM];
     for (int i = 0; i < KM; i++) s[i] = 0.0;
@@ -54,7 +69,7 @@ static void matvec_lower_add_t(const double *AT, const double *a, double *out)
 SUBSTEPS_LINKAGE int SUBSTEPS_T(const sasa_plant_terms *t, const sasa_step_matrices *c, int k,
                                 int etd2, double hs, const double *V, const double *Vrate, double *y)
 {
-    double G0[K1], Gh[K1], G1[K1], u[KM], a[KM], b[KM], cc[KM], tmp[KM], Eu[KM];
+    double G0[K1], Gh[K1], G1[K1], u[KM], a[KM], b[KM], cc[KM], tmp[KM], Eu[KM], un[KM];
     double Nu[K1], Na[K1], Nb[K1], Nc[K1], Se[N_FUN], dfe[N_FUN];
     double w0, wh, w1, I0 = 0.0, m11;
     if (t->n != N_FUN || t->p != N_PATCH) return 1;
@@ -81,7 +96,7 @@ SUBSTEPS_LINKAGE int SUBSTEPS_T(const sasa_plant_terms *t, const sasa_step_matri
             memcpy(u, a, sizeof u);
             continue;
         }
-        matvec_t(c->E2, u, Eu);
+        matvec2_t(c->E2, c->E, u, Eu, un);     /* E2 u now, E u for the step's end */
         memcpy(a, Eu, sizeof a);
         matvec_lower_add_t(c->Q2, Nu, a);
         nonlinear(t, a, Gh, wh, Na, Se, dfe);
@@ -92,7 +107,7 @@ SUBSTEPS_LINKAGE int SUBSTEPS_T(const sasa_plant_terms *t, const sasa_step_matri
         for (int i = 0; i < K1; i++) tmp[i] = 2.0 * Nb[i] - Nu[i];
         matvec_lower_add_t(c->Q2, tmp, cc);
         nonlinear(t, cc, G1, w1, Nc, Se, dfe);
-        matvec_t(c->E, u, a);
+        memcpy(a, un, sizeof a);
         matvec_lower_add_t(c->F1, Nu, a);
         for (int i = 0; i < K1; i++) tmp[i] = Na[i] + Nb[i];
         matvec_lower_add_t(c->F2, tmp, a);
