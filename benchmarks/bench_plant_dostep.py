@@ -3,7 +3,9 @@ goes: the same instance's fmi2DoStep by a bare ctypes call (no FMPy wrapper), an
 SasaVoltage / SasaReference doStep (the fixed cost of one call through FMPy).
 
 Run: .venv/bin/python benchmarks/bench_plant_dostep.py [--n 20000] [--native build/native/SasaPlant.fmu ...]
-Each figure: us/call, best of 7 rounds of n calls (bench_native.per_call_us).
+[--c]. Each figure: us/call, best of 7 rounds of n calls (bench_native.per_call_us). --c also
+times the native binaries' fmi2DoStep from C (benchmarks/native_dostep.c, compiled with the
+system compiler: the C side alone, all binaries interleaved in one process).
 """
 from __future__ import annotations
 
@@ -48,6 +50,30 @@ def fmpy_dostep_us(path: Path, n: int, h: float = 0.01) -> float:
     return us
 
 
+def c_dostep_us(paths: list[Path], h: float = 0.01) -> list[tuple[float, float, float]]:
+    """(fastest block, 10th percentile, median) [us per fmi2DoStep] of each native FMU's binary,
+    called from C (native_dostep.c)."""
+    import subprocess
+    import tempfile
+
+    import fmpy
+    from fmpy import read_model_description
+    from sasa.fmi.cbuild import compiler, fmi_headers
+    with tempfile.TemporaryDirectory(prefix="sasa_cdostep_") as tmp:
+        exe = Path(tmp) / "native_dostep"
+        subprocess.run([*compiler(), "-O2", "-std=c99", "-I", str(fmi_headers()),
+                        str(ROOT / "benchmarks" / "native_dostep.c"), "-o", str(exe), "-ldl"],
+                       check=True)
+        args = [str(exe), repr(h)]
+        for k, p in enumerate(paths):
+            md = read_model_description(str(p))
+            d = fmpy.extract(str(p), str(Path(tmp) / f"fmu{k}"))
+            args += [str(Path(d) / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"),
+                     md.guid]
+        out = subprocess.run(args, check=True, capture_output=True, text=True).stdout.split("\n")
+    return [tuple(float(x) for x in line.split()[:3]) for line in out if line.strip()]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=20000)
@@ -55,6 +81,7 @@ def main(argv=None) -> int:
     ap.add_argument("--pythonfmu", type=Path, default=ROOT / "build/SasaPlant.fmu")
     ap.add_argument("--no-pythonfmu", action="store_true")
     ap.add_argument("--no-detail", action="store_true")
+    ap.add_argument("--c", action="store_true", help="also fmi2DoStep from C (native_dostep.c)")
     a = ap.parse_args(argv)
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
     for p in a.native:
@@ -68,6 +95,10 @@ def main(argv=None) -> int:
             if q.exists():
                 print(f"native {name} doStep (FMPy)   {fmpy_dostep_us(q, a.n):7.2f} us,"
                       f" ctypes {bare_dostep_us(q, a.n):7.2f} us")
+    if a.c:
+        for p, (fast, p10, med) in zip(a.native, c_dostep_us(a.native)):
+            print(f"native plant fmi2DoStep from C      {fast:7.2f} us (p10 {p10:.2f}, median "
+                  f"{med:.2f})  {p}")
     if not a.no_pythonfmu and a.pythonfmu.exists():
         print(f"pythonfmu plant doStep 10 ms (FMPy) {plant_dostep_us(a.pythonfmu, max(1, a.n // 20)):7.2f} us")
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
