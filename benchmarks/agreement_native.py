@@ -2,10 +2,11 @@
 
 * the paper slew, Gauss-Seidel at 5e-5 s (scenarios/paper/slewing_cfg1_delta0.5.toml, 10 s);
 * the stiff tracking run on the implicit master (scenarios/stiff/tracking_cfg1_delta0.5.toml,
-  first --stop seconds) at its own Newton tolerance and at tighter ones (--tol ...).
+  first --stop seconds) at its own Newton tolerance (1e-10 V) and at others (--tol ...; the
+  master's default is 1e-6 V).
 
 Run: .venv/bin/python benchmarks/agreement_native.py [--build build] [--native build/native]
-     [--stop 10] [--tol 1e-10 1e-12] (FMUs built by `sasa build`).
+     [--stop 10] [--tol 1e-6 1e-12] (FMUs built by `sasa build`).
 """
 from __future__ import annotations
 
@@ -50,7 +51,7 @@ def main() -> None:
     ap.add_argument("--build", type=Path, default=ROOT / "build")
     ap.add_argument("--native", type=Path, default=ROOT / "build" / "native")
     ap.add_argument("--stop", type=float, default=10.0, help="implicit run horizon [s]")
-    ap.add_argument("--tol", type=float, nargs="*", default=[1e-10, 1e-12])
+    ap.add_argument("--tol", type=float, nargs="*", default=[1e-6, 1e-12])
     a = ap.parse_args()
     kinds = {"pythonfmu": a.build, "native": a.native}
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
@@ -64,7 +65,8 @@ def main() -> None:
     for tol in [None] + list(a.tol):
         opts = dict(base) if tol is None else {**base, "tol": tol, "max_iter": 30}
         doc["simulation"]["options"] = opts
-        compare(f"implicit tracking, {a.stop:g} s, tol {opts.get('tol', 'default 1e-6')} V", doc,
+        tol_text = opts.get("tol", "the master default 1e-6")
+        compare(f"implicit tracking, {a.stop:g} s, tol {tol_text} V", doc,
                 stiff, kinds)
 
 

@@ -586,14 +586,14 @@ def _run_implicit(build_dir: Path, horizon: float, **options):
     return r
 
 
-@pytest.mark.parametrize("tol,bound", [(None, 1e-9), (1e-10, 1e-12)])
+@pytest.mark.parametrize("tol,bound", [(None, 1e-12), (1e-6, 1e-9)])
 def test_implicit_master_tracking_agrees_with_pythonfmu(native_dir, fmu_dir, tol, bound):
     """Implicit master (voltage ramps through fmi2SetRealInputDerivatives, adaptive substeps,
-    FMU-state rollback), 10 ms macro step, first 10 s of the stiff tracking scenario. With the
-    coupling solved to 1e-10 V (max_iter 30) the two kinds agree to 1e-12 rad (measured
-    7.1e-14; 4.2e-12 before the plant's momentum projection); at the default tolerance 1e-6 V
-    each kind stops its Newton iteration at a different iterate, 2.0e-10 rad apart (bound 1e-9)."""
-    opts = {} if tol is None else {"tol": tol, "max_iter": 30}
+    FMU-state rollback), 10 ms macro step, first 10 s of the stiff tracking scenario, whose
+    coupling is solved to 1e-10 V: the two kinds agree to 1e-12 rad (measured 7.1e-14; 4.2e-12
+    before the plant's momentum projection). At the master's default tolerance 1e-6 V each kind
+    stops its Newton iteration at a different iterate, 2.0e-10 rad apart (bound 1e-9)."""
+    opts = {} if tol is None else {"tol": tol}
     a, b = _run_implicit(fmu_dir, 10.0, **opts), _run_implicit(native_dir, 10.0, **opts)
     assert np.array_equal(a.column("time"), b.column("time"))
     assert np.max(np.abs(a.column("plant.theta") - b.column("plant.theta"))) <= bound
