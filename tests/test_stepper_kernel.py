@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from sasa import stepper_kernel
+from sasa.dynamics import bus_inertia, momentum_invariant
 from sasa.fem import fem_model, modal_truncation
 from sasa.galerkin import galerkin_model
 from sasa import params as P
@@ -138,13 +139,13 @@ def test_each_step_conserves_the_momentum_invariant(name, use_kernel):
     y[1:n + 1] = 1e-5 * rng.standard_normal(n)
     y[n + 1] = 1e-3
     y[n + 2:] = 1e-4 * rng.standard_normal(n)
-    I0, m11 = st.invariant(y)
+    I0, m11 = momentum_invariant(model, y), bus_inertia(model, y[1:n + 1])
     scale = m11 * abs(y[n + 1]) + np.abs(2.0 * model.C) @ np.abs(y[n + 2:])   # [kg m^2/s]
     worst = 0.0
     for k in range(400):
         V = np.array([150.0 * np.sin(7.0 * k * 5e-3), -80.0])
         y = st.step(y, V, 5e-3, V_rate=np.array([30.0, -10.0]))
-        worst = max(worst, abs(st.invariant(y)[0] - I0))
+        worst = max(worst, abs(momentum_invariant(model, y) - I0))
     assert worst <= 1e-13 * scale, (worst, scale)
     assert abs(y[0]) > 0 and np.all(np.isfinite(y))
 

@@ -53,12 +53,23 @@ def mass_matrix_rate(model: StructuralModel, eta: np.ndarray, eta_dot: np.ndarra
     return Md
 
 
+def bus_inertia(model: StructuralModel, eta: np.ndarray) -> float:
+    """m11 = J0 + 2 eta^T S eta [kg m^2], the bus entry of M(eta) (Eq. 56)."""
+    return float(model.J0 + 2.0 * (eta @ model.S @ eta))
+
+
 def angular_momentum(model: StructuralModel, y: np.ndarray) -> float:
     """z1 = m11 theta_dot + 2 C eta_dot, total angular momentum [kg m^2/s] (Eq. 30)."""
     n = model.n
-    eta = y[1:n + 1]
-    m11 = model.J0 + 2.0 * (eta @ model.S @ eta)
+    m11 = bus_inertia(model, y[1:n + 1])
     return float(m11 * y[n + 1] + 2.0 * (model.C @ y[n + 2:]))
+
+
+def momentum_invariant(model: StructuralModel, y: np.ndarray) -> float:
+    """I = z1 + b theta [kg m^2/s]: the angular momentum plus the bearing friction's angular
+    impulse, constant along every solution of a free bus whatever the voltages (the patches'
+    moments are internal; dz1/dt = -b theta_dot)."""
+    return angular_momentum(model, y) + model.bearing_friction * float(y[0])
 
 
 def energy(model: StructuralModel, y: np.ndarray) -> float:

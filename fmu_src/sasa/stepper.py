@@ -30,7 +30,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from . import stepper_kernel
-from .dynamics import EquationsOfMotion, linearised
+from .dynamics import EquationsOfMotion, bus_inertia, linearised, momentum_invariant
 from .model import StructuralModel
 
 
@@ -156,24 +156,16 @@ class PlantStepper:
         self._bw = w @ G
         self._twoC = 2.0 * np.asarray(self.model.C, dtype=float)
 
-    def invariant(self, y: np.ndarray) -> tuple[float, float]:
-        """(I, m11): I = m11(eta) theta_dot + 2 C . eta_dot + b theta [kg m^2/s], the total angular
-        momentum (Eq. 30) plus the bearing friction's angular impulse, and m11 = J0 + 2 eta^T S eta.
-        The patches exert internal moments only, so I is constant along every solution."""
-        n = self._n
-        eta = y[1:n + 1]
-        m11 = float(self.model.J0) + 2.0 * float(eta @ (self.eom.S @ eta))
-        return m11 * y[n + 1] + float(self._twoC @ y[n + 2:]) + self.eom.b * y[0], m11
-
     def conserve_momentum(self, I0: float, y: np.ndarray) -> np.ndarray:
-        """y moved along theta_dot back onto I = I0 (a free bus). The substeps conserve I only
-        approximately; without the projection the bus drifts at (I - I0) / J, which no internal
-        control corrects (docs/model.md section 4)."""
+        """y moved along theta_dot back onto the invariant I = I0 (a free bus;
+        :func:`sasa.dynamics.momentum_invariant`). The substeps conserve I only approximately;
+        without the projection the bus drifts at (I - I0) / J, which no internal control corrects
+        (docs/model.md section 4)."""
         if self.model.clamped:
             return y
-        I, m11 = self.invariant(y)
+        n = self._n
         y = y.copy()
-        y[self._n + 1] += (I0 - I) / m11
+        y[n + 1] += (I0 - momentum_invariant(self.model, y)) / bus_inertia(self.model, y[1:n + 1])
         return y
 
     def _nonlinear(self, y: np.ndarray, GV_acc: np.ndarray, wGV: float) -> np.ndarray:
@@ -244,7 +236,7 @@ class PlantStepper:
         rate = None if V_rate is None else np.asarray(V_rate, dtype=float)
         f1 = self._forcing(V)
         u = np.array(y, dtype=float)
-        I0 = self.invariant(u)[0]
+        I0 = momentum_invariant(self.model, u)
         g = self._nonlinear
         for s in range(k):
             f0 = f1
