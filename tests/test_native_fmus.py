@@ -573,17 +573,11 @@ def test_gauss_seidel_paper_slew_agrees_with_pythonfmu(native_dir, fmu_dir):
 
 def _run_implicit(build_dir: Path, horizon: float, **options):
     import tomllib
-    from sasa.cosim.master import run_scenario
-    from sasa.cosim.scenario import load_scenario_doc
     path = ROOT / "scenarios" / "stiff" / "tracking_cfg1_delta0.5.toml"
     doc = tomllib.loads(path.read_text())
     doc["simulation"]["stop"] = horizon
     doc["simulation"]["options"] = {**doc["simulation"].get("options", {}), **options}
-    sc = load_scenario_doc(doc, path, build_dir=build_dir)
-    assert all(str(i.fmu).startswith(str(build_dir)) for i in sc.instances.values())
-    r = run_scenario(sc, progress=False)
-    assert r.ok, r.error
-    return r
+    return _run_doc(doc, build_dir, path)
 
 
 @pytest.mark.parametrize("tol,bound", [(None, 1e-12), (1e-6, 1e-9)])
@@ -1146,10 +1140,12 @@ def test_sampled_controller_matches_sampled_py(native_dir, tmp_path, delay, hold
     f.free()
 
 
-def _run_doc(doc: dict, build_dir: Path):
+def _run_doc(doc: dict, build_dir: Path, path: Path | None = None):
+    """Run a scenario document (read from ``path``, default the sampled slew) with the FMUs of
+    build_dir."""
     from sasa.cosim.master import run_scenario
     from sasa.cosim.scenario import load_scenario_doc
-    sc = load_scenario_doc(doc, SAMPLED_SLEW, build_dir=build_dir)
+    sc = load_scenario_doc(doc, path or SAMPLED_SLEW, build_dir=build_dir)
     assert all(str(i.fmu).startswith(str(build_dir)) for i in sc.instances.values())
     r = run_scenario(sc, progress=False)
     assert r.ok, r.error
