@@ -29,7 +29,7 @@ all:
 	fmus=$(FMU_DIR); if [ "$$fmus" = auto ]; then \
 	  if [ -f build/native/SasaPlant.fmu ]; then fmus=build/native; else fmus=build; fi; fi; \
 	echo "make all: the FMUs of $$fmus/"; \
-	$(PY) -m sasa.cosim.mainjob run --out results --jobs $(JOBS) --sasa $(SASA) --paper scenarios/stiff \
+	$(PY) -m sasa.study.mainjob run --out results --jobs $(JOBS) --sasa $(SASA) --paper scenarios/stiff \
 	  $(addprefix --set ,$(SETS)) $(addprefix --gs ,$(GS_RUNS)) \
 	  $(addprefix --stability-scheme ,$(STABILITY_EXTRA)) --t0-file results/.make_all_start \
 	  --build $$fmus --set-build openloop=build
@@ -37,7 +37,7 @@ all:
 
 ## report: rewrite results/report.md and results/report.html from results/
 report: setup
-	$(PY) -m sasa.cosim.mainjob report --out results
+	$(PY) -m sasa.study.mainjob report --out results
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -52,7 +52,7 @@ $(VENV)/.installed: pyproject.toml
 ## (scripts/install-system-deps: apt-get when missing) and executable bits on its bundled binaries
 ecos-deps:
 	@scripts/install-system-deps libtbb12 || echo "ecos-deps: libtbb12 missing: the ecospy tests will be skipped"
-	$(PY) -c "from sasa.cosim.ecos import ensure_executables; ensure_executables()"
+	$(PY) -c "from sasa.interop.ecos import ensure_executables; ensure_executables()"
 
 ## setup: create .venv and install sasa with its dependencies
 setup: $(VENV)/.installed

@@ -43,7 +43,7 @@ def run(base, step, horizon, algorithm, options=None):
 
 def main(argv=None) -> int:
     from sasa.cosim.scenario import load_scenario
-    from sasa.cosim.stability_cli import setup_from_scenario
+    from sasa.study.stability_cli import setup_from_scenario
     from sasa.stability import SasaStability
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -93,7 +93,7 @@ def _steps(text: str) -> list[float]:
 
 
 def reference(base, horizon):
-    from sasa.cosim.reference import monolithic_reference
+    from sasa.study.reference import monolithic_reference
     t0 = time.perf_counter()
     ref = monolithic_reference(base, np.round(np.arange(round(horizon / 0.01) + 1) * 0.01, 12))
     return ref, time.perf_counter() - t0

@@ -12,7 +12,7 @@ import pytest
 
 from sasa.campaign import CampaignError, load_campaign, run_campaign
 from sasa.campaign.table import RunTable
-from sasa.cosim.loops import closed_loop, toml_array
+from sasa.study.loops import closed_loop, toml_array
 
 distributed = pytest.importorskip("distributed", reason="sasa.campaign execution needs dask[distributed]")
 

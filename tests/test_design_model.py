@@ -217,9 +217,9 @@ def test_converged_scenarios_are_generate_pys_output_and_validate(fmu_dir, fmu_d
 def test_reference_refuses_the_fe_design_and_stability_notes_it(fmu_dir):
     """The monolithic reference feeds the plant's Galerkin state to the controller: a fem design
     model is refused by name; `sasa stability` analyses the paper's law and says so."""
-    from sasa.cosim.reference import monolithic_reference
+    from sasa.study.reference import monolithic_reference
     from sasa.cosim.scenario import load_scenario
-    from sasa.cosim.stability_cli import setup_from_scenario
+    from sasa.study.stability_cli import setup_from_scenario
     path = ROOT / "scenarios" / "converged" / "galerkin4plant_fem4_pullback_delta0.5.toml"
     with pytest.raises(ValueError, match="design_model 'fem'"):
         monolithic_reference(load_scenario(path, build_dir=fmu_dir), np.array([0.0, 0.01]))

@@ -5,7 +5,7 @@
 variables with a type definition per code (FMI 2.0 ``SimpleType/Enumeration``, FMI 3.0
 ``EnumerationType``) in every kind of FMU; a scenario may give the item name or the number;
 hosts that ignore enumerations (libcosim 0.0.6, Ecos 0.7) get integer-coded copies
-(:mod:`sasa.fmi.compat`) that keep every binary and value reference.
+(:mod:`sasa.interop.compat`) that keep every binary and value reference.
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from sasa.cli import main
 from sasa.cosim.master import run_scenario
 from sasa.cosim.scenario import ScenarioError, load_scenario_doc
 from sasa.fmi.build import INTERFACES
-from sasa.fmi.compat import has_enumerations, integer_coded_fmu
+from sasa.interop.compat import has_enumerations, integer_coded_fmu
 
 ROOT = Path(__file__).resolve().parents[1]
 INTEROP = ROOT / "scenarios" / "interop" / "slew_100hz_jacobi.toml"
@@ -195,7 +195,7 @@ def test_fmi3_enumerations_are_read_and_written_as_int64(tmp_path):
 
 def test_ssp_export_writes_item_names_or_integer_codes(fmu_dir, tmp_path):
     from sasa.cosim.scenario import load_scenario
-    from sasa.cosim.ssp import NS, SSD_NAME, export_ssp, validate_ssd
+    from sasa.interop.ssp import NS, SSD_NAME, export_ssp, validate_ssd
     from lxml import etree
 
     sc = load_scenario(INTEROP, build_dir=fmu_dir)

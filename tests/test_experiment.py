@@ -180,7 +180,7 @@ def test_noise_free_markers_fmu_reproduces_the_galerkin_plant_fmus_eta_to_1e_12(
 
 
 def test_report_pairs_truth_and_design_runs_per_case_and_names_the_degradation():
-    from sasa.cosim.report import model_comparison, render_report
+    from sasa.study.report import model_comparison, render_report
 
     def summ(case, plant, err, status="completed", sat=False):
         return {"scenario": f"{case}_{plant}", "status": status, "kind": "slew", "_dir": case + plant,

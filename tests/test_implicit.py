@@ -87,7 +87,7 @@ def test_implicit_master_converges_at_second_order_in_the_step(slew, reference):
 def test_the_voltage_ramp_beats_the_held_mean_on_tracking(fmu_dir):
     """Tracking (cfg 1, delta 0.5), first 1.2 s at 2 ms: the first-order hold of the voltages
     (the default) is within 1e-6 rad of the continuous loop, the held mean is not."""
-    from sasa.cosim.reference import monolithic_reference
+    from sasa.study.reference import monolithic_reference
     from sasa.cosim.scenario import load_scenario
     sc = load_scenario(ROOT / "scenarios" / "paper" / "tracking_cfg1_delta0.5.toml", build_dir=fmu_dir)
     ref = monolithic_reference(sc, np.round(np.arange(round(HORIZON / 0.01) + 1) * 0.01, 12))
@@ -143,7 +143,7 @@ def test_adaptive_refinement_rejects_and_refines_at_a_late_reference_step(fmu_di
     """A slew that starts at t = 0.5 s: by then the master has coarsened to whole 10 ms steps; the
     jump of theta_d makes the interpolation error of that macro step exceed v_tol, so it is rolled
     back and redone finer. Within 1e-6 rad of the continuous loop; fixed 10 ms steps are not."""
-    from sasa.cosim.reference import monolithic_reference
+    from sasa.study.reference import monolithic_reference
     from sasa.cosim.scenario import load_scenario
     sc = load_scenario(ROOT / "scenarios" / "paper" / "slewing_cfg1_delta0.5.toml", build_dir=fmu_dir)
     ref_inst = sc.instances["reference"]

@@ -93,7 +93,7 @@ def test_libcosim_fixed_step_matches_the_sasa_master_in_jacobi_mode(scenario, ma
     from sasa.cosim.results import read_csv
 
     out = tmp_path / "libcosim.csv"
-    p = subprocess.run([sys.executable, "-m", "sasa.cosim.libcosim", str(SCENARIO), "--build-dir", str(fmu_dir),
+    p = subprocess.run([sys.executable, "-m", "sasa.interop.libcosim", str(SCENARIO), "--build-dir", str(fmu_dir),
                         "-o", str(out)], capture_output=True, text=True, env=_env(), timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
     columns, data = read_csv(out)
@@ -119,7 +119,7 @@ def test_c_host_runs_the_fmus_and_matches_the_sasa_master(scenario, master_run, 
     Such a host used to abort in free() at exit now and then (pythonfmu's exit-time fault, issue
     12, repaired in the FMUs): the run must end with the host's "sasa_host: done" line and exit
     status 0. Measured: bit-equal to the master (0 rad difference)."""
-    from sasa.cosim.chost import build_host, host_env, run_host, write_plan
+    from sasa.interop.chost import build_host, host_env, run_host, write_plan
     from sasa.cosim.results import read_csv
 
     exe = build_host(tmp_path / "sasa_host")
@@ -162,7 +162,7 @@ def test_export_ssp_writes_a_schema_valid_package_with_units_parameters_and_expe
     default experiment with the fixed step."""
     from lxml import etree
 
-    from sasa.cosim.ssp import NS, SSD_NAME, validate_ssd
+    from sasa.interop.ssp import NS, SSD_NAME, validate_ssd
 
     with zipfile.ZipFile(ssp_file) as z:
         names = sorted(z.namelist())
@@ -200,7 +200,7 @@ def test_export_ssp_writes_a_schema_valid_package_with_units_parameters_and_expe
 
 def test_ssd_schema_validation_rejects_a_broken_description(ssp_file):
     """The schema check is real: a connector without its required kind fails it."""
-    from sasa.cosim.ssp import SSD_NAME, validate_ssd
+    from sasa.interop.ssp import SSD_NAME, validate_ssd
 
     with zipfile.ZipFile(ssp_file) as z:
         ssd = z.read(SSD_NAME)
@@ -234,7 +234,7 @@ def test_libcosim_ssp_loader_runs_the_package_and_matches_the_sasa_master(ssp_fi
 
     out = tmp_path / "libcosim_ssp.csv"
     names = ["plant.theta", "plant.tip_deflection", "controller.V[1]", "reference.theta_d"]
-    p = subprocess.run([sys.executable, "-m", "sasa.cosim.libcosim", "--ssp", str(ssp_file), "-o", str(out),
+    p = subprocess.run([sys.executable, "-m", "sasa.interop.libcosim", "--ssp", str(ssp_file), "-o", str(out),
                         "--record", *names], capture_output=True, text=True, env=_env(), timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
     columns, data = read_csv(out)
@@ -255,7 +255,7 @@ def test_crosscheck_package_has_the_cross_check_layout_and_reproduces(fmu_dir, m
     (FMPy, defaults, inputs from _in.csv) reproduces every _ref.csv; and the plant's reference,
     made by FMPy from the recorded voltages, equals the sasa master's closed-loop plant output."""
     from sasa.cli import main
-    from sasa.cosim.crosscheck import read_cc_csv, read_opt, simulate_from_files
+    from sasa.interop.crosscheck import read_cc_csv, read_opt, simulate_from_files
 
     assert main(["crosscheck", "--out", str(tmp_path), "--build-dir", str(fmu_dir), "--scenario", str(SCENARIO)]) == 0
     dirs = sorted((tmp_path / "fmus" / "2.0" / "cs" / "linux64" / "sasa").glob("*/*"))
@@ -322,7 +322,7 @@ def test_libcosim_runs_the_sampled_data_controller_like_the_sasa_master(sampled_
     from sasa.cosim.results import read_csv
 
     out = tmp_path / "libcosim_sampled.csv"
-    p = subprocess.run([sys.executable, "-m", "sasa.cosim.libcosim", str(SAMPLED_SCENARIO), "--build-dir",
+    p = subprocess.run([sys.executable, "-m", "sasa.interop.libcosim", str(SAMPLED_SCENARIO), "--build-dir",
                         str(fmu_dir), "-o", str(out)], capture_output=True, text=True, env=_env(), timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
     columns, data = read_csv(out)
@@ -350,7 +350,7 @@ def test_ecos_runs_the_sampled_data_controller_like_the_sasa_master(sampled_mast
     from sasa.cosim.results import read_csv
 
     out = tmp_path / "ecos_sampled.csv"
-    p = subprocess.run([sys.executable, "-m", "sasa.cosim.ecos", str(SAMPLED_SCENARIO), "--build-dir",
+    p = subprocess.run([sys.executable, "-m", "sasa.interop.ecos", str(SAMPLED_SCENARIO), "--build-dir",
                         str(fmu_dir), "-o", str(out)], capture_output=True, text=True, env=_env(), timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
     columns, data = read_csv(out)

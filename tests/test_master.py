@@ -12,7 +12,7 @@ import pytest
 from cosim_helpers import failing_text, loop_text, write
 from sasa.cosim.master import gauss_seidel_order, run_scenario
 from sasa.cosim.metrics import error_metrics, settling_time
-from sasa.cosim.report import claims
+from sasa.study.report import claims
 from sasa.cosim.results import read_csv, write_run
 from sasa.cosim.scenario import load_scenario
 
@@ -225,7 +225,7 @@ def test_claim_verdicts_follow_the_numbers():
 
 
 def test_report_lists_failed_runs_and_keeps_markdown_table_valid(fmus, tmp_path):
-    from sasa.cosim.report import write_report
+    from sasa.study.report import write_report
 
     out = tmp_path / "out"
     write_run(run_scenario(load_scenario(write(tmp_path / "good.toml", failing_text(fmus))), progress=False), out)

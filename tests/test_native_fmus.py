@@ -612,7 +612,7 @@ def native_master_run(native_dir):
 
 
 def test_c_host_runs_native_fmus_without_python(native_master_run, tmp_path):
-    from sasa.cosim.chost import build_host, write_plan
+    from sasa.interop.chost import build_host, write_plan
     from sasa.cosim.results import read_csv
     sc, r = native_master_run
     exe = build_host(tmp_path / "sasa_host")
@@ -636,7 +636,7 @@ def test_libcosim_runs_native_fmus(native_master_run, native_dir, tmp_path):
     sc, r = native_master_run
     out = tmp_path / "libcosim.csv"
     env = {"PATH": "/usr/bin:/bin", "OPENBLAS_NUM_THREADS": "1"}
-    p = subprocess.run([sys.executable, "-m", "sasa.cosim.libcosim", str(INTEROP), "--build-dir",
+    p = subprocess.run([sys.executable, "-m", "sasa.interop.libcosim", str(INTEROP), "--build-dir",
                         str(native_dir), "-o", str(out)], capture_output=True, text=True, env=env,
                        timeout=300)
     assert p.returncode == 0, p.stderr[-3000:]
@@ -652,7 +652,7 @@ _ECOS_SCRIPT = '''
 import sys, numpy as np
 from ecospy import EcosSimulation, EcosSimulationStructure
 from sasa.cosim.scenario import load_scenario
-from sasa.fmi.compat import integer_coded_copy
+from sasa.interop.compat import integer_coded_copy
 sc = load_scenario(sys.argv[1], build_dir=sys.argv[2])
 ss = EcosSimulationStructure()
 params = {}
@@ -904,7 +904,7 @@ def test_crosscheck_accepts_native_fmus(native_dir, native_master_run, tmp_path)
     """`sasa crosscheck` with the native FMUs: the package re-simulates from its files alone
     (FMPy) to the same references, and the plant reference equals the master's closed loop."""
     from sasa.cli import main
-    from sasa.cosim.crosscheck import read_cc_csv, simulate_from_files
+    from sasa.interop.crosscheck import read_cc_csv, simulate_from_files
     _, r = native_master_run
     assert main(["crosscheck", "--out", str(tmp_path), "--build-dir", str(native_dir),
                  "--scenario", str(INTEROP)]) == 0
@@ -1246,7 +1246,7 @@ def test_c_host_runs_native_sampled_controller(native_dir, tmp_path):
     """No Python: the C host runs the native FMUs on the 100 Hz Jacobi slew with the sampled-data
     controller (sample_delay 1), bit-equal to the sasa master; under valgrind memcheck when
     valgrind is installed (0 errors, no definite leaks)."""
-    from sasa.cosim.chost import build_host, write_plan
+    from sasa.interop.chost import build_host, write_plan
     from sasa.cosim.master import run_scenario
     from sasa.cosim.results import read_csv
     from sasa.cosim.scenario import load_scenario

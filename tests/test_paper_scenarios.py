@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from sasa.cosim.master import run_scenario
-from sasa.cosim.reference import monolithic_reference
+from sasa.study.reference import monolithic_reference
 from sasa.cosim.scenario import load_scenario
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -1,4 +1,4 @@
-"""The main job's HTML report (sasa.cosim.mainjob, sasa.cosim.mainreport) on a fast subset.
+"""The main job's HTML report (sasa.study.mainjob, sasa.study.mainreport) on a fast subset.
 
 The subset: the ten paper scenarios of scenarios/stiff cut to 0.3 s, one open-loop check, the
 references and the stability sweep, through the same ``mainjob run`` as ``make all``. Checks: the
@@ -21,7 +21,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sasa.cosim.mainjob import PAPER_FIGURES
+from sasa.study.mainjob import PAPER_FIGURES
 
 ROOT = Path(__file__).resolve().parents[1]
 HORIZON = 0.3   # s
@@ -45,7 +45,7 @@ def report(fmu_dir, tmp_path_factory) -> Path:
         _cut(ROOT / "scenarios" / "stiff" / f"{stem}.toml", paper / f"{stem}.toml", HORIZON)
     _cut(ROOT / "scenarios" / "openloop" / "bus_step_100V.toml", ol / "bus_step_100V.toml", 0.5)
     out = tmp / "results"
-    cmd = [sys.executable, "-m", "sasa.cosim.mainjob", "run", "--out", str(out), "--jobs", "2",
+    cmd = [sys.executable, "-m", "sasa.study.mainjob", "run", "--out", str(out), "--jobs", "2",
            "--sasa", f"{sys.executable} -m sasa.cli", "--paper", str(paper), "--set", f"openloop={ol}",
            "--set", f"absent={tmp / 'no_such_dir'}", "--build", str(fmu_dir)]
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
@@ -140,7 +140,7 @@ def test_html_opens_in_headless_chromium_and_the_screenshot_shows_the_figures(re
 def test_plan_picks_up_a_sampled_set_and_gives_each_reference_the_finest_compared_grid(tmp_path):
     """A ``sampled`` set with a paper stem refines that stem's reference grid; the experiment set
     (same stems, not compared) does not; Gauss-Seidel tasks come first."""
-    from sasa.cosim.mainjob import plan
+    from sasa.study.mainjob import plan
 
     paper, sampled, exp = tmp_path / "paper", tmp_path / "sampled", tmp_path / "experiment"
     for d in (paper, sampled, exp):
@@ -161,7 +161,7 @@ def test_plan_picks_up_a_sampled_set_and_gives_each_reference_the_finest_compare
 
 
 def test_deviation_is_taken_on_the_runs_times_within_the_reference_horizon():
-    from sasa.cosim.mainreport import _deviation
+    from sasa.study.mainreport import _deviation
 
     t_ref = np.linspace(0.0, 10.0, 1001)
     ref = (t_ref, 1e-3 * np.sin(t_ref), 1.0)

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sasa.cosim.loops import closed_loop, toml_array
+from sasa.study.loops import closed_loop, toml_array
 from sasa.params import ControlGains
 from sasa.stability import (SasaStability, closed_loop_matrix, first_order_loop, reduced_spectrum,
                             stable_intervals, zoh)
@@ -217,7 +217,7 @@ def test_experiment_scenarios_are_stable_at_100_hz_and_the_paper_experiment_gain
     """scenarios/experiment (issue 13): the paper's experiment gains with the sampled-data
     controller at 0.01 s, analysed as such by the CLI setup; the same gains under today's
     zero-order hold are unstable."""
-    from sasa.cosim.stability_cli import setup_from_scenario
+    from sasa.study.stability_cli import setup_from_scenario
 
     assert len(EXPERIMENT) == 20
     for p in EXPERIMENT:
@@ -233,7 +233,7 @@ def test_experiment_scenarios_are_stable_at_100_hz_and_the_paper_experiment_gain
 
 
 def test_cli_setup_picks_the_sampled_data_scheme_by_algorithm_and_delay(tmp_path, fmu_dir):
-    from sasa.cosim.stability_cli import setup_from_scenario
+    from sasa.study.stability_cli import setup_from_scenario
 
     base = (Path(__file__).resolve().parents[1] / "scenarios" / "sampled" / "slewing_cfg1_delta1.toml").read_text()
     jac = base.replace('algorithm = "gauss-seidel"', 'algorithm = "jacobi"')

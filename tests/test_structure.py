@@ -93,6 +93,52 @@ def test_no_import_cycle_in_the_sasa_package_deferred_imports_included():
     assert cycle is None, "import cycle: " + " -> ".join(cycle)
 
 
+def package_of(module: str) -> str:
+    """``sasa.cosim.master`` -> ``sasa.cosim``; a top-level module (``sasa.plant``) is its own node."""
+    parts = module.split(".")
+    return ".".join(parts[:2])
+
+
+def package_edges(edges: dict[str, set[str]]) -> dict[str, set[str]]:
+    """The module edges collapsed to the ``sasa`` subpackages and top-level modules."""
+    out: dict[str, set[str]] = {}
+    for m, targets in edges.items():
+        if m == "sasa":
+            continue
+        src = package_of(m)
+        out.setdefault(src, set())
+        for t in targets:
+            if t != "sasa" and package_of(t) != src:
+                out[src].add(package_of(t))
+                out.setdefault(package_of(t), set())
+    return out
+
+
+def test_no_import_cycle_between_the_packages():
+    """engine (cosim), FMUs (fmi), interop, study, campaign and the physics modules import one
+    another in one direction only."""
+    pkgs = package_edges(import_edges(module_names()))
+    assert {"sasa.cosim", "sasa.fmi", "sasa.interop", "sasa.study", "sasa.campaign"} <= set(pkgs)
+    cycle = find_cycle(pkgs)
+    assert cycle is None, "package-level import cycle: " + " -> ".join(cycle)
+
+
+def test_the_package_checker_sees_a_cycle_through_two_packages():
+    edges = {"sasa.a.x": {"sasa.b.y"}, "sasa.b.y": set(), "sasa.b.z": {"sasa.a.w"}, "sasa.a.w": set()}
+    assert find_cycle(package_edges(edges)) in (["sasa.a", "sasa.b", "sasa.a"],
+                                                ["sasa.b", "sasa.a", "sasa.b"])
+
+
+def test_the_engine_imports_nothing_sasa_specific():
+    """sasa.cosim knows FMUs only through FMI: it imports no sasa.fmi, interop, study, campaign or
+    physics module (only sasa.errors, the C compiler driver sasa.ccompiler and itself)."""
+    edges = import_edges(module_names())
+    bad = {m: sorted(t for t in ts if not (t.startswith("sasa.cosim") or t in ("sasa", "sasa.errors", "sasa.ccompiler")))
+           for m, ts in edges.items() if m.startswith("sasa.cosim")}
+    bad = {m: ts for m, ts in bad.items() if ts}
+    assert not bad, bad
+
+
 @pytest.mark.slow
 def test_one_default_in_the_interface_changes_the_fmu_the_reference_and_stability_together(
         tmp_path):
@@ -139,10 +185,10 @@ def test_one_default_in_the_interface_changes_the_fmu_the_reference_and_stabilit
 
 def test_every_closed_loop_scenario_uses_the_standard_connection_list():
     """scenarios/{paper,paper-short,stiff,sampled,experiment,testbed,converged}: their connections are
-    sasa.cosim.loops.closed_loop("state") or ("markers"), written once for all."""
+    sasa.study.loops.closed_loop("state") or ("markers"), written once for all."""
     import tomllib
 
-    from sasa.cosim.loops import closed_loop
+    from sasa.study.loops import closed_loop
 
     root = PACKAGE.parents[1] / "scenarios"
     standard = {tuple(closed_loop("state")), tuple(closed_loop("markers"))}

@@ -33,15 +33,15 @@ import argparse  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from sasa.cosim.autobuild import auto_build as _auto_build  # noqa: E402
-from sasa.cosim.autobuild import build_standard_fmus as _build  # noqa: E402
+from sasa.fmi.autobuild import auto_build as _auto_build  # noqa: E402
+from sasa.fmi.autobuild import build_standard_fmus as _build  # noqa: E402
 from sasa.errors import SasaError  # noqa: E402
 
 __all__ = ["main"]
 
 
 def _load(paths: list[str], args) -> list:
-    from sasa.cosim.loader import load_run_spec
+    from sasa.interop.loader import load_run_spec
 
     build = None if args.no_build else _auto_build
     bd = Path(args.build_dir) if args.build_dir else None
@@ -58,8 +58,8 @@ def cmd_build(args) -> int:
                                        quiet=args.quiet)
         except NativeBuildError as e:
             print(f"sasa build: the native FMUs were not built: {e}", file=sys.stderr)
-    if args.integer_codes:   # for importers that ignore FMI 2.0 Enumerations (sasa.fmi.compat)
-        from sasa.fmi.compat import integer_coded_fmu
+    if args.integer_codes:   # for importers that ignore FMI 2.0 Enumerations (sasa.interop.compat)
+        from sasa.interop.compat import integer_coded_fmu
         for p in paths:
             if args.fmi == 2 and "fmi3" not in Path(p).parent.parts:
                 integer_coded_fmu(p, p)
@@ -128,7 +128,7 @@ def cmd_plot(args) -> int:
 
 
 def cmd_report(args) -> int:
-    from sasa.cosim.report import write_report
+    from sasa.study.report import write_report
 
     d = Path(args.dir)
     if not d.is_dir():
@@ -141,7 +141,7 @@ def cmd_report(args) -> int:
 
 
 def cmd_export_ssp(args) -> int:
-    from sasa.cosim.ssp import export_ssp
+    from sasa.interop.ssp import export_ssp
 
     sc = _load([args.scenario], args)[0]
     out = export_ssp(sc, Path(args.out), integer_codes=args.integer_codes)
@@ -150,7 +150,7 @@ def cmd_export_ssp(args) -> int:
 
 
 def cmd_crosscheck(args) -> int:
-    from sasa.cosim.crosscheck import DEFAULT_SCENARIO, write_crosscheck
+    from sasa.interop.crosscheck import DEFAULT_SCENARIO, write_crosscheck
 
     bd = Path(args.build_dir) if args.build_dir else None
     if not args.no_build:  # build the standard FMUs when missing, as run does
@@ -259,7 +259,7 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("dir", metavar="DIR")
     rp.set_defaults(func=cmd_report)
 
-    from sasa.cosim.stability_cli import add_parser as add_stability_parser  # issue 5
+    from sasa.study.stability_cli import add_parser as add_stability_parser  # issue 5
     add_stability_parser(sub)
     return p
 

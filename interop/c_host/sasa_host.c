@@ -8,7 +8,7 @@
  * enterInitializationMode, input values, propagation, exitInitializationMode, propagation).
  * It writes a CSV: time, then one column per recorded variable, 17 significant digits.
  *
- * What it runs comes from a plan file (written by `python -m sasa.cosim.chost`), one item a line:
+ * What it runs comes from a plan file (written by `python -m sasa.interop.chost`), one item a line:
  *
  *   start <t0>                  stop <t1>                   step <h>
  *   fmu <name> <unzip dir> <model identifier> <guid>        (instance index = order of fmu lines;

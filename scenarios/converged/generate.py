@@ -10,7 +10,7 @@ at 5e-5 s with the plant first (the continuous law approximated as in the study)
 
 What the controller measures:
 
-* Galerkin design model: the plant's own outputs ``eta``, ``eta_dot`` (sasa.cosim.loops
+* Galerkin design model: the plant's own outputs ``eta``, ``eta_dot`` (sasa.study.loops
   STATE_FEEDBACK), which are Galerkin-N coordinates for either plant discretisation (the L2 fit of
   the FE deflection, sasa.plant.basis_change): exactly the study's loop.
 * FE design model: the plant's Galerkin outputs are other coordinates, so the loop goes through
@@ -28,7 +28,7 @@ import math
 import sys
 from pathlib import Path
 
-from sasa.cosim.loops import ACTUATION, MARKER_FEEDBACK, REFERENCE, STATE_FEEDBACK, toml_lines
+from sasa.study.loops import ACTUATION, MARKER_FEEDBACK, REFERENCE, STATE_FEEDBACK, toml_lines
 
 HERE = Path(__file__).resolve().parent
 STEP = 5e-5

@@ -15,7 +15,7 @@ today's zero-order-hold controller with the same gains (the state fed back).
 """
 from pathlib import Path
 
-from sasa.cosim.loops import (ACTUATION, MARKER_FEEDBACK, REFERENCE, STATE_FEEDBACK,
+from sasa.study.loops import (ACTUATION, MARKER_FEEDBACK, REFERENCE, STATE_FEEDBACK,
                               toml_lines)
 from sasa.params import ControlGains
 from sasa.stability import SasaStability

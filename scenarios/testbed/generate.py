@@ -12,7 +12,7 @@ old when the voltage is applied).
 """
 from pathlib import Path
 
-from sasa.cosim.loops import closed_loop, toml_array
+from sasa.study.loops import closed_loop, toml_array
 
 CONNECTIONS = toml_array(closed_loop("markers"))
 

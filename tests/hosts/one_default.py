@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from sasa.cosim.master import run_scenario
-from sasa.cosim.reference import monolithic_reference
+from sasa.study.reference import monolithic_reference
 from sasa.cosim.scenario import load_scenario
-from sasa.cosim.stability_cli import setup_from_scenario
+from sasa.study.stability_cli import setup_from_scenario
 from sasa.fmi.build import build_fmus
 from sasa.stability import SasaStability
 

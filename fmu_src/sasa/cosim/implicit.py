@@ -26,7 +26,7 @@ source(t_k+1). The coupling equation is r(z) = z - source(t_k+1; z) = 0. Over [t
   X = source(t_k) and fmi2SetRealInputDerivatives(X, order 1) = (end - source(t_k)) / h, end = z
   for a tear connection (first-order hold; option ``input_rates``, default true); an FMU without
   that flag but with a rate companion input (``X_rate``: ``V[1]`` -> ``V_rate[1]``, the SasaPlant
-  convention, :func:`sasa.fmi.interface.rate_input_name`; the plant built without the status
+  convention, :func:`sasa.cosim.conventions.rate_input_name`; the plant built without the status
   shim) gets the same ramp through X_rate (``implicit_stats["ramped"]`` says which);
 * every other connected Real input is held at the theta-weighted value
   (1 - theta) source(t_k) + theta end (the controller integrates its states with its inputs held
@@ -107,7 +107,7 @@ import time
 import numpy as np
 
 from ..errors import Problem, RunFailure
-from ..fmi.interface import rate_input_name
+from .conventions import rate_input_name
 from .algorithm import Algorithm, Option, positive
 
 

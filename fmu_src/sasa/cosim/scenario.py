@@ -93,7 +93,7 @@ from pathlib import Path
 from typing import Any, Callable, Iterable
 
 from ..errors import FileError
-from ..fmi.interface import rate_input_name
+from .conventions import rate_input_name
 from .algorithms import ALGORITHMS
 from .fmi3 import scalar_variables
 
@@ -109,11 +109,7 @@ __all__ = [
     "project_root",
     "default_build_dir",
     "resolve_fmu",
-    "STANDARD_FMUS",
 ]
-
-#: Names that ``sasa.fmi.build.build_fmus`` writes; a bare name among them is built when missing.
-STANDARD_FMUS = ("SasaPlant", "SasaController", "SasaReference", "SasaMarkers", "SasaVoltage")
 
 _NAME_RE = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
 _CONNECTABLE = ("Real", "Integer", "Boolean")
@@ -395,9 +391,8 @@ class _Validator:
             raise self.err(key, f"must be an FMU name or a path to a .fmu file, got {value!r}")
         p = resolve_fmu(value, self.path, self.build_dir)
         if not p.is_file() and _is_bare_name(value) and self.build_missing and not self.built:
-            if any(not (self.build_dir / f"{n}.fmu").is_file() for n in STANDARD_FMUS):
-                self.built = True
-                self.build_missing(self.build_dir)
+            self.built = True
+            self.build_missing(self.build_dir)
         if not p.is_file():
             if _is_bare_name(value):
                 have = sorted(f.stem for f in self.build_dir.glob("*.fmu")) if self.build_dir.is_dir() else []
@@ -841,9 +836,9 @@ def load_scenario(path: Path | str, build_dir: Path | None = None,
     """Read and validate a scenario file (TOML); raise ScenarioError with every problem found.
 
     ``build_dir`` overrides where bare FMU names are looked up; ``build_missing(build_dir)`` is called
-    (once) when a bare-named FMU is missing and one of :data:`STANDARD_FMUS` is not built yet.
-    An SSP package (``.ssp``) is read by :func:`sasa.cosim.ssp.load_ssp`;
-    :func:`sasa.cosim.loader.load_run_spec` takes either.
+    (once, at the first bare-named FMU that is missing); the hook decides what to build.
+    An SSP package (``.ssp``) is read by :func:`sasa.interop.ssp.load_ssp`;
+    :func:`sasa.interop.loader.load_run_spec` takes either.
     """
     return _Validator(Path(path), build_dir, build_missing, ALGORITHMS).run()
 
@@ -851,5 +846,5 @@ def load_scenario(path: Path | str, build_dir: Path | None = None,
 def load_scenario_doc(doc: dict, path: Path | str, build_dir: Path | None = None,
                       build_missing: Callable[[Path], None] | None = None) -> Scenario:
     """Validate an already parsed scenario document; ``path`` names it in messages and resolves
-    relative FMU paths (used for SSP packages, :mod:`sasa.cosim.ssp`)."""
+    relative FMU paths (used for SSP packages, :mod:`sasa.interop.ssp`)."""
     return _Validator(Path(path), build_dir, build_missing, ALGORITHMS).validate(doc)

@@ -39,8 +39,12 @@ from . import native
 from .interface import INTERFACES, UNITS, Interface, fmi3_variables, rate_input_name
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]          # .../fmu_src/sasa
-EXCLUDED = {"cosim", "campaign", "cli.py", "__pycache__", "build.py", "cbuild.py", "cnative"}
-"""Parts of the package the FMUs do not need at run time (co-simulation layer, the builder)."""
+EXCLUDED = {"cosim", "interop", "study", "campaign", "cli.py", "__pycache__", "build.py", "cbuild.py",
+            "cnative"}
+"""Parts of the package the FMUs do not need at run time (the engine, the adapters, the study,
+the builder)."""
+EMBEDDED_ANYWAY = {Path("cosim", "__init__.py"), Path("cosim", "conventions.py")}
+"""The engine's naming conventions, which the FMU interfaces follow (:mod:`sasa.cosim.conventions`)."""
 
 SHELLS = {"SasaPlant": "PlantShell", "SasaController": "ControllerShell",
           "SasaReference": "ReferenceShell", "SasaMarkers": "MarkersShell",
@@ -57,7 +61,7 @@ def _package_files() -> list[Path]:
     files = []
     for f in sorted([*PACKAGE_DIR.rglob("*.py"), *PACKAGE_DIR.rglob("*.c")]):
         rel = f.relative_to(PACKAGE_DIR)
-        if any(part in EXCLUDED for part in rel.parts):
+        if any(part in EXCLUDED for part in rel.parts) and rel not in EMBEDDED_ANYWAY:
             continue
         files.append(f)
     return files

@@ -21,6 +21,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable
 
+from ..cosim.conventions import rate_input_name
 from ..params import ControlGains, table1
 
 # --------------------------------------------------------------------------------------------
@@ -349,15 +350,6 @@ def reference_interface() -> Interface:
         _par("duration", 10.0, "s", "duration of the smooth slew", POSITIVE),
     ]
     return Interface("SasaReference", "SASA desired attitude profile (sine, step, smooth slew)", v)
-
-
-def rate_input_name(name: str) -> str:
-    """The input that carries the rate of input ``name`` over a communication step (first-order
-    hold): ``V[1]`` -> ``V_rate[1]``, ``x`` -> ``x_rate`` (the SasaPlant convention: the status
-    shim maps fmi2SetRealInputDerivatives onto these inputs, the implicit master ramps through
-    them)."""
-    base, sep, idx = name.partition("[")
-    return f"{base}_rate{sep}{idx}"
 
 
 def plant_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:

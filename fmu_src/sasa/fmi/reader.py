@@ -4,7 +4,7 @@ The FMUs' interface descriptions (:mod:`sasa.fmi.interface`) hold every default 
 :func:`component_values` gives a component's parameter values by variable name, the interface
 defaults overridden by what an FMU instance or a scenario sets; the functions below turn such
 values into the physics objects. The FMU shells, the monolithic reference
-(:mod:`sasa.cosim.reference`) and ``sasa stability`` (:mod:`sasa.cosim.stability_cli`) all read
+(:mod:`sasa.study.reference`) and ``sasa stability`` (:mod:`sasa.study.stability_cli`) all read
 parameters here, so they cannot drift apart.
 
 Indexed groups are read from their members: ``patch_start`` is ``patch_start[1..n]``.

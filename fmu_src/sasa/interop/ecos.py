@@ -10,9 +10,9 @@ not mapped: every instance steps at ``simulation.step``.
 
 Command line::
 
-    python -m sasa.cosim.ecos SCENARIO -o results.csv [--build-dir DIR]
+    python -m sasa.interop.ecos SCENARIO -o results.csv [--build-dir DIR]
 
-Output: a CSV like :mod:`sasa.cosim.libcosim` (``time`` and the recorded variables, 17 digits).
+Output: a CSV like :mod:`sasa.interop.libcosim` (``time`` and the recorded variables, 17 digits).
 """
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fmi.compat import integer_coded_copy
+from .compat import integer_coded_copy
 
 __all__ = ["run_ecos", "ensure_executables"]
 
@@ -92,9 +92,9 @@ def run_ecos(scenario, record: list[str] | None = None) -> tuple[list[str], np.n
 
 def main(argv=None) -> int:
     from .libcosim import write_csv17
-    from .scenario import load_scenario
+    from ..cosim.scenario import load_scenario
 
-    ap = argparse.ArgumentParser(prog="python -m sasa.cosim.ecos", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m sasa.interop.ecos", description=__doc__.splitlines()[0])
     ap.add_argument("scenario")
     ap.add_argument("-o", "--out", required=True)
     ap.add_argument("--build-dir")

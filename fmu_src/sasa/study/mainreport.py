@@ -1,9 +1,9 @@
 """The main job's report: ``OUT/report.md`` and ``OUT/report.html`` from the results of
-:mod:`sasa.cosim.mainjob`.
+:mod:`sasa.study.mainjob`.
 
 Sections: a header (commit, machine, FMU kind, wall times per stage); one figure per paper
-scenario in the layout of the paper's Figs. 5-14 (:func:`sasa.cosim.figures.paper_figure`); the
-paper's claims (:func:`sasa.cosim.report.claims`); the simulation paths side by side (max
+scenario in the layout of the paper's Figs. 5-14 (:func:`sasa.study.figures.paper_figure`); the
+paper's claims (:func:`sasa.study.report.claims`); the simulation paths side by side (max
 |theta - theta_ref| against the monolithic continuous reference ``sasa.simulate``, and wall
 times); the stability chart; the open-loop checks against the physics core's static values; every
 run. The model behind it: docs/model.md; the scenarios and claims: docs/model.md section 7.
@@ -27,7 +27,7 @@ from .figures import paper_figure, stability_chart
 from .paperset import PAPER_FIGURES, REFERENCE_RTOL
 from .report import claims, load_summaries
 from .report_html import Report
-from .results import atomic_write, read_csv
+from ..cosim.results import atomic_write, read_csv
 
 __all__ = ["write_main_report", "fmu_kinds", "path_comparison", "openloop_checks"]
 

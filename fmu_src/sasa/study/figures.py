@@ -12,7 +12,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .plots import save_figure
+from ..cosim.plots import save_figure
 
 __all__ = ["paper_figure", "stability_chart"]
 

@@ -1,7 +1,7 @@
 """What ``sasa run`` accepts as a run specification: a scenario TOML file or an SSP package.
 
 :func:`load_run_spec` dispatches on the suffix to :func:`sasa.cosim.scenario.load_scenario` or
-:func:`sasa.cosim.ssp.load_ssp` (``sasa export-ssp``'s packages); both give a validated
+:func:`sasa.interop.ssp.load_ssp` (``sasa export-ssp``'s packages); both give a validated
 :class:`~sasa.cosim.scenario.Scenario`.
 """
 from __future__ import annotations
@@ -9,7 +9,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Callable
 
-from .scenario import Scenario, load_scenario
+from ..cosim.scenario import Scenario, load_scenario
 from .ssp import load_ssp
 
 __all__ = ["load_run_spec"]

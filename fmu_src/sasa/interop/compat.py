@@ -13,7 +13,7 @@ serves both declarations. :func:`integer_coded_fmu` rewrites only ``modelDescrip
 ``<Enumeration declaredType=...>`` becomes ``<Integer>`` with the same start, min and max (the
 description keeps the meaning of each code), and the enumeration types are dropped. Value
 references, GUID, binaries and sources are unchanged. ``sasa build --integer-codes`` writes such
-FMUs; :mod:`sasa.cosim.libcosim` and :mod:`sasa.cosim.ecos` make them on the fly
+FMUs; :mod:`sasa.interop.libcosim` and :mod:`sasa.interop.ecos` make them on the fly
 (:func:`integer_coded_copy`).
 """
 from __future__ import annotations

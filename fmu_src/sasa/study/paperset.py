@@ -1,6 +1,6 @@
 """The paper's simulation set as the main job and its report see it: the figure of each scenario,
-and how the continuous reference is computed (:mod:`sasa.cosim.mainjob`,
-:mod:`sasa.cosim.mainreport`)."""
+and how the continuous reference is computed (:mod:`sasa.study.mainjob`,
+:mod:`sasa.study.mainreport`)."""
 from __future__ import annotations
 
 # s: the reference's default output grid; make all gives each reference the finest output interval

@@ -12,15 +12,15 @@ of nanoseconds. Instance steps (multi-rate) are not mapped: every instance steps
 
 Facts (libcosimpy 0.0.6, measured): its default log level is very verbose (set to error here); a
 missing import inside a pythonfmu FMU makes it segfault instead of raising, and it cannot load FMI
-3.0 FMUs, so run it in a separate process when that matters (``python -m sasa.cosim.libcosim``).
+3.0 FMUs, so run it in a separate process when that matters (``python -m sasa.interop.libcosim``).
 It ignores FMI 2.0 Enumeration variables (it logs "Enumeration variable type not supported"), so
-FMUs that declare them run as their integer-coded copies (:mod:`sasa.fmi.compat`: the same
+FMUs that declare them run as their integer-coded copies (:mod:`sasa.interop.compat`: the same
 binary, the codes declared as Integer), and an SSP package with such FMUs as a converted copy.
 
 Command line::
 
-    python -m sasa.cosim.libcosim SCENARIO -o results.csv [--build-dir DIR]
-    python -m sasa.cosim.libcosim --ssp FILE.ssp -o results.csv --record plant.theta ...
+    python -m sasa.interop.libcosim SCENARIO -o results.csv [--build-dir DIR]
+    python -m sasa.interop.libcosim --ssp FILE.ssp -o results.csv --record plant.theta ...
 
 Output: a CSV with ``time`` and one column per recorded variable, values written with 17
 significant digits (round-trip exact), one row per communication point, t_0 included.
@@ -34,8 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fmi.compat import integer_coded_copy
-from .csvfile import write_csv
+from .compat import integer_coded_copy
+from ..cosim.csvfile import write_csv
 
 __all__ = ["run_libcosim", "run_libcosim_ssp", "write_csv17", "NS"]
 
@@ -195,7 +195,7 @@ def integer_coded_ssp(ssp: Path | str) -> Path:
     """An SSP package libcosim can run: ``ssp`` itself if none of its FMUs declares an
     Enumeration, else a copy unpacked once per package content into
     ``$TMPDIR/sasa-ssp-intcodes-<sha256>/`` whose FMUs are integer-coded
-    (:func:`sasa.fmi.compat.integer_coded_fmu`) and whose ``ssv:Enumeration`` parameter values
+    (:func:`sasa.interop.compat.integer_coded_fmu`) and whose ``ssv:Enumeration`` parameter values
     are ``ssv:Integer`` codes; returns the path of its SystemStructure.ssd."""
     import hashlib
     import tempfile
@@ -203,8 +203,8 @@ def integer_coded_ssp(ssp: Path | str) -> Path:
 
     from lxml import etree
 
-    from ..fmi.compat import has_enumerations, integer_coded_fmu
-    from .scenario import enumeration_items
+    from .compat import has_enumerations, integer_coded_fmu
+    from ..cosim.scenario import enumeration_items
     from .ssp import NS, SSD_NAME
 
     ssp = Path(ssp)
@@ -253,7 +253,7 @@ def write_csv17(path: Path | str, columns: list[str], data: np.ndarray) -> None:
 
 def main(argv=None) -> int:
     os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
-    ap = argparse.ArgumentParser(prog="python -m sasa.cosim.libcosim", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m sasa.interop.libcosim", description=__doc__.split("\n")[0])
     ap.add_argument("scenario", nargs="?", help="a scenario TOML file")
     ap.add_argument("--ssp", help="an SSP package (.ssp) or SystemStructure.ssd instead of a scenario")
     ap.add_argument("-o", "--out", required=True, help="CSV file to write")
@@ -270,7 +270,7 @@ def main(argv=None) -> int:
     else:
         if not a.scenario:
             ap.error("give a SCENARIO or --ssp FILE")
-        from .scenario import load_scenario
+        from ..cosim.scenario import load_scenario
 
         sc = load_scenario(a.scenario, build_dir=Path(a.build_dir) if a.build_dir else None)
         cols, data = run_libcosim(sc, a.record)

@@ -1,8 +1,9 @@
 """Building the standard FMUs on demand, for the commands that run scenarios.
 
-The co-simulation layer knows FMUs only through FMI; this is its one use of the builder
-(:func:`sasa.fmi.build.build_fmus`, imported when needed), so that ``sasa run`` / ``validate`` /
-``stability`` can build the standard FMUs a scenario names when they are missing.
+The engine (:mod:`sasa.cosim`) knows FMUs only through FMI: the scenario loader calls a
+``build_missing`` hook when a bare-named FMU is missing. :func:`auto_build` is that hook for
+``sasa run`` / ``validate`` / ``stability``: it builds the standard FMUs
+(:func:`sasa.fmi.build.build_fmus`) when one of them is not built yet.
 """
 from __future__ import annotations
 
@@ -17,7 +18,7 @@ __all__ = ["build_standard_fmus", "auto_build"]
 def build_standard_fmus(out_dir: Path, quiet: bool = False, **kw) -> list[Path]:
     """``build_fmus`` into out_dir; any failure becomes a :class:`sasa.errors.BuildError`."""
     try:
-        from ..fmi.build import build_fmus
+        from .build import build_fmus
     except ImportError as e:
         raise BuildError(f"cannot build the standard FMUs: sasa.fmi.build is not available ({e})")
     try:
@@ -27,6 +28,10 @@ def build_standard_fmus(out_dir: Path, quiet: bool = False, **kw) -> list[Path]:
 
 
 def auto_build(build_dir: Path) -> None:
-    """The ``build_missing`` hook of the scenario loader: build into build_dir, say so on stderr."""
+    """The ``build_missing`` hook of the scenario loader: when one of the standard FMUs is missing
+    from build_dir, build them all there and say so on stderr."""
+    from .interface import INTERFACES
+    if all((Path(build_dir) / f"{n}.fmu").is_file() for n in INTERFACES):
+        return
     print(f"sasa: building missing FMUs into {build_dir} ...", file=sys.stderr)
     build_standard_fmus(build_dir, quiet=True)

@@ -30,7 +30,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .csvfile import read_csv, write_csv
+from ..cosim.csvfile import read_csv, write_csv
 
 __all__ = ["write_crosscheck", "read_opt", "read_cc_csv", "simulate_from_files", "MODELS", "DEFAULT_SCENARIO"]
 
@@ -95,8 +95,8 @@ def write_crosscheck(out: Path | str, scenario_path: Path | str = DEFAULT_SCENAR
     """Write the cross-check package; returns the model directories."""
     import shutil
 
-    from .master import run_scenario
-    from .scenario import load_scenario
+    from ..cosim.master import run_scenario
+    from ..cosim.scenario import load_scenario
 
     sc = load_scenario(scenario_path, build_dir=build_dir)
     if sc.algorithm != "jacobi":

@@ -17,7 +17,7 @@ What the host process needs for pythonfmu FMUs (they carry no interpreter, FMI-N
 
 Command line::
 
-    python -m sasa.cosim.chost SCENARIO -o results.csv [--work DIR] [--build-dir DIR]
+    python -m sasa.interop.chost SCENARIO -o results.csv [--work DIR] [--build-dir DIR]
 """
 from __future__ import annotations
 
@@ -76,7 +76,7 @@ def write_plan(scenario, work: Path | str, record: list[str] | None = None) -> P
     if any(inst.mult != 1 for inst in sc.instances.values()):
         raise ValueError("the C host steps every instance at simulation.step (no instance steps)")
     work = Path(work).resolve()
-    from .master import gauss_seidel_order
+    from ..cosim.master import gauss_seidel_order
 
     names = list(sc.instances)
     order = list(sc.order) if sc.order else gauss_seidel_order(names, [(c.src, c.dst) for c in sc.connections])
@@ -145,13 +145,13 @@ def run_host(exe: Path | str, plan: Path | str, out_csv: Path | str, timeout: fl
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sasa.cosim.chost", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m sasa.interop.chost", description=__doc__.split("\n")[0])
     ap.add_argument("scenario")
     ap.add_argument("-o", "--out", required=True, help="CSV file to write")
     ap.add_argument("--work", default="c_host_work", help="directory for the executable, plan and unzipped FMUs")
     ap.add_argument("--build-dir", help="where bare FMU names are looked up")
     a = ap.parse_args(argv)
-    from .scenario import load_scenario
+    from ..cosim.scenario import load_scenario
 
     sc = load_scenario(a.scenario, build_dir=Path(a.build_dir) if a.build_dir else None)
     work = Path(a.work)

@@ -1,12 +1,12 @@
 """The main job (``make all``): run every scenario set, the references and the stability sweep
 on JOBS processes at once, then write ``OUT/report.md`` and ``OUT/report.html``.
 
-    python -m sasa.cosim.mainjob run --out results --jobs 2 --sasa .venv/bin/sasa \\
+    python -m sasa.study.mainjob run --out results --jobs 2 --sasa .venv/bin/sasa \\
         --paper scenarios/stiff --set experiment=scenarios/experiment \\
         [--set sampled=scenarios/sampled] --set openloop=scenarios/openloop \\
         --gs scenarios/paper/slewing_cfg1_delta1.toml --gs scenarios/paper-short/tracking_cfg1_delta0.5.toml \\
         [--t0-file results/.make_all_start]
-    python -m sasa.cosim.mainjob report --out results      # re-render the report only
+    python -m sasa.study.mainjob report --out results      # re-render the report only
 
 Layout of OUT: ``paper/<stem>/`` (the ten paper scenarios, by the path given to ``--paper``;
 results.csv and summary.json: their figures are the report's ``figures/<stem>.png``),
@@ -80,7 +80,7 @@ def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path
     of a set that needs other FMUs than ``build`` (e.g. the open-loop checks' finite-element
     plant, which the native FMUs fix at build)."""
     base = shlex.split(sasa) + ["run", "--no-build", "--no-progress"]
-    me = [python, "-m", "sasa.cosim.mainjob"]
+    me = [python, "-m", "sasa.study.mainjob"]
     run = list(base)
     if build is not None:
         run += ["--build-dir", str(build)]
@@ -162,7 +162,7 @@ def cmd_reference(args) -> int:
     """The continuous-controller monolithic reference of each SCENARIO[@GRID] on a grid of GRID
     seconds (default REFERENCE_GRID)."""
     from .reference import monolithic_reference
-    from .scenario import load_scenario
+    from ..cosim.scenario import load_scenario
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -268,7 +268,7 @@ def cmd_report(args) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m sasa.cosim.mainjob", description=__doc__.splitlines()[0])
+    ap = argparse.ArgumentParser(prog="python -m sasa.study.mainjob", description=__doc__.splitlines()[0])
     sub = ap.add_subparsers(dest="cmd", required=True)
     r = sub.add_parser("run", help="the whole job")
     r.add_argument("--out", default="results")

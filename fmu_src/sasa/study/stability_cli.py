@@ -28,9 +28,9 @@ from pathlib import Path
 
 from ..errors import SasaError
 from ..fmi import reader
-from .algorithms import ALGORITHMS
-from .autobuild import auto_build
-from .loader import load_run_spec
+from ..cosim.algorithms import ALGORITHMS
+from ..fmi.autobuild import auto_build
+from ..interop.loader import load_run_spec
 from .reference import scenario_values
 
 _GAINS = ("lambda_theta", "K_theta", "K_xi", "delta")
@@ -40,7 +40,7 @@ def setup_from_scenario(path: Path, build_dir: Path | None = None,
                         build_missing=None) -> dict:
     """params, gains, drive, period and scheme (+ theta) of a scenario file, and notes.
 
-    The scenario is validated as ``sasa validate`` does (:func:`sasa.cosim.loader.load_run_spec`,
+    The scenario is validated as ``sasa validate`` does (:func:`sasa.interop.loader.load_run_spec`,
     against the FMUs: ``build_dir``, ``build_missing`` as there), and its values are read with the
     FMUs' parameter reader (:mod:`sasa.fmi.reader`), so the analysis models what the FMUs compute.
     """

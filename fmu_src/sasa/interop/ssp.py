@@ -18,7 +18,7 @@
 The SSD validates against the SSP 1.0 XML schemas (FMPy ships them: fmpy/ssp/schema, used by
 :func:`validate_ssd`).
 
-``sasa run FILE.ssp`` (:func:`load_ssp`, via :func:`sasa.cosim.loader.load_run_spec`) reads a
+``sasa run FILE.ssp`` (:func:`load_ssp`, via :func:`sasa.interop.loader.load_run_spec`) reads a
 package back into a :class:`~sasa.cosim.scenario.Scenario`: the SSD is authoritative for the
 components, parameter values, input values and connections; the sasa annotation, when present,
 supplies the rest (without it: step from the OSP annotation, Jacobi, every output recorded). The
@@ -37,7 +37,7 @@ from typing import Callable
 
 from lxml import etree
 
-from .scenario import ScenarioError, load_scenario_doc
+from ..cosim.scenario import ScenarioError, load_scenario_doc
 
 __all__ = ["export_ssp", "validate_ssd", "load_ssp", "read_default_experiment", "SSD_NAME", "NS"]
 
@@ -176,7 +176,7 @@ def export_ssp(scenario, out: Path | str, integer_codes: bool = False) -> Path:
 
     ``integer_codes``: for hosts that know no FMI 2.0 Enumeration nor ``ssv:Enumeration``
     (Ecos 0.7's ``ecos`` refuses the package: "Unknown XML node in ssv:Parameter"): the FMUs go in
-    as their integer-coded copies (:mod:`sasa.fmi.compat`) and the values as ``ssv:Integer``."""
+    as their integer-coded copies (:mod:`sasa.interop.compat`) and the values as ``ssv:Integer``."""
     sc = scenario
     out = Path(out)
     fmu_sources: dict[Path, str] = {}
@@ -209,7 +209,7 @@ def export_ssp(scenario, out: Path | str, integer_codes: bool = False) -> Path:
                 info = zipfile.ZipInfo(arc, date_time=_ZIP_DATE)
                 info.compress_type = zipfile.ZIP_STORED  # an FMU is a zip already
                 if integer_codes and fmu.suffix == ".fmu":
-                    from ..fmi.compat import integer_coded_copy
+                    from .compat import integer_coded_copy
                     fmu = integer_coded_copy(fmu)
                 z.writestr(info, fmu.read_bytes())
         os.chmod(tmp, 0o644)
