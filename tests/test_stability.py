@@ -260,3 +260,30 @@ def test_experiment_slew_runs_bounded_through_the_fmus(fmu_dir):
           f"peak V {r.peaks}")
     assert abs(e[-1]) < abs(e[0])              # the bus moves toward the command
     assert max(v for k, v in r.peaks.items() if k.startswith("controller.V")) < 200.0
+
+
+def test_report_stability_table_agrees_with_its_curve():
+    """The main job's stability table (T_max) and its plotted curve (rho at each period) tell the
+    same story for every coupling of the chart, the sampled-data realisation included: rho < 1 at
+    every plotted period up to T_max, and rho >= 1 just beyond a finite T_max."""
+    from sasa.study.mainjob import stability_curves
+
+    periods = np.geomspace(1e-5, 5e-2, 41)
+    schemes = {"gauss-seidel": "GS", "jacobi": "Jacobi", "sampled-data": "sampled-data"}
+    curves = stability_curves(periods, schemes)
+    assert set(curves) == set(schemes)
+    from sasa.params import ControlGains
+    from sasa.stability import SasaStability
+    st = SasaStability(gains=ControlGains(lambda_theta=3.0, K_theta=0.5, K_xi=0.5, delta=0.5))
+    for scheme, c in curves.items():
+        rho = np.array(c["rho"])
+        T_max = c["T_max"]
+        print(f"{scheme}: T_max {T_max:.4g} s, rho(1e-5) {rho[0]:.9f}, max rho <= T_max "
+              f"{rho[periods <= T_max].max() if (periods <= T_max).any() else float('nan'):.6f}")
+        assert (rho[0] < 1) == (T_max > 0), (scheme, rho[0], T_max)
+        assert np.all(rho[periods <= T_max] < 1), scheme
+        if 0 < T_max < periods[-1]:
+            assert st.spectral_radius(T_max * 1.001, scheme) >= 1 - 1e-9, scheme
+    # the sampled-data loop is stable over the whole chart (its curve is below 1 everywhere)
+    assert np.all(np.array(curves["sampled-data"]["rho"]) < 1)
+    assert curves["sampled-data"]["T_max"] >= periods[-1]

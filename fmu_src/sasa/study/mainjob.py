@@ -185,7 +185,10 @@ def cmd_reference(args) -> int:
 
 def stability_curves(periods: np.ndarray, schemes: dict[str, str]) -> dict[str, dict]:
     """Spectral radius of the paper loop (Table 1, lambda 3, K_theta = K_xi = 0.5, delta 0.5,
-    patch 1) at each period for each scheme, with the largest stable period T_max [s]."""
+    patch 1) at each period for each scheme, with the largest stable period T_max [s]: the loop is
+    stable at every period of [periods[0], T_max] (the range the curve shows; below about 1e-6 s a
+    sampled-data loop's margin 1 - rho, about 0.67 T, is smaller than the round-off of its
+    finite-difference linearisation, so rho cannot be told from 1 there)."""
     from ..params import ControlGains
     from ..stability import SasaStability
 
@@ -194,12 +197,13 @@ def stability_curves(periods: np.ndarray, schemes: dict[str, str]) -> dict[str, 
     for scheme, label in schemes.items():
         try:
             rho = st.sweep_period(periods, scheme)
-            tmax = st.largest_stable_period(scheme)
+            tmax = st.largest_stable_period(scheme, T_min=float(periods[0]))
         except (ValueError, KeyError) as e:     # a scheme this version of sasa.stability lacks
             print(f"stability: scheme {scheme!r} skipped: {e}", file=sys.stderr)
             continue
         at = {f"{T:g}": float(st.spectral_radius(T, scheme)) for T in (5e-5, 1e-2)}
-        out[scheme] = {"label": label, "rho": rho.tolist(), "T_max": float(tmax), "rho_at": at}
+        out[scheme] = {"label": label, "rho": rho.tolist(), "T_max": float(tmax), "rho_at": at,
+                       "T_min": float(periods[0])}
     return out
 
 

@@ -310,7 +310,8 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
                               mark=(5e-5, 1e-2))
         rep.figure(png, "Spectral radius of the linearised loop against the communication period "
                         "(dotted: 5e-5 s and 10 ms). Below 1: stable. docs/model.md section 6.")
-        rep.table(["coupling", "T_max [s] (stable on (0, T_max])", "ρ at 5e-5 s", "ρ at 10 ms"],
+        t_min = min(c.get("T_min", periods[0]) for c in st["curves"].values())
+        rep.table(["coupling", f"T_max [s] (stable on [{t_min:g} s, T_max])", "ρ at 5e-5 s", "ρ at 10 ms"],
                   [[c["label"], "stable up to 1 s" if c["T_max"] == float("inf") else _g(c["T_max"], ".3g"),
                     _g(c["rho_at"]["5e-05"], ".6g"), _g(c["rho_at"]["0.01"], ".6g")]
                    for c in st["curves"].values()])
