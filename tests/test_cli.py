@@ -134,3 +134,15 @@ def test_real_fmu_rejecting_a_parameter_fails_the_run_cleanly(tmp_path):
     assert "Traceback" not in p.stderr
     assert not (tmp_path / "res" / "bad_length" / "results.csv").exists()
     assert (tmp_path / "res" / "bad_length" / "summary.partial.json").is_file()
+
+
+def test_the_command_line_parser_loads_no_numpy():
+    """``sasa --help`` and argument errors answer at once: building the parser imports no numpy,
+    scipy or FMPy (each command imports what it needs when it runs)."""
+    import subprocess
+    import sys
+    code = ("import sys, sasa.cli; sasa.cli._parser(); "
+            "print(sorted(m for m in ('numpy', 'scipy', 'fmpy', 'matplotlib') if m in sys.modules))")
+    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "[]", p.stdout

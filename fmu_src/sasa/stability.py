@@ -87,12 +87,8 @@ from .control import ControlInputs, SasaController
 from .dynamics import EquationsOfMotion, linearised
 from .model import StructuralModel
 from .params import ControlGains, SasaParams
+from .schemes import SAMPLED_DATA_SCHEMES, SCHEMES  # noqa: F401  (re-exported)
 
-SAMPLED_DATA_SCHEMES = ("sampled-data", "sampled-data-jacobi", "sampled-data-jacobi-compensated")
-"""The sampled-data realisation (:mod:`sasa.sampled`) in the orderings a host offers (see
-:func:`sampled_data_matrix`)."""
-SCHEMES = ("sampled", "gauss-seidel", "gauss-seidel-controller-first", "jacobi", "implicit",
-           "implicit-hold") + SAMPLED_DATA_SCHEMES
 GAIN_NAMES = ("lambda_theta", "K_theta", "K_xi")
 
 

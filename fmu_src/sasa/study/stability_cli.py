@@ -27,11 +27,6 @@ from dataclasses import replace
 from pathlib import Path
 
 from ..errors import SasaError
-from ..fmi import reader
-from ..cosim.algorithms import ALGORITHMS
-from ..fmi.autobuild import auto_build
-from ..interop.loader import load_run_spec
-from .reference import scenario_values
 
 _GAINS = ("lambda_theta", "K_theta", "K_xi", "delta")
 
@@ -44,6 +39,11 @@ def setup_from_scenario(path: Path, build_dir: Path | None = None,
     against the FMUs: ``build_dir``, ``build_missing`` as there), and its values are read with the
     FMUs' parameter reader (:mod:`sasa.fmi.reader`), so the analysis models what the FMUs compute.
     """
+    from ..cosim.algorithms import ALGORITHMS
+    from ..fmi import reader
+    from ..interop.loader import load_run_spec
+    from .reference import scenario_values
+
     sc = load_run_spec(path, build_dir=build_dir, build_missing=build_missing)
     by_kind = {}
     for name, inst in sc.instances.items():
@@ -163,6 +163,7 @@ def table_text(setup: dict, period: float, rows: list[dict]) -> str:
 def cmd_stability(args) -> int:
     from ..params import ControlGains, SasaParams
     from ..stability import SasaStability, plot_spectral_radius
+    from ..fmi.autobuild import auto_build
 
     try:
         if args.scenario:
@@ -197,7 +198,7 @@ def cmd_stability(args) -> int:
 
 
 def add_parser(sub) -> None:
-    from ..stability import SCHEMES
+    from ..schemes import SCHEMES
 
     s = sub.add_parser("stability", help="sampled-loop stability: spectral radius, largest stable period and gains")
     s.add_argument("scenario", nargs="?", metavar="SCENARIO", help="scenario file (default: Table 1, paper gains)")
