@@ -23,21 +23,15 @@ from fmpy.validation import validate_fmu
 from sasa.cli import main
 from sasa.cosim.master import run_scenario
 from sasa.cosim.scenario import ScenarioError, load_scenario_doc
-from sasa.fmi.build import INTERFACES
+from sasa.fmi.registry import NAMES, interface
 from sasa.interop.compat import has_enumerations, integer_coded_fmu
 
 ROOT = Path(__file__).resolve().parents[1]
 INTEROP = ROOT / "scenarios" / "interop" / "slew_100hz_jacobi.toml"
-NAMES = ["SasaPlant", "SasaController", "SasaReference", "SasaMarkers", "SasaVoltage"]
-
-
-def _iface(name):
-    make = INTERFACES[name]
-    return make() if name == "SasaReference" else make(4, 2, 6)
 
 
 def _codes(name):
-    return [s for s in _iface(name) if s.items is not None]
+    return [s for s in interface(name) if s.items is not None]
 
 
 def test_the_interface_declares_the_codes_with_item_names():
@@ -68,7 +62,7 @@ def test_pythonfmu_fmi2_fmus_declare_enumerations(fmu_dir, name):
         assert v.type == "Enumeration" and v.declaredType.name == spec.declared_type
         assert [(i.name, int(i.value)) for i in v.declaredType.items] == list(
             zip(spec.items, spec.range.choices))
-        assert int(v.start) == spec.start and v.valueReference == _iface(name).by_name[spec.name]
+        assert int(v.start) == spec.start and v.valueReference == interface(name).by_name[spec.name]
     # nothing else became an enumeration
     assert {v.name for v in md.modelVariables if v.type == "Enumeration"} == {
         s.name for s in _codes(name)}

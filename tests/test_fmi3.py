@@ -25,7 +25,8 @@ from sasa.cosim.master import run_scenario  # noqa: E402
 from sasa.cosim.scenario import load_scenario_doc  # noqa: E402
 from sasa.fmi.build import build_fmus  # noqa: E402
 from sasa.cosim.fmi3 import scalar_variables  # noqa: E402
-from sasa.fmi.interface import INTERFACES, fmi3_variables  # noqa: E402
+from sasa.fmi.interface import fmi3_variables  # noqa: E402
+from sasa.fmi.registry import interface  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ["SasaPlant", "SasaController", "SasaReference"]
@@ -42,8 +43,7 @@ def fmu3_dir(tmp_path_factory) -> Path:
 
 
 def _iface(name):
-    make = INTERFACES[name]
-    return make() if name == "SasaReference" else make(4, 2, 6)
+    return interface(name, 4, 2, 6)
 
 
 @pytest.mark.parametrize("name", NAMES)

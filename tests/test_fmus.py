@@ -23,7 +23,7 @@ from fmpy.validation import validate_fmu
 
 from sasa.control import SasaController
 from sasa.fmi.build import build_fmus
-from sasa.fmi.interface import controller_interface, plant_interface, reference_interface
+from sasa.fmi.registry import interface
 from sasa.galerkin import galerkin_model
 from sasa.params import ControlGains, table1
 from sasa.plant import Plant
@@ -142,9 +142,8 @@ def test_variable_names_follow_the_interface_contract(fmu_dir):
     assert names["SasaReference"][:3] == ["theta_d", "theta_d_dot", "theta_d_ddot"]
     assert {"profile", "amplitude", "frequency", "start_time", "duration"} <= set(names["SasaReference"])
     # the value references are the positions in the interface descriptions
-    assert names["SasaPlant"] == [v.name for v in plant_interface()]
-    assert names["SasaController"] == [v.name for v in controller_interface()]
-    assert names["SasaReference"] == [v.name for v in reference_interface()]
+    for name in ("SasaPlant", "SasaController", "SasaReference"):
+        assert names[name] == [v.name for v in interface(name)]
 
 
 def test_model_structure_declares_controller_feedthrough_and_no_plant_feedthrough(fmu_dir):
@@ -258,7 +257,7 @@ def test_plant_input_derivatives_ramp_the_voltages_like_v_rate(fmu_dir):
 
 def test_plant_fmu_reproduces_the_physics_core_bit_for_bit(fmu_dir):
     p = fmu(fmu_dir, "SasaPlant").init(theta_dot_0=1e-4, **{"eta_0[1]": 1e-4})
-    markers = [v.start for v in plant_interface() if v.group == "marker_position"]
+    markers = [v.start for v in interface("SasaPlant") if v.group == "marker_position"]
     ref = Plant(table1(), N=4, marker_positions=markers)
     ref.reset(0.0, 1e-4, [1e-4, 0, 0, 0], [0, 0, 0, 0])
     for k in range(20):
@@ -717,7 +716,7 @@ def test_fem_discretisation_is_selectable_and_outputs_galerkin_coordinates(fmu_d
     from sasa.plant import Plant as _Plant
     p = fmu(fmu_dir, "SasaPlant", "fem").init(discretisation=1, fem_modes=6, fem_elements=30,
                                               **{"eta_0[1]": 1e-4})
-    markers = [v.start for v in plant_interface() if v.group == "marker_position"]
+    markers = [v.start for v in interface("SasaPlant") if v.group == "marker_position"]
     ref = _Plant(table1(), N=4, discretisation="fem", fem_modes=6, fem_elements=30,
                  marker_positions=markers)
     ref.reset(0.0, 0.0, [1e-4, 0, 0, 0], None)

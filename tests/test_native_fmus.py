@@ -19,7 +19,6 @@ from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 
 from sasa.fmi import cbuild  # noqa: E402
-from sasa.fmi.interface import INTERFACES  # noqa: E402
 
 pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
                                 reason="no C compiler")

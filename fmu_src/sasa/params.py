@@ -15,6 +15,12 @@ from typing import Iterable
 from .errors import SasaError
 
 ACTUATOR_READINGS = ("composite", "literal")
+"""Readings of the actuator constant c (:mod:`sasa.beam`); the FMUs' ``actuator_reading`` codes
+0, 1 in this order."""
+DISCRETISATIONS = ("galerkin", "fem")
+"""Structural models of the beam (:func:`sasa.plant.plant_model`); SasaPlant's
+``discretisation`` codes and SasaController's ``design_model`` / SasaMarkers' ``basis`` codes
+0, 1 in this order."""
 
 
 class ParameterError(SasaError, ValueError):
@@ -183,6 +189,20 @@ def validate_n_functions(N: int, field_name: str = "N") -> int:
 def table1(**changes) -> SasaParams:
     """The paper's Table 1 parameter set (default), optionally with fields changed."""
     return SasaParams(**changes)
+
+
+def default_marker_positions(M: int, l: float) -> list[float]:
+    """Default marker positions [m]: 0.05, 0.10, ... and the last at the tip (paper, Sec. V.B).
+
+    For M = 6 and l = 0.297 m: 0.05, 0.10, 0.15, 0.20, 0.25, 0.297. If 0.05 (M - 1) does not fit
+    in the beam, the markers are spread evenly instead: l k / M. The FMUs' ``marker_position``
+    start values.
+    """
+    if M <= 0:
+        return []
+    if 0.05 * (M - 1) < l:
+        return [round(0.05 * k, 12) for k in range(1, M)] + [l]
+    return [l * k / M for k in range(1, M + 1)]
 
 
 TESTBED_MARKER_MASS = 0.8e-3

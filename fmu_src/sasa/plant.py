@@ -15,17 +15,9 @@ from .beam import outer_fibre_distance
 from .dynamics import angular_momentum
 from .galerkin import comparison_functions, galerkin_model, piecewise_gauss
 from .model import StructuralModel
-from .params import ParameterError, SasaParams, validate_n_functions
+from .params import (DISCRETISATIONS, ParameterError, SasaParams, default_marker_positions,
+                     validate_n_functions)
 from .stepper import PlantStepper
-
-DISCRETISATIONS = ("galerkin", "fem")
-
-
-def default_marker_positions(l: float, M: int = 6) -> np.ndarray:
-    """Marker positions 0.05, 0.10, ... m, the last at the tip l [m] (the testbed's layout)."""
-    pos = np.minimum(0.05 * np.arange(1, M + 1), l)
-    pos[-1] = l
-    return pos
 
 
 def plant_model(p: SasaParams, N: int = 4, discretisation: str = "galerkin", fem_modes: int = 8,
@@ -56,7 +48,8 @@ class Plant:
         params: the physical parameters
         N: number of Galerkin functions of the outputs (and of the model, for "galerkin")
         discretisation: "galerkin" or "fem"; fem_modes K and fem_elements for "fem"
-        marker_positions: positions [m] of the deflection outputs (default: 0.05 m apart, last at tip)
+        marker_positions: positions [m] of the deflection outputs (default: six,
+            :func:`sasa.params.default_marker_positions`, as SasaPlant's)
         max_substep: internal integrator step bound [s]
     """
 
@@ -69,8 +62,8 @@ class Plant:
         self.model = plant_model(params, N, discretisation, fem_modes, fem_elements, clamped)
         self.stepper = PlantStepper(self.model, max_substep)
         l = params.l
-        pos = (default_marker_positions(l) if marker_positions is None
-               else np.asarray(marker_positions, dtype=float))
+        pos = np.asarray(default_marker_positions(6, l) if marker_positions is None
+                         else marker_positions, dtype=float)
         for k, x in enumerate(pos, start=1):
             if not (0.0 <= x <= l):
                 raise ParameterError(f"marker_position[{k}]", float(x), f"0 <= position <= l = {l} m")

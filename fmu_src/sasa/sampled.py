@@ -91,10 +91,6 @@ voltage, from the measured state, ends the period at the prediction's attitude t
 "model" the same with the prediction run from the controller's internal model state, carried
 from sample to sample, instead of the measured state (see the module docstring)."""
 
-FMU_HOLDS = ("theta", "model")
-"""The holds by the FMUs' ``sample_hold`` parameter (0, 1)."""
-
-
 @dataclass(frozen=True)
 class SampledOutput:
     """One sample: V the voltage to hold, clipped to +-V_max [V], V_ls before clipping [V], tau the

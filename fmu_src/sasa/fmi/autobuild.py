@@ -30,8 +30,8 @@ def build_standard_fmus(out_dir: Path, quiet: bool = False, **kw) -> list[Path]:
 def auto_build(build_dir: Path) -> None:
     """The ``build_missing`` hook of the scenario loader: when one of the standard FMUs is missing
     from build_dir, build them all there and say so on stderr."""
-    from .interface import INTERFACES
-    if all((Path(build_dir) / f"{n}.fmu").is_file() for n in INTERFACES):
+    from .registry import NAMES
+    if all((Path(build_dir) / f"{n}.fmu").is_file() for n in NAMES):
         return
     print(f"sasa: building missing FMUs into {build_dir} ...", file=sys.stderr)
     build_standard_fmus(build_dir, quiet=True)

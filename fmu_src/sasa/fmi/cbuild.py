@@ -1,7 +1,8 @@
 """Build the native (C) FMUs: no Python at run time (issue 14).
 
-Everything an FMU declares comes from the interface descriptions of :mod:`sasa.fmi.interface`
-(the same ones the pythonfmu FMUs use): this module generates, per component,
+Everything an FMU declares comes from the interface descriptions of the registry
+(:mod:`sasa.fmi.registry`, the same ones the pythonfmu FMUs use): this module generates, per
+component,
 
 * ``config.h``: sizes, the value-reference enum and the ``ModelData`` struct (one field per
   variable, an array per indexed group), and the instantiation token;
@@ -11,7 +12,8 @@ Everything an FMU declares comes from the interface descriptions of :mod:`sasa.f
   (:func:`sasa.fmi.build.postprocess_model_description`), with <SourceFiles> for FMI 2.0.
 
 The hand-written C sources are in ``cnative/``: the shared FMI layers (``fmi2_layer.c``), the
-common guards (``sasa_common.c``) and one model file per component. Each FMU carries them in
+common guards (``sasa_common.c``) and the model files each registry entry names
+(:attr:`sasa.fmi.registry.Component.c_sources`, relative to :data:`CNATIVE`). Each FMU carries them in
 ``sources/`` (no FMI headers: they are compiled against FMPy's ``c-code/``); the binary is built
 with the system C compiler, ``-O3`` (see :data:`OPT`), linked to libm only.
 
@@ -31,25 +33,16 @@ import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
 
-from .interface import INTERFACES, Interface, fmi3_variables, rate_input_name
+from .interface import Interface, fmi3_variables, rate_input_name
+from .registry import COMPONENTS, interface
 
 CNATIVE = Path(__file__).resolve().parent / "cnative"
 KERNEL = Path(__file__).resolve().parents[1] / "stepper_kernel.c"
 
 COMMON = ["sasa_model.h", "sasa_common.c"]
 LAYERS = {2: ["fmi2_layer.c"], 3: ["fmi3_layer.c"]}
-MODEL_FILES = {
-    "SasaReference": ["reference.h", "reference.c"],
-    "SasaVoltage": ["voltage.h", "voltage.c"],
-    "SasaPlant": ["plant.h", "plant.c", "galerkin.h", "galerkin.c", "linalg.h", "linalg.c",
-                  "stepper_kernel.h", "stepper_kernel.inc", "plant_kernel.c", "plant_kernel_avx2.c"],
-    "SasaController": ["controller.h", "controller.c", "galerkin.h", "galerkin.c", "linalg.h",
-                       "linalg.c"],
-    "SasaMarkers": ["markers.h", "markers.c", "galerkin.h", "galerkin.c", "linalg.h", "linalg.c"],
-}
-"""Hand-written sources of each component (besides the common files and the FMI layer)."""
-
-NATIVE_COMPONENTS = tuple(MODEL_FILES)
+NATIVE_COMPONENTS = tuple(name for name, c in COMPONENTS.items() if c.c_sources)
+"""The components with a native FMU (registry entries with C sources), in registry order."""
 _ZIP_DATE = (2020, 1, 1, 0, 0, 0)
 OPT = "-O3"
 """Optimisation of the shipped binaries, as FMPy's CMake Release build of sources/: -O3 lets the
@@ -68,11 +61,6 @@ _C_KEYWORDS = {"auto", "break", "case", "char", "const", "continue", "default", 
 
 class NativeBuildError(RuntimeError):
     """No C compiler, or the native sources do not compile."""
-
-
-def interface(component: str, N: int = 4, n: int = 2, M: int = 6) -> Interface:
-    make = INTERFACES[component]
-    return make() if component == "SasaReference" else make(N, n, M)
 
 
 def _c_double(x: float) -> str:
@@ -144,7 +132,7 @@ def generate_config(iface: Interface, token: str) -> str:
         arr = f"[{length}]" if length else ""
         lines.append(f"    {ctype} {name}{arr};{kind}")
     lines += ["} ModelData;", "",
-              f"#include {_c_string(MODEL_FILES[iface.model_name][0])}   /* State, Derived */", "",
+              f"#include {_c_string(COMPONENTS[iface.model_name].c_sources[0])}   /* State, Derived */", "",
               "#endif", ""]
     return "\n".join(lines)
 
@@ -331,7 +319,7 @@ def compiler() -> list[str]:
 
 def _sources(component: str, fmi_version: int) -> dict[str, bytes]:
     files = {}
-    for name in COMMON + LAYERS[fmi_version] + MODEL_FILES[component]:
+    for name in COMMON + LAYERS[fmi_version] + list(COMPONENTS[component].c_sources):
         src = KERNEL if name == "stepper_kernel.inc" else CNATIVE / name   # included by plant_kernel.c
         files[name] = src.read_bytes()
     return files

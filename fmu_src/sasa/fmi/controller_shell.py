@@ -17,13 +17,13 @@ class ControllerLogic(ShellLogic):
 
     def _build(self) -> None:
         # design model (Galerkin or FE modes, N coordinates) and metric: sasa.fmi.reader
-        self.controller = reader.controller(self.named_values(), self.N)
+        self.controller = self.read()     # reader.controller
         self.sampled = None
         if self.value("sample_period") > 0:
-            from ..sampled import FMU_HOLDS, SampledController
+            from ..sampled import SampledController
             self.sampled = SampledController(self.controller, self.value("sample_period"),
                                              int(self.value("sample_delay")),
-                                             hold=FMU_HOLDS[int(self.value("sample_hold"))])
+                                             hold=reader.sample_hold(self.named_values()))
         iface = self.iface
         self._in = {k: iface.by_name[k] for k in
                     ("theta", "theta_dot", "theta_d", "theta_d_dot", "theta_d_ddot")}

@@ -1,4 +1,4 @@
-"""Interface descriptions of the five SASA FMUs: one list of variable specs per component.
+"""Interface descriptions of the SASA FMUs: one list of variable specs per component.
 
 A :class:`VarSpec` says everything the FMU exposes about one scalar variable: name, causality,
 variability, type, unit, description, start value and, for parameters, the allowed range. The
@@ -11,18 +11,31 @@ same list drives
   modelDescription.xml, which pythonfmu leaves out.
 
 The variable lists depend on the build-time sizes N (beam coordinates: Galerkin functions, or
-the clamped modes of the controller's and the markers' fem basis, issue 17), n (patches) and
-M (markers). Names are part of the product (issue 3) and must not change.
+the clamped modes of the controller's and the markers' fem basis), n (patches) and
+M (markers). Each component's list is one function here (``plant_variables``...); the registry
+(:mod:`sasa.fmi.registry`) names the components and turns a list into an :class:`Interface`.
+Names and value references are a contract (the rule: :mod:`sasa.fmi.registry`).
+
+The item names of the integer codes (FMI <Enumeration> variables) are written once, here or in
+the physics module that validates them (:data:`sasa.params.ACTUATOR_READINGS`,
+:data:`sasa.params.DISCRETISATIONS`); :mod:`sasa.fmi.reader` decodes the codes with the same
+tuples.
 """
 from __future__ import annotations
 
 import re
 import math
 from dataclasses import dataclass, field
-from typing import Callable
 
 from ..cosim.conventions import rate_input_name
-from ..params import ControlGains, table1
+from ..params import (ACTUATOR_READINGS, DISCRETISATIONS, ControlGains,
+                      default_marker_positions, table1)
+
+__all__ = ["UNITS", "Range", "VarSpec", "Interface", "Fmi3Variable", "fmi3_variables",
+           "item_names", "default_marker_positions", "default_patches", "model_parameters",
+           "design_parameters", "plant_variables", "controller_variables", "reference_variables",
+           "markers_variables", "voltage_variables", "METRICS", "SAMPLE_DELAYS", "SAMPLE_HOLDS",
+           "REFERENCE_PROFILES", "VOLTAGE_PROFILES", "rate_input_name"]
 
 # --------------------------------------------------------------------------------------------
 # Units: name -> SI base-unit exponents (FMI 2.0 BaseUnit attributes kg, m, s, A, K, mol, cd, rad)
@@ -221,11 +234,21 @@ def _par(name, start, unit, desc, rng=FINITE, type_="Real", variability="fixed")
                    desc, start, rng)
 
 
+def _pairs(items) -> list[tuple[str, str]]:
+    """(item name, meaning) of each entry of an items tuple (a bare name means itself)."""
+    return [(it, it) if isinstance(it, str) else tuple(it) for it in items]
+
+
+def item_names(items) -> tuple[str, ...]:
+    """The item names of an items tuple (names, or (name, meaning) pairs): code k is entry k."""
+    return tuple(name for name, _ in _pairs(items))
+
+
 def _enum(name, start, items, desc):
     """An integer code parameter written as an FMI <Enumeration> (issue 16): ``items`` are the
     item names (identifiers a scenario may give instead of the number) or (name, meaning) pairs;
     codes are 0, 1, ... in order. Get and set it as an Integer (FMI 2.0) or Int64 (FMI 3.0)."""
-    pairs = [(it, it) if isinstance(it, str) else tuple(it) for it in items]
+    pairs = _pairs(items)
     names = tuple(n for n, _ in pairs)
     labels = tuple(lab for _, lab in pairs)
     if any(not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", n) for n in names) or len(set(names)) < len(names):
@@ -234,19 +257,6 @@ def _enum(name, start, items, desc):
     return VarSpec(name, "parameter", "fixed", "Integer", None,
                    f"{desc}: " + ", ".join(f"{i} {lab}" for i, lab in enumerate(labels)),
                    int(start), Range(choices=choices, labels=labels, items=names))
-
-
-def default_marker_positions(M: int, l: float) -> list[float]:
-    """Default marker positions [m]: 0.05, 0.10, ... and the last at the tip (paper, Sec. V.B).
-
-    For M = 6 and l = 0.297 m: 0.05, 0.10, 0.15, 0.20, 0.25, 0.297. If 0.05 (M - 1) does not fit
-    in the beam, the markers are spread evenly instead: l k / M.
-    """
-    if M <= 0:
-        return []
-    if 0.05 * (M - 1) < l:
-        return [round(0.05 * k, 12) for k in range(1, M)] + [l]
-    return [l * k / M for k in range(1, M + 1)]
 
 
 def default_patches(n: int, l: float) -> list[tuple[float, float]]:
@@ -300,7 +310,7 @@ def model_parameters(n: int, M: int) -> list[VarSpec]:
     v += [
         _par("m_b", 0.0, "kg/m", "beam mass per length override; 0 means rho_b w t_b "
              "(testbed: 0.040426488)", NON_NEGATIVE),
-        _enum("actuator_reading", 0, ("composite", "literal"),
+        _enum("actuator_reading", 0, ACTUATOR_READINGS,
               "reading of the actuator constant c (docs/model.md section 3)"),
         _par("bearing_friction", p.bearing_friction, "N.m.s/rad",
              "viscous friction of the bus bearing", NON_NEGATIVE),
@@ -308,10 +318,21 @@ def model_parameters(n: int, M: int) -> list[VarSpec]:
     return v
 
 
-DESIGN_LABELS = ("galerkin", "fem")
-"""``design_model`` / ``basis`` codes 0, 1 (issue 17): the basis of the coordinates eta."""
-METRIC_LABELS = ("euclidean", "mass", "pullback")
+METRICS = ("euclidean", "mass", "pullback")
 """``metric`` codes 0, 1, 2 of SasaController (sasa.control.metric_matrix, pullback_metric)."""
+SAMPLE_DELAYS = (("none", "the host applies V from the instant the inputs were measured "
+                          "(Gauss-Seidel, either order)"),
+                 ("one_period", "one period later (Jacobi): predict over it first"))
+"""``sample_delay`` codes 0, 1 of SasaController: periods between measurement and application."""
+SAMPLE_HOLDS = (("theta", "each prediction starts from the measured state"),
+                ("model", "from the controller's internal model, the plant's attitude put where "
+                          "the law puts the model's (needs the plant state: diverges behind the "
+                          "marker chain)"))
+"""``sample_hold`` codes 0, 1 of SasaController: the hold of :class:`sasa.sampled.SampledController`."""
+REFERENCE_PROFILES = ("sine", "step", ("septic", "smooth rest-to-rest (septic)"))
+"""``profile`` codes 0, 1, 2 of SasaReference (:class:`sasa.trajectory.Trajectory`)."""
+VOLTAGE_PROFILES = ("step", "sine")
+"""``profile`` codes 0, 1 of SasaVoltage."""
 
 
 def design_parameters(N: int, what: str = "design_model") -> list[VarSpec]:
@@ -319,7 +340,7 @@ def design_parameters(N: int, what: str = "design_model") -> list[VarSpec]:
     and ``design_elements``. The number of coordinates is the build size N for either basis, so
     the variable list does not depend on the choice."""
     return [
-        _enum(what, 0, DESIGN_LABELS, f"basis of the {N} beam coordinates eta[1..{N}] (the build "
+        _enum(what, 0, DISCRETISATIONS, f"basis of the {N} beam coordinates eta[1..{N}] (the build "
               f"size N; issue 17, docs/model.md section 11): the comparison functions of Eq. 55 "
               f"(galerkin) or the {N} lowest clamped modes of the finite-element beam (fem)"),
         VarSpec("design_elements", "parameter", "fixed", "Integer", None,
@@ -329,12 +350,9 @@ def design_parameters(N: int, what: str = "design_model") -> list[VarSpec]:
 
 
 # --------------------------------------------------------------------------------------------
-# The three interfaces
+# The variable lists of the components (sasa.fmi.registry names them)
 
-REFERENCE_OUTPUTS = ("theta_d", "theta_d_dot", "theta_d_ddot")
-
-
-def reference_interface() -> Interface:
+def reference_variables() -> list[VarSpec]:
     """SasaReference.fmu: the desired trajectory (see :mod:`sasa.trajectory`)."""
     v = [
         VarSpec("theta_d", "output", "continuous", unit="rad", description="desired attitude [rad]"),
@@ -342,17 +360,16 @@ def reference_interface() -> Interface:
                 description="desired attitude rate [rad/s]"),
         VarSpec("theta_d_ddot", "output", "continuous", unit="rad/s2",
                 description="desired attitude acceleration [rad/s2]"),
-        _enum("profile", 0, ("sine", "step", ("septic", "smooth rest-to-rest (septic)")),
-              "reference profile"),
+        _enum("profile", 0, REFERENCE_PROFILES, "reference profile"),
         _par("amplitude", 1e-3, "rad", "amplitude: sine amplitude or final slew angle", FINITE),
         _par("frequency", 0.02, "Hz", "sine frequency", NON_NEGATIVE),
         _par("start_time", 0.0, "s", "time the profile starts (0 before)", FINITE),
         _par("duration", 10.0, "s", "duration of the smooth slew", POSITIVE),
     ]
-    return Interface("SasaReference", "SASA desired attitude profile (sine, step, smooth slew)", v)
+    return v
 
 
-def plant_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
+def plant_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarSpec]:
     """SasaPlant.fmu: bus + two flexible composite beams with PZT patches."""
     v: list[VarSpec] = []
     for i in range(n):
@@ -381,7 +398,7 @@ def plant_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                                  "[kg.m2/s]"))
     v += model_parameters(n, M)
     v += [
-        _enum("discretisation", 0, ("galerkin", "fem"),
+        _enum("discretisation", 0, DISCRETISATIONS,
               "beam discretisation: N comparison functions or fem_modes finite-element modes"),
         VarSpec("fem_modes", "parameter", "fixed", "Integer", None,
                 "number K of clamped finite-element modes kept (discretisation = 1) [1]", 8,
@@ -397,21 +414,18 @@ def plant_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                       f"initial Galerkin coordinate {j + 1} (projected for fem)"))
     for j in range(N):
         v.append(_par(f"eta_dot_0[{j + 1}]", 0.0, "m/s", f"initial rate of Galerkin coordinate {j + 1}"))
-    # appended last so that the value references above stay as they were (issue 6)
     v.append(VarSpec("clamped", "parameter", "fixed", "Boolean", None,
                      "bus held fixed (theta = theta_dot = 0): the cantilever test of Sec. V.A",
                      False, Range(choices=(False, True))))
-    for i in range(n):   # appended last, as above
+    for i in range(n):
         v.append(VarSpec(rate_input_name(f"V[{i + 1}]"), "input", "continuous", unit="V/s", start=0.0,
                          description=f"rate of V[{i + 1}] over the communication step: the plant "
                                      f"applies V[{i + 1}] + V_rate[{i + 1}] (t - t_k) (first-order "
                                      "hold); 0 holds V constant (zero-order hold) [V/s]"))
-    return Interface("SasaPlant", "Spacecraft bus with two flexible composite beams with PZT patches "
-                     "(Nakka et al.), integrated internally (communication-step independent)",
-                     v, dict(N=N, n=n, M=M))
+    return v
 
 
-def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
+def controller_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarSpec]:
     """SasaController.fmu: the SASA control law with voltage allocation and saturation."""
     g = ControlGains()
     inputs = [("theta", "rad", "measured bus attitude"), ("theta_dot", "rad/s", "measured bus rate")]
@@ -456,34 +470,26 @@ def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                          "paper configuration 1)", i == 0, Range(choices=(False, True))))
     # the controller's own copy of the model (V_max is shared with the control parameters)
     v += model_parameters(n, M)
-    # issue 13, appended so that every earlier value reference stays as it was
+    # the sampled-data realisation (sasa.sampled)
     v.append(_par("sample_period", 0.0, "s", "0: the continuous law, its states advanced with the "
                   "inputs held (zero-order hold); > 0: the sampled-data realisation at this period "
                   "(the mean voltage of the law run on the controller's model over the period, "
                   "sasa.sampled), to be equal to the communication step", NON_NEGATIVE))
-    v.append(_enum("sample_delay", 0, (("none", "the host applies V from the instant the inputs "
-                                               "were measured (Gauss-Seidel, either order)"),
-                                      ("one_period", "one period later (Jacobi): predict over it "
-                                                     "first")),
+    v.append(_enum("sample_delay", 0, SAMPLE_DELAYS,
                    "periods between the measurement and the application of V (sample_period > 0)"))
-    # issue 17, appended so that every earlier value reference stays as it was
+    # the design model and the metric (docs/model.md section 11)
     v += design_parameters(N)
-    v.append(_enum("metric", 0, METRIC_LABELS,
+    v.append(_enum("metric", 0, METRICS,
                    "metric W of the minimum-norm Eq. 66 and of the least-squares allocation "
                    "(Eqs. 63-65; docs/model.md section 11): the paper's W = I in the design "
                    "coordinates (euclidean), the coordinate-free W = A (mass), or the Galerkin-4 "
                    "Euclidean metric carried to the design basis (pullback)"))
-    # issue 13 (second part), appended after issue 17's parameters
-    v.append(_enum("sample_hold", 0, (("theta", "each prediction starts from the measured state"),
-                                     ("model", "from the controller's internal model, the plant's "
-                                               "attitude put where the law puts the model's (needs "
-                                               "the plant state: diverges behind the marker chain)")),
+    v.append(_enum("sample_hold", 0, SAMPLE_HOLDS,
                    "the sampled-data realisation's held voltage (sample_period > 0; sasa.sampled)"))
-    return Interface("SasaController", "SASA nonlinear attitude controller (Nakka et al., Eqs. 34-37, "
-                     "66-67) with voltage allocation and saturation", v, dict(N=N, n=n, M=M))
+    return v
 
 
-def markers_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
+def markers_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarSpec]:
     """SasaMarkers.fmu: the marker sensing chain of Sec. V.B (see :mod:`sasa.sensing`).
 
     Inputs are the plant's theta (as ``theta_true``) and marker deflections (body frame; the Eq. 70 rotation of
@@ -527,38 +533,25 @@ def markers_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
         _par("cutoff", 0.0, "rad/s", "cutoff of the first-order low-pass on the rates; 0: no filter "
              "(the authors: 40)", NON_NEGATIVE),
     ]
-    # issue 17, appended: the basis of the Eq. 71 fit (the controller's design model) and, for
-    # the fem basis, the beam it is computed from (the model parameters but l and the marker
-    # positions, which are above)
+    # the basis of the Eq. 71 fit (the controller's design model) and, for the fem basis, the
+    # beam it is computed from (the model parameters but l and the marker positions, above)
     v += design_parameters(N, "basis")
     v += [x for x in model_parameters(n, M) if x.name != "l" and x.group != "marker_position"]
-    return Interface("SasaMarkers", "Marker sensing chain (Nakka et al. Sec. V.B, Eqs. 70-71): "
-                     "sampled least-squares Galerkin coordinates, difference rates, noise, latency",
-                     v, dict(N=N, n=n, M=M))
+    return v
 
 
-def voltage_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
+def voltage_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarSpec]:
     """SasaVoltage.fmu: open-loop patch voltages (step or sine) in volts."""
     v = [VarSpec(f"V[{i + 1}]", "output", "continuous", unit="V",
                  description=f"voltage for PZT patch {i + 1} [V]") for i in range(n)]
-    v.append(_enum("profile", 0, ("step", "sine"), "voltage profile"))
+    v.append(_enum("profile", 0, VOLTAGE_PROFILES, "voltage profile"))
     for i in range(n):
         v.append(_par(f"amplitude[{i + 1}]", 0.0, "V", f"step height or sine amplitude of patch {i + 1}"))
     v += [
         _par("frequency", 0.1, "Hz", "sine frequency", NON_NEGATIVE),
         _par("start_time", 0.0, "s", "time the profile starts (0 V before)"),
     ]
-    return Interface("SasaVoltage", "Open-loop PZT patch voltages: V_i = a_i u(t - t0) (step) or "
-                     "a_i sin(2 pi f (t - t0)) for t >= t0 (sine)", v, dict(N=N, n=n, M=M))
-
-
-INTERFACES: dict[str, Callable[..., Interface]] = {
-    "SasaPlant": plant_interface,
-    "SasaController": controller_interface,
-    "SasaReference": reference_interface,
-    "SasaMarkers": markers_interface,
-    "SasaVoltage": voltage_interface,
-}
+    return v
 
 
 # --------------------------------------------------------------------------------------------

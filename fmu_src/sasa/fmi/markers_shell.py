@@ -25,16 +25,7 @@ class MarkersLogic(ShellLogic):
     FEEDTHROUGH = True   # only to mark outputs stale before the first doStep (see _refresh)
 
     def _build(self) -> None:
-        from ..sensing import MarkerEstimator
-        from . import reader
-        basis = None        # the comparison functions (Eq. 55), as before issue 17
-        if int(self.value("basis")) != 0:
-            basis = reader.marker_basis(self.named_values(), self.N)
-        self.estimator = MarkerEstimator(
-            self.group("marker_position"), self.N, self.value("l"),
-            sample_period=self.value("sample_period"), noise_std=self.value("noise_std"),
-            theta_noise_std=self.value("theta_noise_std"), seed=int(self.value("seed")),
-            latency=int(self.value("latency")), cutoff=self.value("cutoff"), basis=basis)
+        self.estimator = self.read()     # reader.marker_estimator
         iface = self.iface
         self._th_in = iface.by_name["theta_true"]
         self._xi_sl = iface.group_slice("marker_deflection")

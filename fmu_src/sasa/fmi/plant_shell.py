@@ -20,14 +20,7 @@ class PlantLogic(ShellLogic):
     COMPONENT = "SasaPlant"
 
     def _build(self) -> None:
-        from ..plant import Plant
-        values = self.named_values()
-        params, pos = reader.model_params(values)
-        o = reader.plant_options(values)
-        self.plant = Plant(params, N=self.N, discretisation=o["discretisation"],
-                           fem_modes=o["fem_modes"], fem_elements=o["fem_elements"],
-                           marker_positions=pos, clamped=o["clamped"])
-        self.plant.reset(o["theta_0"], o["theta_dot_0"], o["eta_0"], o["eta_dot_0"])
+        self.plant = self.read()     # reader.plant: built and reset to the initial state
         iface = self.iface
         self._V_slice = iface.group_slice("V")
         self._rate_slice = iface.group_slice("V_rate")

@@ -1,14 +1,18 @@
-"""One reader from FMU variable values to physics objects (issue 16).
+"""One reader from FMU variable values to physics objects.
 
 The FMUs' interface descriptions (:mod:`sasa.fmi.interface`) hold every default (start value).
 :func:`component_values` gives a component's parameter values by variable name, the interface
 defaults overridden by what an FMU instance or a scenario sets; the functions below turn such
 values into the physics objects. The FMU shells, the monolithic reference
-(:mod:`sasa.study.reference`) and ``sasa stability`` (:mod:`sasa.study.stability_cli`) all read
-parameters here, so they cannot drift apart.
+(:mod:`sasa.study.reference`), ``sasa stability`` (:mod:`sasa.study.stability_cli`) and the main
+report's open-loop checks (:mod:`sasa.study.mainreport`) all read parameters here, so they cannot
+drift apart. Each component's reader (the function from its values to its physics object) is
+named in its registry entry (:mod:`sasa.fmi.registry`).
 
 Indexed groups are read from their members: ``patch_start`` is ``patch_start[1..n]``.
-SasaController's design model and metric (issue 17) are read by :func:`design_model`,
+An integer code (an FMI <Enumeration>) is read as its item name with the items tuple of the
+interface (:func:`item`); it may be given as the code or as the item name.
+SasaController's design model and metric are read by :func:`design_model`,
 :func:`controller_metric` and :func:`controller`, SasaMarkers' basis by :func:`marker_basis`.
 """
 from __future__ import annotations
@@ -18,33 +22,19 @@ from typing import Any, Mapping
 
 import numpy as np
 
-from ..params import ControlGains, ParameterError, Patch, PointMass, SasaParams
-from .interface import INTERFACES, Interface
+from ..params import (ACTUATOR_READINGS, DISCRETISATIONS, ControlGains, ParameterError, Patch,
+                      PointMass, SasaParams)
+from .interface import METRICS, SAMPLE_HOLDS, item_names
 
-__all__ = ["interface_for", "component_values", "sizes_of", "group", "model_params",
-           "control_gains", "drive_mask", "trajectory", "plant_options", "design_model",
-           "controller_metric", "controller", "marker_basis", "ACTUATOR_READINGS",
-           "DISCRETISATIONS", "DESIGN_MODELS", "METRICS"]
+__all__ = ["component_values", "sizes_of", "group", "item", "model_params", "control_gains",
+           "drive_mask", "trajectory", "plant_options", "plant", "design_kind", "design_model",
+           "controller_metric", "controller", "sample_hold", "marker_basis", "marker_estimator"]
 
-ACTUATOR_READINGS = ("composite", "literal")
-"""``actuator_reading`` codes 0, 1 (see :mod:`sasa.beam`)."""
-DISCRETISATIONS = ("galerkin", "fem")
-"""``discretisation`` codes 0, 1 of SasaPlant."""
-DESIGN_MODELS = ("galerkin", "fem")
-"""``design_model`` codes 0, 1 of SasaController and ``basis`` codes of SasaMarkers (issue 17)."""
-METRICS = ("euclidean", "mass", "pullback")
-"""``metric`` codes 0, 1, 2 of SasaController (docs/model.md section 11)."""
 PULLBACK_REFERENCE_N = 4
 """The ``pullback`` metric carries the Euclidean metric of this many Galerkin functions (the
 paper's model) to the design basis (:func:`sasa.control.pullback_metric`)."""
 
 _INDEXED = re.compile(r"^(.*)\[(\d+)\]$")
-
-
-def interface_for(component: str, N: int = 4, n: int = 2, M: int = 6) -> Interface:
-    """The interface description of a component at the build sizes N, n, M."""
-    make = INTERFACES[component]
-    return make() if component == "SasaReference" else make(N, n, M)
 
 
 def sizes_of(names) -> dict[str, int]:
@@ -68,7 +58,8 @@ def component_values(component: str, overrides: Mapping[str, Any] | None = None,
 
     Raises KeyError for an override that is not a parameter of the component.
     """
-    iface = interface_for(component, N, n, M)
+    from .registry import interface
+    iface = interface(component, N, n, M)
     values = {v.name: v.start for v in iface if v.causality == "parameter"}
     for name, value in (overrides or {}).items():
         if name not in values:
@@ -84,6 +75,21 @@ def group(values: Mapping[str, Any], name: str) -> np.ndarray:
         out.append(float(values[f"{name}[{k}]"]))
         k += 1
     return np.array(out)
+
+
+def item(values: Mapping[str, Any], name: str, items, default: int = 0) -> str:
+    """The item name of the integer code ``values[name]`` (the code, or the item name itself;
+    ``default`` when absent) in ``items`` (an interface items tuple, code k = entry k)."""
+    names = item_names(items)
+    v = values.get(name, default)
+    if isinstance(v, str):
+        if v not in names:
+            raise ParameterError(name, v, f"one of {names} or a code 0..{len(names) - 1}")
+        return v
+    k = int(v)
+    if not (0 <= k < len(names) and k == v):
+        raise ParameterError(name, v, f"one of {names} or a code 0..{len(names) - 1}")
+    return names[k]
 
 
 def model_params(values: Mapping[str, Any]) -> tuple[SasaParams, np.ndarray]:
@@ -108,7 +114,7 @@ def model_params(values: Mapping[str, Any]) -> tuple[SasaParams, np.ndarray]:
         patches=tuple(Patch(float(a), float(b)) for a, b in zip(starts, ends)),
         point_masses=tuple(PointMass(float(x), float(m)) for x, m in zip(pos, mass) if m > 0),
         m_b_override=(m_b if m_b > 0 else None),
-        actuator=ACTUATOR_READINGS[int(values["actuator_reading"])],
+        actuator=item(values, "actuator_reading", ACTUATOR_READINGS),
     )
     return params, pos
 
@@ -140,11 +146,29 @@ def trajectory(values: Mapping[str, Any]):
 def plant_options(values: Mapping[str, Any]) -> dict[str, Any]:
     """SasaPlant's discretisation and initial state: the keyword arguments of
     :class:`sasa.plant.Plant` beyond the parameters, and the initial state."""
-    return {"discretisation": DISCRETISATIONS[int(values["discretisation"])],
+    return {"discretisation": item(values, "discretisation", DISCRETISATIONS),
             "fem_modes": int(values["fem_modes"]), "fem_elements": int(values["fem_elements"]),
             "clamped": bool(values["clamped"]),
             "theta_0": float(values["theta_0"]), "theta_dot_0": float(values["theta_dot_0"]),
             "eta_0": group(values, "eta_0"), "eta_dot_0": group(values, "eta_dot_0")}
+
+
+def plant(values: Mapping[str, Any], N: int):
+    """The :class:`sasa.plant.Plant` of SasaPlant's parameter values at build size N, reset to
+    its initial state."""
+    from ..plant import Plant
+    params, pos = model_params(values)
+    o = plant_options(values)
+    p = Plant(params, N=N, discretisation=o["discretisation"], fem_modes=o["fem_modes"],
+              fem_elements=o["fem_elements"], marker_positions=pos, clamped=o["clamped"])
+    p.reset(o["theta_0"], o["theta_dot_0"], o["eta_0"], o["eta_dot_0"])
+    return p
+
+
+def design_kind(values: Mapping[str, Any], kind_key: str = "design_model") -> str:
+    """The basis of the controller's (``design_model``) or the marker fit's (``basis``)
+    coordinates: "galerkin" or "fem"."""
+    return item(values, kind_key, DISCRETISATIONS)
 
 
 def design_model(values: Mapping[str, Any], N: int, kind_key: str = "design_model"):
@@ -154,7 +178,7 @@ def design_model(values: Mapping[str, Any], N: int, kind_key: str = "design_mode
     same model as SasaPlant's ``discretisation = 1`` with ``fem_modes = N``)."""
     from ..plant import plant_model
     params, _ = model_params(values)
-    kind = DESIGN_MODELS[int(values.get(kind_key, 0))]
+    kind = design_kind(values, kind_key)
     elements = int(values.get("design_elements", 60))
     try:
         return plant_model(params, N, kind, fem_modes=N, fem_elements=elements)
@@ -169,7 +193,7 @@ def design_model(values: Mapping[str, Any], N: int, kind_key: str = "design_mode
 def controller_metric(values: Mapping[str, Any], model) -> str | np.ndarray:
     """The ``metric`` argument of :class:`sasa.control.SasaController` for ``model``: "euclidean",
     "mass", or the pullback matrix of the Galerkin-4 Euclidean metric onto ``model``'s basis."""
-    name = METRICS[int(values.get("metric", 0))]
+    name = item(values, "metric", METRICS)
     if name != "pullback":
         return name
     from ..beam import beam_layout
@@ -190,11 +214,28 @@ def controller(values: Mapping[str, Any], N: int):
                           metric=controller_metric(values, model))
 
 
+def sample_hold(values: Mapping[str, Any]) -> str:
+    """The ``hold`` of :class:`sasa.sampled.SampledController` that SasaController's
+    ``sample_hold`` selects."""
+    return item(values, "sample_hold", SAMPLE_HOLDS)
+
+
 def marker_basis(values: Mapping[str, Any], N: int):
     """SasaMarkers' basis of the Eq. 71 fit: x [m] -> psi(x), shape (k, N): the comparison
     functions (``basis = 0``) or the controller's fem design model's modes (``basis = 1``)."""
-    if int(values.get("basis", 0)) == 0:
+    if design_kind(values, "basis") == "galerkin":
         from ..galerkin import comparison_functions
         l = float(values["l"])
         return lambda x: comparison_functions(np.asarray(x, dtype=float), N, l)
     return design_model(values, N, "basis").deflection_basis
+
+
+def marker_estimator(values: Mapping[str, Any], N: int):
+    """The :class:`sasa.sensing.MarkerEstimator` of SasaMarkers' parameter values at build size N."""
+    from ..sensing import MarkerEstimator
+    basis = None if design_kind(values, "basis") == "galerkin" else marker_basis(values, N)
+    return MarkerEstimator(
+        group(values, "marker_position"), N, values["l"], sample_period=values["sample_period"],
+        noise_std=values["noise_std"], theta_noise_std=values["theta_noise_std"],
+        seed=int(values["seed"]), latency=int(values["latency"]), cutoff=values["cutoff"],
+        basis=basis)

@@ -1,9 +1,6 @@
 """SasaReference's shell logic (backend-free; :mod:`sasa.fmi.shell_logic`)."""
 from __future__ import annotations
 
-
-
-from . import reader
 from .shell_logic import ShellLogic
 
 
@@ -13,7 +10,7 @@ class ReferenceLogic(ShellLogic):
     COMPONENT = "SasaReference"
 
     def _build(self) -> None:
-        self.trajectory = reader.trajectory(self.named_values())
+        self.trajectory = self.read()     # reader.trajectory
         self._evaluate(self._time)
 
     def _evaluate(self, t: float) -> None:

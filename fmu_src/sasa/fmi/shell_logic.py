@@ -22,7 +22,8 @@ import numpy as np
 from ..errors import SasaError
 from ..params import ParameterError
 from . import native
-from .interface import INTERFACES, Interface
+from . import registry
+from .interface import Interface
 # Import the whole physics package now, eagerly: every FMU embeds its own copy of the package
 # under the same name, pythonfmu FMUs share sys.modules, and a master may delete the directory an
 # earlier FMU was extracted to (sasa.cosim.master does at teardown). A module first imported
@@ -131,10 +132,14 @@ class ShellLogic:
         key = (cls.COMPONENT, cls.N, cls.n, cls.M)
         iface = _INTERFACE_CACHE.get(key)
         if iface is None:
-            make = INTERFACES[cls.COMPONENT]
-            iface = make() if cls.COMPONENT == "SasaReference" else make(cls.N, cls.n, cls.M)
+            iface = registry.interface(cls.COMPONENT, cls.N, cls.n, cls.M)
             _INTERFACE_CACHE[key] = iface
         return iface
+
+    def read(self):
+        """The physics object of the current parameter values: the component's reader
+        (:attr:`sasa.fmi.registry.Component.reader`) at the build size N."""
+        return registry.component(self.COMPONENT).reader(self.named_values(), self.N)
 
     def value(self, name: str):
         return self._values[self.iface.by_name[name]]

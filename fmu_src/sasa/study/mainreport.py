@@ -18,7 +18,7 @@ import time
 import tomllib
 import zipfile
 from pathlib import Path
-from typing import Any
+from typing import Any, Mapping
 from xml.etree import ElementTree
 
 import numpy as np
@@ -108,35 +108,15 @@ def path_comparison(out: Path, paper_stems: list[str], columns: dict[str, str]) 
     return rows
 
 
-def _plant_defaults(build_dir: Path) -> dict[str, float]:
-    with zipfile.ZipFile(Path(build_dir) / "SasaPlant.fmu") as z:
-        root = ElementTree.fromstring(z.read("modelDescription.xml"))
-    out = {}
-    for sv in root.iter("ScalarVariable"):
-        for child in sv:
-            if child.get("start") is not None:
-                v = child.get("start")
-                out[sv.get("name")] = float(v == "true") if v in ("true", "false") else float(v)
-    return out
-
-
-def _static_per_volt(plant: dict[str, float], V: np.ndarray) -> tuple[str, float]:
-    """The physics core's static response to voltages V: ("tip", m) for a clamped beam (bus held),
+def _static_per_volt(plant: Mapping[str, Any], V: np.ndarray) -> tuple[str, float]:
+    """The physics core's static response to voltages V [V] of SasaPlant's parameter values
+    ``plant`` (read by :mod:`sasa.fmi.reader`): ("tip", m) for a clamped beam (bus held),
     ("theta", rad) for the free bus (zero angular momentum from rest), finite elements, 60 elements."""
     from ..fem import fem_model, static_deflection
-    from ..params import Patch, PointMass, SasaParams
+    from ..fmi import reader
 
-    n = sum(1 for k in plant if k.startswith("patch_start["))
-    m = sum(1 for k in plant if k.startswith("marker_position["))
-    pos = [plant[f"marker_position[{k}]"] for k in range(1, m + 1)]
-    mass = [plant[f"marker_mass[{k}]"] for k in range(1, m + 1)]
-    p = SasaParams(**{k: plant[k] for k in ("l", "w", "t_b", "t_p", "E_b", "E_p", "rho_b", "rho_p", "d31",
-                                             "r", "J_theta", "mu")},
-                   patches=tuple(Patch(plant[f"patch_start[{i}]"], plant[f"patch_end[{i}]"]) for i in range(1, n + 1)),
-                   point_masses=tuple(PointMass(x, w) for x, w in zip(pos, mass) if w > 0),
-                   m_b_override=plant["m_b"] if plant.get("m_b", 0) > 0 else None,
-                   actuator=("composite", "literal")[int(plant.get("actuator_reading", 0))])
-    if plant.get("clamped", 0):
+    p, _ = reader.model_params(plant)
+    if reader.plant_options(plant)["clamped"]:
         fe = fem_model(p, 60, clamped=True)
         return "tip", float(fe.tip_map() @ static_deflection(fe, V))
     fe = fem_model(p, 60)
@@ -145,25 +125,30 @@ def _static_per_volt(plant: dict[str, float], V: np.ndarray) -> tuple[str, float
 
 def openloop_checks(out: Path, build_dir: Path, set_name: str = "openloop") -> list[dict]:
     """Each open-loop run against the static value: a step's mean over the last half, a sine's
-    peak |response|, each divided by the static response to the (peak) voltage."""
+    peak |response|, each divided by the static response to the (peak) voltage. The instances
+    ``plant`` (SasaPlant) and ``voltage`` (SasaVoltage) of each run's scenario, validated against
+    the FMUs of build_dir, are read by the FMUs' parameter reader (:mod:`sasa.fmi.reader`)."""
+    from ..cosim.scenario import load_scenario
+    from ..fmi import reader
+    from ..fmi.interface import VOLTAGE_PROFILES
+    from .reference import scenario_values
+
     rows = []
     d = out / set_name
     if not d.is_dir():
         return rows
-    defaults = _plant_defaults(build_dir)
     for sub in sorted(d.iterdir()):
         run = _run(sub)
         if run is None:
             continue
         summary, cols, data = run
-        doc = tomllib.loads(Path(summary["file"]).read_text())
-        plant = {**defaults, **{k: float(v) for k, v in doc["instances"]["plant"].get("parameters", {}).items()}}
-        vp = doc["instances"]["voltage"].get("parameters", {})
-        n = sum(1 for k in plant if k.startswith("patch_start["))
-        V = np.array([float(vp.get(f"amplitude[{i}]", 0.0)) for i in range(1, n + 1)])
+        sc = load_scenario(summary["file"], build_dir=Path(build_dir))
+        plant = scenario_values(sc, "plant", "SasaPlant")
+        volt = scenario_values(sc, "voltage", "SasaVoltage")
+        V = reader.group(volt, "amplitude")
         what, static = _static_per_volt(plant, V)
         y = data[:, cols.index("plant.tip_deflection" if what == "tip" else "plant.theta")]
-        sine = int(vp.get("profile", 0)) == 1
+        sine = reader.item(volt, "profile", VOLTAGE_PROFILES) == "sine"
         half = data[:, 0] >= 0.5 * data[-1, 0]
         measured = float(np.abs(y).max()) if sine else float(y[half].mean())
         if sine:
@@ -172,7 +157,7 @@ def openloop_checks(out: Path, build_dir: Path, set_name: str = "openloop") -> l
                      "quantity": "tip deflection [m]" if what == "tip" else "bus rotation [rad]",
                      "statistic": "peak |.|" if sine else "mean over the last half",
                      "static": static, "measured": measured, "ratio": measured / static if static else None,
-                     "friction": plant.get("bearing_friction", 0.0) > 0})
+                     "friction": plant["bearing_friction"] > 0})
     return rows
 
 

@@ -45,10 +45,10 @@ def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
                          f"instance {plant!r} has discretisation {o['discretisation']!r}, "
                          f"clamped {o['clamped']}, initial state at rest: {at_rest}")
     N = reader.sizes_of(sc.instances[plant].variables)["N"]
-    if reader.DESIGN_MODELS[int(cv["design_model"])] != "galerkin":
+    if reader.design_kind(cv) != "galerkin":
         raise ValueError(f"monolithic_reference feeds the plant's Galerkin state to the controller; "
                          f"instance {controller!r} has design_model "
-                         f"{reader.DESIGN_MODELS[int(cv['design_model'])]!r} (its eta are other "
+                         f"{reader.design_kind(cv)!r} (its eta are other "
                          f"coordinates; scenarios/converged/study.py models that loop)")
     plant_params, _ = reader.model_params(pv)
     ctl: SasaController = reader.controller(cv, N)     # Galerkin-N, the scenario's metric

@@ -92,8 +92,7 @@ def setup_from_scenario(path: Path, build_dir: Path | None = None,
             notes.append(f"sample_period = {sample_period:g} s differs from the step {period:g} s: "
                          f"analysed at the sample period (the controller refuses other steps)")
             period = sample_period
-    from ..sampled import FMU_HOLDS
-    hold = FMU_HOLDS[int(cv["sample_hold"])]
+    hold = reader.sample_hold(cv)
     return {"params": params, "gains": gains, "drive": drive, "period": period, "scheme": scheme,
             "theta": theta, "notes": notes, "hold": hold}
 
