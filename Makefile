@@ -6,7 +6,7 @@ SASA   := $(VENV)/bin/sasa
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: all setup build paper paper-gs converged report test bench clean chromium ecos-deps
+.PHONY: all setup build paper paper-gs converged report test bench clean chromium ecos-deps docs
 
 ## all: the main job: set up, build the FMUs, run the ten paper scenarios (implicit master,
 ## scenarios/stiff), two of them with Gauss-Seidel at 5e-5 s, the experiment-rate set, the
@@ -80,6 +80,10 @@ converged: build
 	$(SASA) build -N 8 -M 8 --no-native --out build/n8
 	ls scenarios/converged/*.toml | xargs -P $(JOBS) -n 1 $(SASA) run --no-build --no-progress --out results/converged
 	$(VENV)/bin/python scenarios/converged/generate.py --table results/converged
+
+## docs: rewrite docs/fmus.md (every FMU and variable) from the registry, sasa.fmi.registry
+docs: setup
+	$(PY) -m sasa.fmi.docs --out docs/fmus.md
 
 ## chromium: install the headless browser the HTML report test uses (Debian package; needs root)
 chromium:
