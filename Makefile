@@ -48,7 +48,7 @@ $(VENV)/.installed: pyproject.toml
 	$(MAKE) ecos-deps
 	touch $@
 
-## ecos-deps: what the ecospy wheel needs besides pip (issue 13): the system library libtbb12
+## ecos-deps: what the ecospy wheel needs besides pip: the system library libtbb12
 ## (scripts/install-system-deps: apt-get when missing) and executable bits on its bundled binaries
 ecos-deps:
 	@scripts/install-system-deps libtbb12 || echo "ecos-deps: libtbb12 missing: the ecospy tests will be skipped"
@@ -73,13 +73,13 @@ paper: build
 	$(SASA) run --no-build --no-progress --out results/paper scenarios/stiff/*.toml
 	$(SASA) report results/paper
 
-## converged: (opt-in, issue 17, about 15 min at JOBS=2) the design-model x metric scenarios of
+## converged: (opt-in, about 15 min at JOBS=2) the design-model x metric scenarios of
 ## scenarios/converged (the N = 8 ones with the FMUs of build/n8) into results/converged/ and
-## their outcome table beside the physics-level study (scenarios/converged/fmu_table.md)
+## their outcome table beside the physics-level study (studies/converged/fmu_table.md)
 converged: build
 	$(SASA) build -N 8 -M 8 --no-native --out build/n8
 	ls scenarios/converged/*.toml | xargs -P $(JOBS) -n 1 $(SASA) run --no-build --no-progress --out results/converged
-	$(VENV)/bin/python scenarios/converged/generate.py --table results/converged
+	$(VENV)/bin/python studies/converged/fmu_table.py results/converged
 
 ## chromium: install the headless browser the HTML report test uses (Debian package; needs root)
 chromium:
@@ -90,11 +90,17 @@ test: setup
 	@scripts/install-system-deps || echo "make test: valgrind missing: its memory-safety tests will skip"
 	$(PY) -m pytest -q
 
-## bench: print the performance figures quoted in docs/performance.md
+## bench: print the figures of the measurements in docs/measurements/ that a benchmark makes
+## (each benchmark prints its command, date, machine, load and commit first; about 10 min)
 bench: build
 	$(PY) benchmarks/bench_physics.py
 	$(PY) benchmarks/bench_fmus.py --fmus build
 	$(PY) benchmarks/bench_stiff.py --all --fmus build
+	$(PY) benchmarks/bench_sampled.py --fmus build
+	$(PY) benchmarks/bench_native.py
+	$(PY) benchmarks/bench_plant_dostep.py
+	$(PY) benchmarks/agreement_native.py
+	$(PY) benchmarks/bench_campaign.py --fmus build build/native --runs 100 --memory-runs 20
 
 clean:
 	rm -rf build results

@@ -10,6 +10,7 @@ Run: .venv/bin/python benchmarks/agreement_native.py [--build build] [--native b
 """
 from __future__ import annotations
 
+from provenance import print_header  # noqa: E402  (benchmarks/ is the script's directory)
 import argparse
 import os
 import platform
@@ -53,6 +54,7 @@ def main() -> None:
     ap.add_argument("--stop", type=float, default=10.0, help="implicit run horizon [s]")
     ap.add_argument("--tol", type=float, nargs="*", default=[1e-6, 1e-12])
     a = ap.parse_args()
+    print_header()   # the command, date, machine, load and commit of these figures
     kinds = {"pythonfmu": a.build, "native": a.native}
     print(f"{platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
           f"load {os.getloadavg()[0]:.2f}")

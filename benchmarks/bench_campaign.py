@@ -18,6 +18,7 @@ minute to the first directory's.
 """
 from __future__ import annotations
 
+from provenance import print_header  # noqa: E402  (benchmarks/ is the script's directory)
 import argparse
 import os
 import re
@@ -72,6 +73,7 @@ def main() -> int:
     ap.add_argument("--runs", type=int, default=200)
     ap.add_argument("--memory-runs", type=int, default=1000)
     a = ap.parse_args()
+    print_header()   # the command, date, machine, load and commit of these figures
     dirs = [Path(d).resolve() for d in a.fmus] if a.fmus else [Path(tempfile.mkdtemp(prefix="sasa-bench-fmus-"))]
     for fmus in dirs:
         if not (fmus / "SasaPlant.fmu").is_file():

@@ -11,6 +11,7 @@ holds them.
 """
 from __future__ import annotations
 
+from provenance import print_header  # noqa: E402  (benchmarks/ is the script's directory)
 import argparse
 import math
 import os
@@ -85,6 +86,7 @@ def main(argv=None) -> int:
     ap.add_argument("--fmus", type=Path, default=None, help="directory with the built FMUs")
     ap.add_argument("--steps", type=int, default=2000, help="doSteps per measurement")
     a = ap.parse_args(argv)
+    print_header()   # the command, date, machine, load and commit of these figures
     tmp = None
     if a.fmus is None or not (a.fmus / "SasaPlant.fmu").exists():
         from sasa.fmi.build import build_fmus

@@ -10,6 +10,7 @@ extrapolation is printed as such). --horizon 100 runs it all.
 """
 from __future__ import annotations
 
+from provenance import print_header  # noqa: E402  (benchmarks/ is the script's directory)
 import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
@@ -41,6 +42,7 @@ def main() -> int:
     ap.add_argument("--algorithm", help="override simulation.algorithm")
     ap.add_argument("--step", type=float, help="override the communication step [s]")
     args = ap.parse_args()
+    print_header()   # the command, date, machine, load and commit of these figures
 
     sc = load_scenario(args.scenario, build_missing=_build)
     full = sc.stop - sc.start

@@ -21,6 +21,7 @@ pass, ``--repeat`` times (default 3; the best wall and CPU time are the least di
 """
 from __future__ import annotations
 
+from provenance import print_header  # noqa: E402  (benchmarks/ is the script's directory)
 import argparse
 import dataclasses
 import os
@@ -174,6 +175,7 @@ def main(argv=None) -> int:
                     help="implicit: only the implicit-master 100 s run, native FMUs, C pass")
     ap.add_argument("--repeat", type=int, default=3, help="runs of --only implicit")
     a = ap.parse_args(argv)
+    print_header()   # the command, date, machine, load and commit of these figures
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_native_"))
     build, native = a.build, a.native

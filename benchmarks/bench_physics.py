@@ -5,6 +5,7 @@ Run: .venv/bin/python benchmarks/bench_physics.py  (or `make bench`)
 """
 from __future__ import annotations
 
+from provenance import print_header  # noqa: E402  (benchmarks/ is the script's directory)
 import platform
 import time
 import warnings
@@ -28,6 +29,7 @@ def per_call_us(fn, n: int) -> float:
 
 
 def main() -> None:
+    print_header()   # the command, date, machine, load and commit of these figures
     model = galerkin_model(table1(), 4)
     eom = EquationsOfMotion(model)
     rng = np.random.default_rng(0)

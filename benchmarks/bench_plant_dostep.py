@@ -9,6 +9,7 @@ system compiler: the C side alone, all binaries interleaved in one process).
 """
 from __future__ import annotations
 
+from provenance import print_header  # noqa: E402  (benchmarks/ is the script's directory)
 import argparse
 import os
 import sys
@@ -83,6 +84,7 @@ def main(argv=None) -> int:
     ap.add_argument("--no-detail", action="store_true")
     ap.add_argument("--c", action="store_true", help="also fmi2DoStep from C (native_dostep.c)")
     a = ap.parse_args(argv)
+    print_header()   # the command, date, machine, load and commit of these figures
     print(f"load average {os.getloadavg()[0]:.2f} {os.getloadavg()[1]:.2f} {os.getloadavg()[2]:.2f}")
     for p in a.native:
         print(f"native plant doStep 10 ms (FMPy)   {plant_dostep_us(p, a.n):7.2f} us  {p}")

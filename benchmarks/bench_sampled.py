@@ -11,6 +11,7 @@ the mean doStep and the mean whole exchange, and the physics object alone
 """
 from __future__ import annotations
 
+from provenance import print_header  # noqa: E402  (benchmarks/ is the script's directory)
 import argparse
 import os
 import platform
@@ -78,6 +79,7 @@ def main(argv=None) -> int:
     ap.add_argument("--fmus", type=Path, default=None, help="directory with the built FMUs")
     ap.add_argument("--steps", type=int, default=2000)
     a = ap.parse_args(argv)
+    print_header()   # the command, date, machine, load and commit of these figures
     tmp = None
     if a.fmus is None or not (a.fmus / "SasaController.fmu").exists():
         from sasa.fmi.build import build_fmus

@@ -14,6 +14,7 @@ The errors are against (c) on the 0.01 s output grid. The default horizon is the
 """
 from __future__ import annotations
 
+from provenance import print_header  # noqa: E402  (benchmarks/ is the script's directory)
 import argparse
 import dataclasses
 import math
@@ -55,6 +56,7 @@ def main(argv=None) -> int:
     ap.add_argument("--skip-fixed", action="store_true")
     ap.add_argument("--all", action="store_true", help="every paper scenario: (b') and (c) only")
     a = ap.parse_args(argv)
+    print_header()   # the command, date, machine, load and commit of these figures
     if a.all:
         return run_all(a)
     path = ROOT / "scenarios" / "paper" / f"{a.scenario}.toml"

@@ -1,4 +1,4 @@
-"""Issue 17, second round (scenarios/converged/research.py; docs/model.md section 11): the
+"""The design-model study's second round (studies/converged/research.py; docs/model.md section 11): the
 static holding voltage of the 1 mrad slew converges, the converged patch-to-bus transfer has a
 right-half-plane zero that the Galerkin-4 model lacks, and the spectral metrics are what they say."""
 from __future__ import annotations
@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="module")
 def research():
-    path = ROOT / "scenarios" / "converged" / "research.py"
+    path = ROOT / "studies" / "converged" / "research.py"
     spec = importlib.util.spec_from_file_location("converged_research", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)

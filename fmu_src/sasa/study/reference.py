@@ -49,7 +49,7 @@ def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
         raise ValueError(f"monolithic_reference feeds the plant's Galerkin state to the controller; "
                          f"instance {controller!r} has design_model "
                          f"{reader.DESIGN_MODELS[int(cv['design_model'])]!r} (its eta are other "
-                         f"coordinates; scenarios/converged/study.py models that loop)")
+                         f"coordinates; studies/converged/study.py models that loop)")
     plant_params, _ = reader.model_params(pv)
     ctl: SasaController = reader.controller(cv, N)     # Galerkin-N, the scenario's metric
     with warnings.catch_warnings():

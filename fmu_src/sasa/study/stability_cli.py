@@ -65,7 +65,7 @@ def setup_from_scenario(path: Path, build_dir: Path | None = None,
     if int(cv["design_model"]) != 0 or int(cv["metric"]) != 0:
         notes.append(f"the controller's design_model = {int(cv['design_model'])}, metric = "
                      f"{int(cv['metric'])} are not modelled: analysed as the paper's law "
-                     "(Galerkin, Euclidean; scenarios/converged/study.py --linear has the others)")
+                     "(Galerkin, Euclidean; studies/converged/study.py --linear has the others)")
     gains = reader.control_gains(cv)
     drive = tuple(reader.drive_mask(cv))
     period = sc.instances[ctrl].mult * sc.step

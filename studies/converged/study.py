@@ -7,9 +7,9 @@ Continuous law, approximated as in the issue's measurements by Gauss-Seidel zero
 does (Eq. 71). Configuration 1 (patch 1 driven), Table 1, slew 0 -> 1 mrad (step), 10 s.
 Outcome per run: 2 % settling time, final error, peak |V|, saturation, divergence.
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python scenarios/converged/study.py [--jobs 2] [--t-final 10]
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python studies/converged/study.py [--jobs 2] [--t-final 10]
 
-writes scenarios/converged/study.csv and scenarios/converged/RESULTS.md (docs/model.md section 11).
+writes studies/converged/study.csv and studies/converged/RESULTS.md (docs/model.md section 11).
 """
 from __future__ import annotations
 

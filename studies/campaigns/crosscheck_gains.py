@@ -1,6 +1,6 @@
 """Cross-check the 100 Hz gain sweep (gains_100hz.toml) against the exact ZOH stability analysis.
 
-    python scenarios/campaigns/crosscheck_gains.py results/gains_100hz/runs.csv
+    python studies/campaigns/crosscheck_gains.py results/gains_100hz/runs.csv
 
 For every run: the spectral radius rho of the linearised Gauss-Seidel loop at 0.01 s
 (sasa.stability.SasaStability, structural invariants removed) with that run's K_theta and

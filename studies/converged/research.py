@@ -3,10 +3,10 @@
 Physics level (plain numpy/scipy and the machinery of study.py); Table 1, configuration 1
 (patch 1 driven on both beams), lambda 3, K_theta = K_xi = 0.5, slew to 1 mrad.
 
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python scenarios/converged/research.py --static   # static_table.md
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python scenarios/converged/research.py --linear   # research_linear.md
-    OPENBLAS_NUM_THREADS=1 .venv/bin/python scenarios/converged/research.py --runs --subset --out research_runs
-    (also --zeros, --screen, --locus, --report, --candidate; scenarios/converged/RESULTS.md, section
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python studies/converged/research.py --static   # static_table.md
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python studies/converged/research.py --linear   # research_linear.md
+    OPENBLAS_NUM_THREADS=1 .venv/bin/python studies/converged/research.py --runs --subset --out research_runs
+    (also --zeros, --screen, --locus, --report, --candidate; studies/converged/RESULTS.md, section
     "Second round", lists every command and its output file)
 
 Static feasibility: with no external torque (bearing_friction = 0 in Table 1) the angular momentum
