@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import os
 
-# Seen on these machines: a process that stepped pythonfmu FMUs aborted at exit unless OpenBLAS
-# ran single-threaded (FMI-NOTES). Must be set before numpy loads.
+# A process that stepped pythonfmu FMUs was seen to abort at exit unless OpenBLAS ran
+# single-threaded. Must be set before numpy loads.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 os.environ.setdefault("MPLBACKEND", "Agg")
 
@@ -259,7 +259,7 @@ def _parser() -> argparse.ArgumentParser:
     rp.add_argument("dir", metavar="DIR")
     rp.set_defaults(func=cmd_report)
 
-    from sasa.study.stability_cli import add_parser as add_stability_parser  # issue 5
+    from sasa.study.stability_cli import add_parser as add_stability_parser
     add_stability_parser(sub)
     return p
 

@@ -1,7 +1,7 @@
 """Sampled-data realisation of the SASA law: predict over the period, hold one voltage.
 
 A fixed-step host samples the controller's inputs every T and holds its output over the period.
-Holding the continuous law's voltage V(t_k) (today's zero-order hold, :mod:`sasa.control`) is
+Holding the continuous law's voltage V(t_k) (the zero-order hold of :mod:`sasa.control`) is
 stable only for T of order 1 / |pole| with the pole near -K_theta l / m_s (docs/model.md section 6):
 about 7.5e-5 s with the paper's gains. This module realises the same law as a sampled-data
 controller in the sense of emulation with an exact discrete-time model of the controller's own
@@ -27,23 +27,23 @@ the model's: model following with a one-step attitude servo, a two-degree-of-fre
 the exact linear analysis' (:mod:`sasa.stability`, which carries the internal model as controller
 state). On the controller's own model the plant's attitude at the samples is the continuous law's.
 
-Why not the measured state as the prediction's start (``hold = "theta"``, the realisation before
-issue 13's tracking figure): one held voltage lands theta but not theta_dot and the beam state. At
-10 ms, in steady tracking, the plant leaves each period with theta_dot 2.3e-4 rad/s off the
-prediction's (theta_d_dot's amplitude: 1.3e-4 rad/s; the continuous closed loop has a beam mode at
-626 rad/s, next to the 628 rad/s sample frequency, that a held voltage barely reaches); restarting
-the law from that state each sample leaves, with the paper's gains and delta = 1, 2.4e-8 rad of
-tracking error on the 1 mrad, 0.02 Hz sine against the continuous law's 5.3e-9 (5.7e-9 at 5 ms,
-3.8e-8 at 20 ms). The internal model does not restart from it: 5.29e-9 at 10 ms. Holding the plain
-mean (``hold = "mean"``) is far worse (7.6e-6 rad, a lag near 0.06 s x theta_d_dot). But the
-internal model needs the plant's state: behind the marker chain (estimated, low-passed rates,
-:mod:`sasa.sensing`) the one-step attitude servo diverges, where ``hold = "theta"`` settles; so
-``"theta"`` stays the default and the FMUs select ``"model"`` by ``sample_hold = 1``. Measured
-figures (and the other holds tried): docs/performance.md section 12.
+Why not the measured state as the prediction's start (``hold = "theta"``): one held voltage lands
+theta but not theta_dot and the beam state. At 10 ms, in steady tracking, the plant leaves each
+period with theta_dot 2.3e-4 rad/s off the prediction's (theta_d_dot's amplitude: 1.3e-4 rad/s; the
+continuous closed loop has a beam mode at 626 rad/s, next to the 628 rad/s sample frequency, that a
+held voltage barely reaches); restarting the law from that state each sample leaves, with the
+paper's gains and delta = 1, 2.4e-8 rad of tracking error on the 1 mrad, 0.02 Hz sine against the
+continuous law's 5.3e-9 (5.7e-9 at 5 ms, 3.8e-8 at 20 ms). The internal model does not restart from
+it: 5.29e-9 at 10 ms. Holding the plain mean (``hold = "mean"``) is far worse (7.6e-6 rad, a lag
+near 0.06 s x theta_d_dot). But the internal model needs the plant's state: behind the marker chain
+(estimated, low-passed rates, :mod:`sasa.sensing`) the one-step attitude servo diverges, where
+``hold = "theta"`` settles; so ``"theta"`` stays the default and the FMUs select ``"model"`` by
+``sample_hold = 1``. Measured figures (and the other holds tried):
+docs/measurements/sampled-data-controller.md.
 
 As T -> 0 with ``hold = "theta"`` the held voltage tends to V(t_k) and the state update to
-today's: that realisation reduces to the continuous law (tests/test_sampled.py checks this
-limit). ``hold = "model"`` keeps the continuous law's trajectory (exactly, on the nominal model)
+the continuous law's ``advance``: that realisation reduces to the continuous law
+(tests/test_sampled.py checks this limit). ``hold = "model"`` keeps the continuous law's trajectory (exactly, on the nominal model)
 but not its feedback on the plant's state: as T -> 0 its attitude servo's gain grows as 1 / T^2.
 
 Integration of the prediction: exponential Euler with ``substeps`` equal steps. Write the

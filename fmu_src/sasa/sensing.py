@@ -2,8 +2,8 @@
 
 The laboratory measures the bus angle theta and the positions of M markers on each beam with a
 motion-capture system at 100 Hz. The controller needs theta, theta_dot, eta and eta_dot in the
-Galerkin coordinates of N comparison functions (Eq. 55), or, with a finite-element design model
-(issue 17), in the coordinates of its N clamped modes (the ``basis`` argument). This module turns
+Galerkin coordinates of N comparison functions (Eq. 55), or, with a finite-element design model,
+in the coordinates of its N clamped modes (the ``basis`` argument). This module turns
 the measurements into those estimates:
 
 1. Eq. 70: a marker's position (X, Y) in the inertial frame centred on the bus is rotated into the
@@ -70,7 +70,7 @@ def marker_matrix(positions: Sequence[float], N: int, l: float,
                   basis: Callable[[np.ndarray], np.ndarray] | None = None) -> np.ndarray:
     """H[k, j] = phi_j(l_vk), shape (M, N) [1] (Eq. 71).
 
-    basis: x [m] -> psi(x), shape (k, N), the basis the deflection is fitted onto (issue 17: e.g.
+    basis: x [m] -> psi(x), shape (k, N), the basis the deflection is fitted onto (e.g.
     the clamped finite-element modes, ``StructuralModel.deflection_basis``); None: the N
     comparison functions of Eq. 55.
     """

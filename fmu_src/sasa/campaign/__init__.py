@@ -1,4 +1,4 @@
-"""Campaigns: Monte Carlo robustness studies and gain sweeps of a scenario on Dask (issue 8).
+"""Campaigns: Monte Carlo robustness studies and gain sweeps of a scenario on Dask.
 
 ``sasa sweep CAMPAIGN.toml [--workers N | --scheduler ADDRESS] [--out DIR]``
 

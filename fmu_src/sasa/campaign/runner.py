@@ -335,7 +335,7 @@ def _write_parquet(csv_path: Path) -> None:
 BATCH_SECONDS = 0.2
 """Short runs go to the workers several per task, about this long [s] of runs each: a Dask task
 costs several milliseconds of scheduling and messages, as long as a 100 Hz run of the native
-FMUs (docs/performance.md section 9). Rows are still written run by run."""
+FMUs (docs/measurements/campaign-throughput.md). Rows are still written run by run."""
 BATCH_MAX = 16
 
 
@@ -343,7 +343,7 @@ def worker_start_method() -> str:
     """How a LocalCluster starts its worker processes: ``$SASA_WORKER_START`` if set (spawn,
     forkserver or fork), else ``forkserver`` on Linux, ``spawn`` elsewhere.
 
-    Measured on a 2-core machine (docs/performance.md section 9): starting two workers takes
+    Measured on a 2-core machine (docs/measurements/campaign-throughput.md): starting two workers takes
     2-3 s with spawn (each imports Python, Dask, numpy, sasa afresh), about 1.6 s with forkserver
     (forked from a clean server process that has imported Dask) and 0.2-0.4 s with fork (a copy of
     the client process). fork is not the default: forking the client, which runs threads (Dask's

@@ -322,7 +322,7 @@ class _Loader:
 
     def enumeration_values(self, where: str, t: dict, enums: set, form: str, relative: bool,
                            common: dict) -> Parameter:
-        """The grid of an Enumeration parameter (issue 16): ``values`` holding item names or
+        """The grid of an Enumeration parameter: ``values`` holding item names or
         codes, converted to the codes; every target must have the same items."""
         if len(enums) > 1:
             raise self.err(where, "targets mix Enumeration and other parameters, or different "

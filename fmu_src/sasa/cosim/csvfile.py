@@ -1,4 +1,4 @@
-"""The results CSV format, written and read in one place (issue 16): a header row of column
+"""The results CSV format, written and read in one place: a header row of column
 names, then one row per time, comma separated. ``sasa run`` writes 12 significant digits; the FMI
 cross-check package and the third-party host runners 17 (an exact round trip), the cross-check
 with quoted names. Files are written atomically (a reader never sees half a file)."""

@@ -1,5 +1,5 @@
 /* The compiled inner loop of the fixed-step explicit algorithms (Gauss-Seidel and Jacobi) of
- * sasa.cosim.master (issue 14); loaded with ctypes by sasa.cosim.fixedstep.
+ * sasa.cosim.master; loaded with ctypes by sasa.cosim.fixedstep.
  *
  * It repeats sasa.cosim.algorithm.GaussSeidel.step / Jacobi.step, RuntimeInstance.set_inputs /
  * fetch and the checks of Cosimulation.check (non-finite Real values, bounds, peaks) call for call

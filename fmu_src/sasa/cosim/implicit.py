@@ -36,8 +36,8 @@ After its doStep an instance gets its inputs at their end values before its outp
 that a direct-feedthrough output (the controller's V) is the law at t_k+1. For the SASA loop the
 only unknowns are the n patch voltages.
 
-Accuracy and stability (measured: docs/performance.md section 6)
--------------------------------------------------------------
+Accuracy and stability (measured: docs/measurements/implicit-master.md)
+---------------------------------------------------------------------
 The continuous controller's V(t) varies within a millisecond (beam modes at 27, 100, 230 Hz,
 the cancellation terms 2 delta E eta). Holding the mean of V(t_k) and V(t_k+1) cannot follow
 that: the exact linear analysis (``sasa.stability``, scheme "implicit-hold") finds that coupling
@@ -70,7 +70,7 @@ difference); if a macro step's largest e exceeds ``v_tol`` [units of the tear va
 whole macro step is rolled back (every instance's FMU state) and redone ceil(log4(e / v_tol))
 levels finer; the next macro step runs one level coarser when e stayed below v_tol / 8. The run
 starts at ``max_level`` (no curvature estimate before three values), later macro steps at
-``start_level`` or wherever the control left it. Measured (docs/performance.md section 6): the 100 s
+``start_level`` or wherever the control left it. Measured (docs/measurements/implicit-master.md): the 100 s
 tracking run at a 10 ms macro step is within 5e-8 rad of the continuous loop with about 2 %
 extra substeps, every paper scenario within 4.1e-7 rad over its whole run.
 

@@ -18,7 +18,7 @@ Initialisation
     outputs), exitInitializationMode, and the propagation is repeated (FMUs may compute outputs on
     exit). The first row of the results holds these values at ``t = start``. With a ``pool``
     (``Cosimulation(scenario, pool=...)``) the instances come from the pool, already instantiated
-    (or fmi2Reset), and go back to it at the end instead of being freed (campaigns, issue 8).
+    (or fmi2Reset), and go back to it at the end instead of being freed (campaigns).
 
 Algorithms (:data:`sasa.cosim.algorithms.ALGORITHMS`, selected by ``simulation.algorithm``;
 :mod:`sasa.cosim.algorithm` and :mod:`sasa.cosim.implicit`)

@@ -170,7 +170,7 @@ def _unit_definitions(units) -> ET.Element:
 
 
 def _type_definitions(iface: Interface, fmi_version: int) -> ET.Element | None:
-    """<TypeDefinitions> with one enumeration type per integer-code parameter (issue 16): FMI 2.0
+    """<TypeDefinitions> with one enumeration type per integer-code parameter: FMI 2.0
     ``SimpleType/Enumeration/Item``, FMI 3.0 ``EnumerationType/Item``; item values are the codes."""
     specs = {}
     for spec in iface:
@@ -420,7 +420,7 @@ def _rewrite_zip(src: Path, dst_tmp: Path, iface: Interface,
 def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6,
                fmi_version: int = 2, quiet: bool = False, status_shim: bool = True) -> list[Path]:
     """Build the FMUs into out_dir; return their paths [plant, controller, reference, markers,
-    voltage] (SasaMarkers and SasaVoltage: issue 6).
+    voltage].
 
     N: Galerkin functions, n: patches, M: markers (they shape the variable lists).
     Idempotent: the same sources and sizes give byte-identical FMUs.

@@ -1,4 +1,4 @@
-"""Build the native (C) FMUs: no Python at run time (issue 14).
+"""Build the native (C) FMUs: no Python at run time.
 
 Everything an FMU declares comes from the interface descriptions of :mod:`sasa.fmi.interface`
 (the same ones the pythonfmu FMUs use): this module generates, per component,
@@ -56,7 +56,7 @@ OPT = "-O3"
 plant's column-stored matrix-vector loops vectorise. No -ffast-math: the operations and their order
 are as written (and -ffp-contract=off, :data:`CFLAGS`: no multiply-add is fused even where the
 target has FMA). The plant's substeps also have an AVX2 copy chosen at run time
-(``plant_kernel_avx2.c``); docs/performance.md section 9 has the timings."""
+(``plant_kernel_avx2.c``); docs/measurements/plant-dostep.md has the timings."""
 CFLAGS = (OPT, "-ffp-contract=off")
 _GUID_NAMESPACE = uuid.UUID("0b5e7c52-3f4c-4d0a-8a51-5a5a0c0ffee1")
 _C_NAME = re.compile(r"^[A-Za-z_]\w*$")

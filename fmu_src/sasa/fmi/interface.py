@@ -11,8 +11,8 @@ same list drives
   modelDescription.xml, which pythonfmu leaves out.
 
 The variable lists depend on the build-time sizes N (beam coordinates: Galerkin functions, or
-the clamped modes of the controller's and the markers' fem basis, issue 17), n (patches) and
-M (markers). Names are part of the product (issue 3) and must not change.
+the clamped modes of the controller's and the markers' fem basis), n (patches) and M (markers).
+Names and value references are part of the product and must not change.
 """
 from __future__ import annotations
 
@@ -222,7 +222,7 @@ def _par(name, start, unit, desc, rng=FINITE, type_="Real", variability="fixed")
 
 
 def _enum(name, start, items, desc):
-    """An integer code parameter written as an FMI <Enumeration> (issue 16): ``items`` are the
+    """An integer code parameter written as an FMI <Enumeration>: ``items`` are the
     item names (identifiers a scenario may give instead of the number) or (name, meaning) pairs;
     codes are 0, 1, ... in order. Get and set it as an Integer (FMI 2.0) or Int64 (FMI 3.0)."""
     pairs = [(it, it) if isinstance(it, str) else tuple(it) for it in items]
@@ -309,13 +309,13 @@ def model_parameters(n: int, M: int) -> list[VarSpec]:
 
 
 DESIGN_LABELS = ("galerkin", "fem")
-"""``design_model`` / ``basis`` codes 0, 1 (issue 17): the basis of the coordinates eta."""
+"""``design_model`` / ``basis`` codes 0, 1: the basis of the coordinates eta."""
 METRIC_LABELS = ("euclidean", "mass", "pullback")
 """``metric`` codes 0, 1, 2 of SasaController (sasa.control.metric_matrix, pullback_metric)."""
 
 
 def design_parameters(N: int, what: str = "design_model") -> list[VarSpec]:
-    """The basis of the beam coordinates eta (issue 17): ``what`` (0 Galerkin, 1 FE clamped modes)
+    """The basis of the beam coordinates eta: ``what`` (0 Galerkin, 1 FE clamped modes)
     and ``design_elements``. The number of coordinates is the build size N for either basis, so
     the variable list does not depend on the choice."""
     return [
@@ -397,11 +397,11 @@ def plant_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                       f"initial Galerkin coordinate {j + 1} (projected for fem)"))
     for j in range(N):
         v.append(_par(f"eta_dot_0[{j + 1}]", 0.0, "m/s", f"initial rate of Galerkin coordinate {j + 1}"))
-    # appended last so that the value references above stay as they were (issue 6)
+    # after the initial state: value references are assigned in list order
     v.append(VarSpec("clamped", "parameter", "fixed", "Boolean", None,
                      "bus held fixed (theta = theta_dot = 0): the cantilever test of Sec. V.A",
                      False, Range(choices=(False, True))))
-    for i in range(n):   # appended last, as above
+    for i in range(n):   # the rate inputs come last
         v.append(VarSpec(rate_input_name(f"V[{i + 1}]"), "input", "continuous", unit="V/s", start=0.0,
                          description=f"rate of V[{i + 1}] over the communication step: the plant "
                                      f"applies V[{i + 1}] + V_rate[{i + 1}] (t - t_k) (first-order "
@@ -456,7 +456,7 @@ def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                          "paper configuration 1)", i == 0, Range(choices=(False, True))))
     # the controller's own copy of the model (V_max is shared with the control parameters)
     v += model_parameters(n, M)
-    # issue 13, appended so that every earlier value reference stays as it was
+    # the sampled-data realisation (sasa.sampled); value references follow list order
     v.append(_par("sample_period", 0.0, "s", "0: the continuous law, its states advanced with the "
                   "inputs held (zero-order hold); > 0: the sampled-data realisation at this period "
                   "(the mean voltage of the law run on the controller's model over the period, "
@@ -466,14 +466,14 @@ def controller_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
                                       ("one_period", "one period later (Jacobi): predict over it "
                                                      "first")),
                    "periods between the measurement and the application of V (sample_period > 0)"))
-    # issue 17, appended so that every earlier value reference stays as it was
+    # the design model's basis and the metric of Eq. 66
     v += design_parameters(N)
     v.append(_enum("metric", 0, METRIC_LABELS,
                    "metric W of the minimum-norm Eq. 66 and of the least-squares allocation "
                    "(Eqs. 63-65; docs/model.md section 11): the paper's W = I in the design "
                    "coordinates (euclidean), the coordinate-free W = A (mass), or the Galerkin-4 "
                    "Euclidean metric carried to the design basis (pullback)"))
-    # issue 13 (second part), appended after issue 17's parameters
+    # the start of each prediction of the sampled-data realisation
     v.append(_enum("sample_hold", 0, (("theta", "each prediction starts from the measured state"),
                                      ("model", "from the controller's internal model, the plant's "
                                                "attitude put where the law puts the model's (needs "
@@ -527,7 +527,7 @@ def markers_interface(N: int = 4, n: int = 2, M: int = 6) -> Interface:
         _par("cutoff", 0.0, "rad/s", "cutoff of the first-order low-pass on the rates; 0: no filter "
              "(the authors: 40)", NON_NEGATIVE),
     ]
-    # issue 17, appended: the basis of the Eq. 71 fit (the controller's design model) and, for
+    # the basis of the Eq. 71 fit (the controller's design model) and, for
     # the fem basis, the beam it is computed from (the model parameters but l and the marker
     # positions, which are above)
     v += design_parameters(N, "basis")

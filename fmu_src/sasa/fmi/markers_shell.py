@@ -27,7 +27,7 @@ class MarkersLogic(ShellLogic):
     def _build(self) -> None:
         from ..sensing import MarkerEstimator
         from . import reader
-        basis = None        # the comparison functions (Eq. 55), as before issue 17
+        basis = None        # basis 0: the comparison functions (Eq. 55)
         if int(self.value("basis")) != 0:
             basis = reader.marker_basis(self.named_values(), self.N)
         self.estimator = MarkerEstimator(

@@ -1,4 +1,4 @@
-"""One reader from FMU variable values to physics objects (issue 16).
+"""One reader from FMU variable values to physics objects.
 
 The FMUs' interface descriptions (:mod:`sasa.fmi.interface`) hold every default (start value).
 :func:`component_values` gives a component's parameter values by variable name, the interface
@@ -8,7 +8,7 @@ values into the physics objects. The FMU shells, the monolithic reference
 parameters here, so they cannot drift apart.
 
 Indexed groups are read from their members: ``patch_start`` is ``patch_start[1..n]``.
-SasaController's design model and metric (issue 17) are read by :func:`design_model`,
+SasaController's design model and metric are read by :func:`design_model`,
 :func:`controller_metric` and :func:`controller`, SasaMarkers' basis by :func:`marker_basis`.
 """
 from __future__ import annotations
@@ -31,7 +31,7 @@ ACTUATOR_READINGS = ("composite", "literal")
 DISCRETISATIONS = ("galerkin", "fem")
 """``discretisation`` codes 0, 1 of SasaPlant."""
 DESIGN_MODELS = ("galerkin", "fem")
-"""``design_model`` codes 0, 1 of SasaController and ``basis`` codes of SasaMarkers (issue 17)."""
+"""``design_model`` codes 0, 1 of SasaController and ``basis`` codes of SasaMarkers."""
 METRICS = ("euclidean", "mass", "pullback")
 """``metric`` codes 0, 1, 2 of SasaController (docs/model.md section 11)."""
 PULLBACK_REFERENCE_N = 4

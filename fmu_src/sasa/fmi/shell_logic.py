@@ -1,4 +1,4 @@
-"""The backend-free shell machinery shared by the FMI 2.0 and FMI 3.0 shells (issue 16).
+"""The backend-free shell machinery shared by the FMI 2.0 and FMI 3.0 shells.
 
 :class:`ShellLogic` moves values between FMI variables (from the interface description,
 :mod:`sasa.fmi.interface`) and a physics object, validates parameters, rejects bad inputs and

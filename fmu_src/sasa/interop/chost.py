@@ -5,15 +5,16 @@ Jacobi algorithm of :mod:`sasa.cosim.master` from a plain-text plan (format in t
 header) that :func:`write_plan` derives from a validated scenario: the FMUs unzipped, parameters,
 unconnected inputs, connections and recorded variables by value reference.
 
-What the host process needs for pythonfmu FMUs (they carry no interpreter, FMI-NOTES):
+What the host process needs for pythonfmu FMUs (they carry no interpreter: the
+binary runs the slave in the host process's own Python):
 
 * libpython preloaded: ``LD_PRELOAD=<LIBDIR>/libpython3.11.so.1.0`` (:func:`host_env`);
 * ``PYTHONPATH`` with the site-packages holding numpy and scipy (the sasa physics is embedded in
   each FMU's resources/, sasa itself is not needed);
-* nothing else: the abort in free() at exit seen before was pythonfmu's exit-time fault, which
-  the FMUs now repair themselves (:func:`sasa.fmi.native.make_exit_safe`); measured 2026-12-15:
-  six runs of the interop scenario exited 0, and under valgrind memcheck one run showed no invalid
-  read, write or free.
+* nothing else: pythonfmu's exit-time fault (an abort in free() at exit) is repaired by the FMUs
+  themselves (:func:`sasa.fmi.native.make_exit_safe`); six runs of the interop scenario exit 0,
+  and under valgrind memcheck a run shows no invalid read, write or free
+  (docs/measurements/host-memory-safety.md).
 
 Command line::
 

@@ -2,7 +2,7 @@
 
 The sasa FMUs declare their integer codes (``discretisation``, ``profile``, ``actuator_reading``,
 ``sample_delay``) as FMI ``<Enumeration>`` types, so an importer can offer a drop-down list
-(issue 16). Two hosts this project supports skip such variables (measured 2026-12-17):
+Two hosts this project supports skip such variables:
 
 * libcosim 0.0.6 (libcosimpy) logs "FMI 2.0 Enumeration variable type not supported, variable
   with name profile will be ignored": the parameter cannot be set;

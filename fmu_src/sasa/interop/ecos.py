@@ -105,7 +105,7 @@ def main(argv=None) -> int:
     print(f"wrote {a.out}: {len(data)} rows", file=sys.stderr)
     sys.stdout.flush()
     sys.stderr.flush()
-    os._exit(0)   # skip interpreter teardown: pythonfmu FMUs in-process (see FMI-NOTES)
+    os._exit(0)   # skip interpreter teardown, which pythonfmu FMUs in the process can crash
 
 
 if __name__ == "__main__":

@@ -1,4 +1,4 @@
-"""The standard closed loops of the sasa FMUs, as scenario connection lists (issue 16).
+"""The standard closed loops of the sasa FMUs, as scenario connection lists.
 
 A scenario names its instances ``reference`` (SasaReference), ``plant`` (SasaPlant),
 ``controller`` (SasaController) and, with the marker chain, ``markers`` (SasaMarkers). The

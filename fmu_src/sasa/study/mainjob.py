@@ -16,7 +16,7 @@ the finest output grid of the runs compared with it: time [s], theta [rad]), ``s
 ``job.json`` (every task with its command, wall time and outcome), ``figures/``.
 
 A task is a separate process (``sasa run`` or this module's ``reference`` / ``stability``
-commands), so an FMU process that aborts at exit (pythonfmu, issue 12) costs nothing: a run task
+commands), so an FMU process that aborts at exit (pythonfmu's exit-time fault) costs nothing: a run task
 is judged by the summaries it wrote, not by its exit status. The job fails (exit 1) if a scenario
 has no completed summary written by this job; the report is written in every case.
 """
@@ -129,8 +129,8 @@ def _judge(task: Task) -> None:
     if missing:
         task.note = "no completed summary: " + ", ".join(missing)
     elif task.returncode != 0:
-        task.note = (f"exit status {task.returncode} after complete output (pythonfmu exit abort, "
-                     "issue 12); judged by its summaries")
+        task.note = (f"exit status {task.returncode} after complete output (pythonfmu exit abort); "
+                     "judged by its summaries")
 
 
 def execute(tasks: list[Task], jobs: int, log_dir: Path) -> None:

@@ -240,7 +240,7 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
         ["written", time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(t_report))],
     ])
     rep.para("The model, its equations and conventions: `docs/model.md`; the scenarios and the paper's "
-             "claims: `docs/model.md` section 7; earlier measurements: `docs/performance.md`.")
+             "claims: `docs/model.md` section 7; measurements: `docs/measurements/`.")
     rep.heading("Wall time per stage")
     rep.para("Span: first start to last end of the stage's tasks (stages overlap: JOBS tasks run at once). "
              "Busy: the sum of its tasks' wall times, each a separate process; CPU: their user + system time "

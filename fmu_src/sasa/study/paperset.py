@@ -8,7 +8,7 @@ from __future__ import annotations
 REFERENCE_GRID = 1e-3
 # Radau tolerance of the reference: against rtol 1e-10, theta differs by at most 3e-15 rad (10 s slew,
 # cfg 1, delta 1) and 6.6e-13 rad (100 s tracking, cfg 1, delta 0), 3.3 and 1.2 times faster
-# (measured 2026-12-15, docs/performance.md section 1)
+# (docs/measurements/main-job.md)
 REFERENCE_RTOL = 1e-8
 
 # the paper's simulation figures (docs/model.md section 7)

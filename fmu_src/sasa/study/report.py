@@ -126,7 +126,7 @@ def claims(summaries: list[dict[str, Any]], v_max: float = 200.0) -> list[tuple[
 
 
 def model_comparison(summaries: list[dict[str, Any]], worse: float = 1.5) -> list[dict[str, Any]]:
-    """Truth plant against design plant, per ``case`` tag (scenarios/testbed, issue 6).
+    """Truth plant against design plant, per ``case`` tag (scenarios/testbed).
 
     Pairs the runs tagged ``plant = "galerkin"`` (the controller's own 4-function model as the
     plant) and ``plant = "fem"`` (the finite-element truth model) of each ``case``. The Galerkin

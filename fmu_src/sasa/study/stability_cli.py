@@ -80,7 +80,7 @@ def setup_from_scenario(path: Path, build_dir: Path | None = None,
     if alg not in ("jacobi", "implicit", "gauss-seidel"):
         notes.append(f"algorithm {alg!r} not modelled: analysed as gauss-seidel")
     sample_period = float(cv["sample_period"])
-    if sample_period > 0:       # the sampled-data realisation (issue 13)
+    if sample_period > 0:       # the sampled-data realisation
         if alg == "jacobi":
             scheme = ("sampled-data-jacobi-compensated" if int(cv["sample_delay"]) == 1
                       else "sampled-data-jacobi")

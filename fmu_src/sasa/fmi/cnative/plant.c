@@ -184,8 +184,8 @@ singular:
 
 /* [exp(Z), phi_1(Z), phi_2(Z), phi_3(Z)] from one exponential of [[Z, I, 0, 0], [0, 0, I, 0],
  * [0, 0, 0, I], [0, 0, 0, 0]] (Sidje 1998; sasa.stepper.phi_functions), by the algorithm of
- * scipy's expm (Al-Mohy & Higham 2009: here degree 9, no squaring; Higham 2005's choice, used
- * here before, squares 11 times at 5e-5 s and is 200 times less accurate, docs/performance.md 9) */
+ * scipy's expm (Al-Mohy & Higham 2009: here degree 9, no squaring; Higham 2005's choice
+ * squares 11 times at 5e-5 s and is 200 times less accurate, docs/measurements/native-vs-pythonfmu-agreement.md) */
 static int phi_functions(const double *Z, double *out[4])
 {
     enum { BIG = 4 * MS };
