@@ -1,4 +1,4 @@
-"""Native against pythonfmu FMUs over whole runs: max |theta_native - theta_pythonfmu| (issue 14).
+"""Native against pythonfmu FMUs over whole runs: max |theta_native - theta_pythonfmu|.
 
 * the paper slew, Gauss-Seidel at 5e-5 s (scenarios/paper/slewing_cfg1_delta0.5.toml, 10 s);
 * the stiff tracking run on the implicit master (scenarios/stiff/tracking_cfg1_delta0.5.toml,

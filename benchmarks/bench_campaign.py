@@ -1,4 +1,4 @@
-"""Campaign throughput and worker memory (issue 8).
+"""Campaign throughput and worker memory.
 
     python benchmarks/bench_campaign.py [--fmus DIR [DIR ...]] [--runs 200] [--memory-runs 1000]
 

@@ -1,4 +1,4 @@
-"""Native (C) FMUs against the pythonfmu FMUs, side by side in one run (issue 14).
+"""Native (C) FMUs against the pythonfmu FMUs, side by side in one run.
 
 * plant doStep at 10 ms, controller doStep (continuous law) and the sampled-data controller's
   doStep at 10 ms (sample_period = 0.01 s, the paper's gains), through FMPy's low-level FMU2Slave

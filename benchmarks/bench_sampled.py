@@ -1,8 +1,8 @@
-"""Cost of the sampled-data controller (issue 13): SasaController doStep at 10 ms through FMPy.
+"""Cost of the sampled-data controller: SasaController doStep at 10 ms through FMPy.
 
 Usage: .venv/bin/python benchmarks/bench_sampled.py [--fmus build] [--steps 2000]
 
-Side by side in one run, on the same inputs: the controller FMU with sample_period = 0 (today's
+Side by side in one run, on the same inputs: the controller FMU with sample_period = 0 (the
 continuous law, its states advanced with the inputs held) and sample_period = 0.01 (the sampled-data
 realisation: one prediction per doStep, exponential Euler with one substep), with
 sample_delay 0 and 1, sample_hold 0 and 1. The loop is a master's: set the inputs, doStep, get the outputs; printed are

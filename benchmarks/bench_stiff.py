@@ -1,4 +1,4 @@
-"""Stiff-loop benchmark (issue 5): wall time and max |theta - theta_ref| of
+"""Stiff-loop benchmark: wall time and max |theta - theta_ref| of
 (a) the fixed-step Gauss-Seidel master at the largest stable step (sasa.stability, rounded down to a
     divisor of the horizon), (b) the implicit master (sasa.cosim.implicit: voltage ramps) at fixed
     steps, (b') the implicit master with adaptive substeps at a macro step, (c) the monolithic

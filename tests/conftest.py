@@ -34,7 +34,7 @@ def fmu_dir(tmp_path_factory) -> Path:
 
 
 # Every FMU instance a test process creates through FMPy is freed before the process exits
-# (issue 12): a failing test must not leave a half-alive instance to the exit handlers. FMPy's
+# (pythonfmu's exit handlers): a failing test must not leave a half-alive instance to the exit handlers. FMPy's
 # FMU2Slave / FMU3Slave are wrapped to track live instances (freed by freeInstance or by a direct
 # fmi2FreeInstance / fmi3FreeInstance call, all through FMPy's _call); the session-wide finaliser frees those still alive, in
 # reverse order of creation, except instances that returned fmiFatal (the standard allows no

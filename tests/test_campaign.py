@@ -1,4 +1,4 @@
-"""Campaigns (issue 8): plan, validation, Dask execution with instance reuse, resume, failures, crashes."""
+"""Campaigns: plan, validation, Dask execution with instance reuse, resume, failures, crashes."""
 from __future__ import annotations
 
 import math
@@ -18,7 +18,7 @@ distributed = pytest.importorskip("distributed", reason="sasa.campaign execution
 
 ROOT = Path(__file__).resolve().parents[1]
 
-# The 100 Hz slew (issue 5's experiment-rate gains), cut to 1 s so that each run takes ~0.2-0.5 s.
+# The 100 Hz slew (gains stable with a 100 Hz zero-order hold), cut to 1 s so that each run takes ~0.2-0.5 s.
 SLEW = """\
 description = "100 Hz slew, 1 s (campaign tests)"
 {connections}
@@ -202,7 +202,7 @@ def test_invalid_campaigns_name_the_key(tmp_path, fmu_dir, edit, message):
 
 
 def test_campaign_validation_reports_every_problem(tmp_path, fmu_dir):
-    """Three independent problems, one message listing all three (issue 16)."""
+    """Three independent problems, one message listing all three."""
     p = _slew_campaign(tmp_path, fmu_dir)
     text = (p.read_text().replace('"plant.J_theta"', '"plant.nonsense"')
             .replace("values = [0.0, 0.5, 1.0, 1.5]", "values = []")

@@ -1,7 +1,7 @@
 """The `sasa` command in a fresh process: exit statuses 0 / 1 / 2, files written, no traceback.
 
-The process must exit with status 0 after a full run: a crash at interpreter exit (seen once with
-pythonfmu FMUs, FMI-NOTES) must not hide behind results that were already written."""
+The process must exit with status 0 after a full run: a crash at interpreter exit (which pythonfmu
+FMUs in the process can cause) must not hide behind results that were already written."""
 from __future__ import annotations
 
 import json

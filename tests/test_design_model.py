@@ -1,4 +1,4 @@
-"""Issue 17 in the FMUs: SasaController's design model and metric, SasaMarkers' basis.
+"""The design model in the FMUs: SasaController's design model and metric, SasaMarkers' basis.
 
 Checks the FMUs against physics objects built here without the FMU parameter reader (the FE
 model from sasa.fem, the metric from sasa.control), the Eq. 71 fit onto the finite-element modes

@@ -1,4 +1,4 @@
-"""The integer codes as FMI enumerations (issue 16).
+"""The integer codes as FMI enumerations.
 
 ``discretisation``, ``actuator_reading``, ``profile``, ``sample_delay``, ``design_model``,
 ``metric``, ``sample_hold`` and ``basis`` are <Enumeration>

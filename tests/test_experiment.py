@@ -1,4 +1,4 @@
-"""Testbed emulation (issue 6): the open-loop scenarios against the physics core's statics, bearing
+"""Testbed emulation: the open-loop scenarios against the physics core's statics, bearing
 friction end to end, and the closed-loop marker chain against a plain-Python loop of the same
 physics objects.
 

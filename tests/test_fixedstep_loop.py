@@ -1,4 +1,4 @@
-"""The compiled loop of the Gauss-Seidel and Jacobi algorithms (sasa.cosim.fixedstep, issue 14)
+"""The compiled loop of the Gauss-Seidel and Jacobi algorithms (sasa.cosim.fixedstep)
 against the Python loop: the same scenario both ways gives the same RunResult, bit for bit
 (rows, status, error message, failing instance and time, step counts, peaks), completed or
 failed; and the cases it does not cover fall back to the Python loop."""

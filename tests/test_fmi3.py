@@ -1,4 +1,4 @@
-"""FMI 3.0 build (issue 7): `sasa build --fmi 3` / build_fmus(..., fmi_version=3) with pythonfmu3.
+"""FMI 3.0 build: `sasa build --fmi 3` / build_fmus(..., fmi_version=3) with pythonfmu3.
 
 The FMI 3.0 FMUs come from the same interface descriptions and shell logic as the FMI 2.0 ones,
 with the indexed groups (eta[1]..eta[N], V, tau, drive, ...) as FMI 3 arrays;

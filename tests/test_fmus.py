@@ -1,4 +1,4 @@
-"""The built FMUs, loaded with FMPy's low-level FMU2Slave API (issue 3).
+"""The built FMUs, loaded with FMPy's low-level FMU2Slave API.
 
 The FMUs are built once per session (conftest.fmu_dir). Each test names the property it checks
 and prints the numbers it compares when it fails.
@@ -164,7 +164,7 @@ def test_model_structure_declares_controller_feedthrough_and_no_plant_feedthroug
 def test_rebuild_is_byte_identical(fmu_dir, tmp_path):
     paths = build_fmus(tmp_path, quiet=True)
     assert [p.name for p in paths] == ["SasaPlant.fmu", "SasaController.fmu", "SasaReference.fmu",
-                                       "SasaMarkers.fmu", "SasaVoltage.fmu"]   # the last two: issue 6
+                                       "SasaMarkers.fmu", "SasaVoltage.fmu"]
     for p in paths:
         assert p.read_bytes() == (fmu_dir / p.name).read_bytes(), p.name
     with zipfile.ZipFile(paths[0]) as z:
@@ -291,7 +291,7 @@ def _run_plant_piecewise(p: Fmu, h: float, t_end: float = 1.0, interval: float =
 
 
 def test_plant_result_does_not_depend_on_the_communication_step(fmu_dir):
-    """Issue 3: V constant over each 10 ms interval; theta(1 s) agrees within 1e-9 rad whether the
+    """V constant over each 10 ms interval; theta(1 s) agrees within 1e-9 rad whether the
     plant is stepped at 1e-5, 1e-3 or 1e-2 s, and agrees with a tight monolithic integration."""
     from scipy.integrate import solve_ivp
     from sasa.dynamics import EquationsOfMotion
@@ -402,7 +402,7 @@ def test_rollback_restores_a_non_default_parameter_set(fmu_dir):
     ("SasaController", "sample_period", -0.01, ["sample_period", "-0.01", ">= 0"]),
     ("SasaController", "sample_period", float("nan"), ["sample_period", "nan", ">= 0"]),
     ("SasaController", "sample_delay", 2, ["sample_delay", "2", "0 (", "1 ("]),
-    # issue 17: the design model, its mesh and the metric
+    # the design model, its mesh and the metric
     ("SasaController", "design_model", 2, ["design_model", "2", "0 (galerkin", "1 (fem"]),
     ("SasaController", "design_model", -1, ["design_model", "-1", "0 (galerkin", "1 (fem"]),
     ("SasaController", "design_elements", 1, ["design_elements", "1", ">= 2"]),

@@ -1,6 +1,6 @@
-"""The FMUs never make their host read or write freed memory (issue 12).
+"""The FMUs never make their host read or write freed memory.
 
-pythonfmu's library destructor used to reset a shared_ptr that the C++ exit handlers had already
+pythonfmu's library destructor resets a shared_ptr that the C++ exit handlers had already
 destroyed (an invalid read in ``finalizePythonInterpreter`` on every run under valgrind, and now
 and then "corrupted double-linked list" at exit); :func:`sasa.fmi.native.make_exit_safe` repairs
 that. And every FMU of one build shares the embedded package's modules, so a module must never
@@ -154,7 +154,7 @@ def test_error_reset_free_cycles_under_valgrind_have_no_memory_error_in_the_fmus
 @pytest.mark.slow
 def test_valgrind_check_finds_the_exit_fault_when_the_repair_is_off(memcheck):
     """The control: without sasa.fmi.native.make_exit_safe, pythonfmu's library destructor reads
-    the freed PyState block at exit, as issue 12 reported."""
+    the freed PyState block at exit."""
     p, found, counts = memcheck["control"]
     assert "lifecycle ok: 1 FMUs" in p.stdout, (p.returncode, p.stdout, p.stderr[-3000:])
     assert any(f.startswith("InvalidRead") and "finalizePythonInterpreter" in f for f in found), (

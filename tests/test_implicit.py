@@ -23,7 +23,7 @@ def slew(fmu_dir):
 
 
 def _lifted(sc):
-    """V_max = 1e6 V in plant and controller: a +-200 V clip would hide a divergence (FMI-NOTES)."""
+    """V_max = 1e6 V in plant and controller: a +-200 V clip would turn a divergence into a bounded chatter."""
     inst = {k: dataclasses.replace(v, parameters={**v.parameters, "V_max": 1e6}) if k != "reference" else v
             for k, v in sc.instances.items()}
     return dataclasses.replace(sc, instances=inst)

@@ -1,4 +1,4 @@
-"""Interoperability: the sasa FMUs in importers sasa did not write (issue 7).
+"""Interoperability: the sasa FMUs in importers sasa did not write.
 
 * libcosim (Open Simulation Platform, libcosimpy): its fixed-step algorithm against the sasa
   master in Jacobi mode, same scenario, same 0.01 s step.
@@ -24,7 +24,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 SCENARIO = ROOT / "scenarios" / "interop" / "slew_100hz_jacobi.toml"
-THETA_TOL = 1e-9  # rad (issue 7)
+THETA_TOL = 1e-9  # rad
 
 HAVE_LIBCOSIM = importlib.util.find_spec("libcosimpy") is not None
 needs_libcosim = pytest.mark.skipif(
@@ -284,7 +284,7 @@ def test_crosscheck_package_has_the_cross_check_layout_and_reproduces(fmu_dir, m
     assert ctrl_in[:3] == ["time", "theta", "theta_dot"] and "theta_d_ddot" in ctrl_in
 
 
-# -- the sampled-data controller (issue 13) in the third-party hosts ------------------------------
+# -- the sampled-data controller in the third-party hosts -----------------------------------------
 
 SAMPLED_SCENARIO = ROOT / "scenarios" / "interop" / "slew_100hz_sampled_jacobi.toml"
 
@@ -305,7 +305,7 @@ def sampled_master_run(fmu_dir):
 
 
 def test_sampled_interop_scenario_slews_with_the_paper_gains(sampled_master_run):
-    """The paper's simulation gains at 100 Hz in a Jacobi host: the slew completes (today's
+    """The paper's simulation gains at 100 Hz in a Jacobi host: the slew completes (the
     zero-order hold with these gains has spectral radius 3.6 at 0.01 s, Jacobi)."""
     r = sampled_master_run
     th, thd = r.column("plant.theta"), r.column("reference.theta_d")

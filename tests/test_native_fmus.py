@@ -1,4 +1,4 @@
-"""Native (C) FMUs (issue 14): interface, standards, semantics, and agreement with the numpy
+"""Native (C) FMUs: interface, standards, semantics, and agreement with the numpy
 physics and the pythonfmu FMUs."""
 from __future__ import annotations
 
@@ -488,7 +488,7 @@ CTRL_OUTPUTS = (["V[1]", "V[2]"] + [f"tau[{j}]" for j in range(1, 5)]
                                                 ((True, True), 1.0, 1)])
 def test_controller_matches_numpy_law(native_dir, tmp_path, drive, delta, metric):
     """Law (Eqs. 34-35, 66-67), allocation and clipping (63-65) and the exact advance of eta_r
-    against sasa.control.SasaController over a sequence of inputs; metric 1 (issue 17): the
+    against sasa.control.SasaController over a sequence of inputs; metric 1: the
     mass-weighted Eq. 66 and allocation."""
     from sasa.control import SasaController
     from sasa.galerkin import galerkin_model
@@ -560,10 +560,10 @@ def _run(scenario: str, build_dir: Path, horizon: float):
 
 def test_gauss_seidel_paper_slew_agrees_with_pythonfmu(native_dir, fmu_dir):
     """Paper slew (configuration 1, delta 0.5) at 5e-5 s, Gauss-Seidel, first 3 s: theta within
-    1e-12 rad of the pythonfmu FMUs (issue 14). Measured over the whole 10 s slew
-    (benchmarks/agreement_native.py): 1.2e-13 rad; 1.57e-11 before the plant's momentum
-    projection and its Al-Mohy-Higham matrix exponential (then 1.5e-12 over 2 s, 4.1e-12 over
-    4 s)."""
+    1e-12 rad of the pythonfmu FMUs. Measured over the whole 10 s slew
+    (benchmarks/agreement_native.py, docs/measurements/native-vs-pythonfmu-agreement.md):
+    1.2e-13 rad; 1.57e-11 without the plant's momentum projection and its Al-Mohy-Higham matrix
+    exponential (1.5e-12 over 2 s, 4.1e-12 over 4 s)."""
     a = _run("paper/slewing_cfg1_delta0.5.toml", fmu_dir, 3.0)
     b = _run("paper/slewing_cfg1_delta0.5.toml", native_dir, 3.0)
     assert np.array_equal(a.column("time"), b.column("time"))
@@ -776,7 +776,7 @@ def test_markers_noise_is_fixed_at_build(native_dir, tmp_path):
 ])
 def test_design_model_metric_and_basis_are_fixed_at_build(native_dir, tmp_path, component, name,
                                                           value, words):
-    """Issue 17: what the native FMUs cannot compute (the FE eigen-analysis, the pullback metric)
+    """What the native FMUs cannot compute (the FE eigen-analysis, the pullback metric)
     is refused with fmi2Error and a message naming `sasa build`, as the native plant's
     discretisation = fem; the instance stays the paper's Galerkin/Euclidean one."""
     f = Fmu(_native(native_dir, component), tmp_path, name=f"fixed_{name}", init=False)

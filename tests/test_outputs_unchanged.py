@@ -6,19 +6,18 @@ point, written with 17 significant digits (an exact round trip). A change that m
 one unit in the last place fails here: regenerate the file only for a change meant to alter
 results (``python tests/test_outputs_unchanged.py --record``), and say so in its commit.
 
-History: recorded before the co-simulation layer was restructured (issue 16, commit 1ed5c94);
-re-recorded on 2026-12-17 for the plant's momentum projection (``sasa.stepper``: each step ends
+The recorded outputs include the plant's momentum projection (``sasa.stepper``: each step ends
 on the invariant I = m11 theta_dot + 2 C . eta_dot + b theta), which moves the outputs by
-round-off only (theta by 9.7e-17 rad over these 0.1 s; any column by at most 1.5e-12 of its
-largest value, except the angular momentum, 1e-16 of drift before, 1e-20 of round-off after).
+round-off only against a plant without it (theta by 9.7e-17 rad over these 0.1 s; any column by
+at most 1.5e-12 of its largest value; the angular momentum column is round-off, about 1e-20).
 
 The last bits depend on the CPU's vector instructions (numpy's SIMD loops and OpenBLAS pick their
 kernels at run time). The file was recorded on an AMD EPYC without AVX-512 (numpy's AVX2 loops);
 on such a machine the test compares bit for bit. Elsewhere (an AVX-512 machine) it compares each
 column to 1e-9 of the column's largest value plus 1e-15 (the angular momentum column is
-round-off, about 1e-20 kg m^2/s, since the projection): the code before the projection differed between the
-two kinds by at most 2.7e-11 in any column (measured on both kinds), while a change of the physics
-moves far more digits. (An AVX-512 file cannot be re-recorded on the machine that made this change.)
+round-off, about 1e-20 kg m^2/s): the two kinds of machine differ by at most 2.7e-11 in any
+column (measured on both), while a change of the physics moves far more digits. (No AVX-512 file
+is recorded: that needs an AVX-512 machine.)
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The sampled-data realisation of the SASA law (issue 13): sasa.sampled and its exact linear
+"""The sampled-data realisation of the SASA law: sasa.sampled and its exact linear
 analysis in sasa.stability, checked against independent integrations and nonlinear simulation."""
 from __future__ import annotations
 
@@ -47,7 +47,7 @@ def test_spectral_radius_below_one_at_5_10_20_ms_for_every_paper_case(name, gain
         # the delay-compensating controller in a Jacobi host is the same loop
         rho_j = st.spectral_radius(T, "sampled-data-jacobi-compensated")
         assert abs(rho_j - rho) < 1e-9, (name, T, rho, rho_j)
-    # today's zero-order hold with the same gains diverges at 10 ms
+    # the zero-order hold with the same gains diverges at 10 ms
     assert st.spectral_radius(1e-2, "gauss-seidel") > 2.0
 
 

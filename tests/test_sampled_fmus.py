@@ -1,4 +1,4 @@
-"""The sampled-data controller through the built FMUs and the FMPy master (issue 13).
+"""The sampled-data controller through the built FMUs and the FMPy master.
 
 scenarios/sampled/ (the ten paper simulation scenarios at 10 ms, the paper's gains) on the nominal
 Galerkin plant, Gauss-Seidel with the plant first, set beside the continuous law's monolithic
@@ -144,7 +144,7 @@ EXPERIMENT = ROOT / "scenarios" / "experiment"
 def test_experiment_gains_at_100_hz_through_the_marker_chain_do_not_diverge(fmu_dir, name):
     """The paper's experiment gains, 100 Hz, SasaMarkers with the 40 rad/s filter, no noise, on
     the Galerkin plant: the run completes, the voltage stays far below the 200 V limit and the
-    error over the last half is below the commanded 1 mrad (today's zero-order hold with these
+    error over the last half is below the commanded 1 mrad (the zero-order hold with these
     gains has spectral radius 2.2-8.6 at 0.01 s)."""
     sc = load_scenario(EXPERIMENT / f"{name}.toml", build_dir=fmu_dir)
     assert sc.instances["markers"].parameters["cutoff"] == 40.0

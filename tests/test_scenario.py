@@ -1,6 +1,6 @@
 """Scenario validation: every invalid-scenario rule gives a clear message (file, key, what is
-allowed), exit status 2, no traceback, and nothing written; every problem of a file is reported
-(issue 16), and the algorithm's options are checked before anything runs."""
+allowed), exit status 2, no traceback, and nothing written; every problem of a file is reported,
+and the algorithm's options are checked before anything runs."""
 from __future__ import annotations
 
 import pytest
@@ -161,7 +161,7 @@ def test_dotted_keys_in_inputs_are_accepted(fmus, tmp_path):
     assert sc.inputs[("ctrl", "r")] == 1.0
 
 
-# -- algorithm options are checked when the scenario is validated (issue 16) ----------------------
+# -- algorithm options are checked when the scenario is validated ---------------------------------
 
 def _with_options(fmus, algorithm: str, options: str) -> str:
     return loop_text(fmus, algorithm).replace(

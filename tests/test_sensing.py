@@ -1,4 +1,4 @@
-"""The marker sensing chain (issue 6): sasa.sensing and SasaMarkers.fmu.
+"""The marker sensing chain: sasa.sensing and SasaMarkers.fmu.
 
 Checks the estimate against the plant's own coordinates without noise, the noise statistics
 against the least-squares covariance, Eq. 70, the difference/filter/latency semantics, and the

@@ -1,7 +1,7 @@
 """Sampled-data stability analysis (sasa.stability): a hand-computable loop, the structural
 invariants, the one-step matrix against the physics objects the FMUs wrap, and the predicted
 bound against co-simulation through the built FMUs and the master (V_max lifted to 1e6 V: a clip
-turns an unstable loop into a bounded chatter, FMI-NOTES)."""
+turns an unstable loop into a bounded chatter between the limits)."""
 from __future__ import annotations
 
 import math
@@ -124,7 +124,7 @@ def _args(y, n):
 
 
 def test_paper_gains_bound_matches_the_measured_gauss_seidel_limit(paper):
-    """README: Gauss-Seidel (plant first) with the paper gains is stable at 7.5e-5 s and unstable
+    """docs/sampling.md: Gauss-Seidel (plant first) with the paper gains is stable at 7.5e-5 s and unstable
     from 8e-5 s; Jacobi's extra delay halves the bound; 100 Hz is far outside."""
     gs = paper.largest_stable_period("gauss-seidel")
     jac = paper.largest_stable_period("jacobi")
@@ -214,8 +214,8 @@ EXPERIMENT = sorted((Path(__file__).resolve().parents[1] / "scenarios" / "experi
 
 
 def test_experiment_scenarios_are_stable_at_100_hz_and_the_paper_experiment_gains_are_not(fmu_dir):
-    """scenarios/experiment (issue 13): the paper's experiment gains with the sampled-data
-    controller at 0.01 s, analysed as such by the CLI setup; the same gains under today's
+    """scenarios/experiment: the paper's experiment gains with the sampled-data controller at
+    0.01 s, analysed as such by the CLI setup; the same gains under the continuous law's
     zero-order hold are unstable."""
     from sasa.study.stability_cli import setup_from_scenario
 

@@ -3,7 +3,7 @@
 continuous-controller reference within 1e-6 rad in theta.
 
 CI runs every slew over its whole 10 s and the tracking runs over their first 20 s (their largest
-deviation is in the first 0.1 s; docs/performance.md section 6 has the whole 100 s runs, all within
+deviation is in the first 0.1 s; docs/measurements/implicit-master.md has the whole 100 s runs, all within
 1e-6 rad). SASA_FULL_RUNS=1 runs the tracking scenarios over their whole horizon too."""
 from __future__ import annotations
 

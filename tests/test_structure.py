@@ -1,4 +1,4 @@
-"""The package's structure: no import cycle within ``sasa``, deferred imports included (issue 16).
+"""The package's structure: no import cycle within ``sasa``, deferred imports included.
 
 Every ``import`` and ``from ... import`` statement of every module, at any depth (inside functions
 too), is an edge from the module to the ``sasa`` module it names (``from .pkg import name`` is an
@@ -178,7 +178,7 @@ def test_one_default_in_the_interface_changes_the_fmu_the_reference_and_stabilit
     assert doubled["stability_rho"] != base["stability_rho"]
     # the FMU and the reference move together, away from the base run
     for r in (base, doubled):
-        assert abs(r["fmu_theta"] - r["reference_theta"]) < 2e-7, r   # docs/performance.md section 2: 1.1e-7 (slews)
+        assert abs(r["fmu_theta"] - r["reference_theta"]) < 2e-7, r   # docs/measurements/gauss-seidel-master.md: 1.1e-7 (slews)
     assert abs(doubled["fmu_theta"] - base["fmu_theta"]) > 10 * abs(
         base["fmu_theta"] - base["reference_theta"]), (base, doubled)
 

@@ -1,4 +1,4 @@
-"""Write the open-loop scenarios of this directory (issue 6): `python generate.py`.
+"""Write the open-loop scenarios of this directory: `python generate.py`.
 
 * cantilever_*: the actuator check of Sec. V.A (Fig. 16): the beam clamped (plant parameter
   clamped = true, no bus motion), l = 0.244 m, one PZT patch from 0.009 m, 0.07244 m long, Table 1

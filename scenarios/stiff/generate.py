@@ -1,10 +1,10 @@
-"""Write the paper scenarios with the stiff-loop master (issue 5): `python generate.py`.
+"""Write the paper scenarios with the stiff-loop master: `python generate.py`.
 
 Each file is scenarios/paper/<name>.toml with ``algorithm = "implicit"`` (sasa.cosim.implicit:
 first-order hold of the voltages, adaptive substeps) at a 10 ms macro step (the 100 Hz output and
 exchange grid, refined automatically where the voltages bend: the first ~60 ms) instead of
-Gauss-Seidel at 5e-5 s. Accuracy against the continuous-controller reference: docs/performance.md
-section 6 (measured over the whole runs).
+Gauss-Seidel at 5e-5 s. Accuracy against the continuous-controller reference:
+docs/measurements/implicit-master.md (measured over the whole runs).
 """
 import re
 from pathlib import Path
@@ -15,7 +15,7 @@ STEP = 1e-2
 # The coupling solved to 1e-10 V (the master's default tol is 1e-6 V): the same cost here (all ten
 # runs converge within the default max_iter), theta moves by at most 2.9e-10 rad, and the native
 # and pythonfmu FMUs then agree to 7e-14 rad instead of stopping their Newton iterations at
-# different iterates 2e-10 rad apart (docs/performance.md section 9).
+# different iterates 2e-10 rad apart (docs/measurements/native-vs-pythonfmu-agreement.md).
 OPTIONS = ("# the coupling equations solved to 1e-10 V (scenarios/stiff/generate.py says why)\n"
            "options = { adaptive = true, v_tol = 1e-3, max_level = 6, tol = 1e-10 }")
 

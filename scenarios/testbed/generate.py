@@ -1,11 +1,11 @@
-"""Write the closed-loop testbed scenarios of this directory (issues 6, 13): `python generate.py`.
+"""Write the closed-loop testbed scenarios of this directory: `python generate.py`.
 
 Every case exists twice: with the design-model plant (4 Galerkin functions, discretisation 0) and
 with the truth plant (finite elements, 8 clamped modes of 60 Hermite elements, discretisation 1),
 so `sasa report` can set them side by side (tags `case` and `plant`).
 
-And every case exists for two controllers: ``<case>_<plant>.toml``, today's zero-order-hold
-controller at gains stable at 100 Hz (GAINS), and ``sampled_<case>_<plant>.toml`` (issue 13), the
+And every case exists for two controllers: ``<case>_<plant>.toml``, the zero-order-hold
+controller at gains stable at 100 Hz (GAINS), and ``sampled_<case>_<plant>.toml``, the
 sampled-data controller (sample_period = 0.01) with the paper's experiment gains (SAMPLED_GAINS);
 the latency case also with the delay compensation (sample_delay = 1: the measurement is one period
 old when the voltage is applied).
@@ -27,7 +27,7 @@ TESTBED = {
 }
 D31 = 190e-12
 
-# Gains stable with a 100 Hz zero-order-hold loop in this model (see docs/performance.md section 12):
+# Gains stable with a 100 Hz zero-order-hold loop in this model (see studies/testbed/RESULTS.md):
 # the paper's experimental gains (K_theta = 0.25 / 0.5) diverge at 100 Hz.
 GAINS = {"lambda_theta": 1.0, "K_theta": 0.03, "K_xi": 0.01, "delta": 1.0}
 
@@ -54,7 +54,7 @@ CASES = {
 PLANTS = {"galerkin": 0, "fem": 1}
 
 # The paper's experiment gains (Figs. 22-31, configuration 1, delta = 1), with the sampled-data
-# realisation at 100 Hz (issue 13)
+# realisation at 100 Hz
 SAMPLED_GAINS = {"slew": {"lambda_theta": 1.0, "K_theta": 0.25, "K_xi": 0.5, "delta": 1.0},
                  "tracking": {"lambda_theta": 1.5, "K_theta": 0.5, "K_xi": 0.5, "delta": 1.0}}
 SAMPLED_CASES = dict(CASES, slew_latency1_compensated=(

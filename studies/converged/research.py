@@ -1,4 +1,4 @@
-"""Issue 17, second round: static feasibility of the 1 mrad slew, and metrics not tried yet.
+"""The design-model study, second round: static feasibility of the 1 mrad slew, and metrics not tried yet.
 
 Physics level (plain numpy/scipy and the machinery of study.py); Table 1, configuration 1
 (patch 1 driven on both beams), lambda 3, K_theta = K_xi = 0.5, slew to 1 mrad.

@@ -1,6 +1,6 @@
-"""Issue 17 study: the SASA law's design model x metric x delta on the converged (FE) and Galerkin plants.
+"""Design-model study: the SASA law's design model x metric x delta on the converged (FE) and Galerkin plants.
 
-Continuous law, approximated as in the issue's measurements by Gauss-Seidel zero-order hold at
+Continuous law, approximated by Gauss-Seidel zero-order hold at
 5e-5 s (:func:`run_gs`; the monolithic Radau reference sasa.simulate.simulate_closed_loop,
 :func:`run`, reproduces the paper's Galerkin-4 case but stalls once the clipped law chatters at
 +-V_max). The plant's deflection is L2 least-squares fitted onto the controller's basis (sasa.plant.basis_change), as the marker chain
@@ -136,7 +136,7 @@ def run_gs(plant: str, design: str, metric: str, delta: float, gains: dict | Non
            every: int = 20) -> dict:
     """One run of the continuous law approximated by Gauss-Seidel zero-order hold at h [s] (the
     plant, sasa.stepper.PlantStepper, stepped before the controller; controller states advanced
-    exactly, SasaController.advance), as the issue's measurements; stops once |theta| > 0.05 rad."""
+    exactly, SasaController.advance), as the study's FMU scenarios; stops once |theta| > 0.05 rad."""
     from sasa.stepper import PlantStepper
     pp, cp = plant_params or table1(), ctrl_params or table1()
     pm, dm = structural(plant, pp), structural(design, cp)

@@ -6,7 +6,7 @@ Per cycle: an invalid parameter (mu = -1) makes fmi2ExitInitializationMode fail 
 the status shim, fmi2Fatal without it); fmi2Reset; a valid initialisation; a NaN voltage makes
 fmi2DoStep fail (fmi2Error / fmi2Discard); fmi2Reset; and every second cycle the instance is
 freed and a new one made. Prints "errors ok: <statuses>" last. Used under valgrind memcheck by
-tests/test_host_safety.py (issue 12).
+tests/test_host_safety.py.
 """
 from __future__ import annotations
 

@@ -7,7 +7,7 @@ initialisation, one doStep of 1 ms, read every output, terminate, free the insta
 then unloads the library); without --unzip-root the extraction is removed afterwards.
 Prints "lifecycle ok: <n> FMUs" last. Used by tests/test_host_safety.py
 under valgrind memcheck and in many fresh processes: the interpreter's exit after this is the
-point of the test (issue 12).
+point of the test.
 """
 from __future__ import annotations
 

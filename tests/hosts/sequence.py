@@ -4,7 +4,7 @@
 
 simulate_fmu extracts each FMU to a new temporary directory and removes it after the run, so a
 later FMU of the same build (whose embedded package shares this process's modules with the
-earlier ones) must not need the earlier extraction (issue 12). Each run is 0.02 s in steps of
+earlier ones) must not need the earlier extraction. Each run is 0.02 s in steps of
 0.01 s; prints "run ok <file>" per run and, with --print, "VAR <value at the end>".
 """
 from __future__ import annotations
