@@ -1,4 +1,4 @@
-"""Native (C) FMUs against the pythonfmu FMUs, side by side in one run (issue 14).
+"""Native (C) FMUs against the pythonfmu FMUs, side by side in one run.
 
 * plant doStep at 10 ms, controller doStep (continuous law) and the sampled-data controller's
   doStep at 10 ms (sample_period = 0.01 s, the paper's gains), through FMPy's low-level FMU2Slave
@@ -21,6 +21,7 @@ pass, ``--repeat`` times (default 3; the best wall and CPU time are the least di
 """
 from __future__ import annotations
 
+from provenance import print_header  # noqa: E402  (benchmarks/ is the script's directory)
 import argparse
 import dataclasses
 import os
@@ -174,6 +175,7 @@ def main(argv=None) -> int:
                     help="implicit: only the implicit-master 100 s run, native FMUs, C pass")
     ap.add_argument("--repeat", type=int, default=3, help="runs of --only implicit")
     a = ap.parse_args(argv)
+    print_header()   # the command, date, machine, load and commit of these figures
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_native_"))
     build, native = a.build, a.native

@@ -1,8 +1,8 @@
-"""Cost of the sampled-data controller (issue 13): SasaController doStep at 10 ms through FMPy.
+"""Cost of the sampled-data controller: SasaController doStep at 10 ms through FMPy.
 
 Usage: .venv/bin/python benchmarks/bench_sampled.py [--fmus build] [--steps 2000]
 
-Side by side in one run, on the same inputs: the controller FMU with sample_period = 0 (today's
+Side by side in one run, on the same inputs: the controller FMU with sample_period = 0 (the
 continuous law, its states advanced with the inputs held) and sample_period = 0.01 (the sampled-data
 realisation: one prediction per doStep, exponential Euler with one substep), with
 sample_delay 0 and 1, sample_hold 0 and 1. The loop is a master's: set the inputs, doStep, get the outputs; printed are
@@ -11,6 +11,7 @@ the mean doStep and the mean whole exchange, and the physics object alone
 """
 from __future__ import annotations
 
+from provenance import print_header  # noqa: E402  (benchmarks/ is the script's directory)
 import argparse
 import os
 import platform
@@ -78,6 +79,7 @@ def main(argv=None) -> int:
     ap.add_argument("--fmus", type=Path, default=None, help="directory with the built FMUs")
     ap.add_argument("--steps", type=int, default=2000)
     a = ap.parse_args(argv)
+    print_header()   # the command, date, machine, load and commit of these figures
     tmp = None
     if a.fmus is None or not (a.fmus / "SasaController.fmu").exists():
         from sasa.fmi.build import build_fmus

@@ -7,7 +7,7 @@ from sasa.fmi import docs, registry
 from sasa.fmi.interface import fmi3_variables
 
 ROOT = Path(__file__).resolve().parents[1]
-PAGE = ROOT / "docs" / "fmus.md"
+PAGE = ROOT / "docs/fmus.md"
 
 
 def test_docs_fmus_md_is_up_to_date():
@@ -16,7 +16,7 @@ def test_docs_fmus_md_is_up_to_date():
 
 
 def test_check_flags_a_stale_page_and_passes_a_fresh_one(tmp_path, capsys):
-    page = tmp_path / "fmus.md"
+    page = tmp_path / "fmus.txt"
     assert docs.main(["--out", str(page), "--check"]) == 1          # missing
     page.write_text(docs.render().replace("| 0 | 0 | `V[1]`", "| 0 | 0 | `V[0]`", 1))
     assert docs.main(["--out", str(page), "--check"]) == 1          # one cell changed

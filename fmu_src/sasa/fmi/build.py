@@ -153,7 +153,7 @@ def _unit_definitions(units) -> ET.Element:
 
 
 def _type_definitions(iface: Interface, fmi_version: int) -> ET.Element | None:
-    """<TypeDefinitions> with one enumeration type per integer-code parameter (issue 16): FMI 2.0
+    """<TypeDefinitions> with one enumeration type per integer-code parameter: FMI 2.0
     ``SimpleType/Enumeration/Item``, FMI 3.0 ``EnumerationType/Item``; item values are the codes."""
     specs = {}
     for spec in iface:

@@ -245,7 +245,7 @@ def item_names(items) -> tuple[str, ...]:
 
 
 def _enum(name, start, items, desc):
-    """An integer code parameter written as an FMI <Enumeration> (issue 16): ``items`` are the
+    """An integer code parameter written as an FMI <Enumeration>: ``items`` are the
     item names (identifiers a scenario may give instead of the number) or (name, meaning) pairs;
     codes are 0, 1, ... in order. Get and set it as an Integer (FMI 2.0) or Int64 (FMI 3.0)."""
     pairs = _pairs(items)
@@ -336,12 +336,12 @@ VOLTAGE_PROFILES = ("step", "sine")
 
 
 def design_parameters(N: int, what: str = "design_model") -> list[VarSpec]:
-    """The basis of the beam coordinates eta (issue 17): ``what`` (0 Galerkin, 1 FE clamped modes)
+    """The basis of the beam coordinates eta: ``what`` (0 Galerkin, 1 FE clamped modes)
     and ``design_elements``. The number of coordinates is the build size N for either basis, so
     the variable list does not depend on the choice."""
     return [
         _enum(what, 0, DISCRETISATIONS, f"basis of the {N} beam coordinates eta[1..{N}] (the build "
-              f"size N; issue 17, docs/model.md section 11): the comparison functions of Eq. 55 "
+              f"size N; docs/model.md section 11): the comparison functions of Eq. 55 "
               f"(galerkin) or the {N} lowest clamped modes of the finite-element beam (fem)"),
         VarSpec("design_elements", "parameter", "fixed", "Integer", None,
                 f"number of Hermite finite elements per beam of the fem basis ({what} = 1), "

@@ -1,9 +1,9 @@
 """One reader from FMU variable values to physics objects.
 
 The FMUs' interface descriptions (:mod:`sasa.fmi.interface`) hold every default (start value).
-:func:`component_values` gives a component's parameter values by variable name, the interface
-defaults overridden by what an FMU instance or a scenario sets; the functions below turn such
-values into the physics objects. The FMU shells, the monolithic reference
+:func:`sasa.fmi.registry.component_values` gives a component's parameter values by variable
+name, the interface defaults overridden by what an FMU instance or a scenario sets; the
+functions below turn such values into the physics objects. The FMU shells, the monolithic reference
 (:mod:`sasa.study.reference`), ``sasa stability`` (:mod:`sasa.study.stability_cli`) and the main
 report's open-loop checks (:mod:`sasa.study.mainreport`) all read parameters here, so they cannot
 drift apart. Each component's reader (the function from its values to its physics object) is
@@ -26,7 +26,7 @@ from ..params import (ACTUATOR_READINGS, DISCRETISATIONS, ControlGains, Paramete
                       PointMass, SasaParams)
 from .interface import METRICS, SAMPLE_HOLDS, item_names
 
-__all__ = ["component_values", "sizes_of", "group", "item", "model_params", "control_gains",
+__all__ = ["sizes_of", "group", "item", "model_params", "control_gains",
            "drive_mask", "trajectory", "plant_options", "plant", "design_kind", "design_model",
            "controller_metric", "controller", "sample_hold", "marker_basis", "marker_estimator"]
 
@@ -50,22 +50,6 @@ def sizes_of(names) -> dict[str, int]:
         if key:
             counts[key] = max(counts[key], k)
     return counts
-
-
-def component_values(component: str, overrides: Mapping[str, Any] | None = None,
-                     N: int = 4, n: int = 2, M: int = 6) -> dict[str, Any]:
-    """Every parameter of a component by name: the interface default, or the override.
-
-    Raises KeyError for an override that is not a parameter of the component.
-    """
-    from .registry import interface
-    iface = interface(component, N, n, M)
-    values = {v.name: v.start for v in iface if v.causality == "parameter"}
-    for name, value in (overrides or {}).items():
-        if name not in values:
-            raise KeyError(f"{name!r} is not a parameter of {component} (N={N}, n={n}, M={M})")
-        values[name] = value
-    return values
 
 
 def group(values: Mapping[str, Any], name: str) -> np.ndarray:

@@ -28,7 +28,8 @@ from . import interface as _iface
 from . import reader as _reader
 from .interface import Interface, VarSpec
 
-__all__ = ["Component", "COMPONENTS", "NAMES", "UnknownComponent", "component", "interface"]
+__all__ = ["Component", "COMPONENTS", "NAMES", "UnknownComponent", "component", "interface",
+           "component_values"]
 
 C_COMMON = ("galerkin.h", "galerkin.c", "linalg.h", "linalg.c")
 """The Galerkin and linear-algebra C sources shared by the beam-model components."""
@@ -137,3 +138,18 @@ def component(name: str) -> Component:
 def interface(name: str, N: int = 4, n: int = 2, M: int = 6) -> Interface:
     """The interface of component ``name`` at the build sizes N, n, M."""
     return component(name).interface(N, n, M)
+
+
+def component_values(component: str, overrides: Mapping[str, Any] | None = None,
+                     N: int = 4, n: int = 2, M: int = 6) -> dict[str, Any]:
+    """Every parameter of a component by name: the interface default, or the override.
+
+    Raises KeyError for an override that is not a parameter of the component.
+    """
+    iface = interface(component, N, n, M)
+    values = {v.name: v.start for v in iface if v.causality == "parameter"}
+    for name, value in (overrides or {}).items():
+        if name not in values:
+            raise KeyError(f"{name!r} is not a parameter of {component} (N={N}, n={n}, M={M})")
+        values[name] = value
+    return values

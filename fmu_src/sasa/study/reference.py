@@ -14,7 +14,7 @@ import numpy as np
 
 from ..control import SasaController
 from ..dynamics import EquationsOfMotion
-from ..fmi import reader
+from ..fmi import reader, registry
 from ..galerkin import galerkin_model
 from ..simulate import simulate_closed_loop
 
@@ -22,7 +22,7 @@ from ..simulate import simulate_closed_loop
 def scenario_values(sc, name: str, component: str) -> dict:
     """Every parameter of instance ``name`` (a ``component`` FMU): defaults and the scenario's."""
     inst = sc.instances[name]
-    return reader.component_values(component, inst.parameters, **reader.sizes_of(inst.variables))
+    return registry.component_values(component, inst.parameters, **reader.sizes_of(inst.variables))
 
 
 def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
@@ -49,7 +49,7 @@ def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
         raise ValueError(f"monolithic_reference feeds the plant's Galerkin state to the controller; "
                          f"instance {controller!r} has design_model "
                          f"{reader.design_kind(cv)!r} (its eta are other "
-                         f"coordinates; scenarios/converged/study.py models that loop)")
+                         f"coordinates; studies/converged/study.py models that loop)")
     plant_params, _ = reader.model_params(pv)
     ctl: SasaController = reader.controller(cv, N)     # Galerkin-N, the scenario's metric
     with warnings.catch_warnings():

@@ -65,7 +65,7 @@ def setup_from_scenario(path: Path, build_dir: Path | None = None,
     if int(cv["design_model"]) != 0 or int(cv["metric"]) != 0:
         notes.append(f"the controller's design_model = {int(cv['design_model'])}, metric = "
                      f"{int(cv['metric'])} are not modelled: analysed as the paper's law "
-                     "(Galerkin, Euclidean; scenarios/converged/study.py --linear has the others)")
+                     "(Galerkin, Euclidean; studies/converged/study.py --linear has the others)")
     gains = reader.control_gains(cv)
     drive = tuple(reader.drive_mask(cv))
     period = sc.instances[ctrl].mult * sc.step
@@ -80,7 +80,7 @@ def setup_from_scenario(path: Path, build_dir: Path | None = None,
     if alg not in ("jacobi", "implicit", "gauss-seidel"):
         notes.append(f"algorithm {alg!r} not modelled: analysed as gauss-seidel")
     sample_period = float(cv["sample_period"])
-    if sample_period > 0:       # the sampled-data realisation (issue 13)
+    if sample_period > 0:       # the sampled-data realisation
         if alg == "jacobi":
             scheme = ("sampled-data-jacobi-compensated" if int(cv["sample_delay"]) == 1
                       else "sampled-data-jacobi")
