@@ -42,7 +42,7 @@ def repo_files(root: Path) -> list[Path]:
     return [p for p in files if p.is_file() and p.suffix not in SKIP_SUFFIXES]
 
 
-README_SECTION = re.compile(r'README\s+"([^"]+)"')
+README_SECTION = re.compile(r'README,?\s+"([^"]+)"')
 
 
 def headings(doc: Path) -> list[str]:
@@ -105,6 +105,7 @@ def test_the_code_cites_the_model_documentation():
     ("see docs/model.md section 42", "has no section [42]"),
     ("see docs/model.md sections 2-3 and docs/nowhere.md", "docs/nowhere.md is not in the repository"),
     ('measured: README "Stiff-loop master"', "README has no section 'Stiff-loop master'"),
+    ('too small (README, "Sampling")', "README has no section 'Sampling'"),
 ])
 def test_a_reference_to_a_missing_document_is_found(tmp_path, text, expect):
     (tmp_path / "docs").mkdir()

@@ -116,9 +116,9 @@ def test_c_host_runs_the_fmus_and_matches_the_sasa_master(scenario, master_run, 
     any non-Python host needs for pythonfmu FMUs and nothing more: libpython preloaded
     (LD_PRELOAD) and PYTHONPATH naming the site-packages with numpy/scipy.
 
-    Such a host used to abort in free() at exit now and then (pythonfmu's exit-time fault, issue
-    12, repaired in the FMUs): the run must end with the host's "sasa_host: done" line and exit
-    status 0. Measured: bit-equal to the master (0 rad difference)."""
+    Unrepaired, pythonfmu's exit-time fault makes such a host abort in free() at exit now and then
+    (the FMUs repair it, :func:`sasa.fmi.native.make_exit_safe`): the run must end with the host's
+    "sasa_host: done" line and exit status 0. Measured: bit-equal to the master (0 rad difference)."""
     from sasa.interop.chost import build_host, host_env, run_host, write_plan
     from sasa.cosim.results import read_csv
 
