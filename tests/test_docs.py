@@ -277,3 +277,25 @@ def test_a_make_target_that_is_not_in_the_makefile_is_found(tmp_path):
     (tmp_path / "README.md").write_text("# r\n\n    make all\n    make test\n    make VAR\n\n"
                                         "Makes the copies; `make setup` and `make bench`.\n")
     assert sorted(missing_make_targets(tmp_path)) == ["README.md: make bench", "docs/x.md: make nowhere"]
+
+
+# -- the rule on value references is stated once -----------------------------------------------------
+
+RULE = re.compile(r"value\s+references\s+are\s+append-only", re.I)
+
+
+def rule_statements(root: Path) -> list[str]:
+    """The files (relative to root) that state the rule on value references."""
+    return sorted(str(f.relative_to(root)) for f in repo_files(root)
+                  if f.resolve() != Path(__file__).resolve()
+                  and RULE.search(f.read_text(errors="ignore")))
+
+
+def test_the_value_reference_rule_is_stated_once_in_the_registry():
+    assert rule_statements(ROOT) == ["fmu_src/sasa/fmi/registry.py"]
+
+
+def test_a_second_statement_of_the_rule_is_found(tmp_path):
+    (tmp_path / "a.py").write_text('"""**Value references are append-only.**"""\n')
+    (tmp_path / "b.md").write_text("As said, value references are\nappend-only.\n")
+    assert rule_statements(tmp_path) == ["a.py", "b.md"]
