@@ -9,7 +9,8 @@ Outcome per run: 2 % settling time, final error, peak |V|, saturation, divergenc
 
     OPENBLAS_NUM_THREADS=1 .venv/bin/python studies/converged/study.py [--jobs 2] [--t-final 10]
 
-writes studies/converged/study.csv and studies/converged/RESULTS.md (docs/model.md section 11).
+writes studies/converged/study.csv and study_table.md (another stem with ``--out``),
+the tables that studies/converged/RESULTS.md discusses (docs/model.md section 11).
 """
 from __future__ import annotations
 
