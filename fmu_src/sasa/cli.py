@@ -183,7 +183,7 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sasa", description="FMI co-simulation of SASA spacecraft attitude control")
     sub = p.add_subparsers(dest="command", required=True)
 
-    b = sub.add_parser("build", help="build the plant, controller and reference FMUs")
+    b = sub.add_parser("build", help="build every FMU (pythonfmu; native too where a C compiler is found)")
     b.add_argument("--out", default=None,
                    help="output directory (default: build, or build/fmi3 with --fmi 3)")
     b.add_argument("--fmi", type=int, choices=(2, 3), default=2,
