@@ -48,6 +48,8 @@ def test_the_interface_declares_the_codes_with_item_names():
         ("SasaMarkers", "actuator_reading"): ("composite", "literal"),
         ("SasaReference", "profile"): ("sine", "step", "septic"),
         ("SasaVoltage", "profile"): ("step", "sine"),
+        ("SasaRobustController", "actuator_reading"): ("composite", "literal"),
+        ("SasaRobustController", "design_model"): ("galerkin", "fem"),
     }
 
 

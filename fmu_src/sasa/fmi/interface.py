@@ -34,7 +34,7 @@ from ..params import (ACTUATOR_READINGS, DISCRETISATIONS, ControlGains,
 __all__ = ["UNITS", "Range", "VarSpec", "Interface", "Fmi3Variable", "fmi3_variables",
            "item_names", "default_marker_positions", "default_patches", "model_parameters",
            "design_parameters", "plant_variables", "controller_variables", "reference_variables",
-           "markers_variables", "voltage_variables", "METRICS", "SAMPLE_DELAYS", "SAMPLE_HOLDS",
+           "markers_variables", "voltage_variables", "robust_controller_variables", "METRICS", "SAMPLE_DELAYS", "SAMPLE_HOLDS",
            "REFERENCE_PROFILES", "VOLTAGE_PROFILES", "rate_input_name"]
 
 # --------------------------------------------------------------------------------------------
@@ -63,6 +63,7 @@ UNITS: dict[str, dict[str, int]] = {
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
     "N.s/rad": {"kg": 1, "m": 1, "s": -1, "rad": -1},
     "N.s/m2": {"kg": 1, "m": -1, "s": -1},
+    "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},
 }
 
 
@@ -486,6 +487,67 @@ def controller_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarSpec]:
                    "Euclidean metric carried to the design basis (pullback)"))
     v.append(_enum("sample_hold", 0, SAMPLE_HOLDS,
                    "the sampled-data realisation's held voltage (sample_period > 0; sasa.sampled)"))
+    return v
+
+
+def robust_controller_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarSpec]:
+    """SasaRobustController.fmu: the robust law of :mod:`sasa.robust`, with SasaController's
+    inputs and its outputs V[1..n] and saturated (the same names, units, causalities,
+    variabilities and dependencies), SasaController's physical parameters (its design model) and
+    the law's own tuning."""
+    from dataclasses import replace
+    from ..robust import RobustTuning
+    ctl = controller_variables(N, n, M)
+    v = [x for x in ctl if x.causality == "input"]
+    for x in ctl:
+        if x.group == "V":
+            v.append(replace(x, description=f"voltage for PZT patch {x.index + 1}: s_i u over the "
+                             "driven patches (s_i the sign of its static gain), clipped to "
+                             "+-V_max [V]"))
+    v += [x for x in ctl if x.name == "saturated"]
+    all_in = tuple(x.name for x in ctl if x.causality == "input")
+    v += [
+        VarSpec("u", "output", "continuous", unit="V", depends_on=all_in,
+                description="the law's signal u = u_ff + u_fb + u_d before clipping [V]"),
+        VarSpec("theta_ref", "output", "continuous", unit="rad",
+                description="the reference model's attitude r [rad]"),
+    ]
+    t = RobustTuning()
+    v += [
+        _par("bandwidth", t.bandwidth, "rad/s", "crossover of the integral loop on the design "
+             "model: k_i = bandwidth / g_u", POSITIVE),
+        _par("reference_bandwidth", t.reference_bandwidth, "rad/s",
+             "critically damped reference model of the command", POSITIVE),
+        _par("rolloff", t.rolloff, "rad/s", "second-order roll-off of the attitude error "
+             "(0: none)", NON_NEGATIVE),
+        _par("rolloff_damping", t.rolloff_damping, "1", "damping ratio of the roll-off",
+             POSITIVE),
+        _par("feedforward", t.feedforward, "1", "weight of the static-inverse feedforward "
+             "(0: none, 1: the design model's)", FINITE),
+        _par("lead_samples", t.lead_samples, "1", "lead of the feedforward in host steps",
+             NON_NEGATIVE),
+        _par("damping_gain", t.damping_gain, "V.s/rad", "collocated beam damping: u_d = "
+             "-damping_gain times the driven patches' slope-difference rate (0: none)",
+             NON_NEGATIVE),
+        _par("first_period", 0.01, "s", "sample period of the outputs before the first step; "
+             "every doStep discretises the law at its own step h (the sample period follows "
+             "the host's step)", POSITIVE),
+    ]
+    for i in range(n):
+        v.append(VarSpec(f"drive[{i + 1}]", "parameter", "fixed", "Boolean", None,
+                         f"patch {i + 1} is driven by the controller (default: every patch)",
+                         True, Range(choices=(False, True))))
+    v += model_parameters(n, M)
+    v += [
+        _enum("design_model", 1, DISCRETISATIONS,
+              "model of the static gains g_i (the eta inputs are Galerkin coordinates either way)"),
+        VarSpec("design_modes", "parameter", "fixed", "Integer", None,
+                "number of clamped finite-element modes of the design model (design_model = 1) "
+                "[1]", 8, Range(1, None)),
+        VarSpec("design_elements", "parameter", "fixed", "Integer", None,
+                "number of Hermite finite elements per beam of the design model (design_model "
+                "= 1) [1]", 60, Range(2, None)),
+    ]
     return v
 
 

@@ -28,7 +28,8 @@ from .interface import METRICS, SAMPLE_HOLDS, item_names
 
 __all__ = ["sizes_of", "group", "item", "model_params", "control_gains",
            "drive_mask", "trajectory", "plant_options", "plant", "design_kind", "design_model",
-           "controller_metric", "controller", "sample_hold", "marker_basis", "marker_estimator"]
+           "controller_metric", "controller", "sample_hold", "marker_basis", "marker_estimator",
+           "robust_tuning", "robust_controller"]
 
 PULLBACK_REFERENCE_N = 4
 """The ``pullback`` metric carries the Euclidean metric of this many Galerkin functions (the
@@ -223,3 +224,31 @@ def marker_estimator(values: Mapping[str, Any], N: int):
         noise_std=values["noise_std"], theta_noise_std=values["theta_noise_std"],
         seed=int(values["seed"]), latency=int(values["latency"]), cutoff=values["cutoff"],
         basis=basis)
+
+
+def robust_tuning(values: Mapping[str, Any]):
+    """The :class:`sasa.robust.RobustTuning` of SasaRobustController's tuning parameters."""
+    from dataclasses import fields
+    from ..robust import RobustTuning
+    return RobustTuning(**{f.name: float(values[f.name]) for f in fields(RobustTuning)})
+
+
+def robust_controller(values: Mapping[str, Any], N: int):
+    """The :class:`sasa.robust.RobustLaw` of SasaRobustController's parameter values at build
+    size N: static gains of its design model, the slopes of its Galerkin-N coordinates, tuning,
+    driven patches and V_max."""
+    from ..galerkin import galerkin_model
+    from ..plant import plant_model
+    from ..robust import RobustLaw
+    params, _ = model_params(values)
+    kind = item(values, "design_model", DISCRETISATIONS, default=1)
+    modes, elements = int(values["design_modes"]), int(values["design_elements"])
+    try:
+        model = plant_model(params, N, kind, fem_modes=modes, fem_elements=elements)
+    except ParameterError as e:
+        if e.field not in ("K", "n_elements"):
+            raise
+        name = "design_modes" if e.field == "K" else "design_elements"
+        raise ParameterError(name, modes if e.field == "K" else elements, e.allowed) from None
+    gal = model if kind == "galerkin" else galerkin_model(params, N)
+    return RobustLaw(model, gal.Phi, robust_tuning(values), drive_mask(values), params.V_max)

@@ -120,6 +120,13 @@ COMPONENTS: dict[str, Component] = {c.name: c for c in (
         _iface.voltage_variables, sized=True, reader=None,
         shell="VoltageShell", shell3="VoltageShell3",
         c_sources=("voltage.h", "voltage.c")),
+    Component(
+        "SasaRobustController",
+        "Robust SASA attitude controller: sampled integral loop on theta with a reference model, "
+        "static-inverse feedforward, roll-off, anti-windup at V_max and collocated beam damping "
+        "(sasa.robust), with SasaController's inputs and voltage outputs",
+        _iface.robust_controller_variables, sized=True, reader=_reader.robust_controller,
+        shell="RobustControllerShell", shell3="RobustControllerShell3"),
 )}
 """The components by name, in build order."""
 

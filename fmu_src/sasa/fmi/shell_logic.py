@@ -29,8 +29,8 @@ from .interface import Interface
 # earlier FMU was extracted to (sasa.cosim.master does at teardown). A module first imported
 # lazily afterwards (sasa.fem for the first fem plant, sasa.sensing for the first SasaMarkers)
 # would then not be found (measured: "No module named sasa_fmu_<hash>.fem").
-from .. import (control, fem, galerkin, plant, sampled, sensing, stepper_kernel,  # noqa: F401,E402
-               trajectory)
+from .. import (control, fem, galerkin, plant, robust, sampled, sensing,  # noqa: F401,E402
+               stepper_kernel, trajectory)
 
 # For the same reason, load the compiled plant kernel now (from this FMU's copy, which exists
 # while the first FMU of this package is being instantiated): a later SasaPlant of another

@@ -108,6 +108,7 @@ from .controller_shell import ControllerLogic
 from .markers_shell import MarkersLogic
 from .plant_shell import PlantLogic, model_params_from  # noqa: F401 - part of this module's API
 from .reference_shell import ReferenceLogic
+from .robust_shell import RobustControllerLogic
 from .shell_logic import ShellError, ShellLogic  # noqa: F401 - part of this module's API
 from .voltage_shell import VoltageLogic
 
@@ -165,3 +166,7 @@ class MarkersShell(MarkersLogic, SasaShell):
 
 class VoltageShell(VoltageLogic, SasaShell):
     """FMI 2.0 SasaVoltage (see :class:`VoltageLogic`)."""
+
+
+class RobustControllerShell(RobustControllerLogic, SasaShell):
+    """FMI 2.0 SasaRobustController (see :class:`RobustControllerLogic`)."""

@@ -32,6 +32,7 @@ from .controller_shell import ControllerLogic
 from .markers_shell import MarkersLogic
 from .plant_shell import PlantLogic
 from .reference_shell import ReferenceLogic
+from .robust_shell import RobustControllerLogic
 from .shell_logic import ShellLogic
 from .voltage_shell import VoltageLogic
 
@@ -144,3 +145,7 @@ class MarkersShell3(MarkersLogic, SasaShell3):
 
 class VoltageShell3(VoltageLogic, SasaShell3):
     """FMI 3.0 SasaVoltage."""
+
+
+class RobustControllerShell3(RobustControllerLogic, SasaShell3):
+    """FMI 3.0 SasaRobustController."""

@@ -1,0 +1,72 @@
+"""SasaRobustController's shell logic (backend-free; :mod:`sasa.fmi.shell_logic`)."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .shell_logic import ShellLogic
+
+
+class RobustControllerLogic(ShellLogic):
+    """SasaRobustController: :class:`sasa.robust.RobustLaw`, direct feedthrough, lazy evaluation.
+
+    The outputs are the law at its states and the current inputs. ``doStep(t, h)`` discretises
+    the law at the step h (kept while h is unchanged: the sample period follows the host's
+    step) and advances its states over one period with the inputs as they are at t.
+    """
+
+    COMPONENT = "SasaRobustController"
+    FEEDTHROUGH = True
+
+    def _build(self) -> None:
+        self.law = self.read()          # reader.robust_controller
+        iface = self.iface
+        self._theta = iface.by_name["theta"]
+        self._ref = [iface.by_name[k] for k in ("theta_d", "theta_d_dot", "theta_d_ddot")]
+        self._eta_dot_sl = iface.group_slice("eta_dot")
+        self._V_sl = iface.group_slice("V")
+        self._sat, self._u, self._r = (iface.by_name[k] for k in ("saturated", "u", "theta_ref"))
+        self._ready = True
+        self._refresh()
+
+    def _inputs(self) -> tuple[float, np.ndarray]:
+        v = self._values
+        return v[self._theta], np.array(v[self._eta_dot_sl], dtype=float)
+
+    def _refresh(self) -> None:
+        """Evaluate the law at the current inputs and states (direct feedthrough)."""
+        self._dirty = False
+        if not self._ready:
+            return
+        v = self._values
+        bad = [self.iface.variables[i].name for i in self._input_vrs if not math.isfinite(v[i])]
+        if bad:
+            self._error(f"non-finite inputs {', '.join(bad)}: outputs set to NaN")
+            v[self._V_sl] = [math.nan] * (self._V_sl.stop - self._V_sl.start)
+            v[self._u] = math.nan
+            return
+        law = self.law
+        v[self._r] = float(law.z[0])
+        if law.period is None:          # before the first step (first_period)
+            law.at_period(float(self.value("first_period")))
+        out = law.output(*self._inputs())
+        v[self._V_sl] = out.V.tolist()
+        v[self._u] = float(out.u)
+        v[self._sat] = bool(out.saturated)
+
+    def _step(self, t: float, h: float) -> None:
+        theta, eta_dot = self._inputs()
+        law = self.law
+        law.at_period(h)
+        v = self._values
+        law.advance(theta, eta_dot, *(v[i] for i in self._ref))
+        self._dirty = True
+
+    def _hidden_get(self) -> dict:
+        return {"law": self.law.get_state(), "period": self.law.period}
+
+    def _hidden_set(self, hidden: dict) -> None:
+        self.law.set_state(np.asarray(hidden["law"], dtype=float))
+        if hidden.get("period") is not None:
+            self.law.at_period(float(hidden["period"]))

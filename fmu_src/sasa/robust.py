@@ -1,0 +1,298 @@
+"""The robust SASA attitude law: a sampled integral loop on theta with a reference model,
+model-based feedforward, roll-off, anti-windup and collocated beam damping (numpy and scipy only).
+
+The law is built from the controller's own physical parameters (its design model) and a few
+tuning figures (:class:`RobustTuning`, produced by :func:`sasa.robust_design.design`). It runs at
+the sample period T [s] of the host's step (:meth:`RobustLaw.at_period`).
+
+Design model (docs/model.md sections 3-4). About rest, with no external torque, the total angular
+momentum and its integral J0 theta + 2 C eta stay 0, and at quasi-static equilibrium
+2 E eta = 2 Phi diag(c) V (Eq. 63). So the bus turns by the static gain
+
+    g_i = -(2 C / J0) (2 E)^-1 (2 Phi diag(c))_i      [rad/V]   (patch i)
+
+and the plant from the voltages to theta is a static gain plus the lightly damped beam modes
+(no rigid-body double integrator: the patches exert internal moments only). The law drives the
+patches with one signal u [V]: V_i = s_i u with s_i = sign(g_i) on the driven patches (equal
+magnitudes, which minimise the peak voltage for a given attitude), 0 on the others, so that
+theta = g_u u statically with g_u = sum_driven |g_i| > 0.
+
+At sample k, from theta_d, theta_d_dot, theta_d_ddot, theta and eta_dot:
+
+* reference model (critically damped, w_r = ``reference_bandwidth``):
+  r'' = theta_d'' + 2 w_r (theta_d' - r') + w_r^2 (theta_d - r), integrated exactly over the
+  period with theta_d taken as the quadratic theta_d + theta_d' t + theta_d'' t^2 / 2 (so r
+  tracks a smooth command exactly once its transient has gone, and a step is smoothed);
+* feedforward: u_ff = ``feedforward`` (r + L r') / g_u, L = ``lead_samples`` T (the hold's
+  half sample and the latency a host may add);
+* feedback: e = r - theta through the roll-off F(s) = w_f^2 / (s^2 + 2 zeta_f w_f s + w_f^2)
+  (w_f = ``rolloff``, zeta_f = ``rolloff_damping``; Tustin, prewarped at w_f) into the integrator
+  x: u_fb = x + k_i T e_f, x <- x + k_i T e_f, with k_i = ``bandwidth`` / g_u [V/(rad s)]
+  (the loop's crossover is ``bandwidth`` on the design model);
+* beam damping: u_d = -``damping_gain`` y, with y = sum_i s_i (psi'(l2i) - psi'(l1i))^T eta_dot
+  [rad/s] the rate of the driven patches' bending rotation in the measured coordinates (the
+  rate collocated with the patch moments: the power the patches put in is
+  sum_i V_i 2 c_i Phi_i^T eta_dot, so u_d dissipates beam energy);
+* u = u_ff + u_fb + u_d, V_i = clip(s_i u, -V_max, V_max).
+
+Anti-windup: while |u| > V_max the integrator does not integrate an error that drives u further
+into saturation (conditional integration), and |x| <= V_max always.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Sequence
+
+import numpy as np
+import scipy.linalg
+
+from .model import StructuralModel
+from .params import ParameterError, SasaParams
+
+__all__ = ["RobustTuning", "RobustOutput", "RobustLaw", "static_gains", "DESIGN_MODELS"]
+
+DESIGN_MODELS = ("galerkin", "fem")
+"""Design models of the static gains: N comparison functions, or clamped FE modes."""
+
+
+@dataclass(frozen=True)
+class RobustTuning:
+    """Tuning of the robust law (see the module docstring).
+
+    bandwidth [rad/s]: crossover of the integral loop on the design model (> 0);
+    reference_bandwidth [rad/s]: reference model w_r (> 0);
+    rolloff [rad/s]: roll-off w_f (0: none);
+    rolloff_damping [1]: roll-off damping ratio zeta_f (> 0);
+    feedforward [1]: weight of the model feedforward (0: none, 1: the design model's inverse);
+    lead_samples [1]: feedforward lead in samples (>= 0);
+    damping_gain [V s/rad]: collocated beam-damping gain (0: none, >= 0).
+    """
+
+    bandwidth: float = 6.0
+    reference_bandwidth: float = 12.0
+    rolloff: float = 40.0
+    rolloff_damping: float = 0.7
+    feedforward: float = 1.0
+    lead_samples: float = 1.0
+    damping_gain: float = 0.0
+
+    RANGES = {"bandwidth": (0.0, True), "reference_bandwidth": (0.0, True),
+              "rolloff": (0.0, False), "rolloff_damping": (0.0, True),
+              "feedforward": (None, False), "lead_samples": (0.0, False),
+              "damping_gain": (0.0, False)}
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            lo, open_ = self.RANGES[f.name]
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise ParameterError(f.name, v, _range_text(lo, open_))
+            if lo is not None and (v < lo or (open_ and v == lo)):
+                raise ParameterError(f.name, v, _range_text(lo, open_))
+
+    def as_dict(self) -> dict[str, float]:
+        return {f.name: float(getattr(self, f.name)) for f in fields(self)}
+
+
+def _range_text(lo, open_) -> str:
+    if lo is None:
+        return "a finite number"
+    return f"finite, {'>' if open_ else '>='} {lo:g}"
+
+
+def static_gains(model: StructuralModel) -> np.ndarray:
+    """Static bus attitude per volt of each patch [rad/V] with the bus free and no momentum:
+    theta = -(2 C / J0) (2 E)^-1 2 Phi diag(c) V (module docstring)."""
+    if model.clamped:
+        raise ParameterError("clamped", True, "a free bus")
+    return -(2.0 * model.C / model.J0) @ np.linalg.solve(2.0 * model.E, model.input_matrix())
+
+
+@dataclass(frozen=True)
+class RobustOutput:
+    """One evaluation: V [V] (clipped), u [V] (before clipping), u_ff, u_fb, u_d [V], saturated."""
+
+    V: np.ndarray
+    u: float
+    u_ff: float
+    u_fb: float
+    u_d: float
+    saturated: bool
+
+
+class RobustLaw:
+    """The law of the module docstring for one design model, tuning and driven-patch set.
+
+    ``model`` gives the static gains (any basis); ``slopes`` (N, n_patches) maps the measured
+    eta_dot [m/s] to the patches' slope-difference rates, psi'(l2i) - psi'(l1i) of the measured
+    coordinates (the Phi of their Galerkin model). States: reference (r [rad], r' [rad/s]),
+    roll-off (2), integrator x [V].
+    """
+
+    def __init__(self, model: StructuralModel, slopes: np.ndarray, tuning: RobustTuning,
+                 drive: Sequence[bool], V_max: float):
+        drive = np.asarray(drive, bool)
+        if drive.shape != (model.n_patches,):
+            raise ParameterError("drive", drive.tolist(), f"{model.n_patches} booleans")
+        if not drive.any():
+            raise ParameterError("drive", drive.tolist(), "at least one driven patch")
+        if not (math.isfinite(V_max) and V_max > 0):
+            raise ParameterError("V_max", V_max, "finite, > 0 V")
+        g = static_gains(model)
+        bad = [i for i in np.nonzero(drive)[0] if not (math.isfinite(g[i]) and g[i] != 0.0)]
+        if bad:
+            raise ParameterError(f"drive[{bad[0] + 1}]", True,
+                                 f"a patch with a non-zero static gain (g = {g[bad[0]]!r} rad/V: "
+                                 "check d31, the patch span and the actuator constant)")
+        self.model, self.tuning, self.drive, self.V_max = model, tuning, drive, float(V_max)
+        self.gains = g
+        self.signs = np.where(drive, np.sign(g), 0.0)
+        self.g_u = float(np.sum(np.abs(g[drive])))
+        self.ki = tuning.bandwidth / self.g_u
+        slopes = np.asarray(slopes, float)
+        if slopes.ndim != 2 or slopes.shape[1] != model.n_patches:
+            raise ParameterError("slopes", slopes.shape, f"(N, {model.n_patches})")
+        self.rate_row = slopes @ self.signs          # y = rate_row @ eta_dot [rad/s]
+        self.period: float | None = None
+        self.reset()
+
+    # -- discretisation at the host's period ------------------------------------------------
+    def at_period(self, T: float) -> None:
+        """Discretise the law at sample period T [s] (kept when T is unchanged)."""
+        if not (isinstance(T, (int, float)) and math.isfinite(T) and T > 0):
+            raise ParameterError("sample period", T, "a finite value > 0 s")
+        if self.period is not None and T == self.period:
+            return
+        t = self.tuning
+        wr = t.reference_bandwidth
+        # reference model, forced by q(tau) = q0 + q1 tau + q2 tau^2/2 (module docstring)
+        Ar = np.array([[0.0, 1.0], [-wr * wr, -2.0 * wr]])
+        aug = np.zeros((5, 5))
+        aug[:2, :2] = Ar
+        aug[1, 2] = 1.0
+        aug[2, 3] = 1.0
+        aug[3, 4] = 1.0
+        E = scipy.linalg.expm(aug * T)
+        self._Ar, self._Gr = E[:2, :2], E[:2, 2:]   # z+ = Ar z + Gr (q0, q1, q2)
+        if t.rolloff > 0:
+            wf, zf = t.rolloff, t.rolloff_damping
+            A = np.array([[0.0, 1.0], [-wf * wf, -2.0 * zf * wf]])
+            B = np.array([[0.0], [wf * wf]])
+            C = np.array([[1.0, 0.0]])
+            wp = min(wf, 0.99 * math.pi / T)          # prewarp at w_f (below Nyquist)
+            alpha = wp / math.tan(wp * T / 2.0)
+            Ad, Bd, Cd, Dd = _tustin(A, B, C, np.zeros((1, 1)), alpha)
+            self._Af, self._Bf, self._Cf, self._Df = Ad, Bd[:, 0], Cd[0], float(Dd[0, 0])
+        else:
+            self._Af, self._Bf = np.zeros((2, 2)), np.zeros(2)
+            self._Cf, self._Df = np.zeros(2), 1.0
+        self.period = float(T)
+
+    def reset(self) -> None:
+        """Every state 0 (rest, no command)."""
+        self.z = np.zeros(2)       # r, r'
+        self.w = np.zeros(2)       # roll-off
+        self.x = 0.0               # integrator [V]
+
+    # -- the law ----------------------------------------------------------------------------
+    def _terms(self, theta: float, eta_dot: np.ndarray) -> tuple[float, float, float, float]:
+        """(u_ff, e_f, u_fb, u_d) at the current states and inputs."""
+        t = self.tuning
+        T = self.period
+        r, rd = self.z
+        u_ff = t.feedforward * (r + t.lead_samples * T * rd) / self.g_u
+        e_f = float(self._Cf @ self.w) + self._Df * (r - theta)
+        u_fb = self.x + self.ki * T * e_f
+        u_d = -t.damping_gain * float(self.rate_row @ eta_dot)
+        return u_ff, e_f, u_fb, u_d
+
+    def output(self, theta: float, eta_dot: np.ndarray) -> RobustOutput:
+        """The voltages at the current states and inputs (needs :meth:`at_period`)."""
+        if self.period is None:
+            raise ParameterError("sample period", None, "set by at_period before the law runs")
+        u_ff, _, u_fb, u_d = self._terms(theta, eta_dot)
+        u = u_ff + u_fb + u_d
+        V_ls = self.signs * u
+        V = np.clip(V_ls, -self.V_max, self.V_max)
+        return RobustOutput(V=V, u=u, u_ff=u_ff, u_fb=u_fb, u_d=u_d,
+                            saturated=bool(abs(u) > self.V_max))
+
+    def advance(self, theta: float, eta_dot: np.ndarray, theta_d: float, theta_d_dot: float,
+                theta_d_ddot: float) -> None:
+        """Advance every state over one period with these inputs (the sample's)."""
+        if self.period is None:
+            raise ParameterError("sample period", None, "set by at_period before the law runs")
+        wr = self.tuning.reference_bandwidth
+        u_ff, e_f, u_fb, u_d = self._terms(theta, eta_dot)
+        u = u_ff + u_fb + u_d
+        dx = self.ki * self.period * e_f
+        if not (abs(u) > self.V_max and dx * u > 0):       # conditional integration
+            self.x = min(max(self.x + dx, -self.V_max), self.V_max)
+        # forcing of the reference model: q = theta_d'' + 2 wr theta_d' + wr^2 theta_d along the
+        # quadratic extrapolation of theta_d
+        q0 = theta_d_ddot + 2.0 * wr * theta_d_dot + wr * wr * theta_d
+        q1 = 2.0 * wr * theta_d_ddot + wr * wr * theta_d_dot
+        q2 = wr * wr * theta_d_ddot
+        self.w = self._Af @ self.w + self._Bf * (self.z[0] - theta)
+        self.z = self._Ar @ self.z + self._Gr @ np.array([q0, q1, q2])
+
+    def get_state(self) -> np.ndarray:
+        return np.concatenate([self.z, self.w, [self.x]])
+
+    def set_state(self, s: np.ndarray) -> None:
+        s = np.asarray(s, float)
+        self.z, self.w, self.x = s[:2].copy(), s[2:4].copy(), float(s[4])
+
+    # -- linear form ------------------------------------------------------------------------
+    def matrices(self) -> dict[str, np.ndarray]:
+        """The unsaturated law at the current period as (A, B, C, D): states [r, r', w1, w2, x],
+        inputs [theta, y, theta_d, theta_d_dot, theta_d_ddot] (y the collocated rate, module
+        docstring), output u [V]; V = signs u."""
+        if self.period is None:
+            raise ParameterError("sample period", None, "set by at_period before the law runs")
+        t, T, wr = self.tuning, self.period, self.tuning.reference_bandwidth
+        A = np.zeros((5, 5))
+        B = np.zeros((5, 5))
+        Q = np.array([[wr * wr, 2.0 * wr, 1.0], [0.0, wr * wr, 2.0 * wr], [0.0, 0.0, wr * wr]])
+        A[:2, :2] = self._Ar
+        B[:2, 2:] = self._Gr @ Q
+        A[2:4, 2:4] = self._Af
+        A[2:4, 0] = self._Bf
+        B[2:4, 0] = -self._Bf
+        kT = self.ki * T
+        # e_f = Cf w + Df (r - theta)
+        ef_state = np.zeros(5)
+        ef_state[2:4] = self._Cf
+        ef_state[0] = self._Df
+        ef_in = np.zeros(5)
+        ef_in[0] = -self._Df
+        A[4] = kT * ef_state
+        A[4, 4] += 1.0
+        B[4] = kT * ef_in
+        C = kT * ef_state
+        C[4] += 1.0
+        C[0] += t.feedforward / self.g_u
+        C[1] += t.feedforward * t.lead_samples * T / self.g_u
+        D = kT * ef_in
+        D[1] = -t.damping_gain
+        return {"A": A, "B": B, "C": C[None, :], "D": D[None, :]}
+
+
+def _tustin(A, B, C, D, alpha):
+    """Bilinear discretisation s = alpha (z - 1)/(z + 1) (alpha = 2/T, or w / tan(w T/2)
+    prewarped at w): H_d(z) = D + C (s I - A)^-1 B with x_{k+1} = Ad x_k + Bd u_k,
+    y_k = Cd x_k + Dd u_k."""
+    I = np.eye(A.shape[0])
+    Minv = np.linalg.inv(alpha * I - A)
+    Ad = Minv @ (alpha * I + A)
+    Bd = 2.0 * alpha * Minv @ Minv @ B
+    Cd = C
+    Dd = D + C @ Minv @ B
+    return Ad, Bd, Cd, Dd
+
+
+def design_params_check(params: SasaParams) -> None:
+    """Raise ParameterError for physical parameters the law cannot be designed for."""
+    if params.d31 == 0:
+        raise ParameterError("d31", params.d31, "a finite non-zero value")

@@ -1,0 +1,360 @@
+"""Design and linear analysis of the robust SASA law (:mod:`sasa.robust`) with python-control.
+
+Cells. A cell is (plant, parameter case, latency) at a sample rate:
+
+* plant: ``"G4"`` (Galerkin, 4 comparison functions), ``"FE-8"`` / ``"FE-16"`` (Hermite finite
+  elements, 60 per beam, truncated to 8 / 16 clamped modes), linearised about rest with the
+  rigid-body mode removed (:func:`plant_ss`);
+* parameter case (:data:`PARAMETER_CASES`): the PLANT's parameters scaled (E_b, d31 or rho_b by
+  0.8 or 1.2, or the corner E_b x1.15, d31 x0.8, rho_b x1.1), while the law keeps its own;
+* latency: whole samples by which the voltage reaches the plant late, not told to the law.
+
+The loop is broken at the law's signal u [V] (V_i = s_i u, :mod:`sasa.robust`): L = -K P with
+P the zero-order-hold plant from u to (theta, y) with the latency, K the law's feedback part.
+Its figures: the balanced disk margin (:func:`control.disk_margins`, skew 0; Seiler, Packard and
+Gahinet, IEEE Control Systems 2020) and the first beam mode's closed-loop damping ratio against
+the passive one. :func:`simulate` runs the sampled loop with the law itself (:class:`RobustLaw`,
+saturation and anti-windup included), 1 urad of Gaussian attitude noise and the latency.
+
+:func:`design` produces a :class:`RobustTuning` from the physical parameters at a sample rate:
+it scales the loop to the design model's static gain and chooses the crossover, the roll-off
+and (where the rate allows) the beam-damping gain that maximise the worst disk margin over its
+own uncertainty set (the design model with E_b, d31 and rho_b at +-20 % and latency 0 or 1),
+subject to a crossover that settles the weakest of those plants in time.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Sequence
+
+import control as ct  # python-control; NOT sasa.control (the paper's law)
+import numpy as np
+
+from .errors import SasaError
+from .galerkin import comparison_functions, galerkin_model
+from .model import StructuralModel
+from .params import ParameterError, SasaParams, table1
+from .plant import basis_change, plant_model
+from .robust import DESIGN_MODELS, RobustLaw, RobustTuning
+
+__all__ = ["PLANTS", "PARAMETER_CASES", "LATENCIES", "DesignError", "plant_ss", "make_law",
+           "law_ss", "loop_transfer", "disk_margin", "first_mode_damping", "simulate",
+           "CellResult", "evaluate_cell", "evaluate_grid", "worst", "design", "SLEW", "TRACKING"]
+
+PLANTS: dict[str, dict] = {
+    "G4": {"discretisation": "galerkin", "N": 4},
+    "FE-8": {"discretisation": "fem", "fem_modes": 8, "fem_elements": 60},
+    "FE-16": {"discretisation": "fem", "fem_modes": 16, "fem_elements": 60},
+}
+"""The plants of the cells, as keyword arguments of :func:`sasa.plant.plant_model`."""
+
+PARAMETER_CASES: dict[str, dict[str, float]] = {
+    "nominal": {},
+    "E_b x0.8": {"E_b": 0.8}, "E_b x1.2": {"E_b": 1.2},
+    "d31 x0.8": {"d31": 0.8}, "d31 x1.2": {"d31": 1.2},
+    "rho_b x0.8": {"rho_b": 0.8}, "rho_b x1.2": {"rho_b": 1.2},
+    "corner": {"E_b": 1.15, "d31": 0.8, "rho_b": 1.1},
+}
+"""Multipliers of the plant's parameters (the law keeps its own)."""
+
+LATENCIES = (0, 1)
+
+SLEW = {"kind": "slew", "amplitude": 1e-3, "duration": 10.0}
+TRACKING = {"kind": "tracking", "amplitude": 1e-3, "frequency": 0.02, "duration": 100.0}
+
+
+class DesignError(SasaError, ValueError):
+    """Physical parameters or a request the robust law cannot be designed for."""
+
+    exit_status = 2
+
+
+# ----------------------------------------------------------------------------------------------
+# plant and law as python-control systems
+
+
+def perturbed_params(case: str | dict[str, float], base: SasaParams | None = None) -> SasaParams:
+    """``base`` (default Table 1) with the multipliers of ``case``."""
+    base = table1() if base is None else base
+    mult = PARAMETER_CASES[case] if isinstance(case, str) else dict(case)
+    return replace(base, **{k: getattr(base, k) * v for k, v in mult.items()})
+
+
+def plant_ss(params: SasaParams, discretisation: str = "galerkin", N: int = 4,
+             fem_modes: int = 8, fem_elements: int = 60) -> ct.StateSpace:
+    """Continuous plant about rest with the rigid-body mode removed (no bearing friction, the
+    loop starts at rest: theta = -2 C eta / J0 exactly). States (q, q_dot) in the model's own
+    coordinates under the mass 2A - 4 C C^T / J0; inputs V1..Vp [V]; outputs ``theta`` [rad],
+    ``eta_dot1..N`` [m/s] (the Galerkin coordinates of N comparison functions, the plant FMU's
+    outputs: the L2 fit of the deflection for a finite-element plant) and ``tip`` [m]."""
+    model = plant_model(params, N, discretisation, fem_modes, fem_elements)
+    if model.bearing_friction != 0:
+        raise ParameterError("bearing_friction", model.bearing_friction, "0 (momentum conserved)")
+    n, npat = model.n, model.n_patches
+    if model.kind == "galerkin" and n == N:
+        P = np.eye(N)
+    else:
+        gal = lambda x: comparison_functions(x, N, model.l)  # noqa: E731
+        P = basis_change(model.deflection_basis, gal, model.info["edges"])
+    twoA, twoC, twoE = 2.0 * model.A, 2.0 * model.C, 2.0 * model.E
+    Minv = np.linalg.inv(twoA - np.outer(twoC, twoC) / model.J0)
+    A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ twoE, -model.mu * Minv @ twoE]])
+    B = np.vstack([np.zeros((n, npat)), Minv @ model.input_matrix()])
+    C = np.zeros((N + 2, 2 * n))
+    C[0, :n] = -twoC / model.J0
+    C[1:1 + N, n:] = P
+    C[-1, :n] = model.tip_map()
+    outs = ["theta"] + [f"eta_dot{j}" for j in range(1, N + 1)] + ["tip"]
+    return ct.ss(A, B, C, np.zeros((N + 2, npat)), inputs=[f"V{i + 1}" for i in range(npat)],
+                 outputs=outs, name=f"plant_{model.kind}")
+
+
+def make_law(params: SasaParams, tuning: RobustTuning, drive: Sequence[bool] | None = None,
+             design_model: str = "fem", design_modes: int = 8, design_elements: int = 60,
+             N: int = 4) -> RobustLaw:
+    """The :class:`RobustLaw` of ``params`` (the law's own physical parameters): static gains
+    from the design model (``design_model`` "fem": ``design_modes`` clamped modes of
+    ``design_elements`` elements; "galerkin": N comparison functions), the collocated rate from
+    the Galerkin-N model's patch slopes (the coordinates the law measures)."""
+    if design_model not in DESIGN_MODELS:
+        raise ParameterError("design_model", design_model, f"one of {DESIGN_MODELS}")
+    model = plant_model(params, N, design_model, design_modes, design_elements)
+    drive = [True] * model.n_patches if drive is None else list(drive)
+    gal = model if design_model == "galerkin" else galerkin_model(params, N)
+    return RobustLaw(model, gal.Phi, tuning, drive, params.V_max)
+
+
+def law_ss(law: RobustLaw, T: float) -> ct.StateSpace:
+    """The unsaturated law at period T [s] as a discrete system: inputs ``theta`` [rad], ``y``
+    [rad/s] (collocated rate), ``theta_d``, ``theta_d_dot``, ``theta_d_ddot``; output ``u`` [V]."""
+    law.at_period(T)
+    m = law.matrices()
+    return ct.ss(m["A"], m["B"], m["C"], m["D"], T,
+                 inputs=["theta", "y", "theta_d", "theta_d_dot", "theta_d_ddot"], outputs=["u"],
+                 states=["r", "r_dot", "w1", "w2", "x"], name="robust_law")
+
+
+def _u_plant(law: RobustLaw, plant: ct.StateSpace) -> ct.StateSpace:
+    """The continuous plant from u (V_i = s_i u) to (theta, y)."""
+    N = sum(1 for o in plant.output_labels if o.startswith("eta_dot"))
+    Cy = np.vstack([plant.C[0], law.rate_row @ plant.C[1:1 + N]])
+    return ct.ss(plant.A, plant.B @ law.signs[:, None], Cy, np.zeros((2, 1)),
+                 inputs=["u"], outputs=["theta", "y"])
+
+
+def _delayed(sys: ct.StateSpace, latency: int) -> ct.StateSpace:
+    """A discrete system with ``latency`` samples of delay at its single input."""
+    if latency == 0:
+        return sys
+    Ad = np.zeros((latency, latency))
+    Ad[1:, :-1] = np.eye(latency - 1)
+    Bd = np.zeros((latency, 1))
+    Bd[0, 0] = 1.0
+    Cd = np.zeros((1, latency))
+    Cd[0, -1] = 1.0
+    delay = ct.ss(Ad, Bd, Cd, np.zeros((1, 1)), sys.dt)
+    return ct.series(delay, sys)
+
+
+def loop_transfer(law: RobustLaw, plant: ct.StateSpace, T: float, latency: int) -> ct.StateSpace:
+    """L broken at u (negative feedback): u -> zero-order-hold plant (with the latency) ->
+    (theta, y) -> the law's feedback part with the sign turned."""
+    if isinstance(latency, bool) or not isinstance(latency, int) or latency < 0:
+        raise ParameterError("latency", latency, "an integer >= 0 samples")
+    P = _delayed(ct.c2d(_u_plant(law, plant), T, method="zoh"), latency)
+    K = law_ss(law, T)[["u"], ["theta", "y"]]
+    L = ct.series(P, K)
+    return ct.ss(L.A, L.B, -L.C, -L.D, T)
+
+
+def _grid(L: ct.StateSpace, T: float, n: int = 3000) -> np.ndarray:
+    """Frequencies [rad/s] up to just below Nyquist, log-spaced, refined about every open-loop
+    pole's (folded) frequency so that a lightly damped mode is resolved."""
+    nyq = math.pi / T
+    w = np.logspace(-3, math.log10(nyq * (1 - 1e-6)), n)
+    p = ct.poles(L)
+    p = p[np.abs(p) > 1e-12]
+    wp = np.abs(np.angle(p)) / T
+    sig = np.abs(np.log(np.abs(p))) / T
+    extra = [np.clip(f + s * np.linspace(-4, 4, 41), 1e-3, nyq * (1 - 1e-6))
+             for f, s in zip(wp, np.maximum(sig, 1e-4)) if f > 1e-3]
+    return np.unique(np.concatenate([w] + extra))
+
+
+def disk_margin(L: ct.StateSpace, T: float) -> float:
+    """Balanced disk margin of the discrete SISO loop (0 if its closed loop is unstable)."""
+    if np.max(np.abs(ct.poles(ct.feedback(L, 1)))) >= 1.0:
+        return 0.0
+    dm, _, _ = ct.disk_margins(L, _grid(L, T), skew=0.0)
+    return float(dm)
+
+
+def first_mode_damping(plant: ct.StateSpace, L: ct.StateSpace, T: float) -> tuple[float, float]:
+    """(passive, closed-loop) damping ratio of the first beam mode: the passive pole of the
+    continuous plant, and the closed-loop pole nearest its image e^{s T}, taken back to s with
+    the frequency unwrapped to the passive mode's band."""
+    wn, zeta, poles = ct.damp(plant, doprint=False)
+    up = poles[np.imag(poles) > 0]
+    s1 = up[np.argmin(np.abs(up))]
+    zcl = ct.poles(ct.feedback(L, 1))
+    zc = zcl[np.argmin(np.abs(zcl - np.exp(s1 * T)))]
+    sigma = math.log(abs(zc)) / T
+    ang = np.angle(zc) / T
+    k = round((s1.imag - ang) / (2 * math.pi / T))
+    wd = ang + k * 2 * math.pi / T
+    return float(-s1.real / abs(s1)), float(-sigma / math.hypot(sigma, wd))
+
+
+# ----------------------------------------------------------------------------------------------
+# the sampled loop
+
+
+def reference(scenario: dict, t: np.ndarray) -> np.ndarray:
+    """(theta_d, theta_d_dot, theta_d_ddot) at times t [s], shape (3, len(t))."""
+    a = scenario["amplitude"]
+    if scenario["kind"] == "slew":
+        return np.vstack([np.full_like(t, a), np.zeros_like(t), np.zeros_like(t)])
+    w = 2 * math.pi * scenario["frequency"]
+    return np.vstack([a * np.sin(w * t), a * w * np.cos(w * t), -a * w * w * np.sin(w * t)])
+
+
+@dataclass
+class Trace:
+    """One run: t [s], theta [rad] (true), theta_d [rad], V (n_steps, patches) [V] applied,
+    tip [m]."""
+
+    t: np.ndarray
+    theta: np.ndarray
+    theta_d: np.ndarray
+    V: np.ndarray
+    tip: np.ndarray
+
+
+def simulate(law: RobustLaw, plant: ct.StateSpace, T: float, scenario: dict, latency: int = 0,
+             noise: float = 1e-6, seed: int = 0, theta_d: np.ndarray | None = None) -> Trace:
+    """The sampled loop with the law itself: the plant held over T [s] (zero-order hold); at
+    sample k the law sees theta(t_k) + N(0, noise^2) and eta_dot(t_k); its clipped voltages
+    reach the plant ``latency`` samples later. ``theta_d`` overrides the scenario's command
+    (its rates are then taken as 0)."""
+    d = ct.c2d(plant, T, method="zoh")
+    Ad, Bd, Cd = np.asarray(d.A), np.asarray(d.B), np.asarray(d.C)
+    N = sum(1 for o in plant.output_labels if o.startswith("eta_dot"))
+    n_steps = int(round(scenario["duration"] / T)) + 1
+    t = np.arange(n_steps) * T
+    ref = reference(scenario, t)
+    if theta_d is not None:
+        ref = np.vstack([theta_d, np.zeros_like(t), np.zeros_like(t)])
+    w = np.random.default_rng(seed).standard_normal(n_steps) * noise
+    x = np.zeros(Ad.shape[0])
+    queue = [np.zeros(plant.ninputs)] * latency
+    theta, tip = np.empty(n_steps), np.empty(n_steps)
+    V = np.empty((n_steps, plant.ninputs))
+    law.reset()
+    law.at_period(T)
+    for k in range(n_steps):
+        y = Cd @ x
+        theta[k], tip[k] = y[0], y[-1]
+        th_m, ed = y[0] + w[k], y[1:1 + N]
+        v = law.output(th_m, ed).V
+        law.advance(th_m, ed, ref[0, k], ref[1, k], ref[2, k])
+        queue.append(v)
+        va = queue.pop(0)
+        V[k] = va
+        x = Ad @ x + Bd @ va
+    return Trace(t=t, theta=theta, theta_d=ref[0], V=V, tip=tip)
+
+
+def settling_time(tr: Trace, target: float, band: float = 0.02) -> float:
+    """Time [s] after which |theta - target| <= band |target| to the end (inf if never)."""
+    out = np.abs(tr.theta - target) > band * abs(target)
+    if out[-1]:
+        return math.inf
+    return 0.0 if not out.any() else float(tr.t[np.nonzero(out)[0][-1] + 1])
+
+
+def tracking_error(tr: Trace, from_time: float) -> float:
+    """max |theta - theta_d| [rad] over t >= from_time."""
+    m = tr.t >= from_time
+    return float(np.max(np.abs(tr.theta[m] - tr.theta_d[m])))
+
+
+@dataclass
+class CellResult:
+    """Figures of one cell: settling [s], tracking [rad], peak |V| [V] of both runs, disk
+    margin, first-mode damping ratios, stable."""
+
+    plant: str
+    case: str
+    latency: int
+    rate: float
+    settling: float
+    tracking: float
+    peak_V: float
+    disk_margin: float
+    zeta_passive: float
+    zeta_closed: float
+    stable: bool
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def damping_ratio(self) -> float:
+        return self.zeta_closed / self.zeta_passive
+
+
+_PLANT_CACHE: dict = {}
+
+
+def cell_plant(plant: str, case: str, base: SasaParams | None = None) -> ct.StateSpace:
+    """The continuous plant of a cell (cached for the Table 1 base)."""
+    if plant not in PLANTS:
+        raise ParameterError("plant", plant, f"one of {tuple(PLANTS)}")
+    key = (plant, case) if base is None else None
+    if key is not None and key in _PLANT_CACHE:
+        return _PLANT_CACHE[key]
+    sys = plant_ss(perturbed_params(case, base), **PLANTS[plant])
+    if key is not None:
+        _PLANT_CACHE[key] = sys
+    return sys
+
+
+def evaluate_cell(law: RobustLaw, plant: str, case: str, latency: int, rate: float,
+                  base: SasaParams | None = None, runs: bool = True, noise: float = 1e-6,
+                  seed: int = 0) -> CellResult:
+    """The loop figures of one cell and, with ``runs``, the slew and tracking runs."""
+    T = 1.0 / rate
+    sys = cell_plant(plant, case, base)
+    L = loop_transfer(law, sys, T, latency)
+    dm = disk_margin(L, T)
+    zp, zc = first_mode_damping(sys[["theta"], list(sys.input_labels)], L, T)
+    settle = track = peak = math.nan
+    if runs:
+        tr_s = simulate(law, sys, T, SLEW, latency, noise, seed)
+        tr_t = simulate(law, sys, T, TRACKING, latency, noise, seed + 1)
+        settle = settling_time(tr_s, SLEW["amplitude"])
+        track = tracking_error(tr_t, 0.5 * TRACKING["duration"])
+        peak = float(max(np.max(np.abs(tr_s.V)), np.max(np.abs(tr_t.V))))
+    return CellResult(plant, case, latency, rate, settle, track, peak, dm, zp, zc, dm > 0)
+
+
+def evaluate_grid(law: RobustLaw, rate: float, plants: Sequence[str] = tuple(PLANTS),
+                  cases: Sequence[str] = tuple(PARAMETER_CASES),
+                  latencies: Sequence[int] = LATENCIES, **kw) -> list[CellResult]:
+    """Every cell of plants x cases x latencies at one rate [Hz] (48 for the defaults)."""
+    return [evaluate_cell(law, p, c, lat, rate, **kw)
+            for p in plants for c in cases for lat in latencies]
+
+
+def worst(results: Sequence[CellResult]) -> dict:
+    """Worst figure over the cells, with its cell."""
+    def pick(fn, largest=True):
+        vals = [r for r in results if not math.isnan(fn(r))]
+        if not vals:
+            return {"value": math.nan, "cell": ""}
+        r = (max if largest else min)(vals, key=fn)
+        return {"value": fn(r), "cell": f"{r.plant} / {r.case} / latency {r.latency}"}
+    return {"settling": pick(lambda r: r.settling), "tracking": pick(lambda r: r.tracking),
+            "peak_V": pick(lambda r: r.peak_V),
+            "disk_margin": pick(lambda r: r.disk_margin, largest=False),
+            "damping_ratio": pick(lambda r: r.damping_ratio, largest=False),
+            "all_stable": all(r.stable for r in results)}
