@@ -411,6 +411,11 @@ def test_rollback_restores_a_non_default_parameter_set(fmu_dir):
     ("SasaController", "sample_hold", 2, ["sample_hold", "2", "0 (", "1 ("]),
     ("SasaReference", "duration", 0.0, ["duration", "> 0"]),
     ("SasaReference", "profile", 3, ["profile", "0 (sine)"]),
+    ("SasaRobustController", "bandwidth", 0.0, ["bandwidth", "0.0", "> 0"]),
+    ("SasaRobustController", "damping_phase", 2.0, ["damping_phase", "2.0", "[-1.5708, 1.5708]"]),
+    ("SasaRobustController", "d31", 0.0, ["d31", "0.0", "non-zero"]),
+    ("SasaRobustController", "design_modes", 0, ["design_modes", "0", ">= 1"]),
+    ("SasaRobustController", "design_modes", 200, ["design_modes", "200"]),
 ])
 def test_invalid_parameter_is_an_error_naming_parameter_and_range_and_reset_recovers(
         fmu_dir, name, param, value, words):

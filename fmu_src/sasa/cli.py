@@ -261,6 +261,8 @@ def _parser() -> argparse.ArgumentParser:
 
     from sasa.study.stability_cli import add_parser as add_stability_parser
     add_stability_parser(sub)
+    from sasa.robust_cli import add_parser as add_design_parser
+    add_design_parser(sub)
     return p
 
 

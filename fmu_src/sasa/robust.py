@@ -29,10 +29,15 @@ At sample k, from theta_d, theta_d_dot, theta_d_ddot, theta and eta_dot:
   (w_f = ``rolloff``, zeta_f = ``rolloff_damping``; Tustin, prewarped at w_f) into the integrator
   x: u_fb = x + k_i T e_f, x <- x + k_i T e_f, with k_i = ``bandwidth`` / g_u [V/(rad s)]
   (the loop's crossover is ``bandwidth`` on the design model);
-* beam damping: u_d = -``damping_gain`` y, with y = sum_i s_i (psi'(l2i) - psi'(l1i))^T eta_dot
-  [rad/s] the rate of the driven patches' bending rotation in the measured coordinates (the
-  rate collocated with the patch moments: the power the patches put in is
-  sum_i V_i 2 c_i Phi_i^T eta_dot, so u_d dissipates beam energy);
+* beam damping: u_d = -``damping_gain`` H(s) y, with y = sum_i s_i (psi'(l2i) - psi'(l1i))^T
+  eta_dot [rad/s] the rate of the driven patches' bending rotation in the measured coordinates
+  (the rate collocated with the patch moments: the power the patches put in is
+  sum_i V_i 2 c_i Phi_i^T eta_dot, so -y dissipates beam energy), through the band-pass
+  H(s) = 2 zeta_b w_b (s cos phi - w_b sin phi) / (s^2 + 2 zeta_b w_b s + w_b^2), which is
+  e^{j phi} at w_b (w_b = ``damping_frequency``, 0: the design model's first beam mode;
+  zeta_b = ``damping_width``; phi = ``damping_phase``, a phase lead for the hold and latency),
+  then the low-pass m^2 w_b^2 / (s^2 + 1.4 m w_b s + m^2 w_b^2) that keeps the higher beam
+  modes out (m = ``damping_rolloff``, 0: none); Tustin, prewarped at w_b;
 * u = u_ff + u_fb + u_d, V_i = clip(s_i u, -V_max, V_max).
 
 Anti-windup: while |u| > V_max the integrator does not integrate an error that drives u further
@@ -66,7 +71,12 @@ class RobustTuning:
     rolloff_damping [1]: roll-off damping ratio zeta_f (> 0);
     feedforward [1]: weight of the model feedforward (0: none, 1: the design model's inverse);
     lead_samples [1]: feedforward lead in samples (>= 0);
-    damping_gain [V s/rad]: collocated beam-damping gain (0: none, >= 0).
+    damping_gain [V s/rad]: collocated beam-damping gain (0: none, >= 0);
+    damping_frequency [rad/s]: centre w_b of the damping band-pass (0: the first beam mode of
+    the design model);
+    damping_width [1]: its damping ratio zeta_b (> 0);
+    damping_phase [rad]: its phase at w_b, phi (a lead, in [-pi/2, pi/2]);
+    damping_rolloff [1]: the damping low-pass at this multiple of w_b (0: none).
     """
 
     bandwidth: float = 6.0
@@ -76,11 +86,17 @@ class RobustTuning:
     feedforward: float = 1.0
     lead_samples: float = 1.0
     damping_gain: float = 0.0
+    damping_frequency: float = 0.0
+    damping_width: float = 0.5
+    damping_phase: float = 0.0
+    damping_rolloff: float = 0.0
 
     RANGES = {"bandwidth": (0.0, True), "reference_bandwidth": (0.0, True),
               "rolloff": (0.0, False), "rolloff_damping": (0.0, True),
               "feedforward": (None, False), "lead_samples": (0.0, False),
-              "damping_gain": (0.0, False)}
+              "damping_gain": (0.0, False), "damping_frequency": (0.0, False),
+              "damping_width": (0.0, True), "damping_phase": (-math.pi / 2, False),
+              "damping_rolloff": (0.0, False)}
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -90,6 +106,8 @@ class RobustTuning:
                 raise ParameterError(f.name, v, _range_text(lo, open_))
             if lo is not None and (v < lo or (open_ and v == lo)):
                 raise ParameterError(f.name, v, _range_text(lo, open_))
+        if self.damping_phase > math.pi / 2:
+            raise ParameterError("damping_phase", self.damping_phase, "[-pi/2, pi/2] rad")
 
     def as_dict(self) -> dict[str, float]:
         return {f.name: float(getattr(self, f.name)) for f in fields(self)}
@@ -154,6 +172,8 @@ class RobustLaw:
         if slopes.ndim != 2 or slopes.shape[1] != model.n_patches:
             raise ParameterError("slopes", slopes.shape, f"(N, {model.n_patches})")
         self.rate_row = slopes @ self.signs          # y = rate_row @ eta_dot [rad/s]
+        self.first_mode = first_mode_frequency(model)
+        self.w_b = tuning.damping_frequency or self.first_mode
         self.period: float | None = None
         self.reset()
 
@@ -187,6 +207,23 @@ class RobustLaw:
         else:
             self._Af, self._Bf = np.zeros((2, 2)), np.zeros(2)
             self._Cf, self._Df = np.zeros(2), 1.0
+        wb, zb, ph = self.w_b, t.damping_width, t.damping_phase
+        A = np.zeros((4, 4))
+        A[:2, :2] = [[0.0, 1.0], [-wb * wb, -2.0 * zb * wb]]
+        B = np.array([[0.0], [1.0], [0.0], [0.0]])
+        Cbp = 2.0 * zb * wb * np.array([-wb * math.sin(ph), math.cos(ph)])
+        C = np.zeros((1, 4))
+        if t.damping_rolloff > 0:           # band-pass output into the low-pass
+            wl = t.damping_rolloff * wb
+            A[2:, 2:] = [[0.0, 1.0], [-wl * wl, -1.4 * wl]]
+            A[3, :2] = wl * wl * Cbp
+            C[0, 2] = 1.0
+        else:                                # d3, d4 unused: kept at rest (stable, decoupled)
+            A[2:, 2:] = -wb * np.eye(2)
+            C[0, :2] = Cbp
+        wp = min(wb, 0.99 * math.pi / T)
+        Ad, Bd, Cd, Dd = _tustin(A, B, C, np.zeros((1, 1)), wp / math.tan(wp * T / 2.0))
+        self._Ad, self._Bd, self._Cd, self._Dd = Ad, Bd[:, 0], Cd[0], float(Dd[0, 0])
         self.period = float(T)
 
     def reset(self) -> None:
@@ -194,6 +231,7 @@ class RobustLaw:
         self.z = np.zeros(2)       # r, r'
         self.w = np.zeros(2)       # roll-off
         self.x = 0.0               # integrator [V]
+        self.d = np.zeros(4)       # damping filter
 
     # -- the law ----------------------------------------------------------------------------
     def _terms(self, theta: float, eta_dot: np.ndarray) -> tuple[float, float, float, float]:
@@ -204,7 +242,8 @@ class RobustLaw:
         u_ff = t.feedforward * (r + t.lead_samples * T * rd) / self.g_u
         e_f = float(self._Cf @ self.w) + self._Df * (r - theta)
         u_fb = self.x + self.ki * T * e_f
-        u_d = -t.damping_gain * float(self.rate_row @ eta_dot)
+        y = float(self.rate_row @ eta_dot)
+        u_d = -t.damping_gain * (float(self._Cd @ self.d) + self._Dd * y)
         return u_ff, e_f, u_fb, u_d
 
     def output(self, theta: float, eta_dot: np.ndarray) -> RobustOutput:
@@ -235,34 +274,37 @@ class RobustLaw:
         q1 = 2.0 * wr * theta_d_ddot + wr * wr * theta_d_dot
         q2 = wr * wr * theta_d_ddot
         self.w = self._Af @ self.w + self._Bf * (self.z[0] - theta)
+        self.d = self._Ad @ self.d + self._Bd * float(self.rate_row @ eta_dot)
         self.z = self._Ar @ self.z + self._Gr @ np.array([q0, q1, q2])
 
     def get_state(self) -> np.ndarray:
-        return np.concatenate([self.z, self.w, [self.x]])
+        return np.concatenate([self.z, self.w, [self.x], self.d])
 
     def set_state(self, s: np.ndarray) -> None:
         s = np.asarray(s, float)
         self.z, self.w, self.x = s[:2].copy(), s[2:4].copy(), float(s[4])
+        self.d = s[5:9].copy()
 
     # -- linear form ------------------------------------------------------------------------
     def matrices(self) -> dict[str, np.ndarray]:
-        """The unsaturated law at the current period as (A, B, C, D): states [r, r', w1, w2, x],
-        inputs [theta, y, theta_d, theta_d_dot, theta_d_ddot] (y the collocated rate, module
-        docstring), output u [V]; V = signs u."""
+        """The unsaturated law at the current period as (A, B, C, D): states [r, r', w1, w2, x,
+        d1..d4] (:meth:`get_state`), inputs [theta, y, theta_d, theta_d_dot, theta_d_ddot] (y the
+        collocated rate, module docstring), output u [V]; V = signs u."""
         if self.period is None:
             raise ParameterError("sample period", None, "set by at_period before the law runs")
         t, T, wr = self.tuning, self.period, self.tuning.reference_bandwidth
-        A = np.zeros((5, 5))
-        B = np.zeros((5, 5))
+        A = np.zeros((9, 9))
+        B = np.zeros((9, 5))
         Q = np.array([[wr * wr, 2.0 * wr, 1.0], [0.0, wr * wr, 2.0 * wr], [0.0, 0.0, wr * wr]])
         A[:2, :2] = self._Ar
         B[:2, 2:] = self._Gr @ Q
         A[2:4, 2:4] = self._Af
         A[2:4, 0] = self._Bf
         B[2:4, 0] = -self._Bf
+        A[5:9, 5:9] = self._Ad
+        B[5:9, 1] = self._Bd
         kT = self.ki * T
-        # e_f = Cf w + Df (r - theta)
-        ef_state = np.zeros(5)
+        ef_state = np.zeros(9)              # e_f = Cf w + Df (r - theta)
         ef_state[2:4] = self._Cf
         ef_state[0] = self._Df
         ef_in = np.zeros(5)
@@ -274,8 +316,9 @@ class RobustLaw:
         C[4] += 1.0
         C[0] += t.feedforward / self.g_u
         C[1] += t.feedforward * t.lead_samples * T / self.g_u
+        C[5:9] = -t.damping_gain * self._Cd
         D = kT * ef_in
-        D[1] = -t.damping_gain
+        D[1] = -t.damping_gain * self._Dd
         return {"A": A, "B": B, "C": C[None, :], "D": D[None, :]}
 
 
@@ -292,7 +335,9 @@ def _tustin(A, B, C, D, alpha):
     return Ad, Bd, Cd, Dd
 
 
-def design_params_check(params: SasaParams) -> None:
-    """Raise ParameterError for physical parameters the law cannot be designed for."""
-    if params.d31 == 0:
-        raise ParameterError("d31", params.d31, "a finite non-zero value")
+def first_mode_frequency(model: StructuralModel) -> float:
+    """The first beam mode's natural frequency [rad/s] with the bus free (rigid-body mode
+    removed: mass 2A - 4 C C^T / J0, stiffness 2E)."""
+    Meff = 2.0 * model.A - np.outer(2.0 * model.C, 2.0 * model.C) / model.J0
+    w2 = scipy.linalg.eigh(2.0 * model.E, Meff, eigvals_only=True)
+    return float(math.sqrt(w2[0]))

@@ -132,7 +132,7 @@ def law_ss(law: RobustLaw, T: float) -> ct.StateSpace:
     m = law.matrices()
     return ct.ss(m["A"], m["B"], m["C"], m["D"], T,
                  inputs=["theta", "y", "theta_d", "theta_d_dot", "theta_d_ddot"], outputs=["u"],
-                 states=["r", "r_dot", "w1", "w2", "x"], name="robust_law")
+                 states=["r", "r_dot", "w1", "w2", "x", "d1", "d2", "d3", "d4"], name="robust_law")
 
 
 def _u_plant(law: RobustLaw, plant: ct.StateSpace) -> ct.StateSpace:
@@ -168,7 +168,7 @@ def loop_transfer(law: RobustLaw, plant: ct.StateSpace, T: float, latency: int) 
     return ct.ss(L.A, L.B, -L.C, -L.D, T)
 
 
-def _grid(L: ct.StateSpace, T: float, n: int = 3000) -> np.ndarray:
+def _grid(L: ct.StateSpace, T: float, n: int = 600) -> np.ndarray:
     """Frequencies [rad/s] up to just below Nyquist, log-spaced, refined about every open-loop
     pole's (folded) frequency so that a lightly damped mode is resolved."""
     nyq = math.pi / T
@@ -177,7 +177,7 @@ def _grid(L: ct.StateSpace, T: float, n: int = 3000) -> np.ndarray:
     p = p[np.abs(p) > 1e-12]
     wp = np.abs(np.angle(p)) / T
     sig = np.abs(np.log(np.abs(p))) / T
-    extra = [np.clip(f + s * np.linspace(-4, 4, 41), 1e-3, nyq * (1 - 1e-6))
+    extra = [np.clip(f + s * np.linspace(-4, 4, 17), 1e-3, nyq * (1 - 1e-6))
              for f, s in zip(wp, np.maximum(sig, 1e-4)) if f > 1e-3]
     return np.unique(np.concatenate([w] + extra))
 
@@ -358,3 +358,130 @@ def worst(results: Sequence[CellResult]) -> dict:
             "disk_margin": pick(lambda r: r.disk_margin, largest=False),
             "damping_ratio": pick(lambda r: r.damping_ratio, largest=False),
             "all_stable": all(r.stable for r in results)}
+
+
+# ----------------------------------------------------------------------------------------------
+# the design
+
+
+DESIGN_CASES: dict[str, dict[str, float]] = {
+    "nominal": {}, "E_b x0.8": {"E_b": 0.8}, "E_b x1.2": {"E_b": 1.2},
+    "d31 x0.8": {"d31": 0.8}, "d31 x1.2": {"d31": 1.2},
+    "rho_b x0.8": {"rho_b": 0.8}, "rho_b x1.2": {"rho_b": 1.2},
+}
+"""The design's own uncertainty set: multipliers of the law's parameters (with latency 0 and 1)."""
+
+SETTLING_RATE = 4.8
+"""Decay rate [rad/s] of the attitude error in the weakest plant of the uncertainty set
+(2 % in ln(50) / 4.8 = 0.82 s after the reference model's transient)."""
+
+DAMPING_RATE = 150.0
+"""From this rate [Hz] on, the design adds the collocated beam damping."""
+
+
+@dataclass
+class Design:
+    """A tuning with the figures the design computed on its own uncertainty set: worst disk
+    margin, worst first-mode damping ratio (closed / passive), the static gains [rad/V], the
+    holding voltage of 1 mrad [V] and the first beam mode [rad/s] of the design model."""
+
+    tuning: RobustTuning
+    rate: float
+    disk_margin: float
+    damping_ratio: float
+    gains: np.ndarray
+    holding_voltage: float
+    first_mode: float
+
+
+def _design_set(params: SasaParams, design_model: str, design_modes: int, design_elements: int,
+                N: int) -> list[ct.StateSpace]:
+    kw = ({"discretisation": "fem", "fem_modes": design_modes, "fem_elements": design_elements}
+          if design_model == "fem" else {"discretisation": "galerkin"})
+    return [plant_ss(perturbed_params(c, params), N=N, **kw) for c in DESIGN_CASES.values()]
+
+
+def _worst_on(law: RobustLaw, plants: Sequence[ct.StateSpace], T: float) -> tuple[float, float]:
+    dms, zrs = [], []
+    for P in plants:
+        for lat in LATENCIES:
+            L = loop_transfer(law, P, T, lat)
+            dms.append(disk_margin(L, T))
+            zp, zc = first_mode_damping(P[["theta"], list(P.input_labels)], L, T)
+            zrs.append(zc / zp)
+    return min(dms), min(zrs)
+
+
+def design(params: SasaParams | None = None, rate: float = 100.0,
+           drive: Sequence[bool] | None = None, design_model: str = "fem", design_modes: int = 8,
+           design_elements: int = 60, N: int = 4) -> Design:
+    """The tuning of the robust law for sample rate ``rate`` [Hz] from the physical parameters.
+
+    * bandwidth: the error of the weakest plant of the uncertainty set (static gain x0.8)
+      decays at :data:`SETTLING_RATE`, so bandwidth = SETTLING_RATE / 0.8; it is lowered in
+      steps of 10 % while the worst disk margin over the set (python-control) is below 0.9;
+    * reference model at twice the bandwidth; roll-off at 0.3 of the first beam mode;
+    * from :data:`DAMPING_RATE` on, the collocated damping: band-pass (damping ratio 1) at 1.075
+      times the first mode (the middle of the spread of the set and of the Galerkin model's
+      stiffer mode), low-pass at 3 times that, and the gain and phase lead that maximise the
+      worst first-mode damping ratio over the set with a worst disk margin >= 0.6 (a grid:
+      gains 6, 9, 12, 16 V s/rad, leads 1.2 and 1.4 rad).
+
+    Raises :class:`DesignError` for parameters the law cannot be designed for (a zero static
+    gain: zero actuator constant, no driven patch), and ParameterError for invalid ones.
+    """
+    params = table1() if params is None else params
+    if not (isinstance(rate, (int, float)) and math.isfinite(rate) and rate > 0):
+        raise DesignError(f"rate = {rate!r}: allowed a finite sample rate > 0 Hz")
+    if not (1.0 <= rate <= 1000.0):
+        raise DesignError(f"rate = {rate!r} Hz: allowed 1 to 1000 Hz (host steps of 1 s to 1 ms)")
+    model = plant_model(params, N, design_model, design_modes, design_elements)
+    try:
+        g = _static(model)
+    except np.linalg.LinAlgError as e:
+        raise DesignError(f"the design model's stiffness is singular ({e}): check E_b, E_p, t_b, "
+                          "t_p") from None
+    drive_ = [True] * model.n_patches if drive is None else list(drive)
+    zero = [f"drive[{i + 1}]" for i, d in enumerate(drive_) if d and not
+            (math.isfinite(g[i]) and abs(g[i]) > 0)]
+    if not any(drive_):
+        raise DesignError("drive: no driven patch (allowed: at least one drive[i] = true)")
+    if zero:
+        raise DesignError(f"zero static gain of {', '.join(zero)} (g = {g.tolist()} rad/V): the "
+                          "actuator constant is zero; check d31, E_p, t_p and the patch spans")
+    T = 1.0 / rate
+    plants = _design_set(params, design_model, design_modes, design_elements, N)
+    base = RobustTuning()
+    law = make_law(params, base, drive_, design_model, design_modes, design_elements, N)
+    w1 = law.first_mode
+    tuning = replace(base, bandwidth=SETTLING_RATE / 0.8, reference_bandwidth=2 * SETTLING_RATE / 0.8,
+                     rolloff=0.3 * w1)
+    for _ in range(10):
+        law = make_law(params, tuning, drive_, design_model, design_modes, design_elements, N)
+        dm, zr = _worst_on(law, plants, T)
+        if dm >= 0.9:
+            break
+        tuning = replace(tuning, bandwidth=0.9 * tuning.bandwidth,
+                         reference_bandwidth=0.9 * tuning.reference_bandwidth)
+    if rate >= DAMPING_RATE:
+        wb = 1.075 * w1
+        best = None
+        for lead in (1.2, 1.4):
+            for kd in (6.0, 9.0, 12.0, 16.0):
+                cand = replace(tuning, damping_gain=kd, damping_frequency=wb, damping_width=1.0,
+                               damping_phase=lead, damping_rolloff=3.0)
+                law_c = make_law(params, cand, drive_, design_model, design_modes,
+                                 design_elements, N)
+                dm_c, zr_c = _worst_on(law_c, plants, T)
+                if dm_c >= 0.6 and (best is None or zr_c > best[2]):
+                    best = (cand, dm_c, zr_c)
+        if best is not None:
+            tuning, dm, zr = best
+    gu = float(np.sum(np.abs(g[np.asarray(drive_, bool)])))
+    return Design(tuning=tuning, rate=float(rate), disk_margin=dm, damping_ratio=zr, gains=g,
+                  holding_voltage=1e-3 / gu, first_mode=w1)
+
+
+def _static(model: StructuralModel) -> np.ndarray:
+    from .robust import static_gains
+    return static_gains(model)

@@ -529,6 +529,14 @@ def robust_controller_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarS
         _par("damping_gain", t.damping_gain, "V.s/rad", "collocated beam damping: u_d = "
              "-damping_gain times the driven patches' slope-difference rate (0: none)",
              NON_NEGATIVE),
+        _par("damping_frequency", t.damping_frequency, "rad/s", "centre w_b of the damping "
+             "band-pass (0: the design model's first beam mode)", NON_NEGATIVE),
+        _par("damping_width", t.damping_width, "1", "damping ratio of the damping band-pass",
+             POSITIVE),
+        _par("damping_phase", t.damping_phase, "rad", "phase lead of the damping band-pass at "
+             "w_b (for the hold and the latency)", Range(-math.pi / 2, math.pi / 2)),
+        _par("damping_rolloff", t.damping_rolloff, "1", "low-pass of the damping path at this "
+             "multiple of w_b (0: none)", NON_NEGATIVE),
         _par("first_period", 0.01, "s", "sample period of the outputs before the first step; "
              "every doStep discretises the law at its own step h (the sample period follows "
              "the host's step)", POSITIVE),
