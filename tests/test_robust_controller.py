@@ -264,3 +264,67 @@ def test_fmi3_fmu_runs_the_slew(tmp_path_factory):
     build_fmus(out, fmi_version=3, quiet=True)
     s, th, V = _run(_slew_doc({"fmu": "SasaRobustController"}, stop=2.0), out)
     assert s <= 1.0 and V <= 30.0
+
+
+# ---------------------------------------------------------------------------------------------
+# the design and the beam damping at high rates
+
+
+@pytest.mark.parametrize("rate", [200.0, pytest.param(1000.0, marks=pytest.mark.slow)])
+def test_designed_damping_in_every_cell(rate):
+    """``design`` at 200 and 1000 Hz: the first beam mode's closed-loop damping ratio is at
+    least 3 times the passive one in each of the 48 cells, with disk margin >= 0.5, latency
+    untold (the cells are not the design's set: G4 and FE-16 plants, the corner)."""
+    d = rd.design(table1(), rate)
+    assert d.tuning.damping_gain > 0
+    law = rd.make_law(table1(), d.tuning)
+    res = rd.evaluate_grid(law, rate, runs=False)
+    w = rd.worst(res)
+    print(f"{rate} Hz: {d.tuning}; worst disk margin {w['disk_margin']}, worst damping ratio "
+          f"{w['damping_ratio']}")
+    assert w["all_stable"]
+    assert w["disk_margin"]["value"] >= 0.5
+    assert w["damping_ratio"]["value"] >= 3.0
+
+
+def test_design_at_100_hz_is_the_default_tuning_and_leaves_the_beam_alone():
+    d = rd.design(table1(), 100.0)
+    t = RobustTuning()
+    assert d.tuning.damping_gain == 0.0
+    assert d.tuning.bandwidth == pytest.approx(t.bandwidth)
+    assert d.tuning.reference_bandwidth == pytest.approx(t.reference_bandwidth)
+    assert d.tuning.rolloff == pytest.approx(0.3 * d.first_mode)
+    assert abs(d.tuning.rolloff - t.rolloff) < 1.0
+    assert d.disk_margin >= 0.9
+    assert d.holding_voltage == pytest.approx(1e-3 / np.sum(np.abs(d.gains)))
+
+
+def test_sasa_design_command(tmp_path, capsys):
+    import tomllib
+    from sasa.cli import main
+    out = tmp_path / "ctl.toml"
+    assert main(["design", "--rate", "50", "--set", "E_b=7.2e10", "--out", str(out)]) == 0
+    doc = tomllib.loads(out.read_text())
+    p = doc["instances"]["controller"]["parameters"]
+    assert doc["instances"]["controller"]["fmu"] == "SasaRobustController"
+    assert p["E_b"] == 7.2e10 and p["first_period"] == 0.02 and p["bandwidth"] > 0
+    assert set(RobustTuning().as_dict()) <= set(p)
+    # the written parameters are SasaRobustController's
+    from sasa.fmi.registry import component_values
+    component_values("SasaRobustController", p)
+
+
+@pytest.mark.parametrize("sets,words", [
+    (["d31=0"], ["d31", "non-zero"]),
+    (["drive[1]=false", "drive[2]=false"], ["drive", "no driven patch"]),
+    (["E_b=-1"], ["E_b", "> 0"]),
+    (["nonsense=1"], ["nonsense", "not a parameter"]),
+])
+def test_sasa_design_refuses_parameters_it_cannot_design_for(sets, words, capsys):
+    from sasa.cli import main
+    argv = ["design", "--rate", "100"]
+    for s in sets:
+        argv += ["--set", s]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert all(w in err for w in words), err
