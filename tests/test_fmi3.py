@@ -30,7 +30,7 @@ from sasa.fmi.registry import interface  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ["SasaPlant", "SasaController", "SasaReference"]
-NAMES = CORE + ["SasaMarkers", "SasaVoltage"]
+NAMES = CORE + ["SasaMarkers", "SasaVoltage", "SasaRobustController"]
 SLEW = ROOT / "scenarios" / "paper" / "slewing_cfg1_delta0.toml"
 
 

@@ -231,12 +231,14 @@ class Trace:
     tip: np.ndarray
 
 
-def simulate(law: RobustLaw, plant: ct.StateSpace, T: float, scenario: dict, latency: int = 0,
-             noise: float = 1e-6, seed: int = 0, theta_d: np.ndarray | None = None) -> Trace:
+def simulate(law: RobustLaw | None, plant: ct.StateSpace, T: float, scenario: dict,
+             latency: int = 0, noise: float = 1e-6, seed: int = 0,
+             theta_d: np.ndarray | None = None, x0: np.ndarray | None = None) -> Trace:
     """The sampled loop with the law itself: the plant held over T [s] (zero-order hold); at
     sample k the law sees theta(t_k) + N(0, noise^2) and eta_dot(t_k); its clipped voltages
     reach the plant ``latency`` samples later. ``theta_d`` overrides the scenario's command
-    (its rates are then taken as 0)."""
+    (its rates are then taken as 0); ``x0`` is the plant's initial state (default rest);
+    ``law`` None leaves the patches at 0 V (the passive beam)."""
     d = ct.c2d(plant, T, method="zoh")
     Ad, Bd, Cd = np.asarray(d.A), np.asarray(d.B), np.asarray(d.C)
     N = sum(1 for o in plant.output_labels if o.startswith("eta_dot"))
@@ -246,23 +248,60 @@ def simulate(law: RobustLaw, plant: ct.StateSpace, T: float, scenario: dict, lat
     if theta_d is not None:
         ref = np.vstack([theta_d, np.zeros_like(t), np.zeros_like(t)])
     w = np.random.default_rng(seed).standard_normal(n_steps) * noise
-    x = np.zeros(Ad.shape[0])
+    x = np.zeros(Ad.shape[0]) if x0 is None else np.asarray(x0, float).copy()
     queue = [np.zeros(plant.ninputs)] * latency
     theta, tip = np.empty(n_steps), np.empty(n_steps)
     V = np.empty((n_steps, plant.ninputs))
-    law.reset()
-    law.at_period(T)
+    if law is not None:
+        law.reset()
+        law.at_period(T)
     for k in range(n_steps):
         y = Cd @ x
         theta[k], tip[k] = y[0], y[-1]
         th_m, ed = y[0] + w[k], y[1:1 + N]
-        v = law.output(th_m, ed).V
-        law.advance(th_m, ed, ref[0, k], ref[1, k], ref[2, k])
+        if law is None:
+            v = np.zeros(plant.ninputs)
+        else:
+            v = law.output(th_m, ed).V
+            law.advance(th_m, ed, ref[0, k], ref[1, k], ref[2, k])
         queue.append(v)
         va = queue.pop(0)
         V[k] = va
         x = Ad @ x + Bd @ va
     return Trace(t=t, theta=theta, theta_d=ref[0], V=V, tip=tip)
+
+
+RING_DOWN = {"kind": "slew", "amplitude": 0.0, "duration": 10.0}
+
+
+def first_mode_state(plant: ct.StateSpace, tip: float = 1e-4) -> np.ndarray:
+    """The plant's state at rest in its first beam mode's shape with tip deflection ``tip`` [m]
+    (the ring-down task's initial state)."""
+    n = plant.nstates // 2
+    K = -np.asarray(plant.A)[n:, :n]               # M^-1 2E
+    w2, V = np.linalg.eig(K)
+    q = np.real(V[:, np.argmin(np.real(w2))])
+    x0 = np.zeros(plant.nstates)
+    x0[:n] = q
+    x0 *= tip / float(np.asarray(plant.C)[-1] @ x0)
+    return x0
+
+
+def decay_time(tr: Trace, fraction: float = 0.1) -> float:
+    """Time [s] after which |tip| stays below ``fraction`` of its initial value (the envelope's
+    fall to 10 %); inf if it never does within the run."""
+    above = np.abs(tr.tip) > fraction * abs(tr.tip[0])
+    if above[-1]:
+        return math.inf
+    return float(tr.t[np.nonzero(above)[0][-1] + 1])
+
+
+def ring_down(law: RobustLaw | None, plant: ct.StateSpace, T: float, latency: int = 0,
+              noise: float = 0.0) -> float:
+    """The ring-down task: theta_d = 0, the beam released at rest from its first mode (tip
+    0.1 mm); the tip's decay time [s] (:func:`decay_time`); ``law`` None: passive."""
+    tr = simulate(law, plant, T, RING_DOWN, latency, noise, x0=first_mode_state(plant))
+    return decay_time(tr)
 
 
 def settling_time(tr: Trace, target: float, band: float = 0.02) -> float:
