@@ -94,6 +94,24 @@ def test_linear_form_equals_the_law(law):
     assert np.allclose(resp.outputs, u_law, rtol=1e-9, atol=1e-12 * np.max(np.abs(u_law)))
 
 
+def test_controller_ss_has_sasacontrollers_inputs_and_closes_the_same_loop(law):
+    """controller_ss (SasaController's inputs, V1..V2) closed around the plant by name gives the
+    closed-loop poles of loop_transfer."""
+    T = 0.01
+    K = rd.controller_ss(law, T)
+    assert list(K.input_labels)[:2] == ["theta", "theta_dot"] and K.noutputs == 2
+    P = rd.cell_plant("FE-8", "corner")
+    Pd = ct.c2d(P, T, method="zoh")
+    Pd = ct.ss(Pd.A, Pd.B, Pd.C, Pd.D, T, inputs=list(P.input_labels),
+               outputs=list(P.output_labels))
+    Kfb = K[["V1", "V2"], ["theta"] + [f"eta_dot{j}" for j in range(1, 5)]]
+    cl = ct.feedback(Pd[["theta"] + [f"eta_dot{j}" for j in range(1, 5)], ["V1", "V2"]], -Kfb)
+    p1 = np.sort_complex(ct.poles(cl))
+    p2 = np.sort_complex(ct.poles(ct.feedback(rd.loop_transfer(law, P, T, 0), 1)))
+    big = lambda p: np.sort_complex(p[np.abs(p) > 1e-6])  # noqa: E731
+    assert np.allclose(np.abs(big(p1)), np.abs(big(p2)), atol=1e-7)
+
+
 @pytest.mark.parametrize("rate", RATES)
 def test_disk_margin_in_every_cell(law, rate):
     res = rd.evaluate_grid(law, rate, runs=False)

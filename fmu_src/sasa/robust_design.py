@@ -39,7 +39,7 @@ from .plant import basis_change, plant_model
 from .robust import DESIGN_MODELS, RobustLaw, RobustTuning
 
 __all__ = ["PLANTS", "PARAMETER_CASES", "LATENCIES", "DesignError", "plant_ss", "make_law",
-           "law_ss", "loop_transfer", "disk_margin", "first_mode_damping", "simulate",
+           "law_ss", "controller_ss", "loop_transfer", "disk_margin", "first_mode_damping", "simulate",
            "CellResult", "evaluate_cell", "evaluate_grid", "worst", "design", "SLEW", "TRACKING"]
 
 PLANTS: dict[str, dict] = {
@@ -133,6 +133,24 @@ def law_ss(law: RobustLaw, T: float) -> ct.StateSpace:
     return ct.ss(m["A"], m["B"], m["C"], m["D"], T,
                  inputs=["theta", "y", "theta_d", "theta_d_dot", "theta_d_ddot"], outputs=["u"],
                  states=["r", "r_dot", "w1", "w2", "x", "d1", "d2", "d3", "d4"], name="robust_law")
+
+
+def controller_ss(law: RobustLaw, T: float) -> ct.StateSpace:
+    """The unsaturated law at period T [s] with SasaController's inputs and outputs: inputs
+    ``theta``, ``theta_dot``, ``eta1..N``, ``eta_dot1..N``, ``theta_d``, ``theta_d_dot``,
+    ``theta_d_ddot``; outputs ``V1..Vp`` [V] (the law reads theta, eta_dot and the command)."""
+    K = law_ss(law, T)
+    N = law.rate_row.size
+    M = np.zeros((5, 2 * N + 5))            # [theta, y, refs] = M @ SasaController's inputs
+    M[0, 0] = 1.0
+    M[1, 2 + N:2 + 2 * N] = law.rate_row
+    M[2:, 2 + 2 * N:] = np.eye(3)
+    ins = (["theta", "theta_dot"] + [f"eta{j}" for j in range(1, N + 1)]
+           + [f"eta_dot{j}" for j in range(1, N + 1)] + ["theta_d", "theta_d_dot", "theta_d_ddot"])
+    s = law.signs[:, None]
+    return ct.ss(K.A, K.B @ M, s @ K.C, s @ K.D @ M, T, inputs=ins,
+                 outputs=[f"V{i + 1}" for i in range(law.signs.size)], states=K.state_labels,
+                 name="robust_controller")
 
 
 def _u_plant(law: RobustLaw, plant: ct.StateSpace) -> ct.StateSpace:
