@@ -248,6 +248,13 @@ def test_a_matrix_cell_the_paper_law_fails_and_the_robust_controller_passes(fmu_
     assert not s_p <= 2.0
     assert abs(th_p - 1e-3) > 0.5e-3
     assert s_r <= 2.0 and V_r <= 30.0
+    # the same parameters under Jacobi (one more sample of latency, not told)
+    doc = _slew_doc({"fmu": "SasaRobustController"})
+    doc["simulation"]["algorithm"] = "jacobi"
+    del doc["simulation"]["order"]
+    s_j, _, V_j = _run(doc, fmu_dir)
+    print(f"robust, Jacobi: settling {s_j} s, peak {V_j:.1f} V")
+    assert s_j <= 2.0 and V_j <= 30.0
 
 
 def test_fmu_follows_the_host_step_and_matches_the_law(fmu_dir):
