@@ -24,8 +24,8 @@ def fmus(tmp_path_factory) -> dict[str, Path]:
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory) -> Path:
-    """A directory holding the five pythonfmu FMUs (SasaPlant, SasaController, SasaReference,
-    SasaMarkers, SasaVoltage; N=4, n=2, M=6)."""
+    """A directory holding the six pythonfmu FMUs (SasaPlant, SasaController, SasaReference,
+    SasaMarkers, SasaVoltage, SasaRobustController; N=4, n=2, M=6)."""
     from sasa.fmi.build import build_fmus
 
     out = tmp_path_factory.mktemp("fmus")
