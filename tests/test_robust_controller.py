@@ -11,7 +11,7 @@ import pytest
 from sasa import robust_design as rd
 from sasa.fmi.registry import interface
 from sasa.params import ParameterError, table1
-from sasa.robust import RobustLaw, RobustTuning, static_gains
+from sasa.robust import RobustLaw, RobustTuning
 from sasa.plant import plant_model
 
 RATES = (100.0, 50.0)

@@ -53,7 +53,7 @@ import numpy as np
 import scipy.linalg
 
 from .model import StructuralModel
-from .params import ParameterError, SasaParams
+from .params import ParameterError
 
 __all__ = ["RobustTuning", "RobustOutput", "RobustLaw", "static_gains", "DESIGN_MODELS"]
 

@@ -14,7 +14,10 @@ P the zero-order-hold plant from u to (theta, y) with the latency, K the law's f
 Its figures: the balanced disk margin (:func:`control.disk_margins`, skew 0; Seiler, Packard and
 Gahinet, IEEE Control Systems 2020) and the first beam mode's closed-loop damping ratio against
 the passive one. :func:`simulate` runs the sampled loop with the law itself (:class:`RobustLaw`,
-saturation and anti-windup included), 1 urad of Gaussian attitude noise and the latency.
+saturation and anti-windup included), 1 urad of Gaussian attitude noise and the latency;
+:func:`ring_down` releases the beam from its first mode (theta_d = 0) and measures the tip's
+decay. :func:`controller_ss` is the law's linearisation with SasaController's inputs and
+outputs, for loop analyses by signal name.
 
 :func:`design` produces a :class:`RobustTuning` from the physical parameters at a sample rate:
 it scales the loop to the design model's static gain and chooses the crossover, the roll-off
@@ -36,11 +39,12 @@ from .galerkin import comparison_functions, galerkin_model
 from .model import StructuralModel
 from .params import ParameterError, SasaParams, table1
 from .plant import basis_change, plant_model
-from .robust import DESIGN_MODELS, RobustLaw, RobustTuning
+from .robust import DESIGN_MODELS, RobustLaw, RobustTuning, static_gains
 
 __all__ = ["PLANTS", "PARAMETER_CASES", "LATENCIES", "DesignError", "plant_ss", "make_law",
            "law_ss", "controller_ss", "loop_transfer", "disk_margin", "first_mode_damping", "simulate",
-           "CellResult", "evaluate_cell", "evaluate_grid", "worst", "design", "SLEW", "TRACKING"]
+           "CellResult", "evaluate_cell", "evaluate_grid", "worst", "design", "Design", "ring_down",
+           "first_mode_state", "decay_time", "SLEW", "TRACKING", "RING_DOWN"]
 
 PLANTS: dict[str, dict] = {
     "G4": {"discretisation": "galerkin", "N": 4},
@@ -494,7 +498,7 @@ def design(params: SasaParams | None = None, rate: float = 100.0,
         raise DesignError(f"rate = {rate!r} Hz: allowed 1 to 1000 Hz (host steps of 1 s to 1 ms)")
     model = plant_model(params, N, design_model, design_modes, design_elements)
     try:
-        g = _static(model)
+        g = static_gains(model)
     except np.linalg.LinAlgError as e:
         raise DesignError(f"the design model's stiffness is singular ({e}): check E_b, E_p, t_b, "
                           "t_p") from None
@@ -538,7 +542,3 @@ def design(params: SasaParams | None = None, rate: float = 100.0,
     return Design(tuning=tuning, rate=float(rate), disk_margin=dm, damping_ratio=zr, gains=g,
                   holding_voltage=1e-3 / gu, first_mode=w1)
 
-
-def _static(model: StructuralModel) -> np.ndarray:
-    from .robust import static_gains
-    return static_gains(model)
