@@ -10,6 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .errors import InvalidValue
 from .params import SasaParams
 
 
@@ -79,7 +80,7 @@ def actuator_constant(p: SasaParams, reading: str | None = None) -> float:
     if reading == "literal":
         Ib = p.w * p.t_b**3 / 12
         return 6 * p.E_b**2 * Ib * p.E_p * p.d31 * p.t_b * (p.t_b + p.t_p) / _denominator(p)
-    raise ValueError(f"actuator reading {reading!r}: allowed 'composite' or 'literal'")
+    raise InvalidValue(f"actuator reading {reading!r}: allowed 'composite' or 'literal'")
 
 
 @dataclass(frozen=True)

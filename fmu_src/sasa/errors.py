@@ -6,6 +6,12 @@
   every problem they find and raise them together, as FMPy's ``validate_fmu`` lists them.
 * :class:`RunFailure` -- a co-simulation that stopped (an FMU error, a non-finite value, a bound
   left), naming the instance and the time.
+* :class:`InvalidValue`, :class:`UnknownName`, :class:`InvalidType` -- an argument, option or
+  setting outside what is allowed; also a ``ValueError``, ``KeyError``, ``TypeError``, so that
+  code catching the builtin class catches them.
+* :class:`NonFiniteState` -- a computed state became NaN or infinite (a ``FloatingPointError``).
+* :class:`ToolFailure` -- a program or library sasa drives failed (a ``RuntimeError``).
+* :class:`BuildError`, :class:`MissingDependency`, :class:`InternalError`.
 
 Other modules subclass these: ``sasa.params.ParameterError``,
 ``sasa.cosim.scenario.ScenarioError``, ``sasa.campaign.spec.CampaignError``, ... This module
@@ -16,7 +22,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["SasaError", "Problem", "FileError", "RunFailure", "BuildError", "MissingDependency"]
+__all__ = ["SasaError", "Problem", "FileError", "RunFailure", "InvalidValue", "UnknownName",
+           "InvalidType", "NonFiniteState", "ToolFailure", "BuildError", "MissingDependency",
+           "InternalError"]
 
 
 class SasaError(Exception):
@@ -78,9 +86,46 @@ class RunFailure(SasaError):
         super().__init__(f"{where} failed at t = {t:.9g} s: {cause}")
 
 
-class BuildError(SasaError):
-    """The FMUs could not be built."""
+class BuildError(SasaError, RuntimeError):
+    """The FMUs could not be built (a ``RuntimeError`` too)."""
 
 
 class MissingDependency(SasaError):
     """An optional dependency a command needs is not installed (the message says how to)."""
+
+
+class InvalidValue(SasaError, ValueError):
+    """An argument, option or setting outside what is allowed: the message names it, its value
+    and the allowed values."""
+
+    exit_status = 2
+
+
+class UnknownName(SasaError, KeyError):
+    """A name that is not there (a parameter of a component, a variable group): the message
+    names it and what is allowed."""
+
+    exit_status = 2
+
+    def __str__(self) -> str:
+        return Exception.__str__(self)   # the message as written (KeyError's str quotes it)
+
+
+class InvalidType(SasaError, TypeError):
+    """A value of a type sasa does not take there: the message names it and the allowed types."""
+
+    exit_status = 2
+
+
+class NonFiniteState(SasaError, FloatingPointError):
+    """A computed state became NaN or infinite: the message says which and over what step."""
+
+
+class ToolFailure(SasaError, RuntimeError):
+    """A program or library sasa drives (a C compiler, libcosim, the C host, SciPy's integrator)
+    failed: the message names it and carries what it said."""
+
+
+class InternalError(SasaError, RuntimeError):
+    """sasa reached a state its own code rules out (the compiled and the Python paths of one
+    computation disagree, an accessor sasa never calls was called): a bug of sasa."""

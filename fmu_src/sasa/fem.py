@@ -18,6 +18,7 @@ import numpy as np
 import scipy.linalg
 
 from .beam import actuator_constant, beam_layout, neutral_axis
+from .errors import InvalidValue
 from .model import StructuralModel
 from .params import ParameterError, SasaParams
 
@@ -41,7 +42,7 @@ def _hermite(s: np.ndarray, h: np.ndarray, deriv: int) -> np.ndarray:
     elif deriv == 2:
         N = ((-6 + 12 * s) / h**2, (-4 + 6 * s) / h, (6 - 12 * s) / h**2, (6 * s - 2) / h)
     else:  # pragma: no cover - internal
-        raise ValueError(f"derivative order {deriv}: allowed 0, 1, 2")
+        raise InvalidValue(f"derivative order {deriv}: allowed 0, 1, 2")
     return np.stack(N, axis=-1)
 
 
@@ -180,7 +181,7 @@ def _evaluate(nodes: np.ndarray, xs: np.ndarray, deriv: int) -> np.ndarray:
     l = nodes[-1]
     tol = 1e-9 * l
     if xs.size and (xs.min() < -tol or xs.max() > l + tol):
-        raise ValueError(f"positions must lie in [0, l = {l}] m, got [{xs.min()}, {xs.max()}]")
+        raise InvalidValue(f"positions [{xs.min()}, {xs.max()}] m: allowed within [0, l = {l}] m")
     xs = np.clip(xs, 0.0, l)
     ne = nodes.size - 1
     e = np.clip(np.searchsorted(nodes, xs, side="right") - 1, 0, ne - 1)
@@ -262,7 +263,7 @@ def static_deflection(model: StructuralModel, V: np.ndarray) -> np.ndarray:
     """
     V = np.asarray(V, float).reshape(-1)
     if V.size != model.n_patches:
-        raise ValueError(f"V has {V.size} entries, the model has {model.n_patches} patches")
+        raise InvalidValue(f"V has {V.size} entries: allowed {model.n_patches}, one per patch of the model")
     return scipy.linalg.solve(model.E, model.Phi @ (model.c * V), assume_a="pos")
 
 
@@ -277,7 +278,7 @@ def galerkin_projection(model: StructuralModel, galerkin_basis: Callable[[np.nda
     """
     edges = np.asarray(model.info.get("edges", np.linspace(0.0, l, 201)), float)
     if not np.isclose(edges[-1], l, rtol=1e-9):
-        raise ValueError(f"l = {l} m differs from the model's beam length {edges[-1]} m")
+        raise InvalidValue(f"l = {l} m differs from the model's beam length (allowed: {edges[-1]} m)")
     gs, gw = np.polynomial.legendre.leggauss(int(n_quad))
     h = np.diff(edges)
     xq = (edges[:-1, None] + 0.5 * h[:, None] * (gs[None, :] + 1.0)).ravel()

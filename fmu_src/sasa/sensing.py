@@ -39,6 +39,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
+from .errors import InvalidValue
 from .galerkin import comparison_functions
 from .params import ParameterError, validate_n_functions
 
@@ -79,7 +80,7 @@ def marker_matrix(positions: Sequence[float], N: int, l: float,
         return comparison_functions(x, N, l)
     H = np.asarray(basis(x), dtype=float)
     if H.shape != (x.size, N):
-        raise ValueError(f"basis gives shape {H.shape} at {x.size} markers, expected ({x.size}, {N})")
+        raise InvalidValue(f"basis gives shape {H.shape} at {x.size} markers, expected ({x.size}, {N})")
     return H
 
 
@@ -180,7 +181,7 @@ class MarkerEstimator:
         """Raw [theta, eta] of one noisy measurement (advances the generator when noise > 0)."""
         xi = np.asarray(deflections, dtype=float)
         if xi.shape != (self.M,):
-            raise ValueError(f"{xi.size} marker deflections given, {self.M} markers")
+            raise InvalidValue(f"deflections: {xi.size} given, allowed {self.M} (one per marker)")
         th = float(theta)
         if self.theta_noise_std > 0:
             th += self.theta_noise_std * self.rng.standard_normal()

@@ -16,6 +16,7 @@ from scipy.integrate import solve_ivp
 
 from .control import ControlInputs, SasaController
 from .dynamics import EquationsOfMotion, split_state
+from .errors import InvalidValue, ToolFailure
 
 Trajectory = Callable[[float], tuple[float, float, float]]
 """t [s] -> (theta_d [rad], theta_d_dot [rad/s], theta_d_ddot [rad/s^2])."""
@@ -77,9 +78,11 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
     controller.reset()
     if sampled is not None:
         if sampled.delay != 0:
-            raise ValueError("sampled.delay = 1 needs a host that applies V one period late")
+            raise InvalidValue(f"sampled.delay = {sampled.delay!r}: needs a host that applies V one period "
+                               "late (allowed: 0)")
         if sample_period is not None and sample_period != sampled.period:
-            raise ValueError(f"sample_period = {sample_period!r} differs from sampled.period")
+            raise InvalidValue(f"sample_period = {sample_period!r} differs from sampled.period "
+                               f"(allowed: None or {sampled.period!r})")
         sample_period = sampled.period
         sampled.reset()
     t0 = time.perf_counter()
@@ -93,7 +96,7 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
         z0 = np.concatenate([y0, np.zeros(2 * N)])
         sol = solve_ivp(f, (0.0, t_final), z0, method=method, rtol=rtol, atol=atol, t_eval=t_eval)
         if not sol.success:
-            raise RuntimeError(f"monolithic reference failed: {sol.message}")
+            raise ToolFailure(f"monolithic reference failed: {sol.message}")
         Z = sol.y.T
         Y = Z[:, :2 * n + 2]
         outs = [controller.law(_measure(Y[i], n, P, trajectory, t), Z[i, 2 * n + 2 + N:])
@@ -103,7 +106,7 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
                                saturated=np.array([o.saturated for o in outs]), nfev=sol.nfev)
     else:
         if not sample_period > 0:
-            raise ValueError(f"sample_period = {sample_period!r}: allowed > 0")
+            raise InvalidValue(f"sample_period = {sample_period!r}: allowed > 0")
         steps = int(round(t_final / sample_period))
         ts = np.arange(steps + 1) * sample_period
         Y = np.empty((steps + 1, 2 * n + 2))
@@ -127,7 +130,7 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
             sol = solve_ivp(lambda t, x: eom.rhs(t, x, V), (ts[k], ts[k + 1]), y, method=method,
                             rtol=rtol, atol=atol)
             if not sol.success:
-                raise RuntimeError(f"monolithic reference failed at t = {ts[k]}: {sol.message}")
+                raise ToolFailure(f"monolithic reference failed at t = {ts[k]}: {sol.message}")
             nfev += sol.nfev
             y = sol.y[:, -1]
             if sampled is None:

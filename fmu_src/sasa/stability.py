@@ -85,6 +85,7 @@ from scipy.linalg import expm, null_space
 
 from .control import ControlInputs, SasaController
 from .dynamics import EquationsOfMotion, linearised
+from .errors import InvalidValue
 from .model import StructuralModel
 from .params import ControlGains, SasaParams
 from .schemes import SAMPLED_DATA_SCHEMES, SCHEMES  # noqa: F401  (re-exported)
@@ -157,7 +158,8 @@ def closed_loop_matrix(Ad: np.ndarray, Bd: np.ndarray, Ly: np.ndarray, Le: np.nd
         # first-order hold: y1 = Ad y + Bd U0 + Bd1 U1 with U0 = Ly y + Le e (the law at t_k),
         # U1 = Ly y1 + Le e1, e1 = F e + G ((1-th) y + th y1): solve for U1.
         if Bd1 is None:
-            raise ValueError("scheme 'implicit' (first-order hold) needs Bd1 (see foh)")
+            raise InvalidValue("Bd1 = None: scheme 'implicit' (first-order hold) needs it (allowed: the "
+                               "first-order-hold input matrix, see foh)")
         th = float(theta)
         Bd1 = np.asarray(Bd1, float).reshape(ny, nu)
         U0 = np.hstack([Ly, Le])
@@ -179,7 +181,7 @@ def closed_loop_matrix(Ad: np.ndarray, Bd: np.ndarray, Ly: np.ndarray, Le: np.nd
         Y = np.hstack([Ad, np.zeros((ny, ne))]) + Bd @ U
         E = np.hstack([(1 - th) * G, F]) + th * G @ Y
         return np.vstack([Y, E])
-    raise ValueError(f"scheme = {scheme!r}: allowed one of {SCHEMES}")
+    raise InvalidValue(f"scheme = {scheme!r}: allowed one of {SCHEMES}")
 
 
 def sampled_data_matrix(Ad: np.ndarray, Bd: np.ndarray, K: np.ndarray, F: np.ndarray,
@@ -198,7 +200,7 @@ def sampled_data_matrix(Ad: np.ndarray, Bd: np.ndarray, K: np.ndarray, F: np.nda
         return np.vstack([np.hstack([Ad, np.zeros((ny, ne)), Bd]),
                           np.hstack([Fy, Fe, Fv]),
                           np.hstack([Ky, Ke, Kv])])
-    raise ValueError(f"scheme = {scheme!r}: allowed one of {SAMPLED_DATA_SCHEMES}")
+    raise InvalidValue(f"scheme = {scheme!r}: allowed one of {SAMPLED_DATA_SCHEMES}")
 
 
 def sampled_data_linearisation(sc, ny: int, to_galerkin: np.ndarray | None = None
@@ -572,7 +574,7 @@ class SasaStability:
         names = (name,) if isinstance(name, str) else tuple(name)
         for nm in names:
             if nm not in GAIN_NAMES:
-                raise ValueError(f"gain {nm!r}: allowed one of {GAIN_NAMES}")
+                raise InvalidValue(f"gain {nm!r}: allowed one of {GAIN_NAMES}")
         if len(names) == 1:
             make = lambda g: self.with_gain(names[0], g)  # noqa: E731
         else:

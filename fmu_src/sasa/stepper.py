@@ -31,6 +31,7 @@ from scipy.linalg import expm
 
 from . import stepper_kernel
 from .dynamics import EquationsOfMotion, bus_inertia, linearised, momentum_invariant
+from .errors import InvalidValue, MissingDependency, NonFiniteState
 from .model import StructuralModel
 
 
@@ -86,7 +87,7 @@ class PlantStepper:
     def __init__(self, model: StructuralModel, max_substep: float = 2e-3, etd2_below: float = 1e-4,
                  use_kernel: bool | None = None):
         if not (max_substep > 0 and math.isfinite(max_substep)):
-            raise ValueError(f"max_substep = {max_substep!r}: allowed a finite value > 0")
+            raise InvalidValue(f"max_substep = {max_substep!r}: allowed a finite value > 0")
         self.model = model
         self.eom = EquationsOfMotion(model)
         self.max_substep = max_substep
@@ -110,7 +111,8 @@ class PlantStepper:
         if use_kernel is not False:
             lib = stepper_kernel.load()
             if lib is None and use_kernel:
-                raise RuntimeError("the compiled plant kernel is not available (no C compiler?)")
+                raise MissingDependency("use_kernel = True, but the compiled plant kernel is not available "
+                                        "(it needs a C compiler: install gcc, or allow use_kernel = None)")
             if lib is not None:
                 self._prepare_kernel(lib)
 
@@ -230,7 +232,7 @@ class PlantStepper:
                 rate = self._Rbuf.ctypes.data
             if self._kernel(self._kernel_terms_ref, c.kernel_ref[1], k, etd2, hs,
                             Vb.ctypes.data, rate, yb.ctypes.data):
-                raise FloatingPointError(f"the plant state became non-finite within a {h} s step")
+                raise NonFiniteState(f"the plant state became non-finite within a {h} s step")
             return yb.copy()
         V = np.asarray(V, dtype=float)
         rate = None if V_rate is None else np.asarray(V_rate, dtype=float)

@@ -633,7 +633,7 @@ class ImplicitSteps:
         """Raise what the Python step raises at the failure C reports."""
         from fmpy.fmi1 import FMICallException
 
-        from ..errors import RunFailure
+        from ..errors import InternalError, RunFailure
         kind, cs = S.fail_kind, self.cosim
         if kind == IF_CALLBACK:
             e, self._error = self._error, None
@@ -654,7 +654,7 @@ class ImplicitSteps:
                              f"iterations (max |r| = {S.fail_rn:.3e} > tol = {a.tol:g})")
         if kind == IF_LEVEL:
             raise OverflowError("cannot convert float infinity to integer")
-        raise RuntimeError(f"sasa_implicit_step failed ({kind})")
+        raise InternalError(f"sasa_implicit_step failed: fail_kind = {kind} (allowed: the IF_* codes)")
 
     def sync(self) -> None:
         """The counters, level and history kept in C into the algorithm's objects."""

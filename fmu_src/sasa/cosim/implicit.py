@@ -106,7 +106,7 @@ import time
 
 import numpy as np
 
-from ..errors import Problem, RunFailure
+from ..errors import InternalError, InvalidValue, Problem, RunFailure
 from .conventions import rate_input_name
 from .algorithm import Algorithm, Option, positive
 
@@ -203,7 +203,7 @@ def _absmax(r: np.ndarray) -> float:
     numpy's max)."""
     vals = r.tolist()
     if not vals:
-        raise ValueError("zero-size array")
+        raise InvalidValue("r: a zero-size array (allowed: at least one element)")
     m = max(map(abs, vals))
     return math.nan if any(v != v for v in vals) else m
 
@@ -587,7 +587,7 @@ class Implicit(Algorithm):
                 rt = cs.current = self._ccheck.instances[i]
                 self._ccheck.sync()
                 cs.check(rt, t1)
-                raise RuntimeError("compiled check failed in C but not in Python")
+                raise InternalError("compiled check failed in C but not in Python")
             return
         for rt in cs.order:
             rt.n_steps += 1

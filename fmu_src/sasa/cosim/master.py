@@ -76,7 +76,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ..errors import RunFailure
+from ..errors import InternalError, RunFailure
 from .algorithm import Algorithm, GaussSeidel, Jacobi
 from .algorithms import ALGORITHMS, register_algorithm
 from .fixedstep import FAIL_CHECK, FAIL_FMI, compiled_plan
@@ -620,7 +620,7 @@ class Cosimulation:
                             raise FMICallException(function=fname, status=fmi_status)
                         if kind == FAIL_CHECK:
                             self.check(plan.instances[i], self.time(k + 1))
-                            raise RuntimeError("compiled loop: a check failed in C but not in Python")
+                            raise InternalError("compiled loop: a check failed in C but not in Python")
                         if k & 1023 == 0:
                             progress.update(k)
                 else:

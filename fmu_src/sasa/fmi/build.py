@@ -35,6 +35,7 @@ from pathlib import Path
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
+from ..errors import BuildError, InvalidValue, MissingDependency
 from . import native, registry
 from .interface import UNITS, Interface, fmi3_variables, rate_input_name
 
@@ -82,7 +83,7 @@ def _check_relative_imports(files: list[Path]) -> None:
             if s.startswith(("import sasa", "from sasa ", "from sasa.")):
                 bad.append(f"{f.relative_to(PACKAGE_DIR)}:{k}: {s}")
     if bad:
-        raise RuntimeError("absolute imports of sasa cannot be embedded in an FMU:\n" + "\n".join(bad))
+        raise BuildError("absolute imports of sasa cannot be embedded in an FMU:\n" + "\n".join(bad))
 
 
 def _stage_package(stage: Path, name: str) -> Path:
@@ -243,13 +244,13 @@ def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None
     mv = root.find("ModelVariables")
     svs = mv.findall("ScalarVariable")
     if [sv.get("name") for sv in svs] != [v.name for v in iface]:
-        raise RuntimeError(f"{iface.model_name}: modelDescription variables differ from the interface")
+        raise BuildError(f"{iface.model_name}: modelDescription variables differ from the interface")
     used_units = []
     for sv, spec in zip(svs, iface):
         sv.set("description", spec.description)
         tnode = sv.find(spec.type)
         if tnode is None:
-            raise RuntimeError(f"{spec.name}: expected a <{spec.type}> element")
+            raise BuildError(f"{spec.name}: expected a <{spec.type}> element")
         _annotate(tnode, spec, used_units)
         if spec.items is not None:   # an integer code: <Enumeration declaredType=...>
             attrs = {"declaredType": spec.declared_type, **tnode.attrib}
@@ -307,19 +308,19 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
     names = [sv.get("name") for sv in svs]
     vars3 = fmi3_variables(iface)
     if names != [v.name for v in vars3] + ["time"]:
-        raise RuntimeError(f"{iface.model_name}: FMI 3 modelDescription variables differ from the "
-                           "interface")
+        raise BuildError(f"{iface.model_name}: FMI 3 modelDescription variables differ from the "
+                         "interface")
     used_units = []
     for sv, v3 in zip(svs, vars3):
         spec = v3.spec
         tag = "Enumeration" if spec.items is not None else _FMI3_TAGS[spec.type]
         if sv.tag != tag:
-            raise RuntimeError(f"{spec.name}: expected <{tag}>, got <{sv.tag}>")
+            raise BuildError(f"{spec.name}: expected <{tag}>, got <{sv.tag}>")
         if spec.items is not None:
             sv.set("declaredType", spec.declared_type)
         dims = [d.get("start") for d in sv.findall("Dimension")]
         if dims != ([str(len(v3.positions))] if v3.is_array else []):
-            raise RuntimeError(f"{v3.name}: expected dimensions {len(v3.positions)}, got {dims}")
+            raise BuildError(f"{v3.name}: expected dimensions {len(v3.positions)}, got {dims}")
         sv.set("description", v3.description)
         _annotate(sv, spec, used_units)
 
@@ -353,7 +354,7 @@ def _install_shim(entries: dict[str, bytes], model_identifier: str, shim: bytes)
     plat = native.SHIM_PLATFORM
     binary = f"binaries/{plat}/{model_identifier}.so"
     if binary not in entries:
-        raise RuntimeError(f"{model_identifier}: pythonfmu wrote no {binary}")
+        raise BuildError(f"{model_identifier}: pythonfmu wrote no {binary}")
     entries[f"binaries/{plat}/{model_identifier}{native.TARGET_SUFFIX}.so"] = entries.pop(binary)
     entries[binary] = shim
 
@@ -416,15 +417,15 @@ def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6
     fmi2Fatal / fmi2Discard, see :mod:`sasa.fmi.shells`); False builds without it on purpose.
     """
     if fmi_version not in (2, 3) or isinstance(fmi_version, bool):
-        raise ValueError(f"fmi_version = {fmi_version!r}: allowed 2 or 3")
+        raise InvalidValue(f"fmi_version = {fmi_version!r}: allowed 2 or 3")
     for name, val, lo in (("N", N, 1), ("n", n, 1), ("M", M, 0)):
         if isinstance(val, bool) or not isinstance(val, int) or val < lo:
-            raise ValueError(f"{name} = {val!r}: allowed an integer >= {lo}")
+            raise InvalidValue(f"{name} = {val!r}: allowed an integer >= {lo}")
     if fmi_version == 3:
         try:
             from pythonfmu3.builder import FmuBuilder
         except ImportError as e:  # pragma: no cover - optional extra
-            raise RuntimeError("FMI 3.0 FMUs need pythonfmu3: pip install 'sasa[fmi3]'") from e
+            raise MissingDependency("FMI 3.0 FMUs need pythonfmu3: pip install 'sasa[fmi3]'") from e
         build_options = dict(canGetAndSetFMUState=True, canSerializeFMUState=True)
         postprocess = postprocess_model_description3
     else:

@@ -32,6 +32,7 @@ import uuid
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
+from ..errors import InvalidValue
 
 from .interface import Interface, fmi3_variables, rate_input_name
 from .registry import COMPONENTS, interface
@@ -66,7 +67,7 @@ class NativeBuildError(RuntimeError):
 def _c_double(x: float) -> str:
     r = repr(float(x))
     if r in ("inf", "-inf", "nan"):
-        raise ValueError(f"non-finite constant {r}")
+        raise InvalidValue(f"non-finite constant {r}")
     return r
 
 
@@ -84,7 +85,7 @@ def _fields(iface: Interface) -> list[tuple[str, str, int | None, int]]:
         ctype = "double" if spec.type == "Real" else "int"
         name = spec.group if spec.index is not None else spec.name
         if not _C_NAME.match(name) or name in _C_KEYWORDS:
-            raise ValueError(f"{iface.model_name}: {name!r} is not usable as a C identifier")
+            raise InvalidValue(f"{iface.model_name}: {name!r} is not usable as a C identifier")
         if spec.index is None:
             out.append((name, ctype, None, k))
             k += 1
@@ -93,7 +94,7 @@ def _fields(iface: Interface) -> list[tuple[str, str, int | None, int]]:
         while j < len(specs) and specs[j].group == spec.group and specs[j].index is not None:
             j += 1
         if [s.index for s in specs[k:j]] != list(range(j - k)):
-            raise ValueError(f"{iface.model_name}: group {spec.group!r} is not contiguous from [1]")
+            raise InvalidValue(f"{iface.model_name}: group {spec.group!r} is not contiguous from [1]")
         out.append((name, ctype, j - k, k))
         k = j
     return out
@@ -160,7 +161,7 @@ def generate_variables(iface: Interface) -> str:
         hi = float(rng.hi) if has_hi else 0.0
         choices = [int(c) for c in rng.choices] if rng is not None and rng.choices is not None else []
         if len(choices) > 8:
-            raise ValueError(f"{spec.name}: more than 8 choices")
+            raise InvalidValue(f"{spec.name}: more than 8 choices")
         if rng is not None:
             text = rng.text(spec.unit)
         elif spec.causality == "parameter":
@@ -360,7 +361,7 @@ def build_native_fmu(component: str, out_dir: Path, N: int = 4, n: int = 2, M: i
     """Write out_dir/<component>.fmu (native, FMI 2.0 or 3.0) with its sources/ and its linux64
     (FMI 2.0) or x86_64-linux (FMI 3.0) binary."""
     if fmi_version not in (2, 3) or isinstance(fmi_version, bool):
-        raise ValueError(f"fmi_version = {fmi_version!r}: allowed 2 or 3")
+        raise InvalidValue(f"fmi_version = {fmi_version!r}: allowed 2 or 3")
     iface, token, files = stage_sources(component, N, n, M, fmi_version)
     c_files = sorted(f for f in files if f.endswith(".c"))
     if fmi_version == 2:

@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 
+from ..errors import InvalidValue
 from . import reader
 from .shell_logic import ShellLogic
 
@@ -83,8 +84,8 @@ class ControllerLogic(ShellLogic):
         if self.sampled is not None:
             T = self.sampled.period
             if abs(h - T) > 1e-9 * T:
-                raise ValueError(f"communication step {h!r} s differs from sample_period = {T!r} s "
-                                 "(the sampled-data realisation predicts over exactly one period)")
+                raise InvalidValue(f"communication step {h!r} s differs from sample_period = {T!r} s "
+                                   "(the sampled-data realisation predicts over exactly one period)")
             # the sample of the period, from the inputs as they are now (sasa.sampled: timing)
             if not self._held_current:
                 self._hold_current_inputs()

@@ -28,6 +28,7 @@ import math
 from dataclasses import dataclass, field
 
 from ..cosim.conventions import rate_input_name
+from ..errors import InvalidValue, UnknownName
 from ..params import (ACTUATOR_READINGS, DISCRETISATIONS, ControlGains,
                       default_marker_positions, table1)
 
@@ -154,9 +155,10 @@ class VarSpec:
 
     def __post_init__(self):
         if self.type == "Real" and self.unit not in UNITS:
-            raise ValueError(f"{self.name}: unknown unit {self.unit!r}")
+            raise InvalidValue(f"{self.name}: unknown unit {self.unit!r} (allowed: {', '.join(UNITS)})")
         if self.type != "Real" and self.unit is not None:
-            raise ValueError(f"{self.name}: only Real variables carry a unit in FMI 2.0")
+            raise InvalidValue(f"{self.name}: unit {self.unit!r} on a {self.type} variable (allowed: "
+                               "None; only Real variables carry a unit in FMI 2.0)")
         if self.key == (None, None):
             base, _, rest = self.name.partition("[")
             idx = int(rest[:-1]) - 1 if rest else None
@@ -201,7 +203,7 @@ class Interface:
         names = [v.name for v in self.variables]
         if len(set(names)) != len(names):
             dup = sorted({n for n in names if names.count(n) > 1})
-            raise ValueError(f"{self.model_name}: duplicate variable names {dup}")
+            raise InvalidValue(f"{self.model_name}: duplicate variable names {dup} (allowed: distinct names)")
         self.by_name = {v.name: vr for vr, v in enumerate(self.variables)}
 
     def vrs(self, causality: str | None = None, group: str | None = None) -> list[int]:
@@ -214,7 +216,8 @@ class Interface:
         """The contiguous range of value references of an array group (``eta`` -> eta[1..N])."""
         vrs = self.vrs(group=group)
         if not vrs or vrs != list(range(vrs[0], vrs[-1] + 1)):
-            raise KeyError(f"{self.model_name}: group {group!r} is not a contiguous array")
+            raise UnknownName(f"{self.model_name}: group {group!r} is not a contiguous array (allowed: "
+                              "the name of an array group)")
         return slice(vrs[0], vrs[-1] + 1)
 
     def __iter__(self):
@@ -253,7 +256,7 @@ def _enum(name, start, items, desc):
     names = tuple(n for n, _ in pairs)
     labels = tuple(lab for _, lab in pairs)
     if any(not re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", n) for n in names) or len(set(names)) < len(names):
-        raise ValueError(f"{name}: enumeration item names must be distinct identifiers: {names}")
+        raise InvalidValue(f"{name}: enumeration item names {names} (allowed: distinct identifiers)")
     choices = tuple(range(len(pairs)))
     return VarSpec(name, "parameter", "fixed", "Integer", None,
                    f"{desc}: " + ", ".join(f"{i} {lab}" for i, lab in enumerate(labels)),
@@ -664,12 +667,13 @@ def fmi3_variables(iface: Interface) -> list[Fmi3Variable]:
                 (m.type, m.causality, m.variability, m.unit, m.range, m.depends_on)
                 != (spec.type, spec.causality, spec.variability, spec.unit, spec.range,
                     spec.depends_on) for m in members):
-            raise ValueError(f"{iface.model_name}: group {spec.group!r} is not a uniform array "
-                             f"{spec.group}[1..n]")
+            raise InvalidValue(f"{iface.model_name}: group {spec.group!r} is not a uniform array "
+                               f"{spec.group}[1..n]")
         desc = _FIRST_INDEX.sub("i", spec.description.replace("[1]", "[i]"), count=1)
         out.append(Fmi3Variable(spec.group, tuple(range(k, j)), True, spec, desc))
         k = j
     groups = [v.name for v in out]
     if len(set(groups)) != len(groups):
-        raise ValueError(f"{iface.model_name}: an indexed group is not contiguous")
+        raise InvalidValue(f"{iface.model_name}: an indexed group is not contiguous (allowed: the "
+                           "members of a group in consecutive value references)")
     return out

@@ -22,6 +22,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from ..errors import UnknownName
 from ..params import (ACTUATOR_READINGS, DISCRETISATIONS, ControlGains, ParameterError, Patch,
                       PointMass, SasaParams)
 from .interface import METRICS, SAMPLE_HOLDS, item_names

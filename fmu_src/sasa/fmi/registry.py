@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
-from ..errors import SasaError
+from ..errors import UnknownName
 from . import interface as _iface
 from . import reader as _reader
 from .interface import Interface, VarSpec
@@ -35,10 +35,8 @@ C_COMMON = ("galerkin.h", "galerkin.c", "linalg.h", "linalg.c")
 """The Galerkin and linear-algebra C sources shared by the beam-model components."""
 
 
-class UnknownComponent(SasaError, KeyError):
-    """A component name that is not in the registry."""
-
-    exit_status = 2
+class UnknownComponent(UnknownName):
+    """A component name that is not in the registry (a ``KeyError`` too)."""
 
 
 @dataclass(frozen=True)
@@ -151,12 +149,13 @@ def component_values(component: str, overrides: Mapping[str, Any] | None = None,
                      N: int = 4, n: int = 2, M: int = 6) -> dict[str, Any]:
     """Every parameter of a component by name: the interface default, or the override.
 
-    Raises KeyError for an override that is not a parameter of the component.
+    Raises UnknownName (a KeyError) for an override that is not a parameter of the component.
     """
     iface = interface(component, N, n, M)
     values = {v.name: v.start for v in iface if v.causality == "parameter"}
     for name, value in (overrides or {}).items():
         if name not in values:
-            raise KeyError(f"{name!r} is not a parameter of {component} (N={N}, n={n}, M={M})")
+            raise UnknownName(f"{name!r} is not a parameter of {component} (N={N}, n={n}, M={M}; "
+                              f"allowed: {', '.join(values)})")
         values[name] = value
     return values

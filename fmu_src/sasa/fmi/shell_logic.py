@@ -19,7 +19,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from ..errors import SasaError
+from ..errors import InvalidType, InvalidValue, SasaError
 from ..params import ParameterError
 from . import native
 from . import registry
@@ -311,10 +311,13 @@ class ShellLogic:
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         try:
             if not isinstance(state, dict) or "error" in state:
-                raise ValueError(state.get("error") if isinstance(state, dict) else "not a state")
+                raise InvalidValue(state.get("error") if isinstance(state, dict) else
+                                   f"state: a {type(state).__name__} (allowed: an FMU state of "
+                                   f"{self.COMPONENT})")
             if state.get("component") != self.COMPONENT or len(state["values"]) != len(self._values):
-                raise ValueError(f"the state belongs to {state.get('component')!r} with "
-                                 f"{len(state['values'])} variables")
+                raise InvalidValue(f"the state belongs to {state.get('component')!r} with "
+                                   f"{len(state['values'])} variables (allowed: a state of "
+                                   f"{self.COMPONENT!r} with {len(self._values)})")
             self._restore(state)
         except ShellError:
             raise
@@ -374,7 +377,8 @@ def _encode_array(obj):
         return {"__ndarray__": obj.tolist(), "dtype": str(obj.dtype), "shape": list(obj.shape)}
     if isinstance(obj, (np.floating, np.integer, np.bool_)):
         return obj.item()
-    raise TypeError(f"cannot serialise {type(obj).__name__} in an FMU state")
+    raise InvalidType(f"cannot serialise {type(obj).__name__} in an FMU state (allowed: JSON "
+                      "values, numpy arrays and scalars)")
 
 
 def _decode_array(d):

@@ -27,6 +27,7 @@ from pythonfmu3.enums import Fmi3Causality, Fmi3Initial, Fmi3Status, Fmi3Variabi
 from pythonfmu3.fmi3slave import Fmi3Slave
 from pythonfmu3.variables import Boolean, Dimension, Enumeration, Float64, Int32
 
+from ..errors import InternalError
 from .interface import fmi3_variables
 from .controller_shell import ControllerLogic
 from .markers_shell import MarkersLogic
@@ -124,7 +125,7 @@ class SasaShell3(ShellLogic, Fmi3Slave):
 
 
 def _no_access(*_):  # pragma: no cover - get/set go through get_float64/set_float64/...
-    raise RuntimeError("sasa FMI 3 variables are accessed through get_float64/set_float64")
+    raise InternalError("sasa FMI 3 variables are accessed through get_float64/set_float64")
 
 
 class ReferenceShell3(ReferenceLogic, SasaShell3):

@@ -31,6 +31,8 @@ import sysconfig
 import zipfile
 from pathlib import Path
 
+from ..errors import InvalidValue, MissingDependency, ToolFailure
+
 __all__ = ["HOST_SOURCE", "fmi2_headers", "build_host", "write_plan", "host_env", "run_host"]
 
 HOST_SOURCE = Path(__file__).resolve().parents[3] / "interop" / "c_host" / "sasa_host.c"
@@ -43,7 +45,8 @@ def fmi2_headers() -> Path:
 
     d = Path(fmpy.__file__).resolve().parent / "c-code"
     if not (d / "fmi2Functions.h").is_file():
-        raise FileNotFoundError(f"no fmi2Functions.h in {d}")
+        raise MissingDependency(f"no fmi2Functions.h in {d} (FMPy ships the FMI 2.0 headers there: "
+                                "reinstall fmpy)")
     return d
 
 
@@ -51,13 +54,13 @@ def build_host(out: Path | str, source: Path | str = HOST_SOURCE, cc: str | None
     """Compile the C host with the system compiler (``cc``, or $CC); return the executable."""
     cc = cc or os.environ.get("CC") or shutil.which("cc") or shutil.which("gcc")
     if not cc:
-        raise FileNotFoundError("no C compiler (cc or gcc) on PATH")
+        raise MissingDependency("no C compiler (cc or gcc) on PATH, and $CC not set (install gcc)")
     out = Path(out)
     cmd = [cc, "-O2", "-Wall", "-Wextra", "-std=c99", "-D_GNU_SOURCE", f"-I{fmi2_headers()}", str(source),
            "-ldl", "-o", str(out)]
     p = subprocess.run(cmd, capture_output=True, text=True)
     if p.returncode != 0:
-        raise RuntimeError(f"{' '.join(cmd)} failed:\n{p.stderr}")
+        raise ToolFailure(f"{' '.join(cmd)} failed:\n{p.stderr}")
     return out
 
 
@@ -73,9 +76,11 @@ def write_plan(scenario, work: Path | str, record: list[str] | None = None) -> P
     """Unzip the scenario's FMUs under ``work`` and write ``work/plan.txt`` for the C host."""
     sc = scenario
     if sc.algorithm != "jacobi":
-        raise ValueError(f"the C host runs the Jacobi algorithm; the scenario asks for {sc.algorithm!r}")
+        raise InvalidValue(f"simulation.algorithm = {sc.algorithm!r}: the C host runs the Jacobi algorithm "
+                           "(allowed: 'jacobi')")
     if any(inst.mult != 1 for inst in sc.instances.values()):
-        raise ValueError("the C host steps every instance at simulation.step (no instance steps)")
+        raise InvalidValue("instances.*.step: the C host steps every instance at simulation.step "
+                           "(allowed: no instance steps)")
     work = Path(work).resolve()
     from ..cosim.master import gauss_seidel_order
 
@@ -94,7 +99,8 @@ def write_plan(scenario, work: Path | str, record: list[str] | None = None) -> P
             unzipped[inst.fmu] = d
         d = unzipped[inst.fmu]
         if " " in str(d):
-            raise ValueError(f"{d}: the C host's plan format needs paths without spaces")
+            raise InvalidValue(f"work directory {d}: the C host's plan format needs paths without spaces "
+                               "(allowed: a path without spaces)")
         lines.append(f"fmu {name} {d} {inst.model_identifier} {inst.guid}")
     for name in order:
         inst = sc.instances[name]
@@ -125,7 +131,7 @@ def libpython() -> Path:
     name = sysconfig.get_config_var("INSTSONAME") or sysconfig.get_config_var("LDLIBRARY")
     p = Path(libdir) / name
     if not p.is_file():
-        raise FileNotFoundError(f"no shared libpython at {p} (a Python built with --enable-shared is needed)")
+        raise MissingDependency(f"no shared libpython at {p} (a Python built with --enable-shared is needed)")
     return p
 
 

@@ -25,6 +25,7 @@ import zipfile
 from pathlib import Path
 
 from ..cosim.csvfile import atomic_write
+from ..errors import InvalidValue
 
 __all__ = ["has_enumerations", "integer_coded_model_description", "integer_coded_fmu",
            "integer_coded_copy"]
@@ -42,7 +43,8 @@ def integer_coded_model_description(xml: bytes) -> bytes:
     """An FMI 2.0 modelDescription.xml with every Enumeration variable declared as an Integer."""
     root = ET.fromstring(xml)
     if root.get("fmiVersion") != "2.0":
-        raise ValueError(f"integer codes are written for FMI 2.0 only, this is FMI {root.get('fmiVersion')}")
+        raise InvalidValue(f"fmiVersion = {root.get('fmiVersion')!r}: integer codes are written for FMI 2.0 "
+                           "only (allowed: '2.0')")
     for sv in root.iter("ScalarVariable"):
         el = sv.find("Enumeration")
         if el is not None:

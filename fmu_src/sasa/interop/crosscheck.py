@@ -31,6 +31,7 @@ from pathlib import Path
 import numpy as np
 
 from ..cosim.csvfile import read_csv, write_csv
+from ..errors import InvalidValue, ToolFailure
 
 __all__ = ["write_crosscheck", "read_opt", "read_cc_csv", "simulate_from_files", "MODELS", "DEFAULT_SCENARIO"]
 
@@ -100,18 +101,20 @@ def write_crosscheck(out: Path | str, scenario_path: Path | str = DEFAULT_SCENAR
 
     sc = load_scenario(scenario_path, build_dir=build_dir)
     if sc.algorithm != "jacobi":
-        raise ValueError("the cross-check inputs are taken from a Jacobi run (what a lone-FMU importer sees)")
+        raise InvalidValue(f"simulation.algorithm = {sc.algorithm!r}: the cross-check inputs are taken from a "
+                           "Jacobi run, what a lone-FMU importer sees (allowed: 'jacobi')")
     by_fmu = {}
     for inst in sc.instances.values():
         if inst.model_identifier in MODELS and inst.model_identifier not in by_fmu:
             by_fmu[inst.model_identifier] = inst
     missing = [m for m in MODELS if m not in by_fmu]
     if missing:
-        raise ValueError(f"{scenario_path}: no instance of {', '.join(missing)}")
+        raise InvalidValue(f"{scenario_path}: instances: no instance of {', '.join(missing)} "
+                           f"(allowed: a scenario with an instance of each of {', '.join(MODELS)})")
     record = list(dict.fromkeys(f"{c.src}.{c.src_var}" for c in sc.connections))
     r = run_scenario(replace(sc, record=tuple(record), record_every=1, bounds={}), progress=False)
     if not r.ok:
-        raise RuntimeError(f"the closed-loop run for the inputs failed: {r.error}")
+        raise ToolFailure(f"the closed-loop run for the inputs failed: {r.error}")
     t = r.data[:, 0]
     root = Path(out) / "fmus" / "2.0" / "cs" / "linux64" / "sasa" / _version()
     dirs = []

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InvalidValue, MissingDependency
 from .compat import integer_coded_copy
 
 __all__ = ["run_ecos", "ensure_executables"]
@@ -34,7 +35,7 @@ def ensure_executables() -> None:
     import importlib.util
     spec = importlib.util.find_spec("ecospy")
     if spec is None or spec.origin is None:
-        raise ImportError("ecospy is not installed (pip install -e '.[interop]', part of `make setup`)")
+        raise MissingDependency("ecospy is not installed (pip install -e '.[interop]', part of `make setup`)")
     for name in ("ecos", "proxyfmu"):
         f = Path(spec.origin).parent / "binaries" / name
         if f.exists() and not os.access(f, os.X_OK):
@@ -51,7 +52,7 @@ def run_ecos(scenario, record: list[str] | None = None) -> tuple[list[str], np.n
     EcosLib.set_log_level("warn")
     sc = scenario
     if abs(sc.start) > 0:
-        raise ValueError("Ecos runs start at t = 0 here (simulation.start must be 0)")
+        raise InvalidValue(f"simulation.start = {sc.start!r} s: Ecos runs start at t = 0 here (allowed: 0)")
     ss = EcosSimulationStructure()
     for name, inst in sc.instances.items():
         # Ecos registers no variable for an FMI 2.0 Enumeration: its integer-coded copy

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import InvalidValue, ToolFailure
 from .compat import integer_coded_copy
 from ..cosim.csvfile import write_csv
 
@@ -45,7 +46,7 @@ NS = 1_000_000_000  # libcosim time unit: 1 ns
 def _ns(t: float, what: str) -> int:
     n = round(t * NS)
     if abs(n - t * NS) > 1e-6 * max(1.0, abs(t * NS)):
-        raise ValueError(f"{what} = {t!r} s is not a whole number of nanoseconds (libcosim's time unit)")
+        raise InvalidValue(f"{what} = {t!r} s: allowed a whole number of nanoseconds (libcosim's time unit)")
     return n
 
 
@@ -77,7 +78,7 @@ def _record(execution, observer, slaves: dict[str, int], names: dict[str, dict[s
         if not execution.step(1):
             from libcosimpy._internal import get_last_error_message
 
-            raise RuntimeError(f"libcosim step {k + 1} failed: {get_last_error_message()}")
+            raise ToolFailure(f"libcosim step {k + 1} failed: {get_last_error_message()}")
         if k == 0 and first_row:
             rows.append(None)  # placeholder: libcosim initialises inside its first step
         rows.append(row())
@@ -99,7 +100,7 @@ def run_libcosim(scenario, record: list[str] | None = None) -> tuple[list[str], 
     _quiet()
     sc = scenario
     if abs(sc.start) > 0:
-        raise ValueError("libcosim runs start at t = 0 here (simulation.start must be 0)")
+        raise InvalidValue(f"simulation.start = {sc.start!r} s: libcosim runs start at t = 0 here (allowed: 0)")
     step_ns = _ns(sc.step, "simulation.step")
     execution = CosimExecution.from_step_size(step_ns)
     types = {"Real": CosimVariableType.REAL.value, "Integer": CosimVariableType.INTEGER.value,
@@ -109,14 +110,15 @@ def run_libcosim(scenario, record: list[str] | None = None) -> tuple[list[str], 
     keep = []
     for name, inst in sc.instances.items():
         if inst.fmi_version != "2.0":
-            raise ValueError(f"{name}: libcosim loads FMI 2.0 FMUs only, {inst.fmu.name} is FMI {inst.fmi_version}")
+            raise InvalidValue(f"instances.{name}.fmu: {inst.fmu.name} is FMI {inst.fmi_version}; libcosim loads "
+                               "FMI 2.0 FMUs only (allowed: FMI 2.0)")
         slave = CosimLocalSlave(fmu_path=str(integer_coded_copy(inst.fmu)), instance_name=name)
         keep.append(slave)
         idx = execution.add_local_slave(slave)
         if idx < 0:
             from libcosimpy._internal import get_last_error_message
 
-            raise RuntimeError(f"libcosim cannot load {inst.fmu}: {get_last_error_message()}")
+            raise ToolFailure(f"libcosim cannot load {inst.fmu}: {get_last_error_message()}")
         slaves[name] = idx
         names[name] = {v.name: (v.vr, types.get(v.type, -1)) for v in inst.variables.values()}
 
@@ -129,7 +131,7 @@ def run_libcosim(scenario, record: list[str] | None = None) -> tuple[list[str], 
               "Integer": lambda: execution.integer_initial_value(idx, var.vr, int(value)),
               "Boolean": lambda: execution.boolean_initial_value(idx, var.vr, bool(value))}[t]()
         if not ok:
-            raise RuntimeError(f"libcosim refused the initial value {inst_name}.{var_name} = {value!r}")
+            raise ToolFailure(f"libcosim refused the initial value {inst_name}.{var_name} = {value!r}")
 
     for name, inst in sc.instances.items():
         for pname, val in inst.parameters.items():
@@ -142,7 +144,7 @@ def run_libcosim(scenario, record: list[str] | None = None) -> tuple[list[str], 
         src = sc.instances[c.src].variables[c.src_var]
         dst = sc.instances[c.dst].variables[c.dst_var]
         if connect[c.type](slaves[c.src], src.vr, slaves[c.dst], dst.vr) != 0:  # 0: success
-            raise RuntimeError(f"libcosim refused the connection {c}")
+            raise ToolFailure(f"libcosim refused the connection {c}")
     observer = CosimObserver.create_last_value()
     execution.add_observer(observer)
     rec = list(record) if record is not None else list(sc.record)

@@ -38,6 +38,7 @@ from typing import Callable
 from lxml import etree
 
 from ..cosim.scenario import ScenarioError, load_scenario_doc
+from ..errors import InvalidValue
 
 __all__ = ["export_ssp", "validate_ssd", "load_ssp", "read_default_experiment", "SSD_NAME", "NS"]
 
@@ -168,7 +169,7 @@ def validate_ssd(ssd: bytes | Path | str) -> None:
         doc = etree.parse(str(ssd))
     if not schema.validate(doc):
         errors = "\n".join(f"line {e.line}: {e.message}" for e in schema.error_log)
-        raise ValueError(f"SystemStructure.ssd does not validate against the SSP 1.0 schema:\n{errors}")
+        raise InvalidValue(f"SystemStructure.ssd does not validate against the SSP 1.0 schema:\n{errors}")
 
 
 def export_ssp(scenario, out: Path | str, integer_codes: bool = False) -> Path:

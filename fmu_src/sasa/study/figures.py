@@ -13,6 +13,7 @@ from typing import Any, Sequence
 import numpy as np
 
 from ..cosim.plots import save_figure
+from ..errors import InvalidValue
 
 __all__ = ["paper_figure", "stability_chart"]
 
@@ -32,7 +33,8 @@ def paper_figure(columns: list[str], data: np.ndarray, summary: dict[str, Any], 
     t = data[:, 0]
     att, des, tip = sig.get("attitude"), sig.get("desired"), sig.get("tip")
     if att not in col or des not in col:
-        raise ValueError(f"{summary.get('scenario')}: attitude/desired signals not recorded")
+        raise InvalidValue(f"{summary.get('scenario')}: metrics.attitude = {att!r}, metrics.desired = "
+                           f"{des!r}: not recorded (allowed: recorded columns)")
     fig, axes = plt.subplots(2, 2, sharex=True, figsize=(10, 6.4))
     a, b, c, d = axes.ravel()
     a.plot(t, 1e3 * data[:, col[att]], label="θ (bus)")

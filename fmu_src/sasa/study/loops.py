@@ -14,6 +14,8 @@ Vector names (``plant.eta``) stand for all their indexed members (:mod:`sasa.cos
 """
 from __future__ import annotations
 
+from ..errors import InvalidValue
+
 __all__ = ["REFERENCE", "STATE_FEEDBACK", "MARKER_FEEDBACK", "ACTUATION", "closed_loop",
            "toml_lines", "toml_array"]
 
@@ -38,7 +40,7 @@ def closed_loop(feedback: str = "state") -> list[str]:
     (``"state"``) or by the marker chain (``"markers"``)."""
     fb = {"state": STATE_FEEDBACK, "markers": MARKER_FEEDBACK}.get(feedback)
     if fb is None:
-        raise ValueError(f"feedback = {feedback!r}: allowed 'state' or 'markers'")
+        raise InvalidValue(f"feedback = {feedback!r}: allowed 'state' or 'markers'")
     return [*REFERENCE, *fb, *ACTUATION]
 
 

@@ -14,6 +14,7 @@ import numpy as np
 
 from ..control import SasaController
 from ..dynamics import EquationsOfMotion
+from ..errors import InvalidValue
 from ..fmi import reader, registry
 from ..galerkin import galerkin_model
 from ..simulate import simulate_closed_loop
@@ -41,15 +42,15 @@ def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
     at_rest = (o["theta_0"] == 0 and o["theta_dot_0"] == 0 and not o["eta_0"].any()
                and not o["eta_dot_0"].any())
     if o["discretisation"] != "galerkin" or o["clamped"] or not at_rest:
-        raise ValueError(f"monolithic_reference models a free Galerkin plant starting at rest; "
-                         f"instance {plant!r} has discretisation {o['discretisation']!r}, "
-                         f"clamped {o['clamped']}, initial state at rest: {at_rest}")
+        raise InvalidValue(f"monolithic_reference models a free Galerkin plant starting at rest; "
+                           f"instance {plant!r} has discretisation {o['discretisation']!r}, "
+                           f"clamped {o['clamped']}, initial state at rest: {at_rest}")
     N = reader.sizes_of(sc.instances[plant].variables)["N"]
     if reader.design_kind(cv) != "galerkin":
-        raise ValueError(f"monolithic_reference feeds the plant's Galerkin state to the controller; "
-                         f"instance {controller!r} has design_model "
-                         f"{reader.design_kind(cv)!r} (its eta are other "
-                         f"coordinates; studies/converged/study.py models that loop)")
+        raise InvalidValue(f"monolithic_reference feeds the plant's Galerkin state to the controller; "
+                           f"instance {controller!r} has design_model "
+                           f"{reader.design_kind(cv)!r} (its eta are other "
+                           f"coordinates; studies/converged/study.py models that loop)")
     plant_params, _ = reader.model_params(pv)
     ctl: SasaController = reader.controller(cv, N)     # Galerkin-N, the scenario's metric
     with warnings.catch_warnings():

@@ -26,7 +26,7 @@ import sys
 from dataclasses import replace
 from pathlib import Path
 
-from ..errors import SasaError
+from ..errors import InvalidValue, SasaError
 
 _GAINS = ("lambda_theta", "K_theta", "K_xi", "delta")
 
@@ -50,7 +50,8 @@ def setup_from_scenario(path: Path, build_dir: Path | None = None,
         by_kind.setdefault(inst.model_identifier, name)
     ctrl, plant = by_kind.get("SasaController"), by_kind.get("SasaPlant")
     if ctrl is None or plant is None:
-        raise ValueError(f"{path}: needs a SasaController and a SasaPlant instance")
+        raise InvalidValue(f"{path}: instances: needs a SasaController and a SasaPlant instance "
+                           f"(has {', '.join(sorted(by_kind)) or 'none'})")
     notes: list[str] = []
     pv = scenario_values(sc, plant, "SasaPlant")
     cv = scenario_values(sc, ctrl, "SasaController")
@@ -102,10 +103,10 @@ def parse_gains(text: str, base):
     changes = {}
     for item in filter(None, (s.strip() for s in text.split(","))):
         if "=" not in item:
-            raise ValueError(f"--gains: expected name=value, got {item!r}")
+            raise InvalidValue(f"--gains: expected name=value, got {item!r}")
         k, v = (s.strip() for s in item.split("=", 1))
         if k not in _GAINS:
-            raise ValueError(f"--gains: unknown gain {k!r} (allowed: {', '.join(_GAINS)})")
+            raise InvalidValue(f"--gains: unknown gain {k!r} (allowed: {', '.join(_GAINS)})")
         changes[k] = float(v)
     return replace(base, **changes)
 
