@@ -102,18 +102,18 @@ def test_run_builds_missing_standard_fmus_then_runs_the_real_loop_and_exits_0(tm
 def test_progress_bar_draws_only_on_a_terminal():
     import io
 
-    from sasa.cosim.master import _Progress
+    from sasa.progress import ProgressBar
 
     class Tty(io.StringIO):
         def isatty(self):
             return True
 
     for stream, drawn in ((Tty(), True), (io.StringIO(), False)):
-        bar = _Progress(100, "x", stream=stream)
+        bar = ProgressBar(100, "x", stream=stream)
         bar.last = -1e9
-        bar.update(50)
+        bar.update(50, "2 failed")
         bar.close()
-        assert ("50.0%" in stream.getvalue()) == drawn
+        assert ("50/100  50.0%" in stream.getvalue() and "2 failed" in stream.getvalue()) == drawn
 
 
 def test_real_fmu_rejecting_a_parameter_fails_the_run_cleanly(tmp_path):

@@ -131,10 +131,23 @@ def test_the_package_checker_sees_a_cycle_through_two_packages():
 
 def test_the_engine_imports_nothing_sasa_specific():
     """sasa.cosim knows FMUs only through FMI: it imports no sasa.fmi, interop, study, campaign or
-    physics module (only sasa.errors, the C compiler driver sasa.ccompiler and itself)."""
+    physics module (only the neutral modules and itself)."""
     edges = import_edges(module_names())
-    bad = {m: sorted(t for t in ts if not (t.startswith("sasa.cosim") or t in ("sasa", "sasa.errors", "sasa.ccompiler")))
+    bad = {m: sorted(t for t in ts if not (t.startswith("sasa.cosim") or t in ("sasa", *NEUTRAL)))
            for m, ts in edges.items() if m.startswith("sasa.cosim")}
+    bad = {m: ts for m, ts in bad.items() if ts}
+    assert not bad, bad
+
+
+NEUTRAL = ("sasa.errors", "sasa.files", "sasa.progress", "sasa.ccompiler")
+"""Modules any package may import, the engine included: errors and the problem collector, atomic
+writes, the progress bar, the C compiler driver."""
+
+
+def test_the_neutral_modules_import_only_one_another():
+    """A neutral module knows no FMU, physics or package of sasa: it imports only neutral modules."""
+    edges = import_edges(module_names())
+    bad = {m: sorted(edges[m] - set(NEUTRAL) - {"sasa"}) for m in NEUTRAL}
     bad = {m: ts for m, ts in bad.items() if ts}
     assert not bad, bad
 

@@ -40,6 +40,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from ..errors import MissingDependency
+from ..progress import ProgressBar
 from .spec import Campaign, CampaignError, Run, evaluate
 from .table import FIXED_HEAD, FIXED_TAIL, RunTable
 
@@ -76,52 +77,6 @@ class CampaignOutcome:
     @property
     def complete(self) -> bool:
         return self.summary["recorded"] == self.summary["planned"]
-
-
-# ----------------------------------------------------------------------------------------------
-# progress
-
-
-class SweepProgress:
-    """One line on stderr: runs done, failed, remaining, rate, ETA; drawn only on a terminal."""
-
-    def __init__(self, label: str, total: int, enabled: bool | None = None, stream=None):
-        self.stream = stream or sys.stderr
-        if enabled is None:
-            enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.enabled = enabled
-        self.label = label
-        self.total = total
-        self.t0 = time.perf_counter()
-        self.last = 0.0
-        self.shown = False
-
-    def line(self, done: int, failed: int, crashed: int) -> str:
-        el = time.perf_counter() - self.t0
-        rate = 60.0 * done / el if el > 0 else 0.0
-        left = self.total - done
-        eta = f"{left / rate:.1f} min" if rate > 0 else "?"
-        frac = done / self.total if self.total else 1.0
-        bar = "#" * int(24 * frac)
-        bad = f"{failed} failed" + (f" ({crashed} crashed)" if crashed else "")
-        return (f"{self.label} [{bar:<24}] {done}/{self.total} done, {bad}, {left} remaining, "
-                f"{rate:.1f} runs/min, ETA {eta}")
-
-    def update(self, done: int, failed: int, crashed: int, force: bool = False) -> None:
-        if not self.enabled:
-            return
-        now = time.perf_counter()
-        if not force and now - self.last < 0.2:
-            return
-        self.last = now
-        self.stream.write("\r\033[K" + self.line(done, failed, crashed))
-        self.stream.flush()
-        self.shown = True
-
-    def close(self) -> None:
-        if self.shown:
-            self.stream.write("\r\033[K")
-            self.stream.flush()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -398,7 +353,8 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
             if not quiet and any(v > 1 for v in nthreads.values()):
                 print("sasa sweep: note: workers with several threads: pythonfmu FMUs share the GIL, so "
                       "threads add no speed; use one thread per worker", file=sys.stderr)
-            bar = SweepProgress(campaign.name, len(todo), progress)
+            bar = ProgressBar(len(todo), campaign.name, "runs", progress, width=24, interval=0.2,
+                              per_minute=True)
             pending = list(todo)
             pending.reverse()
             inflight: dict[str, list[int]] = {}
@@ -485,7 +441,8 @@ def _execute(campaign: Campaign, todo: list[Run], table: RunTable, workers: int 
                         done += 1
                         failed += row["status"] != "completed"
                         crashed += row["status"] == "crashed"
-                        bar.update(done, failed, crashed, force=not pending and not inflight)
+                        bar.update(done, f"{failed} failed" + (f" ({crashed} crashed)" if crashed else ""),
+                                   force=not pending and not inflight)
                         if on_row is not None:
                             on_row(row)
                     if sync:

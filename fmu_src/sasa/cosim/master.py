@@ -66,7 +66,6 @@ import collections
 import ctypes
 import math
 import shutil
-import sys
 import tempfile
 import time
 from ctypes import byref
@@ -77,6 +76,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ..errors import InternalError, RunFailure
+from ..progress import ProgressBar
 from .algorithm import Algorithm, GaussSeidel, Jacobi
 from .algorithms import ALGORITHMS, register_algorithm
 from .fixedstep import FAIL_CHECK, FAIL_FMI, compiled_plan
@@ -286,43 +286,6 @@ class RunResult:
     @property
     def master_time(self) -> float:
         return max(self.wall_time - sum(self.fmu_time.values()), 0.0)
-
-
-# ----------------------------------------------------------------------------------------------
-# progress bar
-
-
-class _Progress:
-    """A one-line progress bar on stderr, drawn only when stderr is a terminal."""
-
-    def __init__(self, total: int, label: str, enabled: bool | None = None, stream=None):
-        self.stream = stream or sys.stderr
-        if enabled is None:
-            enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
-        self.enabled = enabled
-        self.total = total
-        self.label = label
-        self.t0 = time.perf_counter()
-        self.last = 0.0
-        self.shown = False
-
-    def update(self, k: int) -> None:
-        now = time.perf_counter()
-        if now - self.last < 0.5 or not self.enabled:
-            return
-        self.last = now
-        frac = k / self.total
-        rate = k / max(now - self.t0, 1e-9)
-        eta = (self.total - k) / rate if rate > 0 else float("inf")
-        bar = "#" * int(30 * frac)
-        self.stream.write(f"\r{self.label} [{bar:<30}] {100 * frac:5.1f}%  {rate:8.0f} steps/s  ETA {eta:6.0f} s ")
-        self.stream.flush()
-        self.shown = True
-
-    def close(self) -> None:
-        if self.shown:
-            self.stream.write("\r" + " " * 100 + "\r")
-            self.stream.flush()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -588,7 +551,7 @@ class Cosimulation:
         k = 0
         t_init0 = time.perf_counter()
         wall0 = None
-        progress = _Progress(self.n_steps, sc.stem, self.progress_enabled)
+        progress = ProgressBar(self.n_steps, sc.stem, "steps", self.progress_enabled)
         alg = None
         try:
             try:

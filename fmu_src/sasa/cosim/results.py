@@ -21,11 +21,12 @@ from typing import Any
 
 import numpy as np
 
-from .csvfile import atomic_write, read_csv, write_csv
+from ..files import atomic_write
+from .csvfile import read_csv, write_csv
 from .master import RunResult
 from .metrics import summarize
 
-__all__ = ["atomic_write", "write_csv", "read_csv", "write_json", "write_run", "result_paths"]
+__all__ = ["write_csv", "read_csv", "write_json", "write_run", "result_paths"]
 
 COMPLETE = {"csv": "results.csv", "summary": "summary.json", "plot": "plot.png"}
 PARTIAL = {"csv": "results.partial.csv", "summary": "summary.partial.json", "plot": "plot.partial.png"}

@@ -25,17 +25,18 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import os
 import shutil
 import sys
 import tempfile
 import uuid
 import zipfile
 from pathlib import Path
+from typing import BinaryIO
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from ..errors import BuildError, InvalidValue, MissingDependency
+from ..files import atomic_write
 from . import native, registry
 from .interface import UNITS, Interface, fmi3_variables, rate_input_name
 
@@ -372,7 +373,7 @@ def rate_input_pairs(iface: Interface) -> list[tuple[int, int]]:
     return pairs
 
 
-def _rewrite_zip(src: Path, dst_tmp: Path, iface: Interface,
+def _rewrite_zip(src: Path, dst: BinaryIO, iface: Interface,
                  postprocess=postprocess_model_description, shim: bytes | None = None) -> None:
     with zipfile.ZipFile(src) as zin:
         entries = {i.filename: zin.read(i.filename) for i in zin.infolist() if not i.is_dir()}
@@ -393,7 +394,7 @@ def _rewrite_zip(src: Path, dst_tmp: Path, iface: Interface,
     h.update(provisional)
     guid = "{" + str(uuid.uuid5(_GUID_NAMESPACE, h.hexdigest())) + "}"
     entries["modelDescription.xml"] = postprocess(md, iface, guid=guid, **extra)
-    with zipfile.ZipFile(dst_tmp, "w", zipfile.ZIP_DEFLATED) as zout:
+    with zipfile.ZipFile(dst, "w", zipfile.ZIP_DEFLATED) as zout:
         for name in ["modelDescription.xml"] + sorted(n for n in entries if n != "modelDescription.xml"):
             info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
             info.compress_type = zipfile.ZIP_DEFLATED
@@ -473,17 +474,9 @@ def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6
                 else:
                     FmuBuilder.build_FMU(script, dest=raw, project_files=[pkg_dir], **build_options)
                 final = out_dir / f"{component}.fmu"
-                fd, tmp_name = tempfile.mkstemp(prefix=f".{component}.", suffix=".fmu.tmp",
-                                                dir=out_dir)
-                os.close(fd)
-                try:
-                    _rewrite_zip(raw, Path(tmp_name), registry.interface(component, N, n, M),
-                                 postprocess, shim=shim)
-                    os.chmod(tmp_name, 0o644)
-                    os.replace(tmp_name, final)
-                finally:
-                    if os.path.exists(tmp_name):
-                        os.unlink(tmp_name)
+                with atomic_write(final, "wb", file_mode=0o644) as f:
+                    _rewrite_zip(raw, f, registry.interface(component, N, n, M), postprocess,
+                                 shim=shim)
                 results.append(final)
                 if not quiet:
                     extra = "" if fmi_version == 3 else (", status shim" if shim else

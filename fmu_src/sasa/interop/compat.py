@@ -24,8 +24,8 @@ import xml.etree.ElementTree as ET
 import zipfile
 from pathlib import Path
 
-from ..cosim.csvfile import atomic_write
 from ..errors import InvalidValue
+from ..files import atomic_write
 
 __all__ = ["has_enumerations", "integer_coded_model_description", "integer_coded_fmu",
            "integer_coded_copy"]

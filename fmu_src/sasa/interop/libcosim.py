@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InvalidValue, ToolFailure
+from ..files import atomic_directory
 from .compat import integer_coded_copy
 from ..cosim.csvfile import write_csv
 
@@ -200,6 +201,7 @@ def integer_coded_ssp(ssp: Path | str) -> Path:
     (:func:`sasa.interop.compat.integer_coded_fmu`) and whose ``ssv:Enumeration`` parameter values
     are ``ssv:Integer`` codes; returns the path of its SystemStructure.ssd."""
     import hashlib
+    import shutil
     import tempfile
     import zipfile
 
@@ -219,32 +221,27 @@ def integer_coded_ssp(ssp: Path | str) -> Path:
         ssd = out / SSD_NAME
         if ssd.exists():
             return ssd
-        tmp = Path(tempfile.mkdtemp(prefix=out.name + ".", dir=out.parent))
-        z.extractall(tmp)
-    coded = [f for f in fmus if has_enumerations(tmp / f)]
-    if not coded:
-        import shutil
-        shutil.rmtree(tmp, ignore_errors=True)
-        return ssp
-    from fmpy import read_model_description
-    items = {}
-    for f in coded:
-        items[f] = enumeration_items(read_model_description(str(tmp / f)))
-        integer_coded_fmu(tmp / f, tmp / f)
-    root = etree.parse(str(tmp / SSD_NAME))
-    for comp in root.iter(f"{{{NS['ssd']}}}Component"):
-        enum_items = items.get(comp.get("source"), {})
-        for par in comp.iter(f"{{{NS['ssv']}}}Parameter"):
-            el = par.find("ssv:Enumeration", NS)
-            if el is not None and par.get("name") in enum_items:
-                el.tag = f"{{{NS['ssv']}}}Integer"
-                el.set("value", str(dict(enum_items[par.get("name")])[el.get("value")]))
-    root.write(str(tmp / SSD_NAME), xml_declaration=True, encoding="UTF-8")
-    try:
-        os.replace(tmp, out)
-    except OSError:   # made meanwhile by another process
-        import shutil
-        shutil.rmtree(tmp, ignore_errors=True)
+    with atomic_directory(out) as tmp:    # or another process's, if made meanwhile
+        with zipfile.ZipFile(ssp) as z:
+            z.extractall(tmp)
+        coded = [f for f in fmus if has_enumerations(tmp / f)]
+        if not coded:
+            shutil.rmtree(tmp)          # nothing to recode: no directory is kept
+            return ssp
+        from fmpy import read_model_description
+        items = {}
+        for f in coded:
+            items[f] = enumeration_items(read_model_description(str(tmp / f)))
+            integer_coded_fmu(tmp / f, tmp / f)
+        root = etree.parse(str(tmp / SSD_NAME))
+        for comp in root.iter(f"{{{NS['ssd']}}}Component"):
+            enum_items = items.get(comp.get("source"), {})
+            for par in comp.iter(f"{{{NS['ssv']}}}Parameter"):
+                el = par.find("ssv:Enumeration", NS)
+                if el is not None and par.get("name") in enum_items:
+                    el.tag = f"{{{NS['ssv']}}}Integer"
+                    el.set("value", str(dict(enum_items[par.get("name")])[el.get("value")]))
+        root.write(str(tmp / SSD_NAME), xml_declaration=True, encoding="UTF-8")
     return ssd
 
 

@@ -27,7 +27,6 @@ FMUs are extracted once per package content into ``$TMPDIR/sasa-ssp-<hash>/``.
 from __future__ import annotations
 
 import hashlib
-import os
 import tempfile
 import tomllib
 import zipfile
@@ -39,6 +38,7 @@ from lxml import etree
 
 from ..cosim.scenario import ScenarioError, load_scenario_doc
 from ..errors import InvalidValue
+from ..files import atomic_directory, atomic_write
 
 __all__ = ["export_ssp", "validate_ssd", "load_ssp", "read_default_experiment", "SSD_NAME", "NS"]
 
@@ -198,26 +198,17 @@ def export_ssp(scenario, out: Path | str, integer_codes: bool = False) -> Path:
         source_text = None
     ssd = build_ssd(sc, fmu_sources, source_text, integer_codes=integer_codes)
     validate_ssd(ssd)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    os.close(fd)
-    try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:
-            info = zipfile.ZipInfo(SSD_NAME, date_time=_ZIP_DATE)
-            info.compress_type = zipfile.ZIP_DEFLATED
-            z.writestr(info, ssd)
-            for fmu, arc in sorted(fmu_sources.items(), key=lambda kv: kv[1]):
-                info = zipfile.ZipInfo(arc, date_time=_ZIP_DATE)
-                info.compress_type = zipfile.ZIP_STORED  # an FMU is a zip already
-                if integer_codes and fmu.suffix == ".fmu":
-                    from .compat import integer_coded_copy
-                    fmu = integer_coded_copy(fmu)
-                z.writestr(info, fmu.read_bytes())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, out)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with atomic_write(out, "wb", file_mode=0o644) as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
+        info = zipfile.ZipInfo(SSD_NAME, date_time=_ZIP_DATE)
+        info.compress_type = zipfile.ZIP_DEFLATED
+        z.writestr(info, ssd)
+        for fmu, arc in sorted(fmu_sources.items(), key=lambda kv: kv[1]):
+            info = zipfile.ZipInfo(arc, date_time=_ZIP_DATE)
+            info.compress_type = zipfile.ZIP_STORED  # an FMU is a zip already
+            if integer_codes and fmu.suffix == ".fmu":
+                from .compat import integer_coded_copy
+                fmu = integer_coded_copy(fmu)
+            z.writestr(info, fmu.read_bytes())
     return out
 
 
@@ -253,16 +244,9 @@ def _extract(ssp: Path) -> Path:
     h = hashlib.sha256(ssp.read_bytes()).hexdigest()[:16]
     d = Path(tempfile.gettempdir()) / f"sasa-ssp-{h}"
     if not (d / ".complete").is_file():
-        tmp = Path(tempfile.mkdtemp(prefix=f".sasa-ssp-{h}-", dir=tempfile.gettempdir()))
-        with zipfile.ZipFile(ssp) as z:
+        with atomic_directory(d) as tmp, zipfile.ZipFile(ssp) as z:   # or another process's, if first
             z.extractall(tmp)
-        (tmp / ".complete").write_text("")
-        try:
-            os.replace(tmp, d)
-        except OSError:  # another process extracted it first
-            import shutil
-
-            shutil.rmtree(tmp, ignore_errors=True)
+            (tmp / ".complete").write_text("")
     return d
 
 

@@ -27,7 +27,8 @@ from .figures import paper_figure, stability_chart
 from .paperset import PAPER_FIGURES, REFERENCE_RTOL
 from .report import claims, load_summaries
 from .report_html import Report
-from ..cosim.results import atomic_write, read_csv
+from ..cosim.results import read_csv
+from ..files import atomic_write
 
 __all__ = ["write_main_report", "fmu_kinds", "path_comparison", "openloop_checks"]
 

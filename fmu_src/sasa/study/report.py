@@ -24,7 +24,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from ..cosim.results import atomic_write
+from ..files import atomic_write
 
 __all__ = ["load_summaries", "claims", "model_comparison", "render_model_comparison", "render_report",
            "write_report"]
