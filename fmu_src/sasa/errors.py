@@ -4,6 +4,9 @@
 * :class:`FileError` -- an invalid input file (a scenario, a campaign): one or more
   :class:`Problem` s, each naming the key, what is wrong and what is allowed. Validators collect
   every problem they find and raise them together, as FMPy's ``validate_fmu`` lists them.
+* :class:`ProblemCollector` -- the one collector of the input-file readers (scenario, campaign):
+  it reads the TOML file, gathers the problems of checks that go on after a problem, and raises
+  them in one :class:`FileError`.
 * :class:`RunFailure` -- a co-simulation that stopped (an FMU error, a non-finite value, a bound
   left), naming the instance and the time.
 * :class:`InvalidValue`, :class:`UnknownName`, :class:`InvalidType` -- an argument, option or
@@ -19,10 +22,13 @@ imports nothing of sasa (the FMUs embed it).
 """
 from __future__ import annotations
 
+import contextlib
+import tomllib
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any, Iterator
 
-__all__ = ["SasaError", "Problem", "FileError", "RunFailure", "InvalidValue", "UnknownName",
+__all__ = ["SasaError", "Problem", "FileError", "ProblemCollector", "DependentCheck", "RunFailure", "InvalidValue", "UnknownName",
            "InvalidType", "NonFiniteState", "ToolFailure", "BuildError", "MissingDependency",
            "InternalError"]
 
@@ -69,6 +75,63 @@ class FileError(SasaError):
             msg = f"{self.path}: {len(self.problems)} problems:\n" + "\n".join(
                 f"  {p}" for p in self.problems)
         super().__init__(msg)
+
+
+class DependentCheck(SasaError):
+    """Leaves a check that depends on a part already reported invalid; a
+    :meth:`ProblemCollector.collecting` block drops it (the problem is not reported twice)."""
+
+
+class ProblemCollector:
+    """The problems of one input file, collected so that one :class:`FileError` reports them all.
+
+    ``error`` is the file's error class (a :class:`FileError`); a reader raises ``self.err(key,
+    problem, allowed)`` inside ``with self.collecting():`` to record it and go on, and ends with
+    :meth:`raise_problems`.
+    """
+
+    error: type[FileError] = FileError
+    what: str = "input"
+    """The kind of file, in the messages ("cannot read the scenario file")."""
+
+    def __init__(self, path: Path | str):
+        self.path = Path(path)
+        self.problems: list[Problem] = []
+
+    def err(self, key: str, problem: str, allowed: str | None = None) -> FileError:
+        """The file's error for one problem (to raise)."""
+        return self.error(self.path, key, problem, allowed)
+
+    def add(self, key: str, problem: str, allowed: str | None = None) -> None:
+        """Record one problem and go on."""
+        self.problems.append(Problem(key, problem, allowed))
+
+    @contextlib.contextmanager
+    def collecting(self) -> Iterator[None]:
+        """Record the problems a block raises and go on (every problem is reported)."""
+        try:
+            yield
+        except self.error as e:
+            self.problems.extend(e.problems)
+        except DependentCheck:
+            pass
+
+    def raise_problems(self) -> None:
+        """Raise every problem recorded so far in one error (nothing if there is none)."""
+        if self.problems:
+            raise self.error(self.path, problems=self.problems)
+
+    def read_toml(self) -> tuple[bytes, dict[str, Any]]:
+        """The file's bytes and its TOML document; an unreadable file or invalid TOML is the
+        file's error at once."""
+        try:
+            text = self.path.read_bytes()
+        except OSError as e:
+            raise self.error(self.path, "", f"cannot read the {self.what} file: {e.strerror}")
+        try:
+            return text, tomllib.loads(text.decode("utf-8"))
+        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
+            raise self.error(self.path, "", f"not valid TOML: {e}")
 
 
 class RunFailure(SasaError):

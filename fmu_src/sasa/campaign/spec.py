@@ -45,18 +45,16 @@ settles) fails. Every problem is a :class:`CampaignError` naming the file and th
 """
 from __future__ import annotations
 
-import contextlib
 import hashlib
 import itertools
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
 
-from ..errors import FileError
+from ..errors import FileError, ProblemCollector
 
 __all__ = ["CampaignError", "Parameter", "Criterion", "Campaign", "Run", "load_campaign",
            "metric_columns", "evaluate"]
@@ -212,21 +210,9 @@ def evaluate(criteria: tuple[Criterion, ...], row: dict[str, Any]) -> tuple[bool
 # ----------------------------------------------------------------------------------------------
 
 
-class _Loader:
-    def __init__(self, path: Path):
-        self.path = path
-        self.problems: list = []
-
-    def err(self, key: str, problem: str, allowed: str | None = None) -> CampaignError:
-        return CampaignError(self.path, key, problem, allowed)
-
-    @contextlib.contextmanager
-    def collecting(self):
-        """Record the problems a block raises and go on (every problem is reported)."""
-        try:
-            yield
-        except CampaignError as e:
-            self.problems.extend(e.problems)
+class _Loader(ProblemCollector):
+    error = CampaignError
+    what = "campaign"
 
     def parameter(self, label: str, t: Any, scenario) -> Parameter:
         where = f'parameters."{label}"'
@@ -378,14 +364,7 @@ def load_campaign(path: Path | str, build_dir: Path | None = None,
 
     path = Path(path)
     ld = _Loader(path)
-    try:
-        text = path.read_bytes()
-    except OSError as e:
-        raise CampaignError(path, "", f"cannot read the campaign file: {e.strerror}")
-    try:
-        doc = tomllib.loads(text.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-        raise CampaignError(path, "", f"not valid TOML: {e}")
+    text, doc = ld.read_toml()
     for k in doc:
         if k not in _TOP:
             with ld.collecting():
@@ -402,8 +381,8 @@ def load_campaign(path: Path | str, build_dir: Path | None = None,
     if not sc_path.is_absolute():
         sc_path = (path.resolve().parent / sc_path).resolve()
     if not sc_path.is_file():
-        ld.problems.append(ld.err("scenario", f"no such scenario file: {sc_path}").problems[0])
-        raise CampaignError(path, problems=ld.problems)
+        ld.add("scenario", f"no such scenario file: {sc_path}")
+        ld.raise_problems()
     # the base scenario: its own file, its own problems (a ScenarioError)
     scenario = load_scenario(sc_path, build_dir=build_dir, build_missing=build_missing)
     samples = doc.get("samples", 1)
@@ -439,8 +418,7 @@ def load_campaign(path: Path | str, build_dir: Path | None = None,
     criteria = ()
     with ld.collecting():
         criteria = ld.criteria(doc.get("criteria", {}), metrics)
-    if ld.problems:
-        raise CampaignError(path, problems=ld.problems)
+    ld.raise_problems()
     fp = hashlib.sha256(text + b"\0" + sc_path.read_bytes()).hexdigest()[:16]
     return Campaign(path.resolve(), path.stem, desc, sc_path, samples, seed, tuple(params), criteria,
                     scenario, fp)

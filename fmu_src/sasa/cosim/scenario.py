@@ -83,16 +83,14 @@ scenario file that holds a ``pyproject.toml``, else the current directory.
 
 from __future__ import annotations
 
-import contextlib
 import math
 import os
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Iterable
 
-from ..errors import FileError
+from ..errors import DependentCheck, FileError, ProblemCollector
 from .conventions import rate_input_name
 from .algorithms import ALGORITHMS
 from .fmi3 import scalar_variables
@@ -331,17 +329,17 @@ _METRIC_KEYS = ("kind", "attitude", "desired", "voltages", "tip", "saturated", "
 _METRIC_KINDS = ("tracking", "slew")
 
 
-class _Validator:
+class _Validator(ProblemCollector):
+    error = ScenarioError
+    what = "scenario"
+
     def __init__(self, path: Path, build_dir: Path | None, build_missing: Callable[[Path], None] | None,
                  algorithms: dict[str, Any]):
-        self.path = path
+        super().__init__(path)
         self.build_dir = Path(build_dir) if build_dir else default_build_dir(path)
         self.build_missing = build_missing
         self.built = False
         self.algorithms = algorithms
-
-    def err(self, key: str, problem: str, allowed: str | None = None) -> ScenarioError:
-        return ScenarioError(self.path, key, problem, allowed)
 
     def check_keys(self, table: dict, allowed: tuple[str, ...], where: str, hint: str = "") -> None:
         for k in table:
@@ -367,7 +365,7 @@ class _Validator:
             raise self.err(key, f"expected \"instance.variable\", got {value!r}")
         iname, vname = value.split(".", 1)
         if iname in getattr(self, "failed_instances", ()):
-            raise _Skip(value)   # the instance itself is already reported invalid
+            raise DependentCheck(value)   # the instance itself is already reported invalid
         if iname not in instances:
             raise self.err(key, f"unknown instance {iname!r} in {value!r}", _fmt_keys(instances))
         inst = instances[iname]
@@ -438,7 +436,7 @@ class _Validator:
             if h <= 0:
                 raise self.err(f"{where}.step", f"must be > 0, got {h!r}")
             if base_step is None:
-                raise _Skip(where)   # simulation.step is already reported invalid
+                raise DependentCheck(where)   # simulation.step is already reported invalid
             mult = round(h / base_step)
             if mult < 1 or abs(mult * base_step - h) > _STEP_RTOL * h:
                 raise self.err(f"{where}.step", f"{h!r} is not an integer multiple of simulation.step = {base_step!r}",
@@ -498,28 +496,10 @@ class _Validator:
     # -- whole file
 
     def run(self) -> Scenario:
-        path = self.path
-        try:
-            text = path.read_bytes()
-        except OSError as e:
-            raise ScenarioError(path, "", f"cannot read the scenario file: {e.strerror}")
-        try:
-            doc = tomllib.loads(text.decode("utf-8"))
-        except (tomllib.TOMLDecodeError, UnicodeDecodeError) as e:
-            raise ScenarioError(path, "", f"not valid TOML: {e}")
+        _, doc = self.read_toml()
         return self.validate(doc)
 
     # -- the document, one method per table -------------------------------------------------
-
-    @contextlib.contextmanager
-    def collecting(self):
-        """Record the problems a block raises and go on (every problem is reported)."""
-        try:
-            yield
-        except ScenarioError as e:
-            self.problems.extend(e.problems)
-        except _Skip:
-            pass
 
     def validate(self, doc: dict) -> Scenario:
         """Validate a parsed scenario document (what the TOML file holds) against the FMUs.
@@ -544,8 +524,7 @@ class _Validator:
         if timing is not None:
             alg_cls = self.algorithms[timing["algorithm"]]
             self.problems += alg_cls.check_scenario({n: i.mult for n, i in instances.items()})
-        if self.problems:
-            raise ScenarioError(self.path, problems=self.problems)
+        self.raise_problems()
         return Scenario(self.path, description, timing["start"], timing["stop"], timing["step"],
                         timing["n_steps"], timing["algorithm"], timing["options"], order, instances,
                         tuple(connections), inputs, tuple(dict.fromkeys(record)), every, metrics,
@@ -813,10 +792,6 @@ class _Validator:
                 for n in names:
                     bounds[n] = (float(val[0]), float(val[1]))
         return bounds
-
-
-class _Skip(Exception):
-    """A check that depends on a part already reported invalid (not reported again)."""
 
 
 def _variable_list_vars(variables: Iterable[Variable], causality: tuple[str, ...] | None, limit: int = 40) -> str:
