@@ -28,9 +28,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator
 
-__all__ = ["SasaError", "Problem", "FileError", "ProblemCollector", "DependentCheck", "RunFailure", "InvalidValue", "UnknownName",
-           "InvalidType", "NonFiniteState", "ToolFailure", "BuildError", "MissingDependency",
-           "InternalError"]
+__all__ = ["SasaError", "Problem", "FileError", "ProblemCollector", "DependentCheck", "RunFailure",
+           "InvalidValue", "UnknownName", "InvalidType", "NonFiniteState", "ToolFailure",
+           "BuildError", "MissingDependency", "InternalError"]
 
 
 class SasaError(Exception):

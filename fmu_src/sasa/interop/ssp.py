@@ -198,7 +198,8 @@ def export_ssp(scenario, out: Path | str, integer_codes: bool = False) -> Path:
         source_text = None
     ssd = build_ssd(sc, fmu_sources, source_text, integer_codes=integer_codes)
     validate_ssd(ssd)
-    with atomic_write(out, "wb", file_mode=0o644) as f, zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
+    with (atomic_write(out, "wb", file_mode=0o644) as f,
+          zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z):
         info = zipfile.ZipInfo(SSD_NAME, date_time=_ZIP_DATE)
         info.compress_type = zipfile.ZIP_DEFLATED
         z.writestr(info, ssd)
