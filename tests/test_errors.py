@@ -154,3 +154,14 @@ def test_a_parameter_override_that_is_not_a_parameter_names_the_allowed_ones():
     assert isinstance(e.value, errors.UnknownName)
     assert "'no_such_gain' is not a parameter of SasaController" in str(e.value)
     assert "allowed: " in str(e.value) and "K_theta" in str(e.value)
+
+
+@pytest.mark.parametrize("gains, message", [
+    ("foo", "--gains: expected name=value, got 'foo'"),
+    ("nope=1", "--gains: unknown gain 'nope' (allowed: lambda_theta, K_theta, K_xi, delta)")])
+def test_an_invalid_option_is_one_line_and_exit_status_2(gains, message, capsys):
+    """An InvalidValue deep in a command reaches the sasa command as its message, not a
+    traceback, with the exit status of invalid input."""
+    from sasa import cli
+    assert cli.main(["stability", "--gains", gains]) == 2
+    assert capsys.readouterr().err == f"error: {message}\n"
