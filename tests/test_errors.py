@@ -165,3 +165,37 @@ def test_an_invalid_option_is_one_line_and_exit_status_2(gains, message, capsys)
     from sasa import cli
     assert cli.main(["stability", "--gains", gains]) == 2
     assert capsys.readouterr().err == f"error: {message}\n"
+
+
+def test_the_problem_collector_reports_every_problem_once_in_the_file_error(tmp_path):
+    class Demo(errors.FileError):
+        pass
+
+    class Reader(errors.ProblemCollector):
+        error = Demo
+        what = "demo"
+
+    p = tmp_path / "d.toml"
+    p.write_text('a = 1\nb = "x"\n')
+    r = Reader(p)
+    text, doc = r.read_toml()
+    assert doc == {"a": 1, "b": "x"} and text == p.read_bytes()
+    r.raise_problems()                       # nothing recorded: nothing raised
+    with r.collecting():
+        raise r.err("a", "must be a string, got 1", "a string")
+    with r.collecting():
+        raise errors.DependentCheck("a")     # depends on a: not reported again
+    r.add("b", "unknown key", "a, c")
+    with pytest.raises(Demo) as e:
+        r.raise_problems()
+    assert str(e.value) == (f"{p}: 2 problems:\n  a: must be a string, got 1 (allowed: a string)\n"
+                            "  b: unknown key (allowed: a, c)")
+    assert e.value.exit_status == 2
+    with pytest.raises(ValueError):          # another error is not collected
+        with r.collecting():
+            raise ValueError("not a problem of the file")
+    p.write_text("a = ")
+    with pytest.raises(Demo, match="not valid TOML"):
+        Reader(p).read_toml()
+    with pytest.raises(Demo, match="cannot read the demo file"):
+        Reader(tmp_path / "missing.toml").read_toml()
