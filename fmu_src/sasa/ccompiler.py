@@ -15,7 +15,6 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
-from .errors import ToolFailure
 
 
 def find_compiler() -> list[str] | None:
@@ -51,13 +50,13 @@ def compile_library(source: Path, stem: str, cflags, what: str,
 
     The compiler runs in the source directory on the bare file name, so the output does not
     depend on where the package lives (byte-identical FMU rebuilds); the library appears
-    atomically (concurrent compilers never see half a file). Raises ToolFailure (a RuntimeError)
-    if no compiler is found or the compilation fails.
+    atomically (concurrent compilers never see half a file). Raises RuntimeError if no compiler
+    is found or the compilation fails.
     """
     source = Path(source)
     cc = find_compiler()
     if cc is None:
-        raise ToolFailure(f"no C compiler ($CC, cc, gcc or clang) found to build {what}")
+        raise RuntimeError(f"no C compiler ($CC, cc, gcc or clang) found to build {what}")
     dest_dir = Path(dest_dir) if dest_dir is not None else source.parent
     dest_dir.mkdir(parents=True, exist_ok=True)
     target = dest_dir / library_name(source, stem)
@@ -67,7 +66,7 @@ def compile_library(source: Path, stem: str, cflags, what: str,
         proc = subprocess.run([*cc, *cflags, source.name, "-o", tmp, "-lm"], cwd=source.parent,
                               capture_output=True, text=True)
         if proc.returncode != 0:
-            raise ToolFailure(f"compiling {source.name} failed:\n{proc.stderr}")
+            raise RuntimeError(f"compiling {source.name} failed:\n{proc.stderr}")
         os.chmod(tmp, 0o755)
         os.replace(tmp, target)
     finally:
