@@ -23,7 +23,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Callable, Mapping
 
-from ..errors import UnknownName
+from ..errors import SasaError, UnknownName
 from . import interface as _iface
 from . import reader as _reader
 from .interface import Interface, VarSpec
@@ -35,8 +35,10 @@ C_COMMON = ("galerkin.h", "galerkin.c", "linalg.h", "linalg.c")
 """The Galerkin and linear-algebra C sources shared by the beam-model components."""
 
 
-class UnknownComponent(UnknownName):
-    """A component name that is not in the registry (a ``KeyError`` too)."""
+class UnknownComponent(SasaError, KeyError):
+    """A component name that is not in the registry."""
+
+    exit_status = 2
 
 
 @dataclass(frozen=True)
