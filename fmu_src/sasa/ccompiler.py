@@ -16,6 +16,22 @@ import subprocess
 import tempfile
 from pathlib import Path
 
+C_DIR = Path(__file__).parent / "c"
+"""The package's C sources, one tree by purpose:
+
+* ``include/``: the headers shared by more than one part (``stepper_kernel.h``: the plant
+  kernel's types and entry points, for the kernel and the native plant; ``sasa_model.h``: the
+  model interface of the native FMUs, for their FMI layers and model files);
+* ``kernel/``: the plant's substep loop (``stepper_kernel.c``), compiled at run time by
+  :mod:`sasa.stepper_kernel`, embedded in the pythonfmu FMUs and included by the native plant;
+* ``loop/``: the master's fixed-step loop (``fixedstep_loop.c``), compiled at run time by
+  :mod:`sasa.cosim.fixedstep`;
+* ``shim/``: the pythonfmu FMUs' status shim (``status_shim.c``), :mod:`sasa.fmi.native`;
+* ``fmu/``: the native FMUs' shared FMI 2.0 and 3.0 layers and common guards;
+* ``models/``: one model file (and header) per native FMU, with the numerics they share
+  (Galerkin, linear algebra), :mod:`sasa.fmi.cbuild`.
+"""
+
 
 def find_compiler() -> list[str] | None:
     """The C compiler command: $CC if set, else the first of cc, gcc, clang on PATH (or None)."""

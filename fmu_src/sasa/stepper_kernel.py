@@ -2,7 +2,7 @@
 
 The C file repeats the stepper's ETDRK4 / ETD2RK substeps of Eqs. 56-58 line for line; the numpy
 code in :mod:`sasa.stepper` stays the reference and the fallback. The shared library is named
-after a hash of the C source (``_stepper_kernel-<hash>.so`` beside it), so a stale library is
+after a hash of the C source (``c/kernel/stepper_kernel.c``; ``_stepper_kernel-<hash>.so`` beside it), so a stale library is
 never loaded. :func:`load` finds it, or compiles it with the system C compiler (:func:`sasa.ccompiler.find_compiler`) when it is missing and the package directory (or ``$SASA_CACHE_DIR``, default
 ``~/.cache/sasa``) is writable; without a compiler it returns None and the stepper runs in numpy.
 ``SASA_NO_KERNEL=1`` forces the numpy path. ``python -m sasa.stepper_kernel`` compiles it (the
@@ -17,7 +17,7 @@ from pathlib import Path
 
 from . import ccompiler
 
-SOURCE = Path(__file__).with_name("stepper_kernel.c")
+SOURCE = ccompiler.C_DIR / "kernel" / "stepper_kernel.c"
 CFLAGS = ("-O2", "-std=c99", "-shared", "-fPIC")
 
 _dbl = ctypes.POINTER(ctypes.c_double)

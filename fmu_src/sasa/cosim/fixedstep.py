@@ -1,5 +1,5 @@
 """The compiled inner loop of the Gauss-Seidel and Jacobi algorithms and of the implicit one
-(``fixedstep_loop.c``), via ctypes.
+(``sasa/c/loop/fixedstep_loop.c``), via ctypes.
 
 :func:`compiled_plan` describes a prepared :class:`sasa.cosim.master.Cosimulation` (its instances'
 value-reference arrays, the FMI 2 function pointers of FMPy's ``_functions`` table, the bounds,
@@ -34,7 +34,7 @@ from .. import ccompiler
 __all__ = ["load", "compiled_plan", "CompiledPlan", "implicit_pass", "ImplicitPass", "implicit_steps",
            "ImplicitSteps", "FUNCTION_IDS"]
 
-SOURCE = Path(__file__).with_name("fixedstep_loop.c")
+SOURCE = ccompiler.C_DIR / "loop" / "fixedstep_loop.c"
 CFLAGS = ("-O2", "-std=c99", "-D_POSIX_C_SOURCE=199309L", "-ffp-contract=off", "-shared", "-fPIC")
 
 T_REAL, T_INT = 0, 1

@@ -42,11 +42,13 @@ from .interface import UNITS, Interface, fmi3_variables, rate_input_name
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]          # .../fmu_src/sasa
 EXCLUDED = {"cosim", "interop", "study", "campaign", "cli.py", "__pycache__", "build.py", "cbuild.py",
-            "cnative", "docs.py"}
+            "c", "docs.py"}
 """Parts of the package the FMUs do not need at run time (the engine, the adapters, the study,
-the builders, the reference page's writer)."""
-EMBEDDED_ANYWAY = {Path("cosim", "__init__.py"), Path("cosim", "conventions.py")}
-"""The engine's naming conventions, which the FMU interfaces follow (:mod:`sasa.cosim.conventions`)."""
+the builders, the reference page's writer, the C tree)."""
+EMBEDDED_ANYWAY = {Path("cosim", "__init__.py"), Path("cosim", "conventions.py"),
+                   Path("c", "kernel", "stepper_kernel.c")}
+"""The engine's naming conventions, which the FMU interfaces follow (:mod:`sasa.cosim.conventions`),
+and the plant kernel's C source, which :mod:`sasa.stepper_kernel` compiles or finds by hash."""
 
 _ZIP_DATE = (2020, 1, 1, 0, 0, 0)
 _GUID_NAMESPACE = uuid.UUID("6f1c2a7e-5a5a-4c1e-9d2b-5a5a0c0ffee0")
@@ -108,7 +110,8 @@ def _stage_kernel(root: Path) -> None:
         print(f"sasa build: warning: {e}; the plant FMU will step in numpy (slower)",
               file=sys.stderr)
         return
-    shutil.copyfile(lib, root / lib.name)
+    dest = root / stepper_kernel.SOURCE.resolve().parent.relative_to(PACKAGE_DIR)
+    shutil.copyfile(lib, dest / lib.name)
 
 
 _SCRIPT_HEAD = {

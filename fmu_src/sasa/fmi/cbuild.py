@@ -11,11 +11,13 @@ component,
 * ``modelDescription.xml``: written like pythonfmu's and passed through the same post-processing
   (:func:`sasa.fmi.build.postprocess_model_description`), with <SourceFiles> for FMI 2.0.
 
-The hand-written C sources are in ``cnative/``: the shared FMI layers (``fmi2_layer.c``), the
-common guards (``sasa_common.c``) and the model files each registry entry names
-(:attr:`sasa.fmi.registry.Component.c_sources`, relative to :data:`CNATIVE`). Each FMU carries them in
-``sources/`` (no FMI headers: they are compiled against FMPy's ``c-code/``); the binary is built
-with the system C compiler, ``-O3`` (see :data:`OPT`), linked to libm only.
+The hand-written C sources are in the package's C tree (:data:`sasa.ccompiler.C_DIR`): the
+shared FMI layers (``fmu/fmi2_layer.c``, ``fmu/fmi3_layer.c``), the common guards
+(``fmu/sasa_common.c``), the shared headers (``include/``) and the model files each registry
+entry names (:attr:`sasa.fmi.registry.Component.c_sources`, paths in the C tree, mostly
+``models/``). Each FMU carries them side by side in ``sources/`` under their file names (no FMI
+headers: they are compiled against FMPy's ``c-code/``); the binary is built with the system C
+compiler, ``-O3`` (see :data:`OPT`), linked to libm only.
 
 Command line: ``python -m sasa.fmi.cbuild [--out build/native] [--N 4] [--n 2] [--M 6]``.
 """
@@ -34,14 +36,19 @@ from pathlib import Path
 from xml.etree import ElementTree as ET
 from ..errors import InvalidValue
 
+from ..ccompiler import C_DIR
 from .interface import Interface, fmi3_variables, rate_input_name
 from .registry import COMPONENTS, interface
 
-CNATIVE = Path(__file__).resolve().parent / "cnative"
-KERNEL = Path(__file__).resolve().parents[1] / "stepper_kernel.c"
+INCLUDED = {"kernel/stepper_kernel.c": "stepper_kernel.inc"}
+"""C files of the tree that a model file includes rather than compiles (the plant's substep loop,
+included by ``models/plant_kernel.c``): shipped under these names, so an importer that compiles
+every ``sources/*.c`` does not compile them twice."""
 
-COMMON = ["sasa_model.h", "sasa_common.c"]
-LAYERS = {2: ["fmi2_layer.c"], 3: ["fmi3_layer.c"]}
+COMMON = ["include/sasa_model.h", "fmu/sasa_common.c"]
+"""The C sources of every native FMU (paths in the C tree)."""
+LAYERS = {2: ["fmu/fmi2_layer.c"], 3: ["fmu/fmi3_layer.c"]}
+"""The FMI layer of each FMI version."""
 NATIVE_COMPONENTS = tuple(name for name, c in COMPONENTS.items() if c.c_sources)
 """The components with a native FMU (registry entries with C sources), in registry order."""
 _ZIP_DATE = (2020, 1, 1, 0, 0, 0)
@@ -133,7 +140,7 @@ def generate_config(iface: Interface, token: str) -> str:
         arr = f"[{length}]" if length else ""
         lines.append(f"    {ctype} {name}{arr};{kind}")
     lines += ["} ModelData;", "",
-              f"#include {_c_string(COMPONENTS[iface.model_name].c_sources[0])}   /* State, Derived */", "",
+              f"#include {_c_string(shipped_name(COMPONENTS[iface.model_name].c_sources[0]))}   /* State, Derived */", "",
               "#endif", ""]
     return "\n".join(lines)
 
@@ -318,12 +325,14 @@ def compiler() -> list[str]:
     return cc
 
 
+def shipped_name(path: str) -> str:
+    """The name under which the C tree's ``path`` is shipped in ``sources/``."""
+    return INCLUDED.get(path, Path(path).name)
+
+
 def _sources(component: str, fmi_version: int) -> dict[str, bytes]:
-    files = {}
-    for name in COMMON + LAYERS[fmi_version] + list(COMPONENTS[component].c_sources):
-        src = KERNEL if name == "stepper_kernel.inc" else CNATIVE / name   # included by plant_kernel.c
-        files[name] = src.read_bytes()
-    return files
+    return {shipped_name(path): (C_DIR / path).read_bytes()
+            for path in COMMON + LAYERS[fmi_version] + list(COMPONENTS[component].c_sources)}
 
 
 def stage_sources(component: str, N: int, n: int, M: int, fmi_version: int = 2

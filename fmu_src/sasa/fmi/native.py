@@ -1,8 +1,8 @@
 """The status shim of the FMI 2.0 FMUs: build-time compilation and the run-time status channel.
 
 pythonfmu 0.7.0's library cannot return fmi2Error for a recoverable error of the Python slave
-(module doc of :mod:`sasa.fmi.shells`, "Errors"). The status shim (``status_shim.c``, next to this
-module) is a small C library that becomes the FMU's linux64 binary
+(module doc of :mod:`sasa.fmi.shells`, "Errors"). The status shim (``sasa/c/shim/status_shim.c``)
+is a small C library that becomes the FMU's linux64 binary
 (``binaries/linux64/<modelIdentifier>.so``): it forwards every FMI 2.0 co-simulation function to
 pythonfmu's library, shipped renamed as ``binaries/linux64/<modelIdentifier>_pythonfmu.so``, and
 returns the worse of pythonfmu's status and a status the Python slave reported during the call.
@@ -33,10 +33,10 @@ import tempfile
 from pathlib import Path
 from typing import Callable
 
-from ..ccompiler import find_compiler
+from ..ccompiler import C_DIR, find_compiler
 from ..errors import SasaError
 
-SHIM_SOURCE = Path(__file__).with_name("status_shim.c")
+SHIM_SOURCE = C_DIR / "shim" / "status_shim.c"
 SHIM_PLATFORM = "linux64"
 """The only FMU platform the shim is built for (pythonfmu's win64 binary stays as it is)."""
 TARGET_SUFFIX = "_pythonfmu"

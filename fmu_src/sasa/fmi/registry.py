@@ -31,7 +31,7 @@ from .interface import Interface, VarSpec
 __all__ = ["Component", "COMPONENTS", "NAMES", "UnknownComponent", "component", "interface",
            "component_values"]
 
-C_COMMON = ("galerkin.h", "galerkin.c", "linalg.h", "linalg.c")
+C_COMMON = ("models/galerkin.h", "models/galerkin.c", "models/linalg.h", "models/linalg.c")
 """The Galerkin and linear-algebra C sources shared by the beam-model components."""
 
 
@@ -54,8 +54,8 @@ class Component:
             shell steps; None for a component whose shell uses its parameter values as they are
         shell: class name of the FMI 2.0 shell in :mod:`sasa.fmi.shells` (pythonfmu)
         shell3: class name of the FMI 3.0 shell in :mod:`sasa.fmi.shells3` (pythonfmu3)
-        c_sources: the native FMU's model C sources, names relative to the native sources
-            directory of :mod:`sasa.fmi.cbuild`, the model header first (config.h includes it);
+        c_sources: the native FMU's model C sources, paths in the package's C tree
+            (:data:`sasa.ccompiler.C_DIR`), the model header first (config.h includes it);
             empty: no native FMU
     """
 
@@ -90,36 +90,37 @@ COMPONENTS: dict[str, Component] = {c.name: c for c in (
         "integrated internally (communication-step independent)",
         _iface.plant_variables, sized=True, reader=_reader.plant,
         shell="PlantShell", shell3="PlantShell3",
-        c_sources=("plant.h", "plant.c", *C_COMMON, "stepper_kernel.h", "stepper_kernel.inc",
-                   "plant_kernel.c", "plant_kernel_avx2.c")),
+        c_sources=("models/plant.h", "models/plant.c", *C_COMMON, "include/stepper_kernel.h",
+                   "kernel/stepper_kernel.c", "models/plant_kernel.c",
+                   "models/plant_kernel_avx2.c")),
     Component(
         "SasaController",
         "SASA nonlinear attitude controller (Nakka et al., Eqs. 34-37, 66-67) with voltage "
         "allocation and saturation",
         _iface.controller_variables, sized=True, reader=_reader.controller,
         shell="ControllerShell", shell3="ControllerShell3",
-        c_sources=("controller.h", "controller.c", *C_COMMON)),
+        c_sources=("models/controller.h", "models/controller.c", *C_COMMON)),
     Component(
         "SasaReference",
         "SASA desired attitude profile (sine, step, smooth slew)",
         _iface.reference_variables, sized=False,
         reader=lambda values, N: _reader.trajectory(values),
         shell="ReferenceShell", shell3="ReferenceShell3",
-        c_sources=("reference.h", "reference.c")),
+        c_sources=("models/reference.h", "models/reference.c")),
     Component(
         "SasaMarkers",
         "Marker sensing chain (Nakka et al. Sec. V.B, Eqs. 70-71): sampled least-squares "
         "Galerkin coordinates, difference rates, noise, latency",
         _iface.markers_variables, sized=True, reader=_reader.marker_estimator,
         shell="MarkersShell", shell3="MarkersShell3",
-        c_sources=("markers.h", "markers.c", *C_COMMON)),
+        c_sources=("models/markers.h", "models/markers.c", *C_COMMON)),
     Component(
         "SasaVoltage",
         "Open-loop PZT patch voltages: V_i = a_i u(t - t0) (step) or a_i sin(2 pi f (t - t0)) "
         "for t >= t0 (sine)",
         _iface.voltage_variables, sized=True, reader=None,
         shell="VoltageShell", shell3="VoltageShell3",
-        c_sources=("voltage.h", "voltage.c")),
+        c_sources=("models/voltage.h", "models/voltage.c")),
     Component(
         "SasaRobustController",
         "Robust SASA attitude controller: sampled integral loop on theta with a reference model, "

@@ -1,4 +1,4 @@
-/* Declarations of the plant's substep loop: stepper_kernel.c (sasa/stepper_kernel.c, the loop of
+/* Declarations of the plant's substep loop: stepper_kernel.c (sasa/c/kernel/stepper_kernel.c, the loop of
  * the pythonfmu plant, shipped unchanged as stepper_kernel.inc) and its column-stored variant in
  * plant_kernel.c, which the native plant calls. */
 #ifndef SASA_STEPPER_KERNEL_H
