@@ -354,8 +354,9 @@ def stage_sources(component: str, N: int, n: int, M: int, fmi_version: int = 2
 
 
 def compile_binary(source_dir: Path, out: Path, c_files: list[str]) -> None:
-    """cc -O3 -shared -fPIC the sources into out (libm only)."""
-    cmd = [*compiler(), *CFLAGS, "-shared", "-fPIC", "-std=gnu99", "-Wall", "-Wno-unused-function",
+    """cc -O3 -shared -fPIC the sources into out (libm only; every symbol defined)."""
+    cmd = [*compiler(), *CFLAGS, "-shared", "-fPIC", "-Wl,--no-undefined", "-std=gnu99", "-Wall",
+           "-Wno-unused-function",
            "-I", str(source_dir), "-I", str(fmi_headers()),
            *[str(source_dir / f) for f in c_files], "-o", str(out), "-lm"]
     r = subprocess.run(cmd, capture_output=True, text=True)

@@ -365,26 +365,18 @@ static fmi2Status no_model_exchange(fmi2Component c)
     return fmi2Error;
 }
 
-fmi2Status fmi2EnterEventMode(fmi2Component c) { return no_model_exchange(c); }
-fmi2Status fmi2NewDiscreteStates(fmi2Component c, fmi2EventInfo *e) { (void)e; return no_model_exchange(c); }
-fmi2Status fmi2EnterContinuousTimeMode(fmi2Component c) { return no_model_exchange(c); }
-fmi2Status fmi2CompletedIntegratorStep(fmi2Component c, fmi2Boolean noSet, fmi2Boolean *enter,
-                                       fmi2Boolean *terminate)
-{
-    (void)noSet; (void)enter; (void)terminate;
-    return no_model_exchange(c);
-}
-fmi2Status fmi2SetTime(fmi2Component c, fmi2Real t) { (void)t; return no_model_exchange(c); }
-fmi2Status fmi2SetContinuousStates(fmi2Component c, const fmi2Real x[], size_t nx)
-{
-    (void)x; (void)nx;
-    return no_model_exchange(c);
-}
-fmi2Status fmi2GetDerivatives(fmi2Component c, fmi2Real d[], size_t nx) { (void)d; (void)nx; return no_model_exchange(c); }
-fmi2Status fmi2GetEventIndicators(fmi2Component c, fmi2Real e[], size_t ni) { (void)e; (void)ni; return no_model_exchange(c); }
-fmi2Status fmi2GetContinuousStates(fmi2Component c, fmi2Real x[], size_t nx) { (void)x; (void)nx; return no_model_exchange(c); }
-fmi2Status fmi2GetNominalsOfContinuousStates(fmi2Component c, fmi2Real x[], size_t nx)
-{
-    (void)x; (void)nx;
-    return no_model_exchange(c);
-}
+/* a model-exchange function of c and the given parameters */
+#define FMI2_NO_ME(name, ...) fmi2Status name(fmi2Component c, __VA_ARGS__) { return no_model_exchange(c); }
+#define FMI2_NO_ME0(name) fmi2Status name(fmi2Component c) { return no_model_exchange(c); }
+
+FMI2_NO_ME0(fmi2EnterEventMode)
+FMI2_NO_ME(fmi2NewDiscreteStates, fmi2EventInfo *eventInfo)
+FMI2_NO_ME0(fmi2EnterContinuousTimeMode)
+FMI2_NO_ME(fmi2CompletedIntegratorStep, fmi2Boolean noSetFMUStatePriorToCurrentPoint,
+           fmi2Boolean *enterEventMode, fmi2Boolean *terminateSimulation)
+FMI2_NO_ME(fmi2SetTime, fmi2Real time)
+FMI2_NO_ME(fmi2SetContinuousStates, const fmi2Real x[], size_t nx)
+FMI2_NO_ME(fmi2GetDerivatives, fmi2Real derivatives[], size_t nx)
+FMI2_NO_ME(fmi2GetEventIndicators, fmi2Real eventIndicators[], size_t ni)
+FMI2_NO_ME(fmi2GetContinuousStates, fmi2Real x[], size_t nx)
+FMI2_NO_ME(fmi2GetNominalsOfContinuousStates, fmi2Real x_nominal[], size_t nx)

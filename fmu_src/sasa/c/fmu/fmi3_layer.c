@@ -144,8 +144,15 @@ static int elements(fmi3Instance instance, fmi3ValueReference vr3, char type, in
     return 1;
 }
 
-fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-    size_t nValueReferences, fmi3Float64 values[], size_t nValues)
+/* ---- getters and setters: the signature of each type's pair (fmi3Functions.h) ---------------- */
+#define FMI3_GETTER(T)                                                                             \
+    fmi3Status fmi3Get##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],      \
+                          size_t nValueReferences, fmi3##T values[], size_t nValues)
+#define FMI3_SETTER(T)                                                                             \
+    fmi3Status fmi3Set##T(fmi3Instance instance, const fmi3ValueReference valueReferences[],      \
+                          size_t nValueReferences, const fmi3##T values[], size_t nValues)
+
+FMI3_GETTER(Float64)
 {
     size_t k = 0;
     if (instance == NULL) return fmi3Error;
@@ -188,14 +195,12 @@ static fmi3Status get_ints(fmi3Instance instance, const fmi3ValueReference vrs[]
     return fmi3OK;
 }
 
-fmi3Status fmi3GetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-    size_t nValueReferences, fmi3Int32 values[], size_t nValues)
+FMI3_GETTER(Int32)
 {
     return get_ints(instance, valueReferences, nValueReferences, values, NULL, NULL, nValues, 'I');
 }
 
-fmi3Status fmi3GetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-    size_t nValueReferences, fmi3Boolean values[], size_t nValues)
+FMI3_GETTER(Boolean)
 {
     return get_ints(instance, valueReferences, nValueReferences, NULL, NULL, values, nValues, 'B');
 }
@@ -231,20 +236,17 @@ static fmi3Status set_values(fmi3Instance instance, const fmi3ValueReference vrs
     return fmi3OK;
 }
 
-fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-    size_t nValueReferences, const fmi3Float64 values[], size_t nValues)
+FMI3_SETTER(Float64)
 {
     return set_values(instance, valueReferences, nValueReferences, values, NULL, NULL, NULL, nValues, 'R');
 }
 
-fmi3Status fmi3SetInt32(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-    size_t nValueReferences, const fmi3Int32 values[], size_t nValues)
+FMI3_SETTER(Int32)
 {
     return set_values(instance, valueReferences, nValueReferences, NULL, values, NULL, NULL, nValues, 'I');
 }
 
-fmi3Status fmi3SetBoolean(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-    size_t nValueReferences, const fmi3Boolean values[], size_t nValues)
+FMI3_SETTER(Boolean)
 {
     return set_values(instance, valueReferences, nValueReferences, NULL, NULL, NULL, values, nValues, 'B');
 }
@@ -348,432 +350,86 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
     return (fmi3Status)status;
 }
 
-/* ---- not provided (co-simulation without events, clocks or derivatives); exported because
- * importers resolve every FMI 3.0 function ------------------------------------------------------ */
-fmi3Status fmi3EnterEventMode(fmi3Instance instance)
-{
-    return not_provided(instance, "fmi3EnterEventMode");
-}
-
-fmi3Status fmi3GetFloat32(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3Float32 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3GetFloat32");
-}
-
-fmi3Status fmi3GetInt8(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3Int8 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3GetInt8");
-}
-
-fmi3Status fmi3GetUInt8(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3UInt8 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3GetUInt8");
-}
-
-fmi3Status fmi3GetInt16(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3Int16 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3GetInt16");
-}
-
-fmi3Status fmi3GetUInt16(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3UInt16 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3GetUInt16");
-}
-
-fmi3Status fmi3GetUInt32(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3UInt32 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3GetUInt32");
-}
-
 /* Int64: the Enumeration variables (FMI 3.0 reads and writes enumerations as Int64) */
-fmi3Status fmi3GetInt64(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3Int64 values[],
-    size_t nValues)
+FMI3_GETTER(Int64)
 {
     return get_ints(instance, valueReferences, nValueReferences, NULL, values, NULL, nValues, 'E');
 }
 
-fmi3Status fmi3GetUInt64(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3UInt64 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3GetUInt64");
-}
-
-fmi3Status fmi3GetString(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3String values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3GetString");
-}
-
-fmi3Status fmi3GetBinary(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    size_t valueSizes[],
-    fmi3Binary values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3GetBinary");
-}
-
-fmi3Status fmi3GetClock(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3Clock values[])
-{
-    return not_provided(instance, "fmi3GetClock");
-}
-
-fmi3Status fmi3SetFloat32(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3Float32 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3SetFloat32");
-}
-
-fmi3Status fmi3SetInt8(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3Int8 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3SetInt8");
-}
-
-fmi3Status fmi3SetUInt8(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3UInt8 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3SetUInt8");
-}
-
-fmi3Status fmi3SetInt16(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3Int16 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3SetInt16");
-}
-
-fmi3Status fmi3SetUInt16(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3UInt16 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3SetUInt16");
-}
-
-fmi3Status fmi3SetUInt32(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3UInt32 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3SetUInt32");
-}
-
-fmi3Status fmi3SetInt64(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3Int64 values[],
-    size_t nValues)
+FMI3_SETTER(Int64)
 {
     return set_values(instance, valueReferences, nValueReferences, NULL, NULL, values, NULL, nValues,
                       'E');
 }
 
-fmi3Status fmi3SetUInt64(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3UInt64 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3SetUInt64");
-}
+/* ---- not provided (co-simulation without events, clocks or derivatives; no variable of these
+ * types); exported because importers resolve every FMI 3.0 function ----------------------------- */
+#define FMI3_NO_ACCESS(T)                                                                          \
+    FMI3_GETTER(T) { return not_provided(instance, "fmi3Get" #T); }                                \
+    FMI3_SETTER(T) { return not_provided(instance, "fmi3Set" #T); }
 
-fmi3Status fmi3SetString(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3String values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3SetString");
-}
+FMI3_NO_ACCESS(Float32)
+FMI3_NO_ACCESS(Int8)
+FMI3_NO_ACCESS(UInt8)
+FMI3_NO_ACCESS(Int16)
+FMI3_NO_ACCESS(UInt16)
+FMI3_NO_ACCESS(UInt32)
+FMI3_NO_ACCESS(UInt64)
+FMI3_NO_ACCESS(String)
 
-fmi3Status fmi3SetBinary(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const size_t valueSizes[],
-    const fmi3Binary values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3SetBinary");
-}
+/* a function of instance and the given parameters that is not provided */
+#define FMI3_STUB(name, ...)                                                                        \
+    fmi3Status name(fmi3Instance instance, __VA_ARGS__) { return not_provided(instance, #name); }
+#define FMI3_STUB0(name)                                                                           \
+    fmi3Status name(fmi3Instance instance) { return not_provided(instance, #name); }
+#define VRS const fmi3ValueReference valueReferences[], size_t nValueReferences
+#define DERIVATIVE_ARGS const fmi3ValueReference unknowns[], size_t nUnknowns,                      \
+    const fmi3ValueReference knowns[], size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,     \
+    fmi3Float64 sensitivity[], size_t nSensitivity
 
-fmi3Status fmi3SetClock(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3Clock values[])
-{
-    return not_provided(instance, "fmi3SetClock");
-}
-
-fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance,
-    fmi3ValueReference valueReference,
-    size_t* nDependencies)
-{
-    return not_provided(instance, "fmi3GetNumberOfVariableDependencies");
-}
-
-fmi3Status fmi3GetVariableDependencies(fmi3Instance instance,
-    fmi3ValueReference dependent,
-    size_t elementIndicesOfDependent[],
-    fmi3ValueReference independents[],
-    size_t elementIndicesOfIndependents[],
-    fmi3DependencyKind dependencyKinds[],
-    size_t nDependencies)
-{
-    return not_provided(instance, "fmi3GetVariableDependencies");
-}
-
-fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance,
-    const fmi3ValueReference unknowns[],
-    size_t nUnknowns,
-    const fmi3ValueReference knowns[],
-    size_t nKnowns,
-    const fmi3Float64 seed[],
-    size_t nSeed,
-    fmi3Float64 sensitivity[],
-    size_t nSensitivity)
-{
-    return not_provided(instance, "fmi3GetDirectionalDerivative");
-}
-
-fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance,
-    const fmi3ValueReference unknowns[],
-    size_t nUnknowns,
-    const fmi3ValueReference knowns[],
-    size_t nKnowns,
-    const fmi3Float64 seed[],
-    size_t nSeed,
-    fmi3Float64 sensitivity[],
-    size_t nSensitivity)
-{
-    return not_provided(instance, "fmi3GetAdjointDerivative");
-}
-
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance)
-{
-    return not_provided(instance, "fmi3EnterConfigurationMode");
-}
-
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance)
-{
-    return not_provided(instance, "fmi3ExitConfigurationMode");
-}
-
-fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3Float64 intervals[],
-    fmi3IntervalQualifier qualifiers[])
-{
-    return not_provided(instance, "fmi3GetIntervalDecimal");
-}
-
-fmi3Status fmi3GetIntervalFraction(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3UInt64 counters[],
-    fmi3UInt64 resolutions[],
-    fmi3IntervalQualifier qualifiers[])
-{
-    return not_provided(instance, "fmi3GetIntervalFraction");
-}
-
-fmi3Status fmi3GetShiftDecimal(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3Float64 shifts[])
-{
-    return not_provided(instance, "fmi3GetShiftDecimal");
-}
-
-fmi3Status fmi3GetShiftFraction(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    fmi3UInt64 counters[],
-    fmi3UInt64 resolutions[])
-{
-    return not_provided(instance, "fmi3GetShiftFraction");
-}
-
-fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3Float64 intervals[])
-{
-    return not_provided(instance, "fmi3SetIntervalDecimal");
-}
-
-fmi3Status fmi3SetIntervalFraction(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3UInt64 counters[],
-    const fmi3UInt64 resolutions[])
-{
-    return not_provided(instance, "fmi3SetIntervalFraction");
-}
-
-fmi3Status fmi3SetShiftDecimal(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3Float64 shifts[])
-{
-    return not_provided(instance, "fmi3SetShiftDecimal");
-}
-
-fmi3Status fmi3SetShiftFraction(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3UInt64 counters[],
-    const fmi3UInt64 resolutions[])
-{
-    return not_provided(instance, "fmi3SetShiftFraction");
-}
-
-fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance)
-{
-    return not_provided(instance, "fmi3EvaluateDiscreteStates");
-}
-
-fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance,
-    fmi3Boolean* discreteStatesNeedUpdate,
-    fmi3Boolean* terminateSimulation,
-    fmi3Boolean* nominalsOfContinuousStatesChanged,
-    fmi3Boolean* valuesOfContinuousStatesChanged,
-    fmi3Boolean* nextEventTimeDefined,
-    fmi3Float64* nextEventTime)
-{
-    return not_provided(instance, "fmi3UpdateDiscreteStates");
-}
-
-fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance)
-{
-    return not_provided(instance, "fmi3EnterContinuousTimeMode");
-}
-
-fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
-    fmi3Boolean noSetFMUStatePriorToCurrentPoint,
-    fmi3Boolean* enterEventMode,
-    fmi3Boolean* terminateSimulation)
-{
-    return not_provided(instance, "fmi3CompletedIntegratorStep");
-}
-
-fmi3Status fmi3SetTime(fmi3Instance instance,
-    fmi3Float64 time)
-{
-    return not_provided(instance, "fmi3SetTime");
-}
-
-fmi3Status fmi3SetContinuousStates(fmi3Instance instance,
-    const fmi3Float64 continuousStates[],
-    size_t nContinuousStates)
-{
-    return not_provided(instance, "fmi3SetContinuousStates");
-}
-
-fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance,
-    fmi3Float64 derivatives[],
-    size_t nContinuousStates)
-{
-    return not_provided(instance, "fmi3GetContinuousStateDerivatives");
-}
-
-fmi3Status fmi3GetEventIndicators(fmi3Instance instance,
-    fmi3Float64 eventIndicators[],
-    size_t nEventIndicators)
-{
-    return not_provided(instance, "fmi3GetEventIndicators");
-}
-
-fmi3Status fmi3GetContinuousStates(fmi3Instance instance,
-    fmi3Float64 continuousStates[],
-    size_t nContinuousStates)
-{
-    return not_provided(instance, "fmi3GetContinuousStates");
-}
-
-fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance,
-    fmi3Float64 nominals[],
-    size_t nContinuousStates)
-{
-    return not_provided(instance, "fmi3GetNominalsOfContinuousStates");
-}
-
-fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance,
-    size_t* nEventIndicators)
-{
-    return not_provided(instance, "fmi3GetNumberOfEventIndicators");
-}
-
-fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance,
-    size_t* nContinuousStates)
-{
-    return not_provided(instance, "fmi3GetNumberOfContinuousStates");
-}
-
-fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance,
-    const fmi3ValueReference valueReferences[],
-    size_t nValueReferences,
-    const fmi3Int32 orders[],
-    fmi3Float64 values[],
-    size_t nValues)
-{
-    return not_provided(instance, "fmi3GetOutputDerivatives");
-}
-
-fmi3Status fmi3ActivateModelPartition(fmi3Instance instance,
-    fmi3ValueReference clockReference,
-    fmi3Float64 activationTime)
-{
-    return not_provided(instance, "fmi3ActivateModelPartition");
-}
+FMI3_STUB(fmi3GetBinary, VRS, size_t valueSizes[], fmi3Binary values[], size_t nValues)
+FMI3_STUB(fmi3SetBinary, VRS, const size_t valueSizes[], const fmi3Binary values[], size_t nValues)
+FMI3_STUB(fmi3GetClock, VRS, fmi3Clock values[])
+FMI3_STUB(fmi3SetClock, VRS, const fmi3Clock values[])
+FMI3_STUB(fmi3GetNumberOfVariableDependencies, fmi3ValueReference valueReference,
+          size_t *nDependencies)
+FMI3_STUB(fmi3GetVariableDependencies, fmi3ValueReference dependent,
+          size_t elementIndicesOfDependent[], fmi3ValueReference independents[],
+          size_t elementIndicesOfIndependents[], fmi3DependencyKind dependencyKinds[],
+          size_t nDependencies)
+FMI3_STUB(fmi3GetDirectionalDerivative, DERIVATIVE_ARGS)
+FMI3_STUB(fmi3GetAdjointDerivative, DERIVATIVE_ARGS)
+FMI3_STUB(fmi3GetOutputDerivatives, VRS, const fmi3Int32 orders[], fmi3Float64 values[],
+          size_t nValues)
+FMI3_STUB0(fmi3EnterConfigurationMode)
+FMI3_STUB0(fmi3ExitConfigurationMode)
+FMI3_STUB0(fmi3EnterEventMode)
+FMI3_STUB0(fmi3EvaluateDiscreteStates)
+FMI3_STUB(fmi3UpdateDiscreteStates, fmi3Boolean *discreteStatesNeedUpdate,
+          fmi3Boolean *terminateSimulation, fmi3Boolean *nominalsOfContinuousStatesChanged,
+          fmi3Boolean *valuesOfContinuousStatesChanged, fmi3Boolean *nextEventTimeDefined,
+          fmi3Float64 *nextEventTime)
+/* clocks (scheduled execution) */
+FMI3_STUB(fmi3GetIntervalDecimal, VRS, fmi3Float64 intervals[], fmi3IntervalQualifier qualifiers[])
+FMI3_STUB(fmi3GetIntervalFraction, VRS, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
+          fmi3IntervalQualifier qualifiers[])
+FMI3_STUB(fmi3GetShiftDecimal, VRS, fmi3Float64 shifts[])
+FMI3_STUB(fmi3GetShiftFraction, VRS, fmi3UInt64 counters[], fmi3UInt64 resolutions[])
+FMI3_STUB(fmi3SetIntervalDecimal, VRS, const fmi3Float64 intervals[])
+FMI3_STUB(fmi3SetIntervalFraction, VRS, const fmi3UInt64 counters[],
+          const fmi3UInt64 resolutions[])
+FMI3_STUB(fmi3SetShiftDecimal, VRS, const fmi3Float64 shifts[])
+FMI3_STUB(fmi3SetShiftFraction, VRS, const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
+FMI3_STUB(fmi3ActivateModelPartition, fmi3ValueReference clockReference, fmi3Float64 activationTime)
+/* model exchange */
+FMI3_STUB0(fmi3EnterContinuousTimeMode)
+FMI3_STUB(fmi3CompletedIntegratorStep, fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+          fmi3Boolean *enterEventMode, fmi3Boolean *terminateSimulation)
+FMI3_STUB(fmi3SetTime, fmi3Float64 time)
+FMI3_STUB(fmi3SetContinuousStates, const fmi3Float64 continuousStates[], size_t nContinuousStates)
+FMI3_STUB(fmi3GetContinuousStateDerivatives, fmi3Float64 derivatives[], size_t nContinuousStates)
+FMI3_STUB(fmi3GetEventIndicators, fmi3Float64 eventIndicators[], size_t nEventIndicators)
+FMI3_STUB(fmi3GetContinuousStates, fmi3Float64 continuousStates[], size_t nContinuousStates)
+FMI3_STUB(fmi3GetNominalsOfContinuousStates, fmi3Float64 nominals[], size_t nContinuousStates)
+FMI3_STUB(fmi3GetNumberOfEventIndicators, size_t *nEventIndicators)
+FMI3_STUB(fmi3GetNumberOfContinuousStates, size_t *nContinuousStates)
