@@ -1,6 +1,8 @@
-"""The package's C tree (sasa/c): the native FMUs export every function of their FMI version."""
+"""The package's C tree (sasa/c): the native FMUs export every function of their FMI version, and
+the optional model hooks of config.h agree with the model files."""
 from __future__ import annotations
 
+import dataclasses
 import re
 import shutil
 import subprocess
@@ -10,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from sasa.ccompiler import C_DIR, find_compiler
-from sasa.fmi import cbuild
+from sasa.fmi import cbuild, registry
 
 needs_cc = pytest.mark.skipif(find_compiler() is None, reason="no C compiler")
 
@@ -58,3 +60,49 @@ def test_native_binary_exports_exactly_the_functions_of_its_fmi_version(
     fmi = {s for s in exports if s.startswith("fmi")}
     assert fmi == header_functions(version), (sorted(header_functions(version) - fmi),
                                               sorted(fmi - header_functions(version)))
+
+
+def test_config_h_sets_each_model_hook_flag():
+    """config.h defines every HAS_<hook> flag, 1 exactly for the registry entry's c_hooks."""
+    for component in cbuild.NATIVE_COMPONENTS:
+        hooks = registry.component(component).c_hooks
+        assert set(hooks) <= set(registry.C_HOOKS), component
+        text = cbuild.generate_config(cbuild.interface(component), "{token}")
+        for hook in registry.C_HOOKS:
+            assert f"#define HAS_{hook} {int(hook in hooks)}\n" in text, (component, hook)
+
+
+def _model_defines(component: str, hook: str) -> bool:
+    """Does the component's model file define the hook's function?"""
+    name = {"FIXED_AT_BUILD": "model_fixed_at_build", "REFRESH": "model_refresh",
+            "INPUTS_SET": "model_inputs_set"}[hook]
+    model_c = registry.component(component).c_sources[1]   # the model file, after its header
+    text = (C_DIR / model_c).read_text()
+    return re.search(rf"^\w[\w \*]*\b{name}\s*\(ModelInstance", text, re.M) is not None
+
+
+@pytest.mark.parametrize("component", cbuild.NATIVE_COMPONENTS)
+def test_model_hooks_are_those_the_model_file_defines(component):
+    assert {h for h in registry.C_HOOKS if _model_defines(component, h)} == \
+        set(registry.component(component).c_hooks)
+
+
+def _with_hooks(monkeypatch, component: str, hooks: tuple[str, ...]) -> None:
+    entry = dataclasses.replace(registry.component(component), c_hooks=hooks)
+    monkeypatch.setitem(registry.COMPONENTS, component, entry)
+
+
+@needs_cc
+def test_a_hook_flag_without_its_definition_fails_the_build(tmp_path, monkeypatch):
+    """HAS_REFRESH 1 for SasaReference (no model_refresh): the link fails (-Wl,--no-undefined)."""
+    _with_hooks(monkeypatch, "SasaReference", ("REFRESH",))
+    with pytest.raises(cbuild.NativeBuildError, match="model_refresh"):
+        cbuild.build_native_fmu("SasaReference", tmp_path)
+
+
+@needs_cc
+def test_a_hook_definition_without_its_flag_fails_the_build(tmp_path, monkeypatch):
+    """HAS_REFRESH 0 for SasaMarkers (which defines model_refresh): the compilation fails."""
+    _with_hooks(monkeypatch, "SasaMarkers", ("FIXED_AT_BUILD",))
+    with pytest.raises(cbuild.NativeBuildError, match="model_refresh"):
+        cbuild.build_native_fmu("SasaMarkers", tmp_path)

@@ -38,7 +38,7 @@ from ..errors import InvalidValue
 
 from ..ccompiler import C_DIR
 from .interface import Interface, fmi3_variables, rate_input_name
-from .registry import COMPONENTS, interface
+from .registry import C_HOOKS, COMPONENTS, interface
 
 INCLUDED = {"kernel/stepper_kernel.c": "stepper_kernel.inc"}
 """C files of the tree that a model file includes rather than compiles (the plant's substep loop,
@@ -126,6 +126,8 @@ def generate_config(iface: Interface, token: str) -> str:
              f"#define N_VARIABLES {len(iface)}",
              f"#define N_REAL_INPUTS {len(_real_inputs(iface))}   /* REAL_INPUTS: checked by each doStep */",
              f"#define N_VARIABLES3 {len(fmi3_variables(iface))}", "",
+             "/* the optional model hooks this model file defines (sasa_model.h) */",
+             *(f"#define HAS_{h} {int(h in COMPONENTS[iface.model_name].c_hooks)}" for h in C_HOOKS), "",
              "/* value references (FMI 2.0); an indexed group's elements follow its first */",
              "typedef enum {"]
     fields = _fields(iface)

@@ -33,6 +33,12 @@ __all__ = ["Component", "COMPONENTS", "NAMES", "UnknownComponent", "component", 
 
 C_COMMON = ("models/galerkin.h", "models/galerkin.c", "models/linalg.h", "models/linalg.c")
 """The Galerkin and linear-algebra C sources shared by the beam-model components."""
+C_HOOKS = ("FIXED_AT_BUILD", "REFRESH", "INPUTS_SET")
+"""The optional functions of a native model file (``sasa/c/include/sasa_model.h``); the generated
+config.h sets ``HAS_<hook>`` to 1 for those of :attr:`Component.c_hooks`, and the common FMI code
+calls only those: FIXED_AT_BUILD ``model_fixed_at_build`` (rejects parameter values the native
+build does not implement), REFRESH ``model_refresh`` (outputs that depend on the current inputs,
+recomputed before a get after a set), INPUTS_SET ``model_inputs_set`` (called after each set)."""
 
 
 class UnknownComponent(SasaError, KeyError):
@@ -57,6 +63,7 @@ class Component:
         c_sources: the native FMU's model C sources, paths in the package's C tree
             (:data:`sasa.ccompiler.C_DIR`), the model header first (config.h includes it);
             empty: no native FMU
+        c_hooks: the optional functions (:data:`C_HOOKS`) its native model file defines
     """
 
     name: str
@@ -67,6 +74,7 @@ class Component:
     shell: str
     shell3: str
     c_sources: tuple[str, ...] = ()
+    c_hooks: tuple[str, ...] = ()
 
     def interface(self, N: int = 4, n: int = 2, M: int = 6) -> Interface:
         """The interface at the build sizes N (beam coordinates), n (patches), M (markers);
@@ -92,14 +100,16 @@ COMPONENTS: dict[str, Component] = {c.name: c for c in (
         shell="PlantShell", shell3="PlantShell3",
         c_sources=("models/plant.h", "models/plant.c", *C_COMMON, "include/stepper_kernel.h",
                    "kernel/stepper_kernel.c", "models/plant_kernel.c",
-                   "models/plant_kernel_avx2.c")),
+                   "models/plant_kernel_avx2.c"),
+        c_hooks=("FIXED_AT_BUILD",)),
     Component(
         "SasaController",
         "SASA nonlinear attitude controller (Nakka et al., Eqs. 34-37, 66-67) with voltage "
         "allocation and saturation",
         _iface.controller_variables, sized=True, reader=_reader.controller,
         shell="ControllerShell", shell3="ControllerShell3",
-        c_sources=("models/controller.h", "models/controller.c", *C_COMMON)),
+        c_sources=("models/controller.h", "models/controller.c", *C_COMMON),
+        c_hooks=("FIXED_AT_BUILD", "REFRESH", "INPUTS_SET")),
     Component(
         "SasaReference",
         "SASA desired attitude profile (sine, step, smooth slew)",
@@ -113,7 +123,8 @@ COMPONENTS: dict[str, Component] = {c.name: c for c in (
         "Galerkin coordinates, difference rates, noise, latency",
         _iface.markers_variables, sized=True, reader=_reader.marker_estimator,
         shell="MarkersShell", shell3="MarkersShell3",
-        c_sources=("models/markers.h", "models/markers.c", *C_COMMON)),
+        c_sources=("models/markers.h", "models/markers.c", *C_COMMON),
+        c_hooks=("FIXED_AT_BUILD", "REFRESH")),
     Component(
         "SasaVoltage",
         "Open-loop PZT patch voltages: V_i = a_i u(t - t0) (step) or a_i sin(2 pi f (t - t0)) "

@@ -129,7 +129,9 @@ int sasa_set_value(ModelInstance *inst, int vr, double value)
     }
     vi = &VARIABLES[vr];
     if (vi->causality == 'i' || (vi->causality == 'p' && !inst->x.ready)) {
+#if HAS_FIXED_AT_BUILD
         if (vi->causality == 'p' && model_fixed_at_build(inst, vr, value)) return SASA_ERROR;
+#endif
         if (vi->type == 'R') *sasa_real(inst, vr) = value;
         else if (vi->type == 'B') *sasa_int(inst, vr) = value != 0;
         else *sasa_int(inst, vr) = (int)value;
@@ -137,8 +139,12 @@ int sasa_set_value(ModelInstance *inst, int vr, double value)
         sasa_logf(inst, SASA_WARNING, "%s (%s) cannot be set now; value ignored", vi->name,
                   vi->causality == 'p' ? "parameter" : "output");
     }
-    if (MODEL_FEEDTHROUGH) inst->x.dirty = 1;
+#if HAS_REFRESH
+    inst->x.dirty = 1;
+#endif
+#if HAS_INPUTS_SET
     model_inputs_set(inst);
+#endif
     return SASA_OK;
 }
 
@@ -148,7 +154,9 @@ int sasa_get_real(ModelInstance *inst, int vr, double *value)
         sasa_logf(inst, SASA_ERROR, "value reference %d is not a Real variable", vr);
         return SASA_ERROR;
     }
+#if HAS_REFRESH
     if (inst->x.dirty) model_refresh(inst);
+#endif
     *value = *sasa_real(inst, vr);
     return SASA_OK;
 }
@@ -159,7 +167,9 @@ int sasa_get_int(ModelInstance *inst, int vr, int *value)
         sasa_logf(inst, SASA_ERROR, "value reference %d is not an Integer or Boolean variable", vr);
         return SASA_ERROR;
     }
+#if HAS_REFRESH
     if (inst->x.dirty && VARIABLES[vr].type == 'B') model_refresh(inst);
+#endif
     *value = *sasa_int(inst, vr);
     return SASA_OK;
 }

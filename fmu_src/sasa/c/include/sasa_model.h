@@ -87,11 +87,31 @@ void sasa_reset(ModelInstance *inst);
 int sasa_is_finite(double x);
 
 /* the model file (one per component) */
-int model_fixed_at_build(ModelInstance *inst, int vr, double value);  /* 1: rejected (logged) */
 int model_build(ModelInstance *inst);        /* cross checks, Derived, initial outputs: status */
 int model_step(ModelInstance *inst, double t, double h);  /* status; state unchanged unless OK */
-void model_refresh(ModelInstance *inst);     /* feedthrough outputs at the current inputs */
-void model_inputs_set(ModelInstance *inst);  /* an input was set */
-extern const int MODEL_FEEDTHROUGH;
+
+/* Optional hooks: a model file defines one only when its generated config.h sets the flag
+ * (sasa.fmi.cbuild.MODEL_HOOKS), and sasa_common.c calls it only then. With the flag 0 the name is
+ * declared with a parameter type no model uses, so a definition that would never be called does
+ * not compile; with the flag 1 a missing definition fails the link (-Wl,--no-undefined). */
+struct sasa_hook_not_enabled_in_config_h;
+#if HAS_FIXED_AT_BUILD
+/* a parameter value the native build does not implement: 1 rejected (logged), 0 accepted */
+int model_fixed_at_build(ModelInstance *inst, int vr, double value);
+#else
+void model_fixed_at_build(struct sasa_hook_not_enabled_in_config_h *);
+#endif
+#if HAS_REFRESH
+/* outputs that depend on the current inputs, recomputed before a get when a set marked them
+ * stale (inst->x.dirty) */
+void model_refresh(ModelInstance *inst);
+#else
+void model_refresh(struct sasa_hook_not_enabled_in_config_h *);
+#endif
+#if HAS_INPUTS_SET
+void model_inputs_set(ModelInstance *inst);  /* a variable was set */
+#else
+void model_inputs_set(struct sasa_hook_not_enabled_in_config_h *);
+#endif
 
 #endif

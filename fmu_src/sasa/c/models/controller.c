@@ -14,8 +14,6 @@
 
 #define NF N_FUN
 
-const int MODEL_FEEDTHROUGH = 1;
-
 /* sample_period, sample_delay, sample_hold select the realisation at initialisation. Fixed at
  * build: design_model = 0 (design_model = 1, fem, needs the finite-element model and
  * its eigen-analysis, sasa.fem) and metric 0 or 1 (the pullback metric of sasa.control is not

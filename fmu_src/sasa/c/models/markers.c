@@ -12,8 +12,6 @@
 
 #define NF N_FUN
 
-const int MODEL_FEEDTHROUGH = 1;   /* only to mark the outputs stale before the first doStep */
-
 int model_fixed_at_build(ModelInstance *inst, int vr, double value)
 {
     if ((vr == vr_noise_std || vr == vr_theta_noise_std) && value != 0.0) {
@@ -32,8 +30,6 @@ int model_fixed_at_build(ModelInstance *inst, int vr, double value)
     }
     return 0;
 }
-
-void model_inputs_set(ModelInstance *inst) { (void)inst; }
 
 static void publish(ModelInstance *inst)
 {
@@ -92,6 +88,7 @@ static void start_sample(ModelInstance *inst)
     inst->x.dirty = 0;
 }
 
+/* the first sample, at a get after the inputs were set and before the first doStep */
 void model_refresh(ModelInstance *inst)
 {
     inst->x.dirty = 0;

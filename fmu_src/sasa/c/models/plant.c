@@ -22,11 +22,6 @@
 #define MAX_SUBSTEP 1e-3        /* sasa.plant.Plant: max_substep [s] */
 #define ETD2_BELOW 1e-4         /* sasa.stepper.PlantStepper: etd2_below [s] */
 
-const int MODEL_FEEDTHROUGH = 0;
-
-void model_refresh(ModelInstance *inst) { inst->x.dirty = 0; }
-void model_inputs_set(ModelInstance *inst) { (void)inst; }
-
 /* discretisation = 1 (fem) needs the finite-element model and its eigen-analysis (sasa.fem) */
 int model_fixed_at_build(ModelInstance *inst, int vr, double value)
 {

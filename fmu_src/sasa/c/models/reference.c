@@ -7,17 +7,6 @@
 
 #include "sasa_model.h"
 
-const int MODEL_FEEDTHROUGH = 0;
-
-int model_fixed_at_build(ModelInstance *inst, int vr, double value)
-{
-    (void)inst; (void)vr; (void)value;
-    return 0;
-}
-
-void model_refresh(ModelInstance *inst) { inst->x.dirty = 0; }
-void model_inputs_set(ModelInstance *inst) { (void)inst; }
-
 static void evaluate(ModelInstance *inst, double t)
 {
     ModelData *v = &inst->x.v;
