@@ -19,6 +19,38 @@ def test_the_kernel_is_built_on_this_machine():
     assert stepper_kernel.find_library().name == stepper_kernel.library_name()
 
 
+def test_the_library_name_changes_with_the_header(tmp_path):
+    """The kernel's struct declarations are in c/include/stepper_kernel.h: a changed header is a
+    new library name (a stale library compiled against the old structs is never loaded)."""
+    from sasa import ccompiler
+    kernel = tmp_path / "kernel"
+    kernel.mkdir()
+    (kernel / "stepper_kernel.c").write_bytes(stepper_kernel.SOURCE.read_bytes())
+    header = kernel / "stepper_kernel.h"          # found beside the source before include/
+    header.write_bytes((ccompiler.INCLUDE_DIR / "stepper_kernel.h").read_bytes())
+    before = ccompiler.library_name(kernel / "stepper_kernel.c", "stepper_kernel")
+    assert before == stepper_kernel.library_name()
+    header.write_text(header.read_text() + "/* changed */\n")
+    assert ccompiler.library_name(kernel / "stepper_kernel.c", "stepper_kernel") != before
+
+
+def test_the_fmu_package_finds_its_own_kernel(tmp_path):
+    """The package copy a pythonfmu FMU embeds (sasa.fmi.build) carries the kernel's source,
+    header and library, and its own sasa.stepper_kernel finds that library (not numpy)."""
+    import os
+    import subprocess
+    import sys
+    from sasa.fmi import build
+    root = build._stage_package(tmp_path, "sasa_fmu_kernel_test")
+    assert (root / "c" / "include" / "stepper_kernel.h").is_file()
+    code = ("import sasa_fmu_kernel_test.stepper_kernel as k; "
+            "print(k.find_library()); print(k.load() is not None)")
+    env = dict(os.environ, PYTHONPATH=str(tmp_path), SASA_CACHE_DIR=str(tmp_path / "cache"))
+    out = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True,
+                         text=True, check=True).stdout.split()
+    assert out == [str(root / "c" / "kernel" / stepper_kernel.library_name()), "True"]
+
+
 MODELS = {
     "galerkin4": lambda: galerkin_model(P.table1(), 4),
     "galerkin4_clamped": lambda: galerkin_model(P.table1(), 4, clamped=True),

@@ -2,14 +2,16 @@
 :mod:`sasa.stepper_kernel`, the master's fixed-step loop, :mod:`sasa.cosim.fixedstep`, and the
 FMU status shim, :mod:`sasa.fmi.native`), and the cache of the libraries compiled on first use.
 
-A library compiled from ``source`` is named after a hash of the source
-(``_<stem>-<hash>.so``), so a stale library is never loaded; it lives beside the source or, where
-the package directory is not writable, in ``$SASA_CACHE_DIR`` (default ``~/.cache/sasa``).
+A library compiled from ``source`` is named after a hash of the source and of the headers it
+includes (``_<stem>-<hash>.so``), so a stale library is never loaded; it lives beside the source
+or, where the package directory is not writable, in ``$SASA_CACHE_DIR`` (default
+``~/.cache/sasa``).
 """
 from __future__ import annotations
 
 import hashlib
 import os
+import re
 import shlex
 import shutil
 import subprocess
@@ -31,6 +33,11 @@ C_DIR = Path(__file__).parent / "c"
 * ``models/``: one model file (and header) per native FMU, with the numerics they share
   (Galerkin, linear algebra), :mod:`sasa.fmi.cbuild`.
 """
+INCLUDE_DIR = C_DIR / "include"
+"""The shared headers (``#include "..."`` finds them beside the source, then here)."""
+NO_COMPILER = "no C compiler ($CC, cc, gcc or clang) found"
+"""What the messages say when :func:`find_compiler` finds none."""
+_LOCAL_INCLUDE = re.compile(r'^\s*#\s*include\s+"([^"]+)"', re.M)
 
 
 def find_compiler() -> list[str] | None:
@@ -53,10 +60,31 @@ def cache_dir() -> Path:
     return Path(os.environ.get("SASA_CACHE_DIR", Path.home() / ".cache" / "sasa"))
 
 
+def local_includes(source: Path) -> list[Path]:
+    """The files ``source`` includes with quotes, and those they include, found beside the
+    including file or in :data:`INCLUDE_DIR` (in the order first included; one not found there
+    is left to the compiler)."""
+    found: list[Path] = []
+    todo = [Path(source)]
+    while todo:
+        including = todo.pop(0)
+        for name in _LOCAL_INCLUDE.findall(including.read_text()):
+            for d in (including.parent, INCLUDE_DIR):
+                path = d / name
+                if path.is_file() and path not in found:
+                    found.append(path)
+                    todo.append(path)
+                    break
+    return found
+
+
 def library_name(source: Path, stem: str) -> str:
-    """File name of the library compiled from the current ``source``: ``_<stem>-<hash>.so``."""
-    digest = hashlib.sha256(Path(source).read_bytes()).hexdigest()[:12]
-    return f"_{stem}-{digest}.so"
+    """File name of the library compiled from the current ``source`` and the headers it includes
+    (:func:`local_includes`): ``_<stem>-<hash>.so``."""
+    h = hashlib.sha256(Path(source).read_bytes())
+    for path in local_includes(source):
+        h.update(b"\0" + path.name.encode() + b"\0" + path.read_bytes())
+    return f"_{stem}-{h.hexdigest()[:12]}.so"
 
 
 def compile_library(source: Path, stem: str, cflags, what: str,
@@ -64,23 +92,24 @@ def compile_library(source: Path, stem: str, cflags, what: str,
     """Compile ``source`` (with ``cflags``, linked to libm) into dest_dir (default: beside the
     source) and return the library's path; ``what`` names it in errors.
 
-    The compiler runs in the source directory on the bare file name, so the output does not
-    depend on where the package lives (byte-identical FMU rebuilds); the library appears
-    atomically (concurrent compilers never see half a file). Raises RuntimeError if no compiler
-    is found or the compilation fails.
+    The compiler runs in the source directory on the bare file name (the shared headers by a
+    relative ``-I``), so the output does not depend on where the package lives (byte-identical
+    FMU rebuilds); the library appears atomically (concurrent compilers never see half a file).
+    Raises RuntimeError if no compiler is found or the compilation fails.
     """
     source = Path(source)
     cc = find_compiler()
     if cc is None:
-        raise RuntimeError(f"no C compiler ($CC, cc, gcc or clang) found to build {what}")
+        raise RuntimeError(f"{NO_COMPILER} to build {what}")
     dest_dir = Path(dest_dir) if dest_dir is not None else source.parent
     dest_dir.mkdir(parents=True, exist_ok=True)
     target = dest_dir / library_name(source, stem)
     fd, tmp = tempfile.mkstemp(suffix=".so", dir=dest_dir)
     os.close(fd)
     try:
-        proc = subprocess.run([*cc, *cflags, source.name, "-o", tmp, "-lm"], cwd=source.parent,
-                              capture_output=True, text=True)
+        include = os.path.relpath(INCLUDE_DIR, source.parent)
+        proc = subprocess.run([*cc, *cflags, "-I", include, source.name, "-o", tmp, "-lm"],
+                              cwd=source.parent, capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"compiling {source.name} failed:\n{proc.stderr}")
         os.chmod(tmp, 0o755)

@@ -2,9 +2,13 @@
 
 The C file repeats the stepper's ETDRK4 / ETD2RK substeps of Eqs. 56-58 line for line; the numpy
 code in :mod:`sasa.stepper` stays the reference and the fallback. The shared library is named
-after a hash of the C source (``c/kernel/stepper_kernel.c``; ``_stepper_kernel-<hash>.so`` beside it), so a stale library is
-never loaded. :func:`load` finds it, or compiles it with the system C compiler (:func:`sasa.ccompiler.find_compiler`) when it is missing and the package directory (or ``$SASA_CACHE_DIR``, default
-``~/.cache/sasa``) is writable; without a compiler it returns None and the stepper runs in numpy.
+after a hash of the C source (``c/kernel/stepper_kernel.c``) and its header
+(``c/include/stepper_kernel.h``, the one declaration of its structures and entry point, which
+:class:`PlantTerms`, :class:`StepMatrices` and :data:`SIGNATURES` mirror), as
+``_stepper_kernel-<hash>.so`` beside it, so a stale library is never loaded. :func:`load` finds
+it, or compiles it with the system C compiler (:func:`sasa.ccompiler.find_compiler`) when it is
+missing and the package directory (or ``$SASA_CACHE_DIR``, default ``~/.cache/sasa``) is
+writable; without a compiler it returns None and the stepper runs in numpy.
 ``SASA_NO_KERNEL=1`` forces the numpy path. ``python -m sasa.stepper_kernel`` compiles it (the
 Makefile's setup does).
 """
@@ -24,7 +28,8 @@ _dbl = ctypes.POINTER(ctypes.c_double)
 
 
 class PlantTerms(ctypes.Structure):
-    """``sasa_plant_terms``: constants of the nonlinear remainder g (see the C source)."""
+    """``sasa_plant_terms`` (``c/include/stepper_kernel.h``, the declaration this mirrors):
+    constants of the nonlinear remainder g."""
     _fields_ = [("n", ctypes.c_int), ("p", ctypes.c_int), ("clamped", ctypes.c_int),
                 ("S", _dbl), ("Minv_t", _dbl), ("Minv_e", _dbl), ("w", _dbl), ("lin_row", _dbl),
                 ("Bacc", _dbl), ("bw", _dbl), ("twoC", _dbl), ("J0", ctypes.c_double),
@@ -34,6 +39,15 @@ class PlantTerms(ctypes.Structure):
 class StepMatrices(ctypes.Structure):
     """``sasa_step_matrices``: the exponential-integrator matrices of one substep size."""
     _fields_ = [(k, _dbl) for k in ("E", "E2", "Q2", "F1", "F2", "F3", "P1", "P2")]
+
+
+SIGNATURES = {
+    "sasa_plant_substeps": (ctypes.c_int, [ctypes.POINTER(PlantTerms), ctypes.POINTER(StepMatrices),
+                                           ctypes.c_int, ctypes.c_int, ctypes.c_double,
+                                           ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]),
+}
+"""The entry points of the kernel that Python calls: (restype, argtypes) of each, as declared in
+``c/include/stepper_kernel.h``."""
 
 
 def library_name() -> str:
@@ -71,10 +85,9 @@ def load() -> ctypes.CDLL | None:
     if path is None:
         return None
     lib = ctypes.CDLL(str(path))
-    fn = lib.sasa_plant_substeps
-    fn.argtypes = [ctypes.POINTER(PlantTerms), ctypes.POINTER(StepMatrices), ctypes.c_int,
-                   ctypes.c_int, ctypes.c_double, ctypes.c_void_p, ctypes.c_void_p, ctypes.c_void_p]
-    fn.restype = ctypes.c_int
+    for name, (restype, argtypes) in SIGNATURES.items():
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = restype, argtypes
     _LIB = lib
     return lib
 

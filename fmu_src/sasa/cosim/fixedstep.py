@@ -17,8 +17,11 @@ For the implicit algorithm (:mod:`sasa.cosim.implicit`): :func:`implicit_pass` (
 end-of-step counts and checks) and :func:`implicit_steps` (the whole macro step, with callbacks
 into the algorithm for the Newton update and a new Jacobian's inverse), under the same conditions.
 
-The library is named after a hash of the C source (``_fixedstep_loop-<hash>.so`` beside it, or in
-``$SASA_CACHE_DIR``, default ``~/.cache/sasa``) and compiled on first use when missing.
+``sasa/c/loop/fixedstep_loop.h`` declares the structures, constants and entry points that this
+module mirrors with ctypes (the Structure classes, the constants, :data:`SIGNATURES`;
+tests/test_ctypes_mirrors.py compares them with the header). The library is named after a hash of
+the C source and its header (``_fixedstep_loop-<hash>.so`` beside it, or in ``$SASA_CACHE_DIR``,
+default ``~/.cache/sasa``) and compiled on first use when missing.
 """
 from __future__ import annotations
 
@@ -77,6 +80,21 @@ class Loop(ctypes.Structure):
                 ("fail_k", ctypes.c_longlong)]
 
 
+SIGNATURES = {
+    "sasa_fixed_step_run": (ctypes.c_int, [ctypes.POINTER(Loop), ctypes.c_longlong,
+                                           ctypes.c_longlong, _vp, ctypes.POINTER(ctypes.c_int)]),
+    "sasa_count_and_check": (ctypes.c_int, [ctypes.POINTER(Loop)]),
+    "sasa_states": (ctypes.c_int, [ctypes.c_int, ctypes.c_int, _vp, _vp, _vp,
+                                   ctypes.POINTER(ctypes.c_int)]),
+    "sasa_copy_blocks": (None, [ctypes.c_int, _vp, _vp, _vp]),
+    "sasa_record_row": (None, [ctypes.POINTER(Loop), ctypes.c_double, _vp]),
+    "sasa_implicit_pass": (ctypes.c_int, [_vp, ctypes.c_double, ctypes.c_double, _vp, ctypes.c_int,
+                                          _vp]),
+    "sasa_implicit_step": (ctypes.c_int, [_vp, ctypes.c_double, ctypes.c_double]),
+}
+"""The loop's entry points: (restype, argtypes) of each, as declared in ``fixedstep_loop.h``."""
+
+
 def library_name() -> str:
     return ccompiler.library_name(SOURCE, "fixedstep_loop")
 
@@ -102,28 +120,9 @@ def load() -> ctypes.CDLL | None:
     if path is None:
         return None
     lib = ctypes.CDLL(str(path))
-    fn = lib.sasa_fixed_step_run
-    fn.argtypes = [ctypes.POINTER(Loop), ctypes.c_longlong, ctypes.c_longlong, _vp,
-                   ctypes.POINTER(ctypes.c_int)]
-    fn.restype = ctypes.c_int
-    fn = lib.sasa_count_and_check
-    fn.argtypes = [ctypes.POINTER(Loop)]
-    fn.restype = ctypes.c_int
-    fn = lib.sasa_states
-    fn.argtypes = [ctypes.c_int, ctypes.c_int, _vp, _vp, _vp, ctypes.POINTER(ctypes.c_int)]
-    fn.restype = ctypes.c_int
-    fn = lib.sasa_copy_blocks
-    fn.argtypes = [ctypes.c_int, _vp, _vp, _vp]
-    fn.restype = None
-    fn = lib.sasa_record_row
-    fn.argtypes = [ctypes.POINTER(Loop), ctypes.c_double, _vp]
-    fn.restype = None
-    fn = lib.sasa_implicit_pass
-    fn.argtypes = [_vp, ctypes.c_double, ctypes.c_double, _vp, ctypes.c_int, _vp]
-    fn.restype = ctypes.c_int
-    fn = lib.sasa_implicit_step
-    fn.argtypes = [_vp, ctypes.c_double, ctypes.c_double]
-    fn.restype = ctypes.c_int
+    for name, (restype, argtypes) in SIGNATURES.items():
+        fn = getattr(lib, name)
+        fn.restype, fn.argtypes = restype, argtypes
     _LIB = lib
     return lib
 
@@ -519,6 +518,7 @@ def block_copy(pairs: list) -> BlockCopy | None:
 # the implicit algorithm's whole macro step
 
 _CALLBACK = ctypes.CFUNCTYPE(ctypes.c_int, ctypes.c_int, ctypes.c_double)
+CB_HAS_JACOBIAN, CB_NEWTON, CB_INVERT = 0, 1, 2
 IF_PASS, IF_STATES, IF_NO_CONVERGENCE, IF_CALLBACK, IF_FETCH, IF_CHECK, IF_LEVEL = range(1, 8)
 
 
@@ -605,13 +605,14 @@ class ImplicitSteps:
             hz[i * self.nz:(i + 1) * self.nz] = z
 
     def _callback(self, what: int, h: float) -> int:
-        """What C asks Python for: 0 whether the algorithm has an interface Jacobian for a
-        substep of h (1 or 0), 1 the Newton update zn = z - Jinv @ r, 2 the inverse of the
-        new Jacobian J. -1 if Python raised (re-raised after the C step returns)."""
+        """What C asks Python for: CB_HAS_JACOBIAN whether the algorithm has an interface
+        Jacobian for a substep of h (1 or 0), CB_NEWTON the Newton update zn = z - Jinv @ r,
+        CB_INVERT the inverse of the new Jacobian J. -1 if Python raised (re-raised after the C
+        step returns)."""
         try:
-            if what == 0:
+            if what == CB_HAS_JACOBIAN:
                 return int(self.alg.has_jacobian(h))
-            if what == 1:
+            if what == CB_NEWTON:
                 self.alg.newton_update(h, self.z, self.r, self.zn)
             else:
                 self.alg.new_inverse(h, self.J)

@@ -46,19 +46,21 @@ EXCLUDED = {"cosim", "interop", "study", "campaign", "cli.py", "__pycache__", "b
 """Parts of the package the FMUs do not need at run time (the engine, the adapters, the study,
 the builders, the reference page's writer, the C tree)."""
 EMBEDDED_ANYWAY = {Path("cosim", "__init__.py"), Path("cosim", "conventions.py"),
-                   Path("c", "kernel", "stepper_kernel.c")}
+                   Path("c", "kernel", "stepper_kernel.c"), Path("c", "include", "stepper_kernel.h")}
 """The engine's naming conventions, which the FMU interfaces follow (:mod:`sasa.cosim.conventions`),
-and the plant kernel's C source, which :mod:`sasa.stepper_kernel` compiles or finds by hash."""
+and the plant kernel's C source and header, which :mod:`sasa.stepper_kernel` compiles or finds by
+hash."""
 
 _ZIP_DATE = (2020, 1, 1, 0, 0, 0)
 _GUID_NAMESPACE = uuid.UUID("6f1c2a7e-5a5a-4c1e-9d2b-5a5a0c0ffee0")
 
 
 def _package_files() -> list[Path]:
-    """The package's sources embedded in an FMU: every .py and .c file (the C sources name
+    """The package's sources embedded in an FMU: every .py, .c and .h file (the C sources name
     their compiled libraries by hash, see :mod:`sasa.stepper_kernel`)."""
     files = []
-    for f in sorted([*PACKAGE_DIR.rglob("*.py"), *PACKAGE_DIR.rglob("*.c")]):
+    for f in sorted([*PACKAGE_DIR.rglob("*.py"), *PACKAGE_DIR.rglob("*.c"),
+                     *PACKAGE_DIR.rglob("*.h")]):
         rel = f.relative_to(PACKAGE_DIR)
         if any(part in EXCLUDED for part in rel.parts) and rel not in EMBEDDED_ANYWAY:
             continue

@@ -1,6 +1,9 @@
-/* Declarations of the plant's substep loop: stepper_kernel.c (sasa/c/kernel/stepper_kernel.c, the loop of
- * the pythonfmu plant, shipped unchanged as stepper_kernel.inc) and its column-stored variant in
- * plant_kernel.c, which the native plant calls. */
+/* The one declaration of the plant's substep loop: its structures and entry points, for
+ * kernel/stepper_kernel.c (the loop of the pythonfmu plant, compiled by sasa.stepper_kernel and
+ * shipped unchanged to the native plant as stepper_kernel.inc), its column-stored variant in
+ * models/plant_kernel.c (which the native plant calls) and the ctypes mirrors of
+ * sasa.stepper_kernel (PlantTerms, StepMatrices, SIGNATURES; tests/test_ctypes_mirrors.py
+ * compares them with this file). */
 #ifndef SASA_STEPPER_KERNEL_H
 #define SASA_STEPPER_KERNEL_H
 

@@ -10,6 +10,8 @@
 #include <math.h>
 #include <string.h>
 
+#include "stepper_kernel.h"   /* sasa_plant_terms, sasa_step_matrices, the entry point */
+
 /* The sizes n and p are t->n and t->p; a file that includes this one may fix them at compile time
  * (SASA_KERNEL_N, SASA_KERNEL_P: plant_kernel.c, for the native plant, whose sizes are fixed at
  * build), so that the loops have constant trip counts. Only the sizes change, not the operations
@@ -24,27 +26,6 @@
 #else
 #define KERNEL_P(t) ((t)->p)
 #endif
-
-typedef struct {
-    int n;                 /* number of beam coordinates */
-    int p;                 /* number of patch voltages */
-    int clamped;           /* 1: theta held (bus acceleration zero) */
-    const double *S;       /* n x n, A - B */
-    const double *Minv_t;  /* n + 1, M0^-1 e1 */
-    const double *Minv_e;  /* (n + 1) x n, M0^-1 on beam forces */
-    const double *w;       /* n + 1, M0^-1 e1 (Sherman-Morrison vector) */
-    const double *lin_row; /* m, w . f_lin as a row over y */
-    const double *Bacc;    /* (n + 1) x p, M0^-1 [0; G]: acceleration per volt */
-    const double *bw;      /* p, w . [0; G] */
-    const double *twoC;    /* n, 2 C: the bus-beam coupling row of M (Eq. 56) */
-    double J0;             /* bus + undeformed beams moment of inertia [kg m^2] */
-    double b;              /* bearing friction [N m s/rad] */
-} sasa_plant_terms;
-
-typedef struct {
-    const double *E, *E2, *Q2, *F1, *F2, *F3;  /* ETDRK4 (m x m) */
-    const double *P1, *P2;                     /* ETD2RK (m x m) */
-} sasa_step_matrices;
 
 /* acc = the lower half of g(y, V) (stepper.PlantStepper._nonlinear); the arrays do not overlap */
 static void nonlinear(const sasa_plant_terms *t, const double *restrict y,
