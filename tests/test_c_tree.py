@@ -73,12 +73,12 @@ def test_config_h_sets_each_model_hook_flag():
 
 
 def _model_defines(component: str, hook: str) -> bool:
-    """Does the component's model file define the hook's function?"""
+    """Does one of the component's C sources define the hook's function?"""
     name = {"FIXED_AT_BUILD": "model_fixed_at_build", "REFRESH": "model_refresh",
             "INPUTS_SET": "model_inputs_set"}[hook]
-    model_c = registry.component(component).c_sources[1]   # the model file, after its header
-    text = (C_DIR / model_c).read_text()
-    return re.search(rf"^\w[\w \*]*\b{name}\s*\(ModelInstance", text, re.M) is not None
+    return any(re.search(rf"^\w[\w \*]*\b{name}\s*\(ModelInstance", (C_DIR / path).read_text(),
+                         re.M) is not None
+               for path in registry.component(component).c_sources if path.endswith(".c"))
 
 
 @pytest.mark.parametrize("component", cbuild.NATIVE_COMPONENTS)

@@ -116,7 +116,7 @@ COMPONENTS: dict[str, Component] = {c.name: c for c in (
         _iface.reference_variables, sized=False,
         reader=lambda values, N: _reader.trajectory(values),
         shell="ReferenceShell", shell3="ReferenceShell3",
-        c_sources=("models/reference.h", "models/reference.c")),
+        c_sources=("models/profile.h", "models/profile.c", "models/reference.c")),
     Component(
         "SasaMarkers",
         "Marker sensing chain (Nakka et al. Sec. V.B, Eqs. 70-71): sampled least-squares "
@@ -131,7 +131,7 @@ COMPONENTS: dict[str, Component] = {c.name: c for c in (
         "for t >= t0 (sine)",
         _iface.voltage_variables, sized=True, reader=None,
         shell="VoltageShell", shell3="VoltageShell3",
-        c_sources=("models/voltage.h", "models/voltage.c")),
+        c_sources=("models/profile.h", "models/profile.c", "models/voltage.c")),
     Component(
         "SasaRobustController",
         "Robust SASA attitude controller: sampled integral loop on theta with a reference model, "

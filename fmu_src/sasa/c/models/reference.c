@@ -7,7 +7,7 @@
 
 #include "sasa_model.h"
 
-static void evaluate(ModelInstance *inst, double t)
+void profile_evaluate(ModelInstance *inst, double t)
 {
     ModelData *v = &inst->x.v;
     const double a = v->amplitude, t0 = v->start_time;
@@ -36,18 +36,4 @@ static void evaluate(ModelInstance *inst, double t)
         v->theta_d_dot = a * dp / T;
         v->theta_d_ddot = a * ddp / (T * T);
     }
-    inst->x.s.evaluated = 1;
-}
-
-int model_build(ModelInstance *inst)
-{
-    inst->d.omega = 2.0 * SASA_PI * inst->x.v.frequency;
-    evaluate(inst, inst->x.time);
-    return SASA_OK;
-}
-
-int model_step(ModelInstance *inst, double t, double h)
-{
-    evaluate(inst, t + h);
-    return SASA_OK;
 }

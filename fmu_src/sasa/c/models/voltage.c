@@ -5,7 +5,7 @@
 
 #include "sasa_model.h"
 
-static void evaluate(ModelInstance *inst, double t)
+void profile_evaluate(ModelInstance *inst, double t)
 {
     ModelData *v = &inst->x.v;
     for (int i = 0; i < N_PATCH; i++) {
@@ -13,18 +13,4 @@ static void evaluate(ModelInstance *inst, double t)
         else if (v->profile == 0) v->V[i] = v->amplitude[i];
         else v->V[i] = v->amplitude[i] * sin(inst->d.omega * (t - v->start_time));
     }
-    inst->x.s.evaluated = 1;
-}
-
-int model_build(ModelInstance *inst)
-{
-    inst->d.omega = 2.0 * SASA_PI * inst->x.v.frequency;
-    evaluate(inst, inst->x.time);
-    return SASA_OK;
-}
-
-int model_step(ModelInstance *inst, double t, double h)
-{
-    evaluate(inst, t + h);
-    return SASA_OK;
 }
