@@ -31,10 +31,7 @@ ALLOWED = {
 }
 """(file relative to the package, enclosing function, exception class): bare raises allowed."""
 
-PLAIN_CLASSES_ALLOWED = {
-    # the native build's error, kept with the C tree's files (a RuntimeError, as its callers catch)
-    ("fmi/cbuild.py", "NativeBuildError"),
-}
+PLAIN_CLASSES_ALLOWED: set[tuple[str, str]] = set()
 """(file relative to the package, class): exception classes not yet derived from a sasa class."""
 
 

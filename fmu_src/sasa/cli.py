@@ -49,9 +49,18 @@ def _load(paths: list[str], args) -> list:
 
 
 def cmd_build(args) -> int:
+    from sasa.ccompiler import NO_COMPILER, find_compiler
     out = args.out if args.out is not None else ("build" if args.fmi == 2 else "build/fmi3")
-    paths = _build(Path(out), quiet=args.quiet, N=args.N, n=args.n, M=args.M, fmi_version=args.fmi)
-    if args.fmi == 2 and not args.no_native:   # native C FMUs: <out>/native, <out>/native/fmi3
+    native = args.fmi == 2 and not args.no_native
+    have_cc = find_compiler() is not None
+    if not have_cc:   # one line for everything a C compiler would have built
+        print(f"sasa build: {NO_COMPILER}: building the pythonfmu FMUs without "
+              + ("the status shim and " if args.fmi == 2 else "")
+              + "the plant kernel (unless compiled before)"
+              + (", and no native FMUs" if native else ""), file=sys.stderr)
+    paths = _build(Path(out), quiet=args.quiet, N=args.N, n=args.n, M=args.M, fmi_version=args.fmi,
+                   compiler_warning=False)
+    if native and have_cc:   # native C FMUs: <out>/native, <out>/native/fmi3
         from sasa.fmi.cbuild import NativeBuildError, build_native_fmus
         try:
             paths += build_native_fmus(Path(out) / "native", N=args.N, n=args.n, M=args.M,

@@ -35,6 +35,7 @@ from typing import BinaryIO
 from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
+from ..ccompiler import NO_COMPILER, find_compiler
 from ..errors import BuildError, InvalidValue, MissingDependency
 from ..files import atomic_write
 from . import native, registry
@@ -91,7 +92,7 @@ def _check_relative_imports(files: list[Path]) -> None:
         raise BuildError("absolute imports of sasa cannot be embedded in an FMU:\n" + "\n".join(bad))
 
 
-def _stage_package(stage: Path, name: str) -> Path:
+def _stage_package(stage: Path, name: str, warn: bool = True) -> Path:
     files = _package_files()
     _check_relative_imports(files)
     root = stage / name
@@ -99,18 +100,20 @@ def _stage_package(stage: Path, name: str) -> Path:
         dst = root / f.relative_to(PACKAGE_DIR)
         dst.parent.mkdir(parents=True, exist_ok=True)
         shutil.copyfile(f, dst)
-    _stage_kernel(root)
+    _stage_kernel(root, warn)
     return root
 
 
-def _stage_kernel(root: Path) -> None:
-    """Put the compiled plant kernel into the staged package (compiled now if missing)."""
+def _stage_kernel(root: Path, warn: bool = True) -> None:
+    """Put the compiled plant kernel into the staged package (compiled now if missing); warn:
+    say on stderr when it cannot be compiled."""
     from .. import stepper_kernel
     try:
         lib = stepper_kernel.find_library() or stepper_kernel.compile_kernel()
     except RuntimeError as e:
-        print(f"sasa build: warning: {e}; the plant FMU will step in numpy (slower)",
-              file=sys.stderr)
+        if warn:
+            print(f"sasa build: warning: {e}; the plant FMU will step in numpy (slower)",
+                  file=sys.stderr)
         return
     dest = root / stepper_kernel.SOURCE.resolve().parent.relative_to(PACKAGE_DIR)
     shutil.copyfile(lib, dest / lib.name)
@@ -408,7 +411,8 @@ def _rewrite_zip(src: Path, dst: BinaryIO, iface: Interface,
 
 
 def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6,
-               fmi_version: int = 2, quiet: bool = False, status_shim: bool = True) -> list[Path]:
+               fmi_version: int = 2, quiet: bool = False, status_shim: bool = True,
+               compiler_warning: bool = True) -> list[Path]:
     """Build the FMUs of the registry into out_dir; return their paths in registry order
     (:data:`sasa.fmi.registry.NAMES`).
 
@@ -421,6 +425,9 @@ def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6
     each FMU's linux64 binary, so that invalid parameters and non-finite inputs return fmi2Error.
     Without a C compiler the FMUs are built without it, with a warning on stderr (errors are then
     fmi2Fatal / fmi2Discard, see :mod:`sasa.fmi.shells`); False builds without it on purpose.
+    The plant's compiled kernel is embedded too (found or compiled now; without it the plant steps
+    in numpy). compiler_warning: with no C compiler at all, say so in one line on stderr (False:
+    the caller says it) instead of a warning for the shim and one for the kernel.
     """
     if fmi_version not in (2, 3) or isinstance(fmi_version, bool):
         raise InvalidValue(f"fmi_version = {fmi_version!r}: allowed 2 or 3")
@@ -440,7 +447,12 @@ def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6
         postprocess = postprocess_model_description
 
     shim = None
-    if fmi_version == 2 and status_shim:
+    have_cc = find_compiler() is not None
+    if not have_cc and compiler_warning:
+        print(f"sasa build: warning: {NO_COMPILER}: the FMUs are built without "
+              + ("the status shim and " if fmi_version == 2 and status_shim else "")
+              + "the plant kernel (unless compiled before)", file=sys.stderr)
+    if fmi_version == 2 and status_shim and have_cc:
         try:
             shim = native.compile_status_shim()
         except native.ShimUnavailable as e:
@@ -465,7 +477,7 @@ def build_fmus(out_dir: Path = Path("build"), N: int = 4, n: int = 2, M: int = 6
             tmp = Path(tmp)
             stage = tmp / "stage"
             stage.mkdir()
-            pkg_dir = _stage_package(stage, pkg)
+            pkg_dir = _stage_package(stage, pkg, warn=have_cc)
             for component in registry.NAMES:
                 text = _script(component, pkg, dims, fmi_version)
                 mod = f"{component.lower()}_{hashlib.sha256((pkg + text).encode()).hexdigest()[:10]}"

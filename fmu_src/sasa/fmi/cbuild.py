@@ -34,9 +34,9 @@ import uuid
 import zipfile
 from pathlib import Path
 from xml.etree import ElementTree as ET
-from ..errors import InvalidValue
 
-from ..ccompiler import C_DIR
+from ..ccompiler import C_DIR, NO_COMPILER
+from ..errors import BuildError, InvalidValue
 from .interface import Interface, fmi3_variables, rate_input_name
 from .registry import C_HOOKS, COMPONENTS, interface
 
@@ -67,7 +67,7 @@ _C_KEYWORDS = {"auto", "break", "case", "char", "const", "continue", "default", 
                "union", "unsigned", "void", "volatile", "while", "inline", "restrict"}
 
 
-class NativeBuildError(RuntimeError):
+class NativeBuildError(BuildError):
     """No C compiler, or the native sources do not compile."""
 
 
@@ -323,7 +323,7 @@ def compiler() -> list[str]:
     from ..ccompiler import find_compiler
     cc = find_compiler()
     if not cc:
-        raise NativeBuildError("no C compiler ($CC, cc, gcc or clang) found")
+        raise NativeBuildError(NO_COMPILER)
     return cc
 
 
