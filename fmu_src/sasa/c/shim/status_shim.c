@@ -357,29 +357,21 @@ FORWARD(fmi2ExitInitializationMode, (fmi2Component c), (c))
 FORWARD(fmi2Terminate, (fmi2Component c), (c))
 FORWARD(fmi2Reset, (fmi2Component c), (c))
 
-FORWARD(fmi2GetReal, (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Real value[]),
-        (c, vr, nvr, value))
-FORWARD(fmi2GetInteger,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Integer value[]),
-        (c, vr, nvr, value))
-FORWARD(fmi2GetBoolean,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2Boolean value[]),
-        (c, vr, nvr, value))
-FORWARD(fmi2GetString,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[]),
-        (c, vr, nvr, value))
-FORWARD(fmi2SetReal,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[]),
-        (c, vr, nvr, value))
-FORWARD(fmi2SetInteger,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Integer value[]),
-        (c, vr, nvr, value))
-FORWARD(fmi2SetBoolean,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Boolean value[]),
-        (c, vr, nvr, value))
-FORWARD(fmi2SetString,
-        (fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2String value[]),
-        (c, vr, nvr, value))
+/* the typed getters and setters: fmi2Get<T> / fmi2Set<T> (vr, nvr, value) of each type */
+#define FORWARD_GET(T)                                                                             \
+    FORWARD(fmi2Get##T, (fmi2Component c, const fmi2ValueReference vr[], size_t nvr,              \
+                         fmi2##T value[]), (c, vr, nvr, value))
+#define FORWARD_SET(T)                                                                             \
+    FORWARD(fmi2Set##T, (fmi2Component c, const fmi2ValueReference vr[], size_t nvr,              \
+                         const fmi2##T value[]), (c, vr, nvr, value))
+FORWARD_GET(Real)
+FORWARD_GET(Integer)
+FORWARD_GET(Boolean)
+FORWARD_GET(String)
+FORWARD_SET(Real)
+FORWARD_SET(Integer)
+FORWARD_SET(Boolean)
+FORWARD_SET(String)
 
 FORWARD(fmi2GetFMUstate, (fmi2Component c, fmi2FMUstate *FMUstate), (c, FMUstate))
 FORWARD(fmi2SetFMUstate, (fmi2Component c, fmi2FMUstate FMUstate), (c, FMUstate))
@@ -452,10 +444,11 @@ FORWARD(fmi2DoStep,
         (c, currentCommunicationPoint, communicationStepSize, noSetFMUStatePriorToCurrentPoint))
 FORWARD(fmi2CancelStep, (fmi2Component c), (c))
 FORWARD(fmi2GetStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Status *value), (c, s, value))
-FORWARD(fmi2GetRealStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Real *value), (c, s, value))
-FORWARD(fmi2GetIntegerStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Integer *value),
-        (c, s, value))
-FORWARD(fmi2GetBooleanStatus, (fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value),
-        (c, s, value))
-FORWARD(fmi2GetStringStatus, (fmi2Component c, const fmi2StatusKind s, fmi2String *value),
-        (c, s, value))
+/* fmi2Get<T>Status of each type */
+#define FORWARD_STATUS(T)                                                                          \
+    FORWARD(fmi2Get##T##Status, (fmi2Component c, const fmi2StatusKind s, fmi2##T *value),        \
+            (c, s, value))
+FORWARD_STATUS(Real)
+FORWARD_STATUS(Integer)
+FORWARD_STATUS(Boolean)
+FORWARD_STATUS(String)
