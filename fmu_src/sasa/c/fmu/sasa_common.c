@@ -33,6 +33,18 @@ void sasa_logf(ModelInstance *inst, int status, const char *fmt, ...)
               status == SASA_WARNING ? "logStatusWarning" : "logAll", msg);
 }
 
+int sasa_fixed_at_build(ModelInstance *inst, const char *fmt, ...)
+{
+    char what[768];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(what, sizeof what, fmt, ap);
+    va_end(ap);
+    sasa_logf(inst, SASA_ERROR, "%s: build the pythonfmu FMUs with `sasa build` (or python -m "
+              "sasa.fmi.build) and use build/%s.fmu", what, MODEL_NAME);
+    return 1;
+}
+
 void sasa_set_start_values(ModelInstance *inst)
 {
     memset(&inst->x, 0, sizeof inst->x);

@@ -74,6 +74,9 @@ struct ModelInstance {
 /* sasa_common.c */
 void sasa_set_start_values(ModelInstance *inst);
 void sasa_logf(ModelInstance *inst, int status, const char *fmt, ...);
+/* a parameter value the native build does not implement: logs fmt (what and why) and how to get
+ * an FMU that implements it (the pythonfmu one); returns 1 (model_fixed_at_build's rejection) */
+int sasa_fixed_at_build(ModelInstance *inst, const char *fmt, ...);
 double *sasa_real(ModelInstance *inst, int vr);
 int *sasa_int(ModelInstance *inst, int vr);
 int sasa_check_ranges(ModelInstance *inst);          /* 0 ok; else logged */

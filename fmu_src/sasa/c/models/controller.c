@@ -20,20 +20,14 @@
  * implemented here) */
 int model_fixed_at_build(ModelInstance *inst, int vr, double value)
 {
-    if (vr == vr_design_model && value == 1) {
-        sasa_logf(inst, SASA_ERROR, "design_model = %g (fem): fixed at build in the native "
-                  "SasaController (Galerkin, N = %d); the finite-element design model needs its "
-                  "eigen-analysis at initialisation: build the pythonfmu FMUs with `sasa build` (or "
-                  "python -m sasa.fmi.build) and use build/SasaController.fmu", value, NF);
-        return 1;
-    }
-    if (vr == vr_metric && value == 2) {
-        sasa_logf(inst, SASA_ERROR, "metric = %g (pullback): fixed at build to 0 (euclidean) or 1 "
-                  "(mass) in the native SasaController; the pullback metric needs sasa.control's "
-                  "basis change: build the pythonfmu FMUs with `sasa build` (or python -m "
-                  "sasa.fmi.build) and use build/SasaController.fmu", value);
-        return 1;
-    }
+    if (vr == vr_design_model && value == 1)
+        return sasa_fixed_at_build(inst, "design_model = %g (fem): fixed at build in the native "
+                                   "SasaController (Galerkin, N = %d); the finite-element design "
+                                   "model needs its eigen-analysis at initialisation", value, NF);
+    if (vr == vr_metric && value == 2)
+        return sasa_fixed_at_build(inst, "metric = %g (pullback): fixed at build to 0 (euclidean) "
+                                   "or 1 (mass) in the native SasaController; the pullback metric "
+                                   "needs sasa.control's basis change", value);
     return 0;
 }
 

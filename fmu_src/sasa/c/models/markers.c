@@ -14,20 +14,14 @@
 
 int model_fixed_at_build(ModelInstance *inst, int vr, double value)
 {
-    if ((vr == vr_noise_std || vr == vr_theta_noise_std) && value != 0.0) {
-        sasa_logf(inst, SASA_ERROR, "%s = %g: fixed at build to 0 in the native SasaMarkers (the "
-                  "noise generator is numpy's PCG64); for noisy markers build the pythonfmu FMUs with "
-                  "`sasa build` (or python -m sasa.fmi.build) and use build/SasaMarkers.fmu",
-                  VARIABLES[vr].name, value);
-        return 1;
-    }
-    if (vr == vr_basis && value == 1) {
-        sasa_logf(inst, SASA_ERROR, "basis = %g (fem): fixed at build in the native SasaMarkers "
-                  "(Galerkin, N = %d); the fit onto the finite-element clamped modes needs their "
-                  "eigen-analysis at initialisation: build the pythonfmu FMUs with `sasa build` (or "
-                  "python -m sasa.fmi.build) and use build/SasaMarkers.fmu", value, NF);
-        return 1;
-    }
+    if ((vr == vr_noise_std || vr == vr_theta_noise_std) && value != 0.0)
+        return sasa_fixed_at_build(inst, "%s = %g: fixed at build to 0 in the native SasaMarkers; "
+                                   "noisy markers need numpy's PCG64 noise generator",
+                                   VARIABLES[vr].name, value);
+    if (vr == vr_basis && value == 1)
+        return sasa_fixed_at_build(inst, "basis = %g (fem): fixed at build in the native SasaMarkers "
+                                   "(Galerkin, N = %d); the fit onto the finite-element clamped "
+                                   "modes needs their eigen-analysis at initialisation", value, NF);
     return 0;
 }
 

@@ -25,13 +25,10 @@
 /* discretisation = 1 (fem) needs the finite-element model and its eigen-analysis (sasa.fem) */
 int model_fixed_at_build(ModelInstance *inst, int vr, double value)
 {
-    if (vr == vr_discretisation && value != 0) {
-        sasa_logf(inst, SASA_ERROR, "discretisation = %g (fem): fixed at build in the native "
-                  "SasaPlant (Galerkin, N = %d); the finite-element plant needs its eigen-analysis "
-                  "at initialisation: build the pythonfmu FMUs with `sasa build` (or python -m "
-                  "sasa.fmi.build) and use build/SasaPlant.fmu", value, NF);
-        return 1;
-    }
+    if (vr == vr_discretisation && value != 0)
+        return sasa_fixed_at_build(inst, "discretisation = %g (fem): fixed at build in the native "
+                                   "SasaPlant (Galerkin, N = %d); the finite-element plant needs its "
+                                   "eigen-analysis at initialisation", value, NF);
     return 0;
 }
 
