@@ -9,6 +9,7 @@ or, where the package directory is not writable, in ``$SASA_CACHE_DIR`` (default
 """
 from __future__ import annotations
 
+import ctypes
 import hashlib
 import os
 import re
@@ -141,3 +142,37 @@ def find_or_compile(source: Path, stem: str, cflags, what: str) -> Path | None:
         except (OSError, RuntimeError):
             continue
     return None
+
+
+class Library:
+    """A C library of the package, found or compiled on first use (:func:`find_or_compile`) and
+    opened with the ctypes signatures of its entry points: ``signatures`` maps each name to
+    (restype, argtypes). :meth:`load` tries once per process; the environment variable
+    ``disable_env`` set to anything but "" or "0" makes it return None (the Python path)."""
+
+    def __init__(self, source: Path, stem: str, cflags, what: str, signatures: dict,
+                 disable_env: str):
+        self.source, self.stem, self.cflags, self.what = source, stem, cflags, what
+        self.signatures, self.disable_env = signatures, disable_env
+        self._lib: ctypes.CDLL | None = None
+        self._tried = False
+
+    def load(self) -> ctypes.CDLL | None:
+        """The opened library, or None (disabled, no compiler, no writable place, no source)."""
+        if os.environ.get(self.disable_env, "") not in ("", "0"):
+            return None
+        if self._tried:                # one attempt per process: no compiler run per caller
+            return self._lib
+        self._tried = True
+        try:
+            path = find_or_compile(self.source, self.stem, self.cflags, self.what)
+        except OSError:                # the source is gone (an FMU's extraction directory)
+            return None
+        if path is None:
+            return None
+        lib = ctypes.CDLL(str(path))
+        for name, (restype, argtypes) in self.signatures.items():
+            fn = getattr(lib, name)
+            fn.restype, fn.argtypes = restype, argtypes
+        self._lib = lib
+        return lib

@@ -15,7 +15,6 @@ Makefile's setup does).
 from __future__ import annotations
 
 import ctypes
-import os
 import sys
 from pathlib import Path
 
@@ -66,30 +65,13 @@ def find_library() -> Path | None:
     return ccompiler.find_library(SOURCE, "stepper_kernel")
 
 
-_LIB: ctypes.CDLL | None = None
-_TRIED = False
+_LIBRARY = ccompiler.Library(SOURCE, "stepper_kernel", CFLAGS, "the plant kernel", SIGNATURES,
+                            "SASA_NO_KERNEL")
 
 
 def load() -> ctypes.CDLL | None:
     """The kernel library (compiled on first use if needed), or None: numpy fallback."""
-    global _LIB, _TRIED
-    if os.environ.get("SASA_NO_KERNEL", "") not in ("", "0"):
-        return None
-    if _LIB is not None or _TRIED:     # one attempt per process: no compiler run per plant
-        return _LIB
-    _TRIED = True
-    try:
-        path = ccompiler.find_or_compile(SOURCE, "stepper_kernel", CFLAGS, "the plant kernel")
-    except OSError:        # the source is gone (an FMU's extraction directory was removed)
-        return None
-    if path is None:
-        return None
-    lib = ctypes.CDLL(str(path))
-    for name, (restype, argtypes) in SIGNATURES.items():
-        fn = getattr(lib, name)
-        fn.restype, fn.argtypes = restype, argtypes
-    _LIB = lib
-    return lib
+    return _LIBRARY.load()
 
 
 def main(argv=None) -> int:

@@ -26,7 +26,6 @@ default ``~/.cache/sasa``) and compiled on first use when missing.
 from __future__ import annotations
 
 import ctypes
-import os
 from pathlib import Path
 from typing import NoReturn
 
@@ -104,27 +103,13 @@ def compile_loop(dest_dir: Path | None = None) -> Path:
     return ccompiler.compile_library(SOURCE, "fixedstep_loop", CFLAGS, "the master's loop", dest_dir)
 
 
-_LIB: ctypes.CDLL | None = None
-_TRIED = False
+_LIBRARY = ccompiler.Library(SOURCE, "fixedstep_loop", CFLAGS, "the master's loop", SIGNATURES,
+                            "SASA_NO_LOOP")
 
 
 def load() -> ctypes.CDLL | None:
     """The loop library (compiled on first use if needed), or None: the Python loop."""
-    global _LIB, _TRIED
-    if os.environ.get("SASA_NO_LOOP", "") not in ("", "0"):
-        return None
-    if _LIB is not None or _TRIED:
-        return _LIB
-    _TRIED = True
-    path = ccompiler.find_or_compile(SOURCE, "fixedstep_loop", CFLAGS, "the master's loop")
-    if path is None:
-        return None
-    lib = ctypes.CDLL(str(path))
-    for name, (restype, argtypes) in SIGNATURES.items():
-        fn = getattr(lib, name)
-        fn.restype, fn.argtypes = restype, argtypes
-    _LIB = lib
-    return lib
+    return _LIBRARY.load()
 
 
 def _addr(obj) -> int:
