@@ -452,17 +452,6 @@ def test_plant_invalid_parameter(native_dir, tmp_path, name, value, text):
     f.free()
 
 
-def test_plant_fem_is_fixed_at_build(native_dir, tmp_path):
-    f = Fmu(_native(native_dir, "SasaPlant"), tmp_path, name="fem", init=False)
-    f.slave.enterInitializationMode()
-    with pytest.raises(FMICallException) as e:
-        f.set("discretisation", 1)
-    assert e.value.status == 3
-    assert any("sasa build" in m and "fixed at build" in m for _, m in f.messages)
-    f.slave.exitInitializationMode()     # still the Galerkin plant
-    f.free()
-
-
 def test_plant_reset_restarts(native_dir, tmp_path):
     f = _plant(native_dir, tmp_path, {"theta_dot_0": 1e-3})
     f.slave.doStep(0.0, 0.1)

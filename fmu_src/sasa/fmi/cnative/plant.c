@@ -1,5 +1,6 @@
 /* SasaPlant: the bus and two composite beams under patch voltages (sasa.plant.Plant with the
- * Galerkin discretisation), stepped with V held or ramped over each communication step.
+ * Galerkin discretisation; discretisation = fem: fem_plant.c), stepped with V held or ramped
+ * over each communication step.
  *
  * Equations of motion (paper Eqs. 56-58, docs/model.md section 4), y = [theta, eta, theta_dot, eta_dot]:
  *   M(eta) q_ddot + C_g q_dot + [b theta_dot; 2E (eta + mu eta_dot)] = [0; 2 Phi diag(c) V],
@@ -11,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "fem_plant_api.h"
 #include "galerkin.h"
 #include "linalg.h"
 #include "sasa_model.h"
@@ -27,16 +29,10 @@ const int MODEL_FEEDTHROUGH = 0;
 void model_refresh(ModelInstance *inst) { inst->x.dirty = 0; }
 void model_inputs_set(ModelInstance *inst) { (void)inst; }
 
-/* discretisation = 1 (fem) needs the finite-element model and its eigen-analysis (sasa.fem) */
+/* every parameter can be set until initialisation (discretisation = fem: fem_plant.c) */
 int model_fixed_at_build(ModelInstance *inst, int vr, double value)
 {
-    if (vr == vr_discretisation && value != 0) {
-        sasa_logf(inst, SASA_ERROR, "discretisation = %g (fem): fixed at build in the native "
-                  "SasaPlant (Galerkin, N = %d); the finite-element plant needs its eigen-analysis "
-                  "at initialisation: build the pythonfmu FMUs with `sasa build` (or python -m "
-                  "sasa.fmi.build) and use build/SasaPlant.fmu", value, NF);
-        return 1;
-    }
+    (void)inst; (void)vr; (void)value;
     return 0;
 }
 
@@ -81,13 +77,13 @@ int model_build(ModelInstance *inst)
     double M0[N1 * N1], Minv[N1 * N1], twoE[NF * NF], G[NF * N_PATCH];
     const int clamped = v->clamped != 0;
 
-    if (v->discretisation != 0 && model_fixed_at_build(inst, vr_discretisation, v->discretisation))
-        return SASA_ERROR;
     SASA_PARAMS_FROM(p, *v);
     if (sasa_params_check(&p, v->marker_position, N_MARK, msg, sizeof msg)) {
         sasa_logf(inst, SASA_ERROR, "%s", msg);
         return SASA_ERROR;
     }
+    d->is_fem = v->discretisation == 1;
+    if (d->is_fem) return sasa_fem_plant_build(inst, &p);
     g.N = NF; g.n_patch = N_PATCH;
     g.A = d->A; g.B = d->B; g.D_f = d->D_f; g.E = d->E; g.C = d->C; g.Phi = d->Phi; g.c = d->c;
     if (sasa_galerkin(&p, &g)) {
@@ -255,6 +251,7 @@ static const PlantCoefficients *coefficients(ModelInstance *inst, double hs)
 
 int model_step(ModelInstance *inst, double t, double h)
 {
+    if (inst->d.is_fem) return sasa_fem_plant_step(inst, t, h);
     const Derived *d = &inst->d;
     const ModelData *v = &inst->x.v;
     const int k = (int)fmax(1.0, ceil(h / MAX_SUBSTEP - 1e-9));

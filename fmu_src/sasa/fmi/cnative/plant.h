@@ -1,13 +1,17 @@
-/* SasaPlant: bus + two composite beams with PZT patches, Galerkin discretisation (N = N_FUN). */
+/* SasaPlant: bus + two composite beams with PZT patches, Galerkin discretisation (N = N_FUN) or
+ * finite-element modes (discretisation = fem: fem_plant.h). */
 #ifndef SASA_PLANT_H
 #define SASA_PLANT_H
 
+#include "fem_plant.h"
+
 #define PLANT_M (2 * N_FUN + 2)     /* state size: y = [theta, eta, theta_dot, eta_dot] */
 #define PLANT_CACHE 4               /* step coefficients kept for this many substep sizes */
+#define PLANT_Y (PLANT_M > FEM_M_MAX ? PLANT_M : FEM_M_MAX)   /* room for either state */
 
 typedef struct {
     double t;                       /* plant time [s] (sasa.plant.Plant.t) */
-    double y[PLANT_M];
+    double y[PLANT_Y];              /* Galerkin: 2 N + 2 entries; fem: 2 fem_modes + 2 */
 } State;
 
 /* the ETDRK4 / ETD2RK matrices of one substep size (sasa.stepper._StepCoefficients), stored
@@ -34,6 +38,9 @@ typedef struct {
     int next_coef;
     /* output maps (sasa.plant.Plant) */
     double tip_map[N_FUN], marker_map[N_MARK > 0 ? N_MARK * N_FUN : 1], root_strain_map[N_FUN];
+    /* discretisation = fem: the finite-element plant (fem_plant.c) instead of the above */
+    int is_fem;
+    FemPlant fem;
 } Derived;
 
 #endif
