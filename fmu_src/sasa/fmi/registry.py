@@ -92,7 +92,8 @@ COMPONENTS: dict[str, Component] = {c.name: c for c in (
         shell="PlantShell", shell3="PlantShell3",
         c_sources=("plant.h", "plant.c", *C_COMMON, "stepper_kernel.h", "stepper_kernel.inc",
                    "plant_kernel.c", "plant_kernel_avx2.c", "fem.h", "fem.c", "eigen.h", "eigen.c",
-                   "fem_plant.h", "fem_plant_api.h", "fem_plant.c", "fem_kernel.c")),
+                   "fem_plant.h", "fem_plant_api.h", "fem_plant.c", "fem_kernel.c", "fem_kernel8.c",
+                   "fem_kernel8_avx2.c")),
     Component(
         "SasaController",
         "SASA nonlinear attitude controller (Nakka et al., Eqs. 34-37, 66-67) with voltage "

@@ -25,6 +25,9 @@
 
 int sasa_fem_substeps(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
                       double hs, const double *V, const double *Vrate, double *y);
+/* the same for K = SASA_FEM_FAST_K with the matrices stored transposed: bit-identical */
+int sasa_fem_fast_substeps_t(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
+                             double hs, const double *V, const double *Vrate, double *y);
 
 /* out = X^T M X (X n x K row-major, M n x n) */
 static void congruence(int n, int K, const double *X, const double *M, double *work, double *out)
@@ -342,6 +345,16 @@ static const FemCoefficients *coefficients(FemPlant *fp, double hs)
         c->F2[i] = hs * 2 * (p2[i] - 2 * p3[i]);
         c->F3[i] = hs * (4 * p3[i] - p2[i]);
     }
+    if (fp->K == SASA_FEM_FAST_K) {   /* stored transposed, for sasa_fem_fast_substeps_t */
+        double *mats[8] = {c->E, c->E2, c->Q2, c->F1, c->F2, c->F3, c->P1, c->P2};
+        for (int q = 0; q < 8; q++)
+            for (int i = 0; i < m; i++)
+                for (int j = i + 1; j < m; j++) {
+                    const double x = mats[q][i * m + j];
+                    mats[q][i * m + j] = mats[q][j * m + i];
+                    mats[q][j * m + i] = x;
+                }
+    }
     c->hs = hs;
     c->valid = 1;
     free(Z);
@@ -367,8 +380,8 @@ int sasa_fem_plant_step(ModelInstance *inst, double t, double h)
     mats.E = c->E; mats.E2 = c->E2; mats.Q2 = c->Q2; mats.F1 = c->F1; mats.F2 = c->F2; mats.F3 = c->F3;
     mats.P1 = c->P1; mats.P2 = c->P2;
     for (int i = 0; i < N_PATCH; i++) ramp |= v->V_rate[i] != 0.0;
-    if (sasa_fem_substeps(&terms, &mats, k, hs <= ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL,
-                          inst->x.s.y)) {
+    if ((fp->K == SASA_FEM_FAST_K ? sasa_fem_fast_substeps_t : sasa_fem_substeps)(
+            &terms, &mats, k, hs <= ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL, inst->x.s.y)) {
         sasa_logf(inst, SASA_DISCARD, "doStep(t = %.17g, h = %.17g) failed: the plant state became "
                   "non-finite; state unchanged", t, h);
         return SASA_DISCARD;

@@ -7,9 +7,10 @@
 #define SASA_FEM_MAX_MODES 32                          /* fem_modes of the native plant: 1 .. this */
 #define FEM_M_MAX (2 * SASA_FEM_MAX_MODES + 2)         /* largest state size 2 K + 2 */
 #define FEM_CACHE 4                                    /* step coefficients kept per substep size */
+#define SASA_FEM_FAST_K 8       /* fem_modes with the column-stored loop of fixed size (fem_kernel8.c) */
 
-/* the ETDRK4 / ETD2RK matrices of one substep size (sasa.stepper._StepCoefficients), m x m
- * row-major with m = 2 K + 2 */
+/* the ETDRK4 / ETD2RK matrices of one substep size (sasa.stepper._StepCoefficients), m x m with
+ * m = 2 K + 2: row-major, or stored transposed for K = SASA_FEM_FAST_K (fem_kernel8.c) */
 typedef struct {
     double hs;
     int valid;
