@@ -19,9 +19,9 @@ GS_RUNS := scenarios/paper/slewing_cfg1_delta1.toml scenarios/paper-short/tracki
 STABILITY_EXTRA ?=
 # the FMUs the main job runs (the report names their kind): the native (C) ones of build/native
 # when `sasa build` made them (a C compiler was found), else the pythonfmu ones of build/;
-# FMU_DIR=build runs the pythonfmu ones anyway (decided after the build, in the recipe). The
-# open-loop checks run on the pythonfmu FMUs always: they use the finite-element plant, which the
-# native SasaPlant fixes at build (Galerkin)
+# FMU_DIR=build runs the pythonfmu ones anyway (decided after the build, in the recipe). Every
+# set runs on the same kind, the open-loop checks' finite-element plant included (the native
+# SasaPlant has discretisation = fem)
 FMU_DIR ?= auto
 all:
 	@mkdir -p results && date +%s.%N > results/.make_all_start
@@ -32,7 +32,7 @@ all:
 	$(PY) -m sasa.study.mainjob run --out results --jobs $(JOBS) --sasa $(SASA) --paper scenarios/stiff \
 	  $(addprefix --set ,$(SETS)) $(addprefix --gs ,$(GS_RUNS)) \
 	  $(addprefix --stability-scheme ,$(STABILITY_EXTRA)) --t0-file results/.make_all_start \
-	  --build $$fmus --set-build openloop=build
+	  --build $$fmus
 	@$(PY) -c "import time; print(f\"make all: {time.time() - float(open('results/.make_all_start').read()):.1f} s wall\")"
 
 ## report: rewrite results/report.md and results/report.html from results/
