@@ -6,13 +6,14 @@ the eigen-analysis of the finite-element beam).
 Run: .venv/bin/python benchmarks/bench_fem_plant_dostep.py [--n 2000] [--rounds 7]
 [--native build/native/SasaPlant.fmu] [--pythonfmu build/SasaPlant.fmu] [--modes 8] [--elements 60].
 Each round: n doStep calls of each FMU, one after the other (native first); figures in us/call,
-per round and the best round.
+per round, the best round (the least disturbed on a shared machine) and the median round.
 """
 from __future__ import annotations
 
 from provenance import print_header  # noqa: E402  (benchmarks/ is the script's directory)
 import argparse
 import os
+import statistics
 import time
 from pathlib import Path
 
@@ -80,8 +81,10 @@ def main(argv=None) -> int:
               f"{per['pythonfmu'][-1]:7.2f} us, ratio {per['pythonfmu'][-1] / per['native'][-1]:6.1f}"
               f"  (load {load()})")
     bn, bp = min(per["native"]), min(per["pythonfmu"])
+    mn, mp = statistics.median(per["native"]), statistics.median(per["pythonfmu"])
     print(f"best round: native FE plant doStep 10 ms (FMPy) {bn:7.2f} us, pythonfmu {bp:7.2f} us, "
           f"ratio {bp / bn:.1f}")
+    print(f"median round: native {mn:7.2f} us, pythonfmu {mp:7.2f} us, ratio {mp / mn:.1f}")
     for s, _ in slaves.values():
         s.terminate()
         s.freeInstance()
