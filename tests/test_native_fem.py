@@ -117,10 +117,11 @@ def test_fem_initial_outputs_equal_the_numpy_plant(native_dir, tmp_path):
                                             (0.01, True, False), (0.003, False, True)])
 def test_fem_plant_matches_numpy_plant(native_dir, tmp_path, h, ramp, clamped):
     """1 s open loop against sasa.plant.Plant with the FE plant (8 modes, 60 elements). The modes
-    come from two eigensolvers (tql2 here, LAPACK there), whose clamped frequencies differ by
-    1e-10 relative and whose modal stiffness U^T E U (ill-conditioned: E of the fine mesh)
-    differs by up to 1e-8; the open-loop attitude is ill-conditioned too (test_native_fmus), so
-    theta is compared to 1e-10 rad and the outputs to 1e-6 relative."""
+    come from two eigensolvers (tql2 after a long double reduction here, LAPACK there), whose
+    lowest clamped frequencies differ by about 1e-10 relative, and the modal stiffness U^T E U
+    amplifies the mode shapes' round-off through the ill-conditioned E of the fine mesh; the
+    open-loop attitude is ill-conditioned too (test_native_fmus), so theta is compared to 1e-10
+    rad and the outputs to 1e-6 relative."""
     from sasa.params import table1
     from sasa.plant import Plant
     f = _plant(native_dir, tmp_path, {"eta_0[1]": 1e-5, "theta_dot_0": 1e-4, "clamped": clamped},

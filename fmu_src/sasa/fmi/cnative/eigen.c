@@ -170,19 +170,25 @@ int sasa_sym_eigen(int n, double *V, double *d, double *e)
 
 int sasa_gen_eigen_largest(int n, const double *A, const double *E, int K, double *lam, double *U)
 {
-    double *L = malloc(sizeof(double) * ((size_t)3 * n * n + 2 * (size_t)n)), *Y, *C, *d, *e;
+    /* the reduction in extended precision (long double: 64-bit mantissa on x86-64): the Cholesky
+     * factor of the stiffness of a fine mesh has a condition number ~ (l/h)^2, which amplifies
+     * the round-off of L^-1 A L^-T into the low modes (in double, 1e-10 to 2e-8 relative in the
+     * lowest frequency of the shipped beams) */
+    typedef long double xreal;
+    xreal *L = malloc(sizeof(xreal) * (size_t)3 * n * n), *Y, *Cx;
+    double *C = malloc(sizeof(double) * ((size_t)n * n + 2 * (size_t)n)), *d, *e;
     int status = 0;
-    if (L == NULL) return 3;
-    Y = L + (size_t)n * n; C = Y + (size_t)n * n; d = C + (size_t)n * n; e = d + n;
+    if (L == NULL || C == NULL) { free(L); free(C); return 3; }
+    Y = L + (size_t)n * n; Cx = Y + (size_t)n * n; d = C + (size_t)n * n; e = d + n;
     /* Cholesky E = L L^T (lower triangle of L, row-major) */
-    memset(L, 0, sizeof(double) * (size_t)n * n);
+    memset(L, 0, sizeof(xreal) * (size_t)n * n);
     for (int j = 0; j < n; j++) {
-        double s = E[(size_t)j * n + j];
+        xreal s = E[(size_t)j * n + j];
         for (int k = 0; k < j; k++) s -= L[(size_t)j * n + k] * L[(size_t)j * n + k];
-        if (!(s > 0.0)) { status = 1; goto done; }
-        L[(size_t)j * n + j] = sqrt(s);
+        if (!(s > 0.0L)) { status = 1; goto done; }
+        L[(size_t)j * n + j] = sqrtl(s);
         for (int i = j + 1; i < n; i++) {
-            double t = E[(size_t)i * n + j];
+            xreal t = E[(size_t)i * n + j];
             for (int k = 0; k < j; k++) t -= L[(size_t)i * n + k] * L[(size_t)j * n + k];
             L[(size_t)i * n + j] = t / L[(size_t)j * n + j];
         }
@@ -190,33 +196,34 @@ int sasa_gen_eigen_largest(int n, const double *A, const double *E, int K, doubl
     /* Y = L^-1 A (forward substitution, column by column), then C = L^-1 Y^T = L^-1 A L^-T */
     for (int c = 0; c < n; c++)
         for (int i = 0; i < n; i++) {
-            double s = A[(size_t)i * n + c];
+            xreal s = A[(size_t)i * n + c];
             for (int k = 0; k < i; k++) s -= L[(size_t)i * n + k] * Y[(size_t)k * n + c];
             Y[(size_t)i * n + c] = s / L[(size_t)i * n + i];
         }
     for (int c = 0; c < n; c++)
         for (int i = 0; i < n; i++) {
-            double s = Y[(size_t)c * n + i];
-            for (int k = 0; k < i; k++) s -= L[(size_t)i * n + k] * C[(size_t)k * n + c];
-            C[(size_t)i * n + c] = s / L[(size_t)i * n + i];
+            xreal s = Y[(size_t)c * n + i];
+            for (int k = 0; k < i; k++) s -= L[(size_t)i * n + k] * Cx[(size_t)k * n + c];
+            Cx[(size_t)i * n + c] = s / L[(size_t)i * n + i];
         }
-    for (int i = 0; i < n; i++)        /* exactly symmetric */
-        for (int j = i + 1; j < n; j++) {
-            const double s = 0.5 * (C[(size_t)i * n + j] + C[(size_t)j * n + i]);
-            C[(size_t)i * n + j] = C[(size_t)j * n + i] = s;
-        }
+    for (int i = 0; i < n; i++)        /* exactly symmetric, rounded to double */
+        for (int j = i; j < n; j++)
+            C[(size_t)i * n + j] = C[(size_t)j * n + i] =
+                (double)(0.5L * (Cx[(size_t)i * n + j] + Cx[(size_t)j * n + i]));
     if (sasa_sym_eigen(n, C, d, e)) { status = 2; goto done; }
     /* the K largest, descending: u = L^-T v (back substitution) */
     for (int q = 0; q < K; q++) {
         const int col = n - 1 - q;
         lam[q] = d[col];
         for (int i = n - 1; i >= 0; i--) {
-            double s = C[(size_t)i * n + col];
-            for (int k = i + 1; k < n; k++) s -= L[(size_t)k * n + i] * U[(size_t)k * K + q];
-            U[(size_t)i * K + q] = s / L[(size_t)i * n + i];
+            xreal s = C[(size_t)i * n + col];
+            for (int k = i + 1; k < n; k++) s -= L[(size_t)k * n + i] * Y[(size_t)k * K + q];
+            Y[(size_t)i * K + q] = s / L[(size_t)i * n + i];
         }
     }
+    for (size_t i = 0; i < (size_t)n * K; i++) U[i] = (double)Y[i];
 done:
     free(L);
+    free(C);
     return status;
 }
