@@ -235,8 +235,8 @@ def test_fem_invalid_parameter_names_field_and_range(native_dir, tmp_path, param
 # Closed loop against the pythonfmu FE plant; FMI 3.0 against FMI 2.0
 def test_fem_testbed_slew_agrees_with_pythonfmu(native_dir, fmu_dir):
     """The testbed slew with the FE plant (markers at 100 Hz, Galerkin-4 controller), first 1 s:
-    theta and the tip deflection within 1e-12 of the pythonfmu FMUs (measured 3.9e-14 rad and
-    1.4e-14 m over 1 s, 8.5e-14 rad over the 20 s)."""
+    theta and the tip deflection within 1e-12 of the pythonfmu FMUs (measured 3.8e-14 rad and
+    1.4e-14 m over 1 s, 8.3e-14 rad over the 20 s: benchmarks/agreement_native_fem.py)."""
     a = _run("testbed/slew_fem.toml", fmu_dir, 1.0)
     b = _run("testbed/slew_fem.toml", native_dir, 1.0)
     assert np.array_equal(a.column("time"), b.column("time"))
