@@ -100,8 +100,11 @@ COMPONENTS: dict[str, Component] = {c.name: c for c in (
         shell="PlantShell", shell3="PlantShell3",
         c_sources=("models/plant.h", "models/plant.c", *C_COMMON, "include/stepper_kernel.h",
                    "kernel/stepper_kernel.c", "models/plant_kernel.c",
-                   "models/plant_kernel_avx2.c"),
-        c_hooks=("FIXED_AT_BUILD",)),
+                   "models/plant_kernel_avx2.c", "models/fem.h", "models/fem.c", "models/eigen.h",
+                   "models/eigen.c", "models/fem_plant.h", "models/fem_plant_api.h",
+                   "models/fem_plant.c", "models/fem_kernel.c", "models/fem_kernel8.c",
+                   "models/fem_kernel8_avx2.c"),
+        c_hooks=()),
     Component(
         "SasaController",
         "SASA nonlinear attitude controller (Nakka et al., Eqs. 34-37, 66-67) with voltage "
