@@ -89,10 +89,18 @@ docs: setup
 chromium:
 	scripts/install-system-deps chromium
 
-## test: set up and run the test suite (scripts/install-system-deps adds valgrind where it can)
+## test: set up and run the test suite (scripts/install-system-deps adds valgrind where it can):
+## the tests not marked serial on TEST_JOBS processes at once (pytest-xdist), then the serial ones
+## (valgrind, wall-time assertions) alone; the FMUs are built once for both runs (SASA_TEST_FMUS)
+TEST_JOBS ?= 2
 test: setup
 	@scripts/install-system-deps || echo "make test: valgrind missing: its memory-safety tests will skip"
-	$(PY) -m pytest -q
+	@export SASA_TEST_FMUS=$$(mktemp -d -t sasa-test-fmus.XXXXXX); trap 'rm -rf "$$SASA_TEST_FMUS"' EXIT; \
+	echo "$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup -m 'not serial'"; \
+	$(PY) -m pytest -q -n $(TEST_JOBS) --dist loadgroup -m "not serial"; parallel=$$?; \
+	echo "$(PY) -m pytest -q -m serial"; \
+	$(PY) -m pytest -q -m serial; serial=$$?; \
+	[ $$parallel -eq 0 ] && [ $$serial -eq 0 ]
 
 ## bench: print the figures of the measurements in docs/measurements/ that a benchmark makes
 ## (each benchmark prints its command, date, machine, load and commit first; about 10 min)

@@ -1,11 +1,21 @@
-"""Shared fixtures: the sasa FMUs (sasa.fmi.build.build_fmus) and the toy FMUs (tests/fmus) are
-built once per test session; every FMU instance a test creates is freed before the process exits.
+"""Shared fixtures: the sasa FMUs (sasa.fmi.build.build_fmus, sasa.fmi.cbuild.build_native_fmus)
+and the toy FMUs (tests/fmus) are built once per test run; every FMU instance a test creates is
+freed before the process exits.
+
+The sasa FMU builds are shared by every process of the run: under pytest-xdist (``-n 2``) by the
+workers of one run (in the run's common temporary directory), and by several runs when
+``SASA_TEST_FMUS`` names a directory (``make test`` makes a fresh one for its two pytest runs and
+removes it after). The first process to need a build makes it under an exclusive file lock; the
+others wait for the lock and find it complete.
 
 Markers: ``slow`` (a test that takes more than about 20 s: valgrind, many processes, whole
-builds); ``pytest -m "not slow"`` leaves them out (CI runs them all)."""
+builds); ``pytest -m "not slow"`` leaves them out (CI runs them all). ``serial``: a test that
+must not share the CPU with other tests (valgrind, wall-time assertions); ``make test`` runs
+those in a second, serial pytest run after the parallel one (``-m "not serial"``)."""
 from __future__ import annotations
 
 import os
+import shutil
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # before numpy: see sasa/__init__.py
 
@@ -22,15 +32,97 @@ def fmus(tmp_path_factory) -> dict[str, Path]:
     return build_toy_fmus(tmp_path_factory)
 
 
+def _shared_build(tmp_path_factory, name: str, build) -> Path:
+    """The directory ``name`` holding what ``build(directory)`` writes, built once for every
+    process of the run (see the module docstring), then read only."""
+    import fcntl
+
+    if os.environ.get("SASA_TEST_FMUS"):
+        root = Path(os.environ["SASA_TEST_FMUS"])
+    elif os.environ.get("PYTEST_XDIST_WORKER"):
+        root = tmp_path_factory.getbasetemp().parent   # the run's directory, common to its workers
+    else:
+        return _built_once(tmp_path_factory.mktemp(name), build)
+    root.mkdir(parents=True, exist_ok=True)
+    out = root / name
+    with open(root / f"{name}.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            if not (out / ".complete").is_file():
+                if out.exists():
+                    shutil.rmtree(out)          # a build that did not finish
+                _built_once(out, build)
+                (out / ".complete").write_text("")
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
+    return out
+
+
+def _built_once(out: Path, build) -> Path:
+    """Run build(out); write the names of the files it returns, in order, to out/built.txt."""
+    out.mkdir(parents=True, exist_ok=True)
+    paths = build(out)
+    (out / "built.txt").write_text("".join(f"{Path(p).relative_to(out)}\n" for p in paths))
+    return out
+
+
+def built_names(directory: Path) -> list[str]:
+    """The files a shared build returned, in order (relative to its directory)."""
+    return (directory / "built.txt").read_text().splitlines()
+
+
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory) -> Path:
     """A directory holding the six pythonfmu FMUs (SasaPlant, SasaController, SasaReference,
     SasaMarkers, SasaVoltage, SasaRobustController; N=4, n=2, M=6)."""
     from sasa.fmi.build import build_fmus
 
-    out = tmp_path_factory.mktemp("fmus")
-    build_fmus(out, quiet=True)
-    return out
+    return _shared_build(tmp_path_factory, "fmus", lambda out: build_fmus(out, quiet=True))
+
+
+@pytest.fixture(scope="session")
+def fmu3_dir(tmp_path_factory) -> Path:
+    """The five pythonfmu FMUs as FMI 3.0 FMUs (pythonfmu3; N=4, n=2, M=6)."""
+    pytest.importorskip("pythonfmu3")
+    from sasa.fmi.build import build_fmus
+
+    return _shared_build(tmp_path_factory, "fmus3",
+                         lambda out: build_fmus(out, fmi_version=3, quiet=True))
+
+
+@pytest.fixture(scope="session")
+def fmu_noshim_dir(tmp_path_factory) -> Path:
+    """The FMI 2.0 pythonfmu FMUs built without the status shim (what a machine without a C
+    compiler gets)."""
+    from sasa.fmi.build import build_fmus
+
+    return _shared_build(tmp_path_factory, "fmus_noshim",
+                         lambda out: build_fmus(out, quiet=True, status_shim=False))
+
+
+@pytest.fixture(scope="session")
+def native_dir(tmp_path_factory) -> Path:
+    """The native (C) FMUs: FMI 2.0 in the directory, FMI 3.0 in its fmi3/ (N=4, n=2, M=6)."""
+    from sasa.fmi import cbuild
+
+    return _shared_build(tmp_path_factory, "native",
+                         lambda out: cbuild.build_native_fmus(out, quiet=True))
+
+
+def pytest_collection_modifyitems(config, items):
+    """Under pytest-xdist: the tests that use a module- or class-scoped fixture of their own test
+    module share one xdist group (``--dist loadgroup``), so that fixture is set up once per run
+    rather than once per worker; the other tests are spread one by one."""
+    if not config.pluginmanager.hasplugin("xdist"):
+        return
+    for item in items:
+        defs = getattr(getattr(item, "_fixtureinfo", None), "name2fixturedefs", {})
+        mod = getattr(item, "module", None)
+        if mod is None or item.get_closest_marker("xdist_group"):
+            continue
+        if any(d.scope in ("module", "class") and getattr(d.func, "__module__", None) == mod.__name__
+               for fds in defs.values() for d in fds):
+            item.add_marker(pytest.mark.xdist_group(mod.__name__))
 
 
 # Every FMU instance a test process creates through FMPy is freed before the process exits

@@ -116,14 +116,11 @@ def test_progress_bar_draws_only_on_a_terminal():
         assert ("50/100  50.0%" in stream.getvalue() and "2 failed" in stream.getvalue()) == drawn
 
 
-def test_real_fmu_rejecting_a_parameter_fails_the_run_cleanly(tmp_path):
+def test_real_fmu_rejecting_a_parameter_fails_the_run_cleanly(tmp_path, fmu_dir):
     """SasaPlant refuses l = -1 at fmi2ExitInitializationMode: exit status 1, the FMU's message,
     no traceback and no crash (an FMU in the error state gets only fmi2FreeInstance)."""
-    from sasa.fmi.build import build_fmus
-
     root = Path(__file__).resolve().parents[1]
-    build = tmp_path / "build"
-    build_fmus(out_dir=build, quiet=True)
+    build = fmu_dir
     text = (root / "scenarios" / "paper" / "slewing_cfg1_delta1.toml").read_text()
     text = text.replace("stop = 10.0", "stop = 0.01").replace(
         'fmu = "SasaPlant"', 'fmu = "SasaPlant"\n[instances.plant.parameters]\nl = -1.0', 1)

@@ -269,6 +269,7 @@ def test_invalid_number_of_modes_is_refused(bad):
         fem.modal_truncation(m, bad)
 
 
+@pytest.mark.serial
 def test_assembly_is_fast():
     p = TESTBED()
     fem.fem_model(p, 60)

@@ -34,12 +34,9 @@ NAMES = CORE + ["SasaMarkers", "SasaVoltage", "SasaRobustController"]
 SLEW = ROOT / "scenarios" / "paper" / "slewing_cfg1_delta0.toml"
 
 
-@pytest.fixture(scope="module")
-def fmu3_dir(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("fmus3")
-    paths = build_fmus(out, fmi_version=3, quiet=True)
-    assert [p.name for p in paths] == [f"{n}.fmu" for n in NAMES]
-    return out
+def test_fmi3_build_returns_the_five_fmus_in_order(fmu3_dir):
+    """build_fmus(..., fmi_version=3) (the session's build, tests/conftest.py) returned these."""
+    assert (fmu3_dir / "built.txt").read_text().splitlines() == [f"{n}.fmu" for n in NAMES]
 
 
 def _iface(name):

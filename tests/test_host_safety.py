@@ -45,14 +45,6 @@ MEMORY_ERRORS = frozenset({"InvalidRead", "InvalidWrite", "InvalidFree", "Mismat
 """valgrind memcheck error kinds that count (leaks do not: the interpreter keeps its objects)."""
 
 
-@pytest.fixture(scope="module")
-def fmu3_dir(tmp_path_factory) -> Path:
-    from sasa.fmi.build import build_fmus
-    out = tmp_path_factory.mktemp("fmus3")
-    build_fmus(out, fmi_version=3, quiet=True)
-    return out
-
-
 def _env(**extra: str) -> dict[str, str]:
     return {**os.environ, "OPENBLAS_NUM_THREADS": "1", **extra}
 
@@ -92,15 +84,6 @@ def _errors_in(xml_file: Path, root: Path) -> tuple[list[str], dict[str, int]]:
 
 
 @pytest.fixture(scope="module")
-def fmu_noshim_dir(tmp_path_factory) -> Path:
-    """FMI 2.0 FMUs built without the status shim (what a machine without a C compiler gets)."""
-    from sasa.fmi.build import build_fmus
-    out = tmp_path_factory.mktemp("fmus_noshim")
-    build_fmus(out, quiet=True, status_shim=False)
-    return out
-
-
-@pytest.fixture(scope="module")
 def memcheck(fmu_dir, fmu3_dir, fmu_noshim_dir, tmp_path_factory) -> dict[str, tuple]:
     """Four valgrind runs, two at a time: lifecycles of all FMI 2.0 FMUs and of all FMI 3.0 FMUs;
     error/reset/free cycles of SasaPlant with and without the status shim; and the control
@@ -130,6 +113,7 @@ def memcheck(fmu_dir, fmu3_dir, fmu_noshim_dir, tmp_path_factory) -> dict[str, t
         return dict(ex.map(run, runs))
 
 
+@pytest.mark.serial
 @pytest.mark.slow
 @pytest.mark.parametrize("version", ["fmi2", "fmi3"])
 def test_fmu_lifecycles_under_valgrind_have_no_memory_error_in_the_fmus(memcheck, version):
@@ -140,6 +124,7 @@ def test_fmu_lifecycles_under_valgrind_have_no_memory_error_in_the_fmus(memcheck
                        f"{counts}):\n" + "\n".join(found[:10]))
 
 
+@pytest.mark.serial
 @pytest.mark.slow
 def test_error_reset_free_cycles_under_valgrind_have_no_memory_error_in_the_fmus(memcheck):
     """With the status shim (fmi2Error) and without it (fmi2Fatal / fmi2Discard: the no-compiler
@@ -151,6 +136,7 @@ def test_error_reset_free_cycles_under_valgrind_have_no_memory_error_in_the_fmus
                        f"{counts}):\n" + "\n".join(found[:10]))
 
 
+@pytest.mark.serial
 @pytest.mark.slow
 def test_valgrind_check_finds_the_exit_fault_when_the_repair_is_off(memcheck):
     """The control: without sasa.fmi.native.make_exit_safe, pythonfmu's library destructor reads
@@ -164,6 +150,7 @@ def test_valgrind_check_finds_the_exit_fault_when_the_repair_is_off(memcheck):
 # --------------------------------------------------------------------------------------------
 # many fresh processes
 
+@pytest.mark.serial
 @pytest.mark.slow
 def test_200_lifecycles_in_fresh_processes_under_load_all_exit_with_status_0(fmu_dir, fmu3_dir):
     jobs = [(fmi, d / f"{c}.fmu") for _ in range(20) for fmi, d in ((2, fmu_dir), (3, fmu3_dir))

@@ -163,16 +163,14 @@ def test_adaptive_options_are_validated(slew):
     assert not r.ok and "v_tol" in r.error
 
 
-def test_the_ramp_goes_through_input_derivatives_or_the_rate_inputs_alike(fmu_dir, tmp_path_factory):
+def test_the_ramp_goes_through_input_derivatives_or_the_rate_inputs_alike(fmu_dir, fmu_noshim_dir):
     """With the status shim the plant declares canInterpolateInputs and the master ramps V with
     fmi2SetRealInputDerivatives; without it (no shim: canInterpolateInputs false) through the
     V_rate inputs. Both give bit-identical runs."""
     from fmpy import read_model_description
     from sasa.cosim.master import Cosimulation
     from sasa.cosim.scenario import load_scenario
-    from sasa.fmi.build import build_fmus
-    plain = tmp_path_factory.mktemp("fmus_no_shim")
-    build_fmus(plain, quiet=True, status_shim=False)
+    plain = fmu_noshim_dir
     assert read_model_description(str(fmu_dir / "SasaPlant.fmu")).coSimulation.canInterpolateInputs
     assert not read_model_description(str(plain / "SasaPlant.fmu")).coSimulation.canInterpolateInputs
     runs = []

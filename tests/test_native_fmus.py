@@ -24,13 +24,6 @@ pytestmark = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc
                                 reason="no C compiler")
 
 
-@pytest.fixture(scope="module")
-def native_dir(tmp_path_factory) -> Path:
-    out = tmp_path_factory.mktemp("native")
-    cbuild.build_native_fmus(out, quiet=True)
-    return out
-
-
 class Fmu:
     """An FMU instance through FMPy's low-level API, with messages collected."""
 
@@ -866,6 +859,7 @@ _LIFECYCLE = {   # a Real input (or None), a Real parameter and an invalid value
 }
 
 
+@pytest.mark.serial
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="no valgrind")
 @pytest.mark.parametrize("component", cbuild.NATIVE_COMPONENTS)
 def test_valgrind_lifecycle(native_dir, tmp_path, component):
@@ -944,6 +938,7 @@ _LIFECYCLE3_OUT = {"SasaReference": "theta_d", "SasaVoltage": "V", "SasaPlant": 
                    "SasaController": "V", "SasaMarkers": "eta"}
 
 
+@pytest.mark.serial
 @pytest.mark.skipif(shutil.which("valgrind") is None, reason="no valgrind")
 @pytest.mark.parametrize("component", cbuild.NATIVE_COMPONENTS)
 def test_valgrind_lifecycle_fmi3(native_dir, tmp_path, component):
@@ -1230,6 +1225,7 @@ def test_sampled_fmi3_bit_identical_to_fmi2(native_dir):
 INTEROP_SAMPLED = ROOT / "scenarios" / "interop" / "slew_100hz_sampled_jacobi.toml"
 
 
+@pytest.mark.serial
 def test_c_host_runs_native_sampled_controller(native_dir, tmp_path):
     """No Python: the C host runs the native FMUs on the 100 Hz Jacobi slew with the sampled-data
     controller (sample_delay 1), bit-equal to the sasa master; under valgrind memcheck when

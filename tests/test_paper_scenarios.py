@@ -26,22 +26,13 @@ HORIZON = 0.1  # s, unless FULL
 TOL = 1e-6  # rad
 
 
-@pytest.fixture(scope="session")
-def sasa_fmus(tmp_path_factory):
-    from sasa.fmi.build import build_fmus
-
-    out = tmp_path_factory.mktemp("sasa_build")
-    build_fmus(out_dir=out, quiet=True)
-    return out
-
-
 def test_paper_scenario_files_are_all_there():
     assert sorted(p.stem for p in (ROOT / "scenarios" / "paper").glob("*.toml")) == sorted(NAMES)
 
 
 @pytest.mark.parametrize("name", NAMES)
-def test_cosimulated_theta_matches_monolithic_continuous_reference(sasa_fmus, name):
-    sc = load_scenario(ROOT / "scenarios" / "paper" / f"{name}.toml", build_dir=sasa_fmus)
+def test_cosimulated_theta_matches_monolithic_continuous_reference(fmu_dir, name):
+    sc = load_scenario(ROOT / "scenarios" / "paper" / f"{name}.toml", build_dir=fmu_dir)
     if not FULL:
         n = round(HORIZON / sc.step)
         sc = dataclasses.replace(sc, stop=sc.start + n * sc.step, n_steps=n, record_every=1)

@@ -122,11 +122,8 @@ def test_step_other_than_the_sample_period_is_refused(fmu_dir):
     assert "sample_period" in str(r.error)
 
 
-def test_fmi3_build_has_sample_period_and_agrees_with_fmi2(fmu_dir, tmp_path_factory):
-    pytest.importorskip("pythonfmu3")
-    from sasa.fmi.build import build_fmus
-    out = tmp_path_factory.mktemp("fmus3_sampled")
-    build_fmus(out, fmi_version=3, quiet=True)
+def test_fmi3_build_has_sample_period_and_agrees_with_fmi2(fmu_dir, fmu3_dir):
+    out = fmu3_dir
     doc = _slew_doc(stop=1.0)
     path = SAMPLED / "slewing_cfg1_delta0.5.toml"
     r2 = _run(load_scenario_doc(doc, path, build_dir=fmu_dir))
