@@ -17,6 +17,9 @@
 Exit status: 0 success, 2 invalid scenario or usage, 1 a failed run (or a failed build).
 ``run`` and ``validate`` build the standard FMUs first when a scenario names one that is missing
 (``--no-build`` turns that off). Every scenario given to ``run`` is validated before any runs.
+Without ``--build-dir``, ``run`` runs each standard FMU native (``<project>/build/native``,
+built by ``sasa build`` where a C compiler is found) where it is built and can serve the
+scenario, else the pythonfmu one, and says on stderr which ran (``--pythonfmu``: pythonfmu only).
 A scenario may also be an SSP package written by ``export-ssp`` (``FILE.ssp``).
 """
 
@@ -90,6 +93,14 @@ def cmd_run(args) -> int:
     failed = 0
     out = Path(args.out)
     for sc in scenarios:
+        if not args.build_dir and not args.pythonfmu and sc.path.suffix.lower() != ".ssp":
+            # the native FMUs of <build>/native where they are built and can serve the scenario
+            from sasa.cosim.scenario import default_build_dir
+            from sasa.fmi.kinds import prefer_native
+            sc, choice = prefer_native(sc, default_build_dir(sc.path))
+            if choice.standard():
+                for line in choice.lines():
+                    print(f"{sc.stem}: {line}", file=sys.stderr)
         progress = False if args.no_progress else None
         result = run_scenario(sc, progress=progress)
         paths = write_run(result, out, plot=not args.no_plot)
@@ -213,6 +224,10 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--out", default="results", help="output directory (default: results)")
     r.add_argument("--no-plot", action="store_true", help="do not write plot.png")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--pythonfmu", action="store_true",
+                   help="run the pythonfmu FMUs of <project>/build even where native ones are "
+                        "built in <project>/build/native (without --build-dir, each standard FMU "
+                        "runs native where it is built and can serve the scenario)")
     scenario_opts(r)
     r.set_defaults(func=cmd_run)
 

@@ -1,0 +1,92 @@
+"""`sasa run` picks the native FMU of each standard instance where it is built and can serve the
+scenario (sasa.fmi.kinds), else the pythonfmu one, and says which ran and why."""
+from __future__ import annotations
+
+import dataclasses
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sasa.cosim.master import run_scenario
+from sasa.cosim.scenario import load_scenario
+from sasa.fmi import registry
+from sasa.fmi.kinds import native_refusal, prefer_native
+
+ROOT = Path(__file__).resolve().parents[1]
+needs_cc = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc") is None,
+                              reason="no C compiler")
+
+
+@pytest.mark.parametrize("component,override,word", [
+    ("SasaPlant", {"discretisation": 1}, "discretisation = fem"),
+    ("SasaController", {"design_model": 1}, "design_model = fem"),
+    ("SasaController", {"metric": 2}, "metric = pullback"),
+    ("SasaMarkers", {"basis": 1}, "basis = fem"),
+    ("SasaMarkers", {"noise_std": 1e-6}, "noise_std = 1e-06"),
+    ("SasaMarkers", {"theta_noise_std": 1e-6}, "theta_noise_std = 1e-06"),
+])
+def test_native_refusal_names_the_parameter(component, override, word):
+    assert native_refusal(component, registry.component_values(component)) is None
+    why = native_refusal(component, registry.component_values(component, override))
+    assert why is not None and why.startswith(word), why
+
+
+def test_every_default_instance_can_run_native():
+    for component in registry.NAMES:
+        assert native_refusal(component, registry.component_values(component)) is None, component
+
+
+@needs_cc
+def test_prefer_native_moves_each_instance_it_can_and_agrees_with_pythonfmu(fmu_dir, native_dir):
+    sc = load_scenario(ROOT / "scenarios" / "stiff" / "slewing_cfg1_delta0.5.toml", build_dir=fmu_dir)
+    sc = dataclasses.replace(sc, stop=0.5, n_steps=50)
+    nat, choice = prefer_native(sc, fmu_dir, native_dir)
+    assert {n: k for n, (k, _, _) in choice.kinds.items()} == {
+        "reference": "native", "plant": "native", "controller": "native"}
+    assert all(i.fmu.parent == native_dir.resolve() for i in nat.instances.values())
+    a, b = run_scenario(sc, progress=False), run_scenario(nat, progress=False)
+    assert a.ok and b.ok
+    # docs/measurements/native-vs-pythonfmu-agreement.md: round-off, about 1e-13 rad
+    assert np.max(np.abs(a.column("plant.theta") - b.column("plant.theta"))) < 1e-12
+
+    ol = load_scenario(ROOT / "scenarios" / "openloop" / "bus_step_160V.toml", build_dir=fmu_dir)
+    mixed, choice = prefer_native(ol, fmu_dir, native_dir)
+    kind, path, why = choice.kinds["plant"]
+    assert kind == "pythonfmu" and path.parent == fmu_dir.resolve() and "Galerkin-only" in why
+    assert choice.kinds["voltage"][0] == "native"
+    assert mixed.instances["plant"] is ol.instances["plant"]
+    assert mixed.instances["voltage"].fmu.parent == native_dir.resolve()
+
+
+def test_prefer_native_without_native_fmus_keeps_pythonfmu_and_says_why(fmu_dir, tmp_path):
+    sc = load_scenario(ROOT / "scenarios" / "stiff" / "slewing_cfg1_delta0.5.toml", build_dir=fmu_dir)
+    same, choice = prefer_native(sc, fmu_dir, tmp_path / "none")
+    assert same is sc
+    assert all(k == "pythonfmu" and why.startswith("no ") for k, _, why in choice.kinds.values())
+
+
+@needs_cc
+def test_sasa_run_says_which_kind_ran(fmu_dir, native_dir, tmp_path):
+    proj = tmp_path / "proj"
+    (proj / "scenarios").mkdir(parents=True)
+    (proj / "pyproject.toml").write_text("")
+    shutil.copytree(fmu_dir, proj / "build")
+    shutil.copytree(native_dir, proj / "build" / "native")
+    text = (ROOT / "scenarios" / "openloop" / "bus_step_160V.toml").read_text()
+    sc = proj / "scenarios" / "short.toml"
+    sc.write_text(text.replace("stop = ", "stop = 0.05 #", 1))
+    exe = Path(sys.executable).with_name("sasa")
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "sasa.cli"]
+    p = subprocess.run(cmd + ["run", str(sc), "--out", str(tmp_path / "res"), "--no-plot",
+                              "--no-progress"], capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert "short: voltage: native" in p.stderr and "short: plant: pythonfmu" in p.stderr, p.stderr
+    assert "discretisation = fem" in p.stderr
+    p = subprocess.run(cmd + ["run", str(sc), "--out", str(tmp_path / "res2"), "--no-plot",
+                              "--no-progress", "--pythonfmu"], capture_output=True, text=True,
+                       timeout=300)
+    assert p.returncode == 0 and "native" not in p.stderr, p.stderr
