@@ -58,7 +58,7 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
                          sample_period: float | None = None, to_galerkin: np.ndarray | None = None,
                          t_eval: np.ndarray | None = None, rtol: float = 1e-10,
                          atol: float = 1e-14, method: str = "Radau",
-                         sampled=None) -> ClosedLoopResult:
+                         sampled=None, jacobian: str = "analytic") -> ClosedLoopResult:
     """Run plant ``eom`` under ``controller`` tracking ``trajectory`` from 0 to t_final [s].
 
     sample_period None: continuous controller. Otherwise zero-order hold at that period [s].
@@ -70,7 +70,14 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
     method: the solve_ivp method (the loop is stiff: a pole near -K_theta l / m_s). Radau at
     rtol 1e-10 agrees with Radau at rtol 1e-12 within 2e-14 rad on the 10 s slew (delta 0.5);
     LSODA is 3x faster there but stalls (2e6 evaluations) once the delta = 1 error reaches round-off.
+    jacobian (continuous controller, free bus): "analytic", the closed loop's right-hand side and
+    exact Jacobian of :class:`sasa.closedloop.ClosedLoopODE`; "numerical", the law composed with
+    the plant's right-hand side call by call and the integrator's finite-difference Jacobian (the
+    former reference, about 4x slower; the two agree within 1e-9 rad on the paper scenarios).
+    A clamped plant always takes "numerical".
     """
+    if jacobian not in ("analytic", "numerical"):
+        raise ValueError(f"jacobian = {jacobian!r}: allowed 'analytic' or 'numerical'")
     n = eom.n
     N = controller.model.n
     P = np.eye(n) if to_galerkin is None else to_galerkin
@@ -87,14 +94,22 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
         sampled.reset()
     t0 = time.perf_counter()
     if sample_period is None:
-        def f(t, z):
-            y, erd = z[:2 * n + 2], z[2 * n + 2 + N:]
-            out = controller.law(_measure(y, n, P, trajectory, t), erd)
-            return np.concatenate([eom.rhs(t, y, out.V), erd, out.eta_r_ddot])
         if t_eval is None:
             t_eval = np.linspace(0.0, t_final, 1001)
         z0 = np.concatenate([y0, np.zeros(2 * N)])
-        sol = solve_ivp(f, (0.0, t_final), z0, method=method, rtol=rtol, atol=atol, t_eval=t_eval)
+        if jacobian == "analytic" and not eom.model.clamped:
+            from .closedloop import ClosedLoopODE
+            ode = ClosedLoopODE(eom, controller, trajectory, to_galerkin)
+            jac = ode.jacobian if method in ("Radau", "BDF", "LSODA") else None
+            sol = solve_ivp(ode.rhs, (0.0, t_final), z0, method=method, rtol=rtol, atol=atol,
+                            t_eval=t_eval, jac=jac)
+        else:
+            def f(t, z):
+                y, erd = z[:2 * n + 2], z[2 * n + 2 + N:]
+                out = controller.law(_measure(y, n, P, trajectory, t), erd)
+                return np.concatenate([eom.rhs(t, y, out.V), erd, out.eta_r_ddot])
+            sol = solve_ivp(f, (0.0, t_final), z0, method=method, rtol=rtol, atol=atol,
+                            t_eval=t_eval)
         if not sol.success:
             raise ToolFailure(f"monolithic reference failed: {sol.message}")
         Z = sol.y.T

@@ -178,7 +178,7 @@ def cmd_reference(args) -> int:
         np.savetxt(out / f"{stem}.csv", np.column_stack([ref.t, ref.theta]), delimiter=",",
                    header="time,theta", comments="", fmt="%.12g")
         (out / f"{stem}.json").write_text(json.dumps({"scenario": stem, "horizon": horizon, "grid": grid,
-                                                     "wall_time": ref.wall, "method": f"Radau rtol {REFERENCE_RTOL:g}"}))
+                                                     "wall_time": ref.wall, "method": f"LSODA, analytic Jacobian, rtol {REFERENCE_RTOL:g}"}))
         print(f"{stem}: reference over {horizon:g} s in {ref.wall:.2f} s", flush=True)
     return 0
 

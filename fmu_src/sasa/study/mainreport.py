@@ -266,7 +266,7 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
         cols_["sampled"] = "sampled-data controller, 10 ms"
     rows = path_comparison(out, list(PAPER_FIGURES), cols_)
     rep.para("max |θ - θ_ref| [rad] against the monolithic continuous-controller reference (`sasa.simulate`, "
-             f"Radau, rtol {REFERENCE_RTOL:g}, on the runs' output grid) over the horizon compared, on the run's output times; "
+             f"LSODA with the closed loop's analytic Jacobian, rtol {REFERENCE_RTOL:g}, on the runs' output grid) over the horizon compared, on the run's output times; "
              "wall = the co-simulation's stepping loop (the reference: its solve), under the machine load given "
              "in the header. A Gauss-Seidel tracking run "
              "is a short horizon (its 100 s run takes about 200 s: `make paper-gs`).")

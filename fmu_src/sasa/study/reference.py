@@ -27,9 +27,15 @@ def scenario_values(sc, name: str, component: str) -> dict:
 
 
 def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
-                         reference: str = "reference", plant: str = "plant", rtol: float = 1e-10):
-    """Continuous-controller closed loop of scenario ``sc`` at times ``t_eval`` [s] (Radau at
-    relative tolerance ``rtol``).
+                         reference: str = "reference", plant: str = "plant", rtol: float = 1e-10,
+                         method: str = "LSODA", jacobian: str = "analytic"):
+    """Continuous-controller closed loop of scenario ``sc`` at times ``t_eval`` [s] (the
+    solve_ivp ``method`` at relative tolerance ``rtol``, absolute 1e-14; ``jacobian`` as
+    :func:`sasa.simulate.simulate_closed_loop`'s: "analytic", the closed loop's exact Jacobian
+    (:mod:`sasa.closedloop`), or "numerical", the law composed call by call with scipy's finite
+    differences). The default, LSODA with the analytic Jacobian, agrees with the former
+    reference (Radau, "numerical") within 1e-9 rad on every paper scenario
+    (tests/test_reference.py) at a tenth of its cost or less.
 
     The plant must be a Galerkin plant starting at rest and free (SasaPlant's
     ``discretisation = 0``, zero initial state, ``clamped = false``); anything else is refused.
@@ -57,4 +63,4 @@ def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
         warnings.simplefilter("ignore", RuntimeWarning)   # Radau's finite-difference Jacobian
         return simulate_closed_loop(EquationsOfMotion(galerkin_model(plant_params, N)), ctl,
                                     reader.trajectory(rv), float(t_eval[-1]), t_eval=t_eval,
-                                    rtol=rtol)
+                                    rtol=rtol, method=method, jacobian=jacobian)
