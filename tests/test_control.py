@@ -1,4 +1,5 @@
 """SASA control law (Eqs. 34-35, 63-67) and its closed loop with the continuous controller."""
+import functools
 import warnings
 
 import numpy as np
@@ -93,7 +94,10 @@ def test_state_round_trip():
     assert np.array_equal(a, SasaController(MODEL, ControlGains(), [True, False], 200.0).law(u, s[4:8]).V)
 
 
+@functools.lru_cache(maxsize=None)
 def run(delta, traj, T, drive=(True, False), n_out=2001, **gains):
+    """The closed loop of MODEL under the paper gains with ``delta``, computed once per process
+    for each set of arguments (several tests look at the same runs; none changes a result)."""
     g = ControlGains(**{"lambda_theta": 3.0, "K_theta": 0.5, "K_xi": 0.5, "delta": delta, **gains})
     ctl = SasaController(MODEL, g, list(drive), 200.0)
     with warnings.catch_warnings():
@@ -151,6 +155,7 @@ def test_paper_slews_are_stable_within_actuator_limits(delta, drive):
     assert abs(res.error[-1]) < 0.05 * 1e-3
 
 
+@pytest.mark.xdist_group("test_control_tracking_runs")   # shares run()'s results with the next test
 @pytest.mark.parametrize("delta,drive", [(1.0, (True, False)), (0.5, (True, False)), (0.0, (True, False)),
                                          (0.5, (True, True)), (0.0, (True, True))])
 def test_paper_tracking_is_stable_within_actuator_limits(delta, drive):
@@ -161,8 +166,10 @@ def test_paper_tracking_is_stable_within_actuator_limits(delta, drive):
     assert late < 0.5e-3   # bounded error, well below the 1 mrad amplitude (delta < 1: bounded, not zero)
 
 
+@pytest.mark.xdist_group("test_control_tracking_runs")
 def test_tracking_error_shrinks_as_delta_approaches_one():
-    errs = [np.abs(run(d, sine, 12.0, n_out=601)[0].error[300:]).max() for d in (0.0, 0.5, 1.0)]
+    errs = [np.abs(run(d, sine, 12.0, drive=(True, False), n_out=601)[0].error[300:]).max()
+            for d in (0.0, 0.5, 1.0)]
     print("max tracking error over 6-12 s for delta = 0, 0.5, 1:", errs)
     assert errs[0] > errs[1] > errs[2]
 

@@ -57,7 +57,7 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
                          t_final: float, y0: np.ndarray | None = None,
                          sample_period: float | None = None, to_galerkin: np.ndarray | None = None,
                          t_eval: np.ndarray | None = None, rtol: float = 1e-10,
-                         atol: float = 1e-14, method: str = "Radau",
+                         atol: float = 1e-14, method: str | None = None,
                          sampled=None, jacobian: str = "analytic") -> ClosedLoopResult:
     """Run plant ``eom`` under ``controller`` tracking ``trajectory`` from 0 to t_final [s].
 
@@ -67,14 +67,17 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
     holding each sample's mean voltage over the period that follows its measurement (delay 0).
     to_galerkin maps plant coordinates to the controller's (identity for a Galerkin plant).
     t_eval: output times (default: 1001 points, or the sampling instants for a sampled run).
-    method: the solve_ivp method (the loop is stiff: a pole near -K_theta l / m_s). Radau at
-    rtol 1e-10 agrees with Radau at rtol 1e-12 within 2e-14 rad on the 10 s slew (delta 0.5);
-    LSODA is 3x faster there but stalls (2e6 evaluations) once the delta = 1 error reaches round-off.
+    method: the solve_ivp method (the loop is stiff: a pole near -K_theta l / m_s); None: LSODA
+    for the continuous controller with the analytic Jacobian, else Radau. Radau at rtol 1e-10
+    agrees with Radau at rtol 1e-12 within 2e-14 rad on the 10 s slew (delta 0.5); LSODA with
+    finite differences stalls (2e6 evaluations) once the delta = 1 error reaches round-off, with
+    the analytic Jacobian it does not (7-10 times less CPU than Radau with finite differences on
+    the paper slews, within 1e-9 rad of it on every paper scenario:
+    docs/measurements/monolithic-reference.md).
     jacobian (continuous controller, free bus): "analytic", the closed loop's right-hand side and
     exact Jacobian of :class:`sasa.closedloop.ClosedLoopODE`; "numerical", the law composed with
     the plant's right-hand side call by call and the integrator's finite-difference Jacobian (the
-    former reference, about 4x slower; the two agree within 1e-9 rad on the paper scenarios).
-    A clamped plant always takes "numerical".
+    former reference). A clamped plant always takes "numerical".
     """
     if jacobian not in ("analytic", "numerical"):
         raise ValueError(f"jacobian = {jacobian!r}: allowed 'analytic' or 'numerical'")
@@ -97,7 +100,9 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
         if t_eval is None:
             t_eval = np.linspace(0.0, t_final, 1001)
         z0 = np.concatenate([y0, np.zeros(2 * N)])
-        if jacobian == "analytic" and not eom.model.clamped:
+        analytic = jacobian == "analytic" and not eom.model.clamped
+        method = method or ("LSODA" if analytic else "Radau")
+        if analytic:
             from .closedloop import ClosedLoopODE
             ode = ClosedLoopODE(eom, controller, trajectory, to_galerkin)
             jac = ode.jacobian if method in ("Radau", "BDF", "LSODA") else None
@@ -120,6 +125,7 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
                                V=np.array([o.V for o in outs]), eta_r_dot=Z[:, 2 * n + 2 + N:],
                                saturated=np.array([o.saturated for o in outs]), nfev=sol.nfev)
     else:
+        method = method or "Radau"
         if not sample_period > 0:
             raise InvalidValue(f"sample_period = {sample_period!r}: allowed > 0")
         steps = int(round(t_final / sample_period))

@@ -28,14 +28,15 @@ def scenario_values(sc, name: str, component: str) -> dict:
 
 def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
                          reference: str = "reference", plant: str = "plant", rtol: float = 1e-10,
-                         method: str = "LSODA", jacobian: str = "analytic"):
+                         method: str | None = None, jacobian: str = "analytic"):
     """Continuous-controller closed loop of scenario ``sc`` at times ``t_eval`` [s] (the
-    solve_ivp ``method`` at relative tolerance ``rtol``, absolute 1e-14; ``jacobian`` as
-    :func:`sasa.simulate.simulate_closed_loop`'s: "analytic", the closed loop's exact Jacobian
-    (:mod:`sasa.closedloop`), or "numerical", the law composed call by call with scipy's finite
-    differences). The default, LSODA with the analytic Jacobian, agrees with the former
-    reference (Radau, "numerical") within 1e-9 rad on every paper scenario
-    (tests/test_reference.py) at a tenth of its cost or less.
+    solve_ivp ``method`` at relative tolerance ``rtol``, absolute 1e-14; ``method`` and
+    ``jacobian`` as :func:`sasa.simulate.simulate_closed_loop`'s: "analytic", the closed loop's
+    exact Jacobian (:mod:`sasa.closedloop`), or "numerical", the law composed call by call with
+    scipy's finite differences). The default, LSODA with the analytic Jacobian, agrees with the
+    former reference (Radau, "numerical") within 1e-9 rad on every paper scenario
+    (tests/test_reference.py) at 1.2-10 times less CPU
+    (docs/measurements/monolithic-reference.md).
 
     The plant must be a Galerkin plant starting at rest and free (SasaPlant's
     ``discretisation = 0``, zero initial state, ``clamped = false``); anything else is refused.
