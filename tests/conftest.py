@@ -23,6 +23,16 @@ from pathlib import Path
 
 import pytest
 
+# Bind the installed pythonfmu / pythonfmu3 builders in every test process before any test runs
+# an FMU in-process: a pythonfmu FMU carries its own copy of the pythonfmu package (without the
+# builder's binaries) in its resources/, and once that copy is imported, a later build in the same
+# process (a pytest-xdist worker that did not make the shared builds) writes FMUs with no binary.
+for _builder in ("pythonfmu.builder", "pythonfmu3.builder"):
+    try:
+        __import__(_builder)
+    except ImportError:   # pragma: no cover - pythonfmu3 is an optional extra
+        pass
+
 
 @pytest.fixture(scope="session")
 def fmus(tmp_path_factory) -> dict[str, Path]:

@@ -250,10 +250,10 @@ def test_controller_model_error_linear_analysis_agrees_with_the_nonlinear_loop(d
 @pytest.mark.parametrize("delta", [1.0, 0.5])
 def test_model_hold_puts_the_attitude_where_the_continuous_law_puts_it(delta):
     """hold = "model" on the controller's own model as the plant: theta at the samples is the
-    continuous law's (an independent Radau run of the continuous closed loop, rtol 1e-10) on a
-    2 s slew at 10 ms, up to the prediction's one exponential-Euler step per period (measured
-    2.0e-10 rad for delta 1, 4.6e-11 for delta 0.5); hold = "theta" is off it by 1.6e-6 and
-    7.1e-7 rad."""
+    continuous law's (an independent run of the continuous closed loop, sasa.simulate, rtol
+    1e-10) on a 2 s slew at 10 ms, up to the prediction's one exponential-Euler step per
+    period (measured 2.0e-10 rad for delta 1, 4.6e-11 for delta 0.5); hold = "theta" is off it
+    by 1.6e-6 and 7.1e-7 rad."""
     from sasa.simulate import simulate_closed_loop
     T, g = 0.01, ControlGains(3.0, 0.5, 0.5, delta)
     ctrl = controller(g)

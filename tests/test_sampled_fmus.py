@@ -2,7 +2,7 @@
 
 scenarios/sampled/ (the ten paper simulation scenarios at 10 ms, the paper's gains) on the nominal
 Galerkin plant, Gauss-Seidel with the plant first, set beside the continuous law's monolithic
-reference (sasa.study.reference, Radau at rtol 1e-10) on the same time grid:
+reference (sasa.study.reference, rtol 1e-10) on the same time grid:
 slews settle (2 %) within the continuous law's settling time + 0.5 s, tracking's max |e| over the
 last half is within 1.25 times the continuous law's, peak |V| <= 200 V. Also: the other host
 orderings, sample_period = 0 unchanged bit for bit, and the FMI errors for bad input.

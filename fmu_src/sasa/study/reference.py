@@ -61,7 +61,7 @@ def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
     plant_params, _ = reader.model_params(pv)
     ctl: SasaController = reader.controller(cv, N)     # Galerkin-N, the scenario's metric
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)   # Radau's finite-difference Jacobian
+        warnings.simplefilter("ignore", RuntimeWarning)   # the integrators' step-size warnings
         return simulate_closed_loop(EquationsOfMotion(galerkin_model(plant_params, N)), ctl,
                                     reader.trajectory(rv), float(t_eval[-1]), t_eval=t_eval,
                                     rtol=rtol, method=method, jacobian=jacobian)
