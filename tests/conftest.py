@@ -92,7 +92,7 @@ def fmu_dir(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="session")
 def fmu3_dir(tmp_path_factory) -> Path:
-    """The five pythonfmu FMUs as FMI 3.0 FMUs (pythonfmu3; N=4, n=2, M=6)."""
+    """The pythonfmu FMUs of fmu_dir as FMI 3.0 FMUs (pythonfmu3; N=4, n=2, M=6)."""
     pytest.importorskip("pythonfmu3")
     from sasa.fmi.build import build_fmus
 

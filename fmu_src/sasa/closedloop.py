@@ -17,6 +17,7 @@ import numpy as np
 
 from .control import SasaController
 from .dynamics import EquationsOfMotion
+from .errors import InvalidValue
 
 Trajectory = Callable[[float], tuple[float, float, float]]
 
@@ -31,10 +32,11 @@ class ClosedLoopODE:
         pm, c = eom.model, controller.model
         n, N = self.n, self.N = eom.n, c.n
         if pm.clamped:
-            raise ValueError("ClosedLoopODE models a free bus (the plant model is clamped)")
+            raise InvalidValue("the plant model is clamped: ClosedLoopODE models a free bus "
+                               "(allowed: clamped = false)")
         P = np.eye(n) if to_galerkin is None else np.asarray(to_galerkin, dtype=float)
         if P.shape != (N, n):
-            raise ValueError(f"to_galerkin has shape {P.shape}: allowed ({N}, {n})")
+            raise InvalidValue(f"to_galerkin has shape {P.shape}: allowed ({N}, {n})")
         self.traj = trajectory
         self.identity = to_galerkin is None
         self.P = P

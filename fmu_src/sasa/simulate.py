@@ -80,7 +80,7 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
     former reference). A clamped plant always takes "numerical".
     """
     if jacobian not in ("analytic", "numerical"):
-        raise ValueError(f"jacobian = {jacobian!r}: allowed 'analytic' or 'numerical'")
+        raise InvalidValue(f"jacobian = {jacobian!r}: allowed 'analytic' or 'numerical'")
     n = eom.n
     N = controller.model.n
     P = np.eye(n) if to_galerkin is None else to_galerkin
