@@ -6,13 +6,14 @@ import dataclasses
 import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from sasa.cosim.master import run_scenario
-from sasa.cosim.scenario import load_scenario
+from sasa.cosim.scenario import load_scenario, load_scenario_doc
 from sasa.fmi import registry
 from sasa.fmi.kinds import native_refusal, prefer_native
 
@@ -22,7 +23,6 @@ needs_cc = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc")
 
 
 @pytest.mark.parametrize("component,override,word", [
-    ("SasaPlant", {"discretisation": 1}, "discretisation = fem"),
     ("SasaController", {"design_model": 1}, "design_model = fem"),
     ("SasaController", {"metric": 2}, "metric = pullback"),
     ("SasaMarkers", {"basis": 1}, "basis = fem"),
@@ -38,6 +38,8 @@ def test_native_refusal_names_the_parameter(component, override, word):
 def test_every_default_instance_can_run_native():
     for component in registry.NAMES:
         assert native_refusal(component, registry.component_values(component)) is None, component
+    # the native SasaPlant has the finite-element plant too
+    assert native_refusal("SasaPlant", registry.component_values("SasaPlant", {"discretisation": 1})) is None
 
 
 @needs_cc
@@ -53,13 +55,16 @@ def test_prefer_native_moves_each_instance_it_can_and_agrees_with_pythonfmu(fmu_
     # docs/measurements/native-vs-pythonfmu-agreement.md: round-off, about 1e-13 rad
     assert np.max(np.abs(a.column("plant.theta") - b.column("plant.theta"))) < 1e-12
 
-    ol = load_scenario(ROOT / "scenarios" / "openloop" / "bus_step_160V.toml", build_dir=fmu_dir)
-    mixed, choice = prefer_native(ol, fmu_dir, native_dir)
-    kind, path, why = choice.kinds["plant"]
-    assert kind == "pythonfmu" and path.parent == fmu_dir.resolve() and "Galerkin-only" in why
-    assert choice.kinds["voltage"][0] == "native"
-    assert mixed.instances["plant"] is ol.instances["plant"]
-    assert mixed.instances["voltage"].fmu.parent == native_dir.resolve()
+    doc = tomllib.loads((ROOT / "scenarios" / "stiff" / "slewing_cfg1_delta0.5.toml").read_text())
+    doc["instances"]["controller"].setdefault("parameters", {})["metric"] = "pullback"
+    path = ROOT / "scenarios" / "stiff" / "slewing_cfg1_delta0.5.toml"
+    sc = load_scenario_doc(doc, path, build_dir=fmu_dir)
+    mixed, choice = prefer_native(sc, fmu_dir, native_dir)
+    kind, where, why = choice.kinds["controller"]
+    assert kind == "pythonfmu" and where.parent == fmu_dir.resolve() and "metric = pullback" in why
+    assert choice.kinds["plant"][0] == choice.kinds["reference"][0] == "native"
+    assert mixed.instances["controller"] is sc.instances["controller"]
+    assert mixed.instances["plant"].fmu.parent == native_dir.resolve()
 
 
 def test_prefer_native_without_native_fmus_keeps_pythonfmu_and_says_why(fmu_dir, tmp_path):
@@ -84,8 +89,7 @@ def test_sasa_run_says_which_kind_ran(fmu_dir, native_dir, tmp_path):
     p = subprocess.run(cmd + ["run", str(sc), "--out", str(tmp_path / "res"), "--no-plot",
                               "--no-progress"], capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
-    assert "short: voltage: native" in p.stderr and "short: plant: pythonfmu" in p.stderr, p.stderr
-    assert "discretisation = fem" in p.stderr
+    assert "short: voltage: native" in p.stderr and "short: plant: native" in p.stderr, p.stderr
     p = subprocess.run(cmd + ["run", str(sc), "--out", str(tmp_path / "res2"), "--no-plot",
                               "--no-progress", "--pythonfmu"], capture_output=True, text=True,
                        timeout=300)

@@ -1,9 +1,10 @@
 """Which kind of FMU runs an instance: the native (C) one of ``<build>/native`` where it can serve
 the instance's parameters, else the pythonfmu one of ``<build>``.
 
-The native FMUs fix at build what needs sasa's numpy/scipy models at initialisation (the
-finite-element plant, design model and marker basis, the pullback metric, the markers' noise
-generator); :func:`native_refusal` names the parameter that needs the pythonfmu FMU. `sasa run`
+The native SasaController and SasaMarkers fix at build what needs sasa's numpy/scipy models at
+initialisation (the finite-element design model and marker basis, the pullback metric, the
+markers' noise generator; the native SasaPlant has the Galerkin and the finite-element plant);
+:func:`native_refusal` names the parameter that needs the pythonfmu FMU. `sasa run`
 uses :func:`prefer_native` when no ``--build-dir`` is given, as `make all` does.
 """
 from __future__ import annotations
@@ -25,8 +26,6 @@ def native_refusal(component: str, values: Mapping[str, Any]) -> str | None:
     def kind(name: str, items) -> str:
         return item(values, name, items)
 
-    if component == "SasaPlant" and kind("discretisation", DISCRETISATIONS) != "galerkin":
-        return "discretisation = fem: the native plant is Galerkin-only (fixed at build)"
     if component == "SasaController":
         if kind("design_model", DISCRETISATIONS) != "galerkin":
             return "design_model = fem: the native controller is Galerkin-only (fixed at build)"
@@ -101,6 +100,9 @@ def prefer_native(sc, build_dir: Path, native_dir: Path | None = None):
         for name in wanted:
             kinds[name] = ("pythonfmu", sc.instances[name].fmu, reason)
         return sc, NativeChoice(kinds)
-    instances = {name: (nat.instances[name] if name in wanted else inst)
+    # the native FMU's description with the instance's parameters (sc may have been changed
+    # after it was loaded from its file)
+    instances = {name: (dataclasses.replace(nat.instances[name], parameters=inst.parameters,
+                                            mult=inst.mult) if name in wanted else inst)
                  for name, inst in sc.instances.items()}
     return dataclasses.replace(sc, instances=instances), NativeChoice(kinds)
