@@ -2,7 +2,7 @@
 
 scenarios/sampled/ (the ten paper simulation scenarios at 10 ms, the paper's gains) on the nominal
 Galerkin plant, Gauss-Seidel with the plant first, set beside the continuous law's monolithic
-reference (sasa.study.reference, Radau at rtol 1e-10) on the same time grid:
+reference (sasa.study.reference, rtol 1e-10) on the same time grid:
 slews settle (2 %) within the continuous law's settling time + 0.5 s, tracking's max |e| over the
 last half is within 1.25 times the continuous law's, peak |V| <= 200 V. Also: the other host
 orderings, sample_period = 0 unchanged bit for bit, and the FMI errors for bad input.
@@ -122,11 +122,8 @@ def test_step_other_than_the_sample_period_is_refused(fmu_dir):
     assert "sample_period" in str(r.error)
 
 
-def test_fmi3_build_has_sample_period_and_agrees_with_fmi2(fmu_dir, tmp_path_factory):
-    pytest.importorskip("pythonfmu3")
-    from sasa.fmi.build import build_fmus
-    out = tmp_path_factory.mktemp("fmus3_sampled")
-    build_fmus(out, fmi_version=3, quiet=True)
+def test_fmi3_build_has_sample_period_and_agrees_with_fmi2(fmu_dir, fmu3_dir):
+    out = fmu3_dir
     doc = _slew_doc(stop=1.0)
     path = SAMPLED / "slewing_cfg1_delta0.5.toml"
     r2 = _run(load_scenario_doc(doc, path, build_dir=fmu_dir))
