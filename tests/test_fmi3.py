@@ -30,7 +30,8 @@ from sasa.fmi.registry import interface  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 CORE = ["SasaPlant", "SasaController", "SasaReference"]
-NAMES = CORE + ["SasaMarkers", "SasaVoltage", "SasaRobustController"]
+NAMES = CORE + ["SasaMarkers", "SasaVoltage", "SasaRobustController",
+                 "SasaIntegralController"]
 SLEW = ROOT / "scenarios" / "paper" / "slewing_cfg1_delta0.toml"
 
 

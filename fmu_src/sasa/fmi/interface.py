@@ -35,7 +35,9 @@ from ..params import (ACTUATOR_READINGS, DISCRETISATIONS, ControlGains,
 __all__ = ["UNITS", "Range", "VarSpec", "Interface", "Fmi3Variable", "fmi3_variables",
            "item_names", "default_marker_positions", "default_patches", "model_parameters",
            "design_parameters", "plant_variables", "controller_variables", "reference_variables",
-           "markers_variables", "voltage_variables", "robust_controller_variables", "METRICS", "SAMPLE_DELAYS", "SAMPLE_HOLDS",
+           "markers_variables", "voltage_variables", "robust_controller_variables",
+           "integral_controller_variables",
+           "CONTROLLER_INPUTS", "CONTROLLER_OUTPUTS", "METRICS", "SAMPLE_DELAYS", "SAMPLE_HOLDS",
            "REFERENCE_PROFILES", "VOLTAGE_PROFILES", "rate_input_name"]
 
 # --------------------------------------------------------------------------------------------
@@ -65,6 +67,8 @@ UNITS: dict[str, dict[str, int]] = {
     "N.s/rad": {"kg": 1, "m": 1, "s": -1, "rad": -1},
     "N.s/m2": {"kg": 1, "m": -1, "s": -1},
     "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},
+    "V/rad": {"kg": 1, "m": 2, "s": -3, "A": -1, "rad": -1},
+    "V/(rad.s)": {"kg": 1, "m": 2, "s": -4, "A": -1, "rad": -1},
 }
 
 
@@ -559,6 +563,56 @@ def robust_controller_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarS
                 "number of Hermite finite elements per beam of the design model (design_model "
                 "= 1) [1]", 60, Range(2, None)),
     ]
+    return v
+
+
+CONTROLLER_INPUTS = ("theta", "theta_dot", "eta", "eta_dot", "theta_d", "theta_d_dot",
+                     "theta_d_ddot")
+"""The input groups every controller FMU of the SasaController interface has (names, units and
+causality as :func:`controller_variables`; ``eta``, ``eta_dot`` the arrays of N)."""
+CONTROLLER_OUTPUTS = ("V", "saturated")
+"""The output groups every controller FMU of the SasaController interface has."""
+
+
+def integral_controller_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarSpec]:
+    """SasaIntegralController.fmu: the integral baseline (:mod:`sasa.baseline`) behind
+    SasaController's inputs and outputs (same names, units, causality, variability), so a
+    scenario swaps the two by changing ``fmu`` only. It reads theta and theta_d; the other inputs
+    are accepted and not read."""
+    ctl = {v.name: v for v in controller_variables(N, n, M)}
+    reads = {"theta": "measured bus attitude (read)", "theta_d": "desired attitude (read: "
+             "prefilter input and feedforward)"}
+    v = []
+    for name in [x.name for x in controller_variables(N, n, M) if x.causality == "input"]:
+        spec = ctl[name]
+        what = reads.get(name, spec.description.split(" [")[0] + " (not read by this law)")
+        v.append(VarSpec(name, "input", spec.variability, unit=spec.unit, start=0.0,
+                         description=f"{what} [{spec.unit}]"))
+    for i in range(n):
+        v.append(VarSpec(f"V[{i + 1}]", "output", "continuous", unit="V",
+                         depends_on=("theta", "theta_d"),
+                         description=f"voltage for PZT patch {i + 1}: the law's voltage if "
+                                     f"drive[{i + 1}], else 0, clipped to +-V_max [V]"))
+    v.append(VarSpec("saturated", "output", "discrete", "Boolean", None,
+                     "true when the voltage is clipped at +-V_max", depends_on=("theta", "theta_d")))
+    v += [
+        _par("ki", 1e5, "V/(rad.s)", "integral gain on the prefiltered attitude error", POSITIVE),
+        _par("prefilter", 40.0, "rad/s", "bandwidth a of the first-order command prefilter",
+             POSITIVE),
+        VarSpec("polarity", "parameter", "fixed", "Integer", None,
+                "sign of the plant's static attitude per volt: -1 (Table 1 and testbed sets: a "
+                "positive voltage turns the bus negative) or +1 [1]", -1, Range(choices=(-1, 1))),
+        _par("ff_gain", 0.0, "V/rad", "static feedforward V_ff = ff_gain theta_d (0: none; the "
+             "inverse static gain of the converged beam: -32608 for Table 1, patch 1)", FINITE),
+        _par("V_max", table1().V_max, "V", "actuator saturation: voltages are clipped to +-V_max",
+             POSITIVE),
+        _par("sample_period", 0.01, "s", "sample period of the discrete-time law; every "
+             "communication step must equal it", POSITIVE),
+    ]
+    for i in range(n):
+        v.append(VarSpec(f"drive[{i + 1}]", "parameter", "fixed", "Boolean", None,
+                         f"patch {i + 1} is driven (default: patch 1 only, as SasaController)",
+                         i == 0, Range(choices=(False, True))))
     return v
 
 

@@ -30,7 +30,7 @@ from .interface import METRICS, SAMPLE_HOLDS, item_names
 __all__ = ["sizes_of", "group", "item", "model_params", "control_gains",
            "drive_mask", "trajectory", "plant_options", "plant", "design_kind", "design_model",
            "controller_metric", "controller", "sample_hold", "marker_basis", "marker_estimator",
-           "robust_tuning", "robust_controller"]
+           "robust_tuning", "robust_controller", "integral_controller"]
 
 PULLBACK_REFERENCE_N = 4
 """The ``pullback`` metric carries the Euclidean metric of this many Galerkin functions (the
@@ -253,3 +253,13 @@ def robust_controller(values: Mapping[str, Any], N: int):
         raise ParameterError(name, modes if e.field == "K" else elements, e.allowed) from None
     gal = model if kind == "galerkin" else galerkin_model(params, N)
     return RobustLaw(model, gal.Phi, robust_tuning(values), drive_mask(values), params.V_max)
+
+
+def integral_controller(values: Mapping[str, Any], N: int):
+    """The :class:`sasa.baseline.IntegralBaseline` of SasaIntegralController's parameter values
+    (its gains, sample period and driven patches; N is not used)."""
+    from ..baseline import BaselineGains, IntegralBaseline
+    gains = BaselineGains(ki=float(values["ki"]), prefilter=float(values["prefilter"]),
+                          polarity=float(values["polarity"]), V_max=float(values["V_max"]),
+                          ff_gain=float(values["ff_gain"]))
+    return IntegralBaseline(gains, float(values["sample_period"]), drive_mask(values))

@@ -129,6 +129,13 @@ COMPONENTS: dict[str, Component] = {c.name: c for c in (
         "(sasa.robust), with SasaController's inputs and voltage outputs",
         _iface.robust_controller_variables, sized=True, reader=_reader.robust_controller,
         shell="RobustControllerShell", shell3="RobustControllerShell3"),
+    Component(
+        "SasaIntegralController",
+        "Integral baseline attitude controller (a model-free integral loop on theta with a "
+        "first-order command prefilter, sampled at the communication step) with SasaController's "
+        "inputs and outputs",
+        _iface.integral_controller_variables, sized=True, reader=_reader.integral_controller,
+        shell="IntegralControllerShell", shell3="IntegralControllerShell3"),
 )}
 """The components by name, in build order."""
 

@@ -29,7 +29,7 @@ from .interface import Interface
 # earlier FMU was extracted to (sasa.cosim.master does at teardown). A module first imported
 # lazily afterwards (sasa.fem for the first fem plant, sasa.sensing for the first SasaMarkers)
 # would then not be found (measured: "No module named sasa_fmu_<hash>.fem").
-from .. import (control, fem, galerkin, plant, robust, sampled, sensing,  # noqa: F401,E402
+from .. import (baseline, control, fem, galerkin, plant, robust, sampled, sensing,  # noqa: F401,E402
                stepper_kernel, trajectory)
 
 # For the same reason, load the compiled plant kernel now (from this FMU's copy, which exists

@@ -105,6 +105,7 @@ from pythonfmu.variables import Boolean, Integer, Real
 
 from . import native
 from .controller_shell import ControllerLogic
+from .integral_shell import IntegralControllerLogic
 from .markers_shell import MarkersLogic
 from .plant_shell import PlantLogic, model_params_from  # noqa: F401 - part of this module's API
 from .reference_shell import ReferenceLogic
@@ -170,3 +171,7 @@ class VoltageShell(VoltageLogic, SasaShell):
 
 class RobustControllerShell(RobustControllerLogic, SasaShell):
     """FMI 2.0 SasaRobustController (see :class:`RobustControllerLogic`)."""
+
+
+class IntegralControllerShell(IntegralControllerLogic, SasaShell):
+    """FMI 2.0 SasaIntegralController (see :class:`IntegralControllerLogic`)."""

@@ -30,6 +30,7 @@ from pythonfmu3.variables import Boolean, Dimension, Enumeration, Float64, Int32
 from ..errors import InternalError
 from .interface import fmi3_variables
 from .controller_shell import ControllerLogic
+from .integral_shell import IntegralControllerLogic
 from .markers_shell import MarkersLogic
 from .plant_shell import PlantLogic
 from .reference_shell import ReferenceLogic
@@ -150,3 +151,7 @@ class VoltageShell3(VoltageLogic, SasaShell3):
 
 class RobustControllerShell3(RobustControllerLogic, SasaShell3):
     """FMI 3.0 SasaRobustController."""
+
+
+class IntegralControllerShell3(IntegralControllerLogic, SasaShell3):
+    """FMI 3.0 SasaIntegralController (see :class:`IntegralControllerLogic`)."""
