@@ -13,6 +13,8 @@
                                                       sampled-loop stability table and plot (sasa.stability)
     sasa sweep CAMPAIGN [--workers N | --scheduler ADDRESS] [--out DIR]
                                                       campaign on Dask: DIR/runs.csv, summary, plots (sasa.campaign)
+    sasa robustness [--rows ...] [--controller FMU ...] [--plants ...] [--subset worst] [--out DIR]
+                                                      robustness matrix through the FMUs (sasa.study.matrix)
 
 Exit status: 0 success, 2 invalid scenario or usage, 1 a failed run (or a failed build).
 ``run`` and ``validate`` build the standard FMUs first when a scenario names one that is missing
@@ -179,6 +181,57 @@ def cmd_sweep(args) -> int:
     return 0 if outcome.complete else 1
 
 
+def cmd_robustness(args) -> int:
+    """Exit 0 when every cell ran (whatever passed), 2 for a bad axis value or controller FMU."""
+    import itertools
+
+    from sasa.study import matrix as mx
+
+    controllers = {}
+    for name in args.rows:
+        if name not in mx.ROWS:
+            raise mx.MatrixError(f"row = {name!r}: allowed one of {', '.join(mx.ROWS)}")
+        controllers[name] = mx.ROWS[name]
+    for path in args.controller:
+        entry = mx.check_controller_fmu(Path(path))
+        controllers[Path(path).stem] = entry
+    rates = []
+    for r in args.rates:
+        try:
+            rates.append(float(r))
+        except ValueError:
+            raise mx.MatrixError(f"rate = {r!r}: allowed one of 100, 50") from None
+    lat = []
+    for v in args.latency:
+        try:
+            lat.append(int(v))
+        except ValueError:
+            raise mx.MatrixError(f"latency = {v!r}: allowed one of 0, 1") from None
+    if args.subset == "worst":     # the cells where the rows are weakest (docs/robustness.md)
+        combos = [(p, e, s, l, r, t) for p in ("FE-8",) for e in ("d31-20", "worst")
+                  for s in ("state", "markers-noise") for l in (0, 1) for r in (100.0,)
+                  for t in ("slew", "tracking", "ringdown")]
+    else:
+        combos = list(itertools.product(args.plants, args.errors, args.sensing, lat, rates,
+                                        args.tasks))
+    cells = [mx.Cell(row, *c) for row in controllers for c in combos]
+    corner = None
+    if any(c.error == "worst" for c in cells) and not args.issue_corner:
+        from sasa.robustness import worst_corner
+        corner = worst_corner(min(rates) if rates else 100.0)
+        print(f"sasa robustness: worst corner of the box (baseline's linear loop): {corner}",
+              file=sys.stderr)
+    bd = Path(args.build_dir) if args.build_dir else None
+    if not args.no_build:
+        _auto_build(bd or Path(__file__).resolve().parents[2] / "build")
+    rows = mx.run_matrix(cells, controllers, Path(args.out), jobs=args.jobs, build_dir=bd,
+                         corner=corner, progress=not args.no_progress)
+    print((Path(args.out) / "robustness.md").read_text(), end="")
+    print(f"{sum(bool(r['pass']) for r in rows)}/{len(rows)} cells pass; "
+          f"{Path(args.out) / 'robustness.csv'}")
+    return 0
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="sasa", description="FMI co-simulation of SASA spacecraft attitude control")
     sub = p.add_subparsers(dest="command", required=True)
@@ -254,6 +307,37 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--no-progress", action="store_true", help="no progress bar")
     scenario_opts(sw)
     sw.set_defaults(func=cmd_sweep)
+
+    from sasa.study import matrix_axes as ax
+    rb = sub.add_parser("robustness", help="the robustness matrix: every controller row against "
+                        "the plants, model errors, sensing, latency, rates and tasks")
+    rb.add_argument("--rows", nargs="*", default=list(ax.ROWS), metavar="ROW",
+                    help=f"built-in rows (default all): {', '.join(ax.ROWS)}")
+    rb.add_argument("--controller", nargs="*", default=[], metavar="FMU",
+                    help="one more row per controller FMU with SasaController's interface")
+    rb.add_argument("--plants", nargs="*", default=list(ax.PLANTS), metavar="PLANT",
+                    help=f"default all: {', '.join(ax.PLANTS)}")
+    rb.add_argument("--errors", nargs="*", default=list(ax.ERRORS), metavar="ERROR",
+                    help=f"default all: {', '.join(ax.ERRORS)}")
+    rb.add_argument("--sensing", nargs="*", default=list(ax.SENSING), metavar="SENSING",
+                    help=f"default all: {', '.join(ax.SENSING)}")
+    rb.add_argument("--latency", nargs="*", default=["0", "1"], metavar="N",
+                    help="samples of latency the controller is not told: 0 (Gauss-Seidel, "
+                         "plant first) and/or 1 (Jacobi); default both")
+    rb.add_argument("--rates", nargs="*", default=["100", "50"], metavar="HZ",
+                    help="default 100 50")
+    rb.add_argument("--tasks", nargs="*", default=list(ax.TASKS), metavar="TASK",
+                    help=f"default all: {', '.join(ax.TASKS)}")
+    rb.add_argument("--subset", choices=("worst",),
+                    help="only the cells where the rows are weakest (FE-8, d31 -20 % and the "
+                         "worst corner, state and noisy markers, both latencies, 100 Hz)")
+    rb.add_argument("--issue-corner", action="store_true",
+                    help="model error 'worst' = E_b x1.15, d31 x0.8, rho_b x1.1 (no search)")
+    rb.add_argument("--jobs", type=int, default=2, help="processes at once (default 2)")
+    rb.add_argument("--out", default="results/robustness", help="default results/robustness")
+    rb.add_argument("--no-progress", action="store_true")
+    scenario_opts(rb)
+    rb.set_defaults(func=cmd_robustness)
 
     rp = sub.add_parser("report", help="markdown table of all summaries in DIR with the paper's claims")
     rp.add_argument("dir", metavar="DIR")

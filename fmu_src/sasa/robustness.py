@@ -314,3 +314,45 @@ class BaselineLaw:
         g = self.gains
         K = lin.integral_baseline_ss(g.ki, g.prefilter, g.polarity, self.dt, (True,))
         return K[["V1"], ["theta"]]
+
+
+BOX = {"E_b": (0.8, 1.2), "d31": (0.8, 1.2), "rho_b": (0.8, 1.2)}
+"""The model-error box the worst corner is searched in (multipliers of the plant's parameters)."""
+
+
+def worst_corner(rate: float = 100.0, plant: str = "FE-8", latencies: Sequence[int] = LATENCIES,
+                 base: SasaParams | None = None, maxiter: int = 40) -> dict[str, float]:
+    """The point of :data:`BOX` where the integral baseline's linearised loop is weakest: the
+    smallest balanced disk margin over ``latencies`` (an unstable loop scores minus its spectral
+    radius), searched as robust-control practice does rather than read off a grid: the 8 corners
+    and the centre, then a bounded Nelder-Mead (scipy.optimize.minimize) from the weakest of them.
+    Returns the multipliers, rounded to 1e-3."""
+    from scipy.optimize import minimize
+
+    from .baseline import BaselineGains
+    names = tuple(BOX)
+    lo = np.array([BOX[n][0] for n in names])
+    hi = np.array([BOX[n][1] for n in names])
+    dt = 1.0 / rate
+    law = BaselineLaw(BaselineGains(), dt)
+
+    def score(x: np.ndarray) -> float:
+        x = np.clip(x, lo, hi)
+        sys = cell_plant(plant, dict(zip(names, x)), base)
+        worst = math.inf
+        for lat in latencies:
+            L = loop_transfer(law, sys, dt, lat)
+            rho = float(np.max(np.abs(ct.poles(ct.feedback(L, 1)))))
+            s = lin.loop_margins(L)["disk_margin"] if rho < 1.0 else -rho
+            worst = min(worst, s)
+        return worst
+
+    starts = [np.array(c, float) for c in
+              np.array(np.meshgrid(*zip(lo, hi), indexing="ij")).reshape(len(names), -1).T]
+    starts.append(0.5 * (lo + hi))
+    scores = [score(x) for x in starts]
+    x0 = starts[int(np.argmin(scores))]
+    res = minimize(score, x0, method="Nelder-Mead", bounds=list(zip(lo, hi)),
+                   options={"maxiter": maxiter, "xatol": 1e-3, "fatol": 1e-4})
+    x = np.clip(res.x, lo, hi) if res.fun <= min(scores) else x0
+    return {n: round(float(v), 3) for n, v in zip(names, x)}

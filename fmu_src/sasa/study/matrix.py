@@ -1,0 +1,486 @@
+"""The robustness matrix through the FMUs: every controller row against the plants it will meet.
+
+A cell is (row, plant, model error, sensing, latency, rate, task) and one co-simulation on the
+master (:func:`cell_doc` writes its scenario document; the files of ``scenarios/robust/`` are
+written by the same function, ``scenarios/robust/generate.py``):
+
+* rows (:data:`ROWS`): the paper's law in each realisation (zero-order hold ``sample_period = 0``;
+  the sampled-data realisation ``sample_hold`` 0 and 1), delta 1, 0.5, 0, the paper's simulation
+  gains, configuration 1; the integral baseline (SasaIntegralController); and any controller FMU
+  with SasaController's interface (:func:`check_controller_fmu`);
+* plants (:data:`PLANTS`): Galerkin-4, finite elements with 8 and 16 modes (Table 1), the testbed
+  set on 8 finite-element modes;
+* model error (:data:`ERRORS`): the plant's E_b, d31 or rho_b at x0.8 / x1.2 (for the testbed
+  its fixed mass per length follows rho_b), or the worst corner of that box
+  (:func:`sasa.robustness.worst_corner`, a search on the baseline's linearised loop); the
+  controller keeps the nominal set it was designed for;
+* sensing: the plant state; SasaMarkers (40 rad/s rate filter) without noise, or with 1 um
+  deflection and 1 urad attitude noise;
+* latency 0 (Gauss-Seidel, plant first) or 1 (Jacobi): the controller is not told;
+* rate 100 or 50 Hz (communication step = the controller's and markers' sample period);
+* task: slew 0 -> 1 mrad (10 s), tracking 1e-3 sin(2 pi 0.02 t) (100 s), ring-down (theta_d = 0,
+  the beam released at rest from its first mode with a 0.1 mm tip deflection, 10 s).
+
+Columns (:func:`cell_figures`) and the pass rule (:func:`passes`) are those of docs/robustness.md
+section 5. The baseline's feedforward is used on the tracking task only (its slew and
+ring-down run without it, as in its linear calibration).
+"""
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ..errors import SasaError
+from .loops import MARKER_FEEDBACK, closed_loop
+
+ROOT = Path(__file__).resolve().parents[3]
+SCENARIO_DIR = ROOT / "scenarios" / "robust"
+
+
+class MatrixError(SasaError, ValueError):
+    """A bad axis value or a controller FMU without SasaController's interface (names it)."""
+
+    exit_status = 2
+
+
+from .matrix_axes import (ERRORS, FF_GAIN, ISSUE_CORNER, LATENCIES, PLANTS, RATES,  # noqa: E402
+                          ROWS, SENSING, TASKS, TESTBED_PLANT)
+
+TIP_RINGDOWN = 1e-4
+"""Initial tip deflection of the ring-down [m] (inside the admissible envelope of every plant)."""
+NOISE = {"noise_std": 1e-6, "theta_noise_std": 1e-6}
+V_MAX = 200.0
+
+
+def _check(axis: str, value, allowed) -> None:
+    if value not in allowed:
+        raise MatrixError(f"{axis} = {value!r}: allowed one of {', '.join(map(str, allowed))}")
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One cell of the matrix (see the module docstring)."""
+
+    row: str
+    plant: str
+    error: str
+    sensing: str
+    latency: int
+    rate: float
+    task: str
+
+    def __post_init__(self) -> None:
+        _check("plant", self.plant, PLANTS)
+        _check("error", self.error, ERRORS)
+        _check("sensing", self.sensing, SENSING)
+        _check("latency", self.latency, LATENCIES)
+        _check("rate", self.rate, RATES)
+        _check("task", self.task, TASKS)
+
+    @property
+    def name(self) -> str:
+        return (f"{self.row}_{self.plant}_{self.error}_{self.sensing}_lat{self.latency}_"
+                f"{self.rate:g}hz_{self.task}")
+
+
+def parameter_set(plant: str) -> str:
+    return "testbed" if plant == "testbed" else "table1"
+
+
+def base_params(plant: str):
+    """The SasaParams of a plant's nominal set."""
+    from ..params import table1, testbed
+    return testbed() if plant == "testbed" else table1()
+
+
+def multipliers(cell: Cell, corner: dict[str, float] | None = None) -> dict[str, float]:
+    m = ERRORS[cell.error]
+    return dict(corner or ISSUE_CORNER) if m is None else dict(m)
+
+
+def plant_parameters(cell: Cell, corner: dict[str, float] | None = None) -> dict[str, Any]:
+    """SasaPlant's parameters of the cell: the plant's set with the model error applied."""
+    p = base_params(cell.plant)
+    params = dict(PLANTS[cell.plant])
+    for name, f in multipliers(cell, corner).items():
+        params[name] = float(getattr(p, name) * f)
+        if name == "rho_b" and "m_b" in params:      # the testbed's fixed mass per length
+            params["m_b"] = float(params["m_b"] * f)
+    return params
+
+
+def ringdown_eta0(cell: Cell, corner: dict[str, float] | None = None) -> list[float]:
+    """Galerkin-4 coordinates of the plant's first flexible mode (free bus, linearised about
+    rest), scaled to a tip deflection of :data:`TIP_RINGDOWN`."""
+    from .. import linear as lin
+    from ..plant import plant_model
+    from ..fmi.registry import component_values
+    from ..fmi.reader import model_params, plant_options
+    vals = component_values("SasaPlant", plant_parameters(cell, corner))
+    params, _ = model_params(vals)
+    o = plant_options(vals)
+    model = plant_model(params, 4, o["discretisation"], o["fem_modes"], o["fem_elements"])
+    Meff = 2 * model.A - 4 * np.outer(model.C, model.C) / model.J0
+    w2, V = np.linalg.eig(np.linalg.solve(Meff, 2 * model.E))
+    v = np.real(V[:, np.argmin(np.real(w2))])
+    v = v / (model.tip_map() @ v) * TIP_RINGDOWN
+    return [float(x) for x in lin.galerkin_output_map(model, 4) @ v]
+
+
+def passive_decay_time(cell: Cell, corner: dict[str, float] | None = None) -> float:
+    """Time [s] for the passive first mode's envelope to fall to 10 %: ln(10) / (zeta w) of the
+    linearised plant (sasa.linear.passive_modes)."""
+    from .. import linear as lin
+    from ..fmi.registry import component_values
+    from ..fmi.reader import model_params, plant_options
+    vals = component_values("SasaPlant", plant_parameters(cell, corner))
+    params, _ = model_params(vals)
+    o = plant_options(vals)
+    sys = lin.plant_ss(params, o["discretisation"], 4, o["fem_modes"], o["fem_elements"],
+                       rigid_body=False)
+    w, z = lin.passive_modes(sys, 1)
+    return float(math.log(10.0) / (z[0] * w[0]))
+
+
+def feedforward(plant: str) -> float:
+    key = parameter_set(plant)
+    if FF_GAIN.get(key) is None:
+        from ..robustness import baseline_feedforward
+        FF_GAIN[key] = baseline_feedforward(base_params(plant))
+    return float(FF_GAIN[key])
+
+
+def cell_doc(cell: Cell, controller: dict[str, Any] | None = None,
+             corner: dict[str, float] | None = None) -> dict[str, Any]:
+    """The scenario document of a cell. ``controller``: the row's entry (default
+    :data:`ROWS`[cell.row]): ``fmu``, ``sampled`` (its ``sample_period`` is the step),
+    ``parameters``."""
+    row = controller if controller is not None else ROWS.get(cell.row)
+    if row is None:
+        raise MatrixError(f"row = {cell.row!r}: allowed one of {', '.join(ROWS)} or a controller "
+                          "FMU given with --controller")
+    dt = 1.0 / cell.rate
+    markers = cell.sensing != "state"
+    duration = 100.0 if cell.task == "tracking" else 10.0
+    order = ["reference", "plant"] + (["markers"] if markers else []) + ["controller"]
+    sim = {"start": 0.0, "stop": duration, "step": dt,
+           "algorithm": "gauss-seidel" if cell.latency == 0 else "jacobi"}
+    if cell.latency == 0:
+        sim["order"] = order
+    ref = {"profile": 1, "amplitude": 1e-3} if cell.task == "slew" else \
+        {"profile": 0, "amplitude": 1e-3, "frequency": 0.02} if cell.task == "tracking" else \
+        {"profile": 1, "amplitude": 0.0}
+    plant = plant_parameters(cell, corner)
+    if cell.task == "ringdown":
+        plant.update({f"eta_0[{j + 1}]": x for j, x in enumerate(ringdown_eta0(cell, corner))})
+    ctl = dict(row.get("parameters", {}))
+    if row.get("sampled"):
+        ctl["sample_period"] = dt
+    if row["fmu"] == "SasaController":
+        ctl.update({"drive[1]": True, "drive[2]": False, "V_max": V_MAX})
+        if cell.plant == "testbed":     # the controller's own model: the testbed set it is for
+            ctl.update(TESTBED_PLANT)
+    if row["fmu"] == "SasaIntegralController" and cell.task == "tracking":
+        ctl["ff_gain"] = feedforward(cell.plant)
+    instances: dict[str, Any] = {
+        "reference": {"fmu": "SasaReference", "parameters": ref},
+        "plant": {"fmu": "SasaPlant", "parameters": plant},
+        "controller": {"fmu": row["fmu"], "parameters": ctl},
+    }
+    if markers:
+        mk = {"sample_period": dt, "cutoff": 40.0, "seed": 1, "latency": 0}
+        if cell.sensing == "markers-noise":
+            mk.update(NOISE)
+        instances["markers"] = {"fmu": "SasaMarkers", "parameters": mk}
+    doc = {
+        "description": f"Robustness matrix cell {cell.name} (sasa.study.matrix)",
+        "connections": closed_loop("markers" if markers else "state"),
+        "simulation": sim,
+        "output": {"every": 1},
+        "instances": instances,
+        "metrics": {"kind": "slew" if cell.task == "slew" else "tracking",
+                    "attitude": "plant.theta", "desired": "reference.theta_d",
+                    "voltages": ["controller.V"], "tip": "plant.tip_deflection",
+                    "saturated": "controller.saturated", "v_limit": V_MAX},
+        "bounds": {"plant.theta": [-0.05, 0.05]},
+    }
+    return doc
+
+
+def _rms(x: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(x * x))) if len(x) else math.nan
+
+
+def cell_figures(cell: Cell, t: np.ndarray, theta: np.ndarray, theta_d: np.ndarray,
+                 V: np.ndarray, tip: np.ndarray, saturated: np.ndarray, ok: bool,
+                 passive: float | None = None) -> dict[str, Any]:
+    """The matrix's columns of one run (docs/robustness.md section 5)."""
+    from ..cosim.metrics import settling_time
+    dt = 1.0 / cell.rate
+    out: dict[str, Any] = {"completed": bool(ok)}
+    half = t >= t[-1] / 2
+    out["settling"] = (settling_time(t, theta, theta_d) if cell.task == "slew" else None)
+    out["max_err_last_half"] = float(np.max(np.abs(theta - theta_d)[half])) if len(t) else None
+    out["peak_V"] = float(np.max(np.abs(V))) if V.size else 0.0
+    out["saturated"] = bool(np.any(saturated)) or out["peak_V"] >= V_MAX * (1 - 1e-12)
+    first = t <= 2.0
+    k = max(1, int(round(0.1 / dt)))
+    mov = np.convolve(tip, np.ones(k) / k, mode="same")
+    out["tip_ringing"] = _rms((tip - mov)[first]) if cell.task == "slew" else None
+    last = t >= t[-1] - 2.0
+    out["residual_vibration"] = _rms(tip[last] - np.mean(tip[last]))
+    if cell.task == "ringdown":
+        # about the final static deflection (holding theta_d = 0 against the released beam's
+        # momentum angle J0 theta + 2 C eta needs one); envelope: the largest deviation from each
+        # sample on
+        dev = np.abs(tip - np.mean(tip[last]))
+        a0 = dev[0] if dev[0] > 0 else TIP_RINGDOWN
+        env = np.maximum.accumulate(dev[::-1])[::-1]
+        above = np.nonzero(env > 0.1 * a0)[0]
+        if not len(above):
+            out["decay_time"] = 0.0
+        else:
+            out["decay_time"] = float(t[above[-1] + 1]) if above[-1] + 1 < len(t) else None
+        out["passive_decay_time"] = passive
+    return out
+
+
+def passes(cell: Cell, fig: dict[str, Any]) -> bool:
+    """The pass rule: completed (nothing diverged), never saturated (|V| <= 200 V), and the
+    task's criterion: slew settled within 2 s; tracking max |e| over the last half <= 2e-5 rad;
+    ring-down decay no slower than passive."""
+    if not fig.get("completed") or fig.get("saturated"):
+        return False
+    if cell.task == "slew":
+        return fig["settling"] is not None and fig["settling"] <= 2.0
+    if cell.task == "tracking":
+        return fig["max_err_last_half"] is not None and fig["max_err_last_half"] <= 2e-5
+    d, p = fig.get("decay_time"), fig.get("passive_decay_time")
+    return d is not None and p is not None and d <= p
+
+
+CONTROLLER_INTERFACE = None
+
+
+def check_controller_fmu(path: Path) -> dict[str, Any]:
+    """The row entry of a controller FMU given on the command line, after checking that it has
+    SasaController's inputs (theta, theta_dot, eta[j], eta_dot[j], theta_d, theta_d_dot,
+    theta_d_ddot) and outputs (V[i], saturated) with the same units and causality; a
+    :class:`MatrixError` naming the FMU and the first missing or different variable."""
+    from fmpy import read_model_description
+    from ..fmi.registry import interface
+    path = Path(path)
+    if not path.is_file():
+        raise MatrixError(f"controller FMU {path}: no such file")
+    try:
+        md = read_model_description(str(path))
+    except Exception as e:  # noqa: BLE001
+        raise MatrixError(f"controller FMU {path}: not a readable FMU ({e})") from None
+    have = {}
+    for v in md.modelVariables:
+        unit = getattr(v, "unit", None) or (v.declaredType.unit if getattr(v, "declaredType", None)
+                                            is not None else None)
+        have[v.name] = (v.causality, unit, v.type)
+    ref = interface("SasaController")
+    for spec in ref:
+        if spec.causality == "input" or spec.group in ("V", "saturated"):
+            got = have.get(spec.name)
+            want_type = "Real" if spec.type == "Real" else spec.type
+            if got is None:
+                raise MatrixError(f"controller FMU {path}: no {spec.causality} {spec.name!r} "
+                                  "(SasaController's interface is required)")
+            if got[0] != spec.causality or (spec.type == "Real" and got[1] != spec.unit) or \
+                    got[2] not in (want_type, "Float64"):
+                raise MatrixError(f"controller FMU {path}: {spec.name!r} is {got[0]} "
+                                  f"[{got[1]}] {got[2]}, SasaController's is {spec.causality} "
+                                  f"[{spec.unit}] {spec.type}")
+    has_period = "sample_period" in have and have["sample_period"][0] == "parameter"
+    return {"fmu": str(path.resolve()), "sampled": has_period, "parameters": {}}
+
+
+def copy_doc(doc: dict) -> dict:
+    return copy.deepcopy(doc)
+
+
+__all__ = ["Cell", "MatrixError", "PLANTS", "ERRORS", "SENSING", "LATENCIES", "RATES", "TASKS",
+           "ROWS", "cell_doc", "cell_figures", "passes", "check_controller_fmu",
+           "MARKER_FEEDBACK"]
+
+
+# ----------------------------------------------------------------------------------------------
+# running the matrix
+
+COLUMNS = ("row", "plant", "error", "sensing", "latency", "rate", "task", "status", "pass",
+           "settling", "max_err_last_half", "peak_V", "saturated", "tip_ringing",
+           "residual_vibration", "decay_time", "passive_decay_time", "disk_margin",
+           "zeta_passive", "zeta_closed", "wall_time", "error_message")
+
+
+def run_cell(task: dict[str, Any]) -> dict[str, Any]:
+    """Run one cell in this process (a worker of :func:`run_matrix`): the scenario document
+    through the master, FMU instances reused across cells (sasa.campaign.pool); its row."""
+    import time
+    from ..campaign.pool import process_pool
+    from ..cosim.master import run_scenario
+    from ..cosim.scenario import load_scenario_doc
+    t0 = time.perf_counter()
+    cell: Cell = task["cell"]
+    row: dict[str, Any] = {k: getattr(cell, k) for k in
+                           ("row", "plant", "error", "sensing", "latency", "rate", "task")}
+    try:
+        sc = load_scenario_doc(task["doc"], SCENARIO_DIR / f"{cell.name}.toml",
+                               build_dir=task.get("build_dir"))
+        r = run_scenario(sc, progress=False, pool=process_pool())
+        t = r.column("time")
+        V = np.column_stack([r.column(c) for c in r.columns if c.startswith("controller.V[")])
+        sat = r.column("controller.saturated") if "controller.saturated" in r.columns else \
+            np.zeros_like(t)
+        fig = cell_figures(cell, t, r.column("plant.theta"), r.column("reference.theta_d"), V,
+                           r.column("plant.tip_deflection"), sat, r.ok, task.get("passive"))
+        row.update(fig)
+        row["status"] = r.status
+        row["error_message"] = (r.error or "").replace("\n", " ")[:300]
+    except Exception as e:  # noqa: BLE001 -- a broken cell is recorded, the matrix goes on
+        row.update(status="failed", completed=False, error_message=f"{type(e).__name__}: {e}")
+    row["pass"] = passes(cell, row)
+    row["wall_time"] = time.perf_counter() - t0
+    return row
+
+
+def linear_figures(cell: Cell, corner: dict[str, float] | None) -> dict[str, Any]:
+    """Disk margin and first-mode damping (passive, closed) of the baseline's linearised loop in
+    the cell (sasa.robustness); empty for rows without a linearisation here."""
+    if cell.row != "baseline":
+        return {}
+    from .. import robustness as rb
+    from ..baseline import BaselineGains
+    plant = "FE-8" if cell.plant == "testbed" else cell.plant
+    mult = multipliers(cell, corner)
+    law = rb.BaselineLaw(BaselineGains(), 1.0 / cell.rate)
+    sys = rb.cell_plant(plant, mult, base_params(cell.plant))
+    L = rb.loop_transfer(law, sys, 1.0 / cell.rate, cell.latency)
+    import control as ct
+    stable = bool(np.all(np.abs(ct.poles(ct.feedback(L, 1))) < 1.0))
+    from .. import linear as lin
+    dm = lin.loop_margins(L)["disk_margin"] if stable else 0.0
+    zp, zc = rb.first_mode_damping(sys, L, 1.0 / cell.rate)
+    return {"disk_margin": dm, "zeta_passive": zp, "zeta_closed": zc}
+
+
+def run_matrix(cells: list[Cell], controllers: dict[str, dict[str, Any]], out: Path,
+               jobs: int = 2, build_dir: Path | None = None, corner: dict | None = None,
+               progress: bool = True) -> list[dict[str, Any]]:
+    """Run ``cells`` (rows resolved in ``controllers``) ``jobs`` processes at once; write
+    ``out``/robustness.csv, robustness.md (table) and robustness.png (pass/fail map)."""
+    import sys
+    import time
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.time()
+    passive: dict[tuple, float] = {}
+    tasks = []
+    for c in cells:
+        extra = None
+        if c.task == "ringdown":
+            key = (c.plant, c.error)
+            if key not in passive:
+                passive[key] = passive_decay_time(c, corner)
+            extra = passive[key]
+        tasks.append({"cell": c, "doc": cell_doc(c, controllers[c.row], corner),
+                      "build_dir": build_dir, "passive": extra})
+    rows: list[dict[str, Any]] = []
+    with ProcessPoolExecutor(max_workers=max(1, jobs)) as ex:
+        futs = {ex.submit(run_cell, t): t for t in tasks}
+        for k, f in enumerate(as_completed(futs), 1):
+            rows.append(f.result())
+            if progress:
+                print(f"\rsasa robustness: {k}/{len(tasks)} cells", end="", file=sys.stderr)
+    if progress:
+        print(file=sys.stderr)
+    lin_cache: dict[tuple, dict] = {}
+    for r in rows:
+        c = Cell(r["row"], r["plant"], r["error"], r["sensing"], r["latency"], r["rate"],
+                 r["task"])
+        key = (c.row, c.plant, c.error, c.latency, c.rate)
+        if key not in lin_cache:
+            try:
+                lin_cache[key] = linear_figures(c, corner)
+            except Exception as e:  # noqa: BLE001
+                lin_cache[key] = {"error_message": f"linear analysis: {e}"}
+        r.update({k: v for k, v in lin_cache[key].items() if k not in r or r[k] is None})
+    order = {c.name: i for i, c in enumerate(cells)}
+    rows.sort(key=lambda r: order[Cell(r["row"], r["plant"], r["error"], r["sensing"],
+                                       r["latency"], r["rate"], r["task"]).name])
+    write_outputs(rows, out, wall=time.time() - t0, corner=corner)
+    return rows
+
+
+def _fmt(v) -> str:
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return ""
+    if isinstance(v, bool):
+        return "1" if v else "0"
+    if isinstance(v, float):
+        return repr(v)
+    return str(v)
+
+
+def write_outputs(rows: list[dict[str, Any]], out: Path, wall: float,
+                  corner: dict | None = None) -> None:
+    """robustness.csv (one line per cell), robustness.md (per row: cells passed, worst figures,
+    the failing cells), robustness.png (pass/fail map)."""
+    import csv
+    with open(out / "robustness.csv", "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(COLUMNS)
+        for r in rows:
+            w.writerow([_fmt(r.get(k)) for k in COLUMNS])
+    lines = ["# Robustness matrix", "",
+             f"{len(rows)} cells, wall time {wall:.1f} s. Model error `worst`: "
+             f"{corner or ISSUE_CORNER}. Pass rule: docs/robustness.md section 5.", "",
+             "| row | cells | passed | worst settling [s] | worst tracking [rad] | peak V [V] | "
+             "saturated cells | min disk margin | worst cell |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    by_row: dict[str, list] = {}
+    for r in rows:
+        by_row.setdefault(r["row"], []).append(r)
+    for name, rs in by_row.items():
+        st = [r["settling"] for r in rs if r["task"] == "slew"]
+        st_w = "never" if any(s is None for s in st) else (f"{max(st):.3g}" if st else "")
+        tr = [r["max_err_last_half"] for r in rs if r["task"] == "tracking"
+              and r.get("max_err_last_half") is not None]
+        dms = [r["disk_margin"] for r in rs if r.get("disk_margin") is not None]
+        bad = [r for r in rs if not r["pass"]]
+        worst = bad[0] if bad else None
+        wtxt = (f"{worst['plant']} {worst['error']} {worst['sensing']} lat {worst['latency']} "
+                f"{worst['rate']:g} Hz {worst['task']}" if worst else "")
+        tr_w = f"{max(tr):.3g}" if tr else ""
+        peak = max((r.get("peak_V") or 0.0) for r in rs)
+        n_sat = sum(bool(r.get("saturated")) for r in rs)
+        dm_w = f"{min(dms):.3g}" if dms else "n/a"
+        lines.append(f"| {name} | {len(rs)} | {sum(bool(r['pass']) for r in rs)} | {st_w} | "
+                     f"{tr_w} | {peak:.1f} | {n_sat} | {dm_w} | {wtxt} |")
+    (out / "robustness.md").write_text("\n".join(lines) + "\n")
+    try:
+        import matplotlib.pyplot as plt
+        names = list(by_row)
+        n = max(len(v) for v in by_row.values())
+        grid = np.full((len(names), n), np.nan)
+        for i, nm in enumerate(names):
+            grid[i, :len(by_row[nm])] = [1.0 if r["pass"] else 0.0 for r in by_row[nm]]
+        fig, ax = plt.subplots(figsize=(min(16, 2 + 0.08 * n), 1 + 0.4 * len(names)))
+        ax.imshow(grid, aspect="auto", cmap="RdYlGn", vmin=0, vmax=1, interpolation="nearest")
+        ax.set_yticks(range(len(names)), names)
+        ax.set_xlabel("cell (plant x error x sensing x latency x rate x task, CSV order)")
+        ax.set_title("Robustness matrix: pass (green) / fail (red)")
+        fig.tight_layout()
+        fig.savefig(out / "robustness.png", dpi=100)
+        plt.close(fig)
+    except Exception:  # noqa: BLE001 -- the figure is optional (no matplotlib backend)
+        pass
