@@ -6,7 +6,7 @@ SASA   := $(VENV)/bin/sasa
 export OPENBLAS_NUM_THREADS ?= 1
 export MPLBACKEND ?= Agg
 
-.PHONY: all setup build paper paper-gs converged report test bench clean chromium ecos-deps docs
+.PHONY: all setup build paper paper-gs converged report test bench clean chromium ecos-deps docs robustness robustness-subset
 
 ## all: the main job: set up, build the FMUs, run the ten paper scenarios (implicit master,
 ## scenarios/stiff), two of them with Gauss-Seidel at 5e-5 s, the experiment-rate set, the
@@ -72,6 +72,16 @@ paper-gs: build
 paper: build
 	$(SASA) run --no-build --no-progress --out results/paper scenarios/stiff/*.toml
 	$(SASA) report results/paper
+
+## robustness: (opt-in, hours at JOBS=2) the full robustness matrix through the FMUs into
+## results/robustness/ (robustness.csv, robustness.md, robustness.png; docs/robustness.md)
+robustness: build
+	$(SASA) robustness --no-build --jobs $(JOBS) --out results/robustness
+
+## robustness-subset: the matrix's weakest cells (FE-8, d31 -20 % and the worst corner, state and
+## noisy markers, both latencies, 100 Hz, every task and row) into results/robustness-subset/
+robustness-subset: build
+	$(SASA) robustness --no-build --subset worst --jobs $(JOBS) --out results/robustness-subset
 
 ## converged: (opt-in, about 15 min at JOBS=2) the design-model x metric scenarios of
 ## scenarios/converged (the N = 8 ones with the FMUs of build/n8) into results/converged/ and
