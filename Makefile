@@ -74,7 +74,7 @@ paper: build
 	$(SASA) report results/paper
 
 ## robustness: (opt-in, hours at JOBS=2) the full robustness matrix through the FMUs into
-## results/robustness/ (robustness.csv, robustness.md, robustness.png; docs/robustness.md)
+## results/robustness/ (robustness.csv, matrix.md, robustness.png; docs/robustness.md)
 robustness: build
 	$(SASA) robustness --no-build --jobs $(JOBS) --out results/robustness
 

@@ -24,7 +24,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
 # documents sasa writes into an output directory (not part of the repository); results/... too
-WRITTEN = {"report.md", "stability.md", "ReadMe.md"}
+WRITTEN = {"report.md", "stability.md", "ReadMe.md", "matrix.md"}
 SKIP_SUFFIXES = {".fmu", ".png", ".so", ".zip", ".ssp", ".pdf"}
 
 REF = re.compile(r"(?<![\w./<>-])((?:[\w.-]+/)*[\w-]+\.md)(?![\w/])"

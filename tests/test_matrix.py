@@ -56,7 +56,7 @@ def test_cli_runs_a_cell_and_writes_csv_table_and_figure(fmu_dir, tmp_path, caps
     rows = list(csv.DictReader(open(tmp_path / "robustness.csv")))
     assert len(rows) == 1 and rows[0]["task"] == "slew" and rows[0]["pass"] == "1"
     assert float(rows[0]["disk_margin"]) > 0
-    assert (tmp_path / "robustness.md").is_file() and (tmp_path / "robustness.png").is_file()
+    assert (tmp_path / "matrix.md").is_file() and (tmp_path / "robustness.png").is_file()
     assert "1/1 cells pass" in capsys.readouterr().out
 
 

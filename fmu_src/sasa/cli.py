@@ -226,7 +226,7 @@ def cmd_robustness(args) -> int:
         _auto_build(bd or Path(__file__).resolve().parents[2] / "build")
     rows = mx.run_matrix(cells, controllers, Path(args.out), jobs=args.jobs, build_dir=bd,
                          corner=corner, progress=not args.no_progress)
-    print((Path(args.out) / "robustness.md").read_text(), end="")
+    print((Path(args.out) / "matrix.md").read_text(), end="")
     print(f"{sum(bool(r['pass']) for r in rows)}/{len(rows)} cells pass; "
           f"{Path(args.out) / 'robustness.csv'}")
     return 0

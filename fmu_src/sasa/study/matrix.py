@@ -376,7 +376,7 @@ def run_matrix(cells: list[Cell], controllers: dict[str, dict[str, Any]], out: P
                jobs: int = 2, build_dir: Path | None = None, corner: dict | None = None,
                progress: bool = True) -> list[dict[str, Any]]:
     """Run ``cells`` (rows resolved in ``controllers``) ``jobs`` processes at once; write
-    ``out``/robustness.csv, robustness.md (table) and robustness.png (pass/fail map)."""
+    ``out``/robustness.csv, matrix.md (table) and robustness.png (pass/fail map)."""
     import sys
     import time
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -395,10 +395,16 @@ def run_matrix(cells: list[Cell], controllers: dict[str, dict[str, Any]], out: P
         tasks.append({"cell": c, "doc": cell_doc(c, controllers[c.row], corner),
                       "build_dir": build_dir, "passive": extra})
     rows: list[dict[str, Any]] = []
-    with ProcessPoolExecutor(max_workers=max(1, jobs)) as ex:
+    import csv
+    partial = out / "robustness.partial.csv"    # each cell as it finishes (a long run's trace)
+    with ProcessPoolExecutor(max_workers=max(1, jobs)) as ex, open(partial, "w", newline="") as pf:
+        pw = csv.writer(pf)
+        pw.writerow(COLUMNS)
         futs = {ex.submit(run_cell, t): t for t in tasks}
         for k, f in enumerate(as_completed(futs), 1):
             rows.append(f.result())
+            pw.writerow([_fmt(rows[-1].get(c)) for c in COLUMNS])
+            pf.flush()
             if progress:
                 print(f"\rsasa robustness: {k}/{len(tasks)} cells", end="", file=sys.stderr)
     if progress:
@@ -418,6 +424,7 @@ def run_matrix(cells: list[Cell], controllers: dict[str, dict[str, Any]], out: P
     rows.sort(key=lambda r: order[Cell(r["row"], r["plant"], r["error"], r["sensing"],
                                        r["latency"], r["rate"], r["task"]).name])
     write_outputs(rows, out, wall=time.time() - t0, corner=corner)
+    partial.unlink()
     return rows
 
 
@@ -433,7 +440,7 @@ def _fmt(v) -> str:
 
 def write_outputs(rows: list[dict[str, Any]], out: Path, wall: float,
                   corner: dict | None = None) -> None:
-    """robustness.csv (one line per cell), robustness.md (per row: cells passed, worst figures,
+    """robustness.csv (one line per cell), matrix.md (per row: cells passed, worst figures,
     the failing cells), robustness.png (pass/fail map)."""
     import csv
     with open(out / "robustness.csv", "w", newline="") as f:
@@ -466,7 +473,7 @@ def write_outputs(rows: list[dict[str, Any]], out: Path, wall: float,
         dm_w = f"{min(dms):.3g}" if dms else "n/a"
         lines.append(f"| {name} | {len(rs)} | {sum(bool(r['pass']) for r in rs)} | {st_w} | "
                      f"{tr_w} | {peak:.1f} | {n_sat} | {dm_w} | {wtxt} |")
-    (out / "robustness.md").write_text("\n".join(lines) + "\n")
+    (out / "matrix.md").write_text("\n".join(lines) + "\n")
     try:
         import matplotlib.pyplot as plt
         names = list(by_row)
