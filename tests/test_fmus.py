@@ -164,7 +164,7 @@ def test_rebuild_is_byte_identical(fmu_dir, tmp_path):
     paths = build_fmus(tmp_path, quiet=True)
     assert [p.name for p in paths] == ["SasaPlant.fmu", "SasaController.fmu", "SasaReference.fmu",
                                        "SasaMarkers.fmu", "SasaVoltage.fmu",
-                                       "SasaRobustController.fmu"]
+                                       "SasaRobustController.fmu", "SasaIntegralController.fmu"]
     for p in paths:
         assert p.read_bytes() == (fmu_dir / p.name).read_bytes(), p.name
     with zipfile.ZipFile(paths[0]) as z:
