@@ -30,9 +30,11 @@ Loop figures (:func:`loop_margins`): the classical margins of python-control's
 
 for the loop L broken at the plant input with the negative-feedback convention (u = -L-path).
 The loop stays stable for every simultaneous gain and phase change f of the loop in the disk
-{(1 + d/2) / (1 - d/2): |d| < alpha_max}: gains in [(2 - alpha)/(2 + alpha), (2 + alpha)/(2 - alpha)]
+{(1 + d/2) / (1 - d/2): |d| < alpha_max}: gains in
+[(2 - alpha)/(2 + alpha), (2 + alpha)/(2 - alpha)]
 at zero phase, phases up to 2 atan(alpha/2) at unit gain (Seiler, Packard and Gahinet, "An
-introduction to disk margins", IEEE Control Systems 2020). :func:`disk_margin_grid` evaluates the same formula with numpy on a
+introduction to disk margins", IEEE Control Systems 2020). :func:`disk_margin_grid` evaluates
+the same formula with numpy on a
 frequency grid (no python-control), as an independent check.
 """
 from __future__ import annotations
@@ -119,7 +121,8 @@ def model_ss(model: StructuralModel, N: int = 4, rigid_body: bool = True) -> ct.
     else:
         if model.bearing_friction != 0:
             raise LinearModelError(
-                f"rigid_body = False with bearing_friction = {model.bearing_friction}: allowed only "
+                f"rigid_body = False with bearing_friction = {model.bearing_friction}: "
+                "allowed only "
                 "bearing_friction = 0 (the momentum is then conserved)")
         Meff = twoA - np.outer(twoC, twoC) / model.J0
         Minv = np.linalg.inv(Meff)
@@ -250,7 +253,8 @@ def sasa_law_ss(model: StructuralModel, gains: ControlGains, drive: Sequence[boo
     a = K_theta l s_theta - J0 theta_r_ddot:
 
         eta_r_dot' = (2C)^+ a,
-        tau = 2C theta_r_ddot + 2A (2C)^+ a + delta 2E (eta + mu eta_dot) - K_xi D_f (eta_dot - eta_r_dot),
+        tau = 2C theta_r_ddot + 2A (2C)^+ a + delta 2E (eta + mu eta_dot)
+              - K_xi D_f (eta_dot - eta_r_dot),
         V = Pi tau  (Pi: the least-squares allocation of :func:`sasa.control.allocation_matrix`).
 
     Discrete at ``dt``: the exact update with the inputs held over the period (what
@@ -343,7 +347,8 @@ def frequency_grid(dt: float | None, lo: float = 1e-3, hi: float = 1e5, n: int =
 def loop_margins(L: ct.StateSpace, omega: np.ndarray | None = None) -> dict:
     """Margins of a SISO loop L (negative feedback): gain margin [1], phase margin [deg],
     stability margin min |1 + L| [1] and their frequencies [rad/s] from
-    :func:`control.stability_margins` of L's frequency response on the grid; the balanced disk margin
+    :func:`control.stability_margins` of L's frequency response on the grid; the balanced disk
+    margin
     alpha (:func:`control.disk_margins`, skew 0, on ``omega``, default :func:`frequency_grid`
     refined at the open- and closed-loop poles) with its disk gain margin [dB] and disk phase
     margin [deg]. The disk margin is meaningful for a stable closed loop only."""
@@ -419,6 +424,7 @@ def closed_loop_poles(L: ct.StateSpace) -> np.ndarray:
 
 
 def to_continuous_poles(poles: np.ndarray, dt: float | None) -> np.ndarray:
-    """Equivalent continuous poles s = log(z) / dt of discrete poles (identity if ``dt`` is None)."""
+    """Equivalent continuous poles s = log(z) / dt of discrete poles (identity if ``dt`` is
+    None)."""
     poles = np.asarray(poles, complex)
     return poles if dt is None else np.log(poles) / dt

@@ -246,7 +246,8 @@ def evaluate_cell(make_law: Callable[[float], SampledLaw], plant: str, case: str
 
 
 def evaluate_grid(make_law: Callable[[float], SampledLaw], rate: float,
-                  plants: Sequence[str] = tuple(PLANTS), cases: Sequence[str] = tuple(PARAMETER_CASES),
+                  plants: Sequence[str] = tuple(PLANTS),
+                  cases: Sequence[str] = tuple(PARAMETER_CASES),
                   latencies: Sequence[int] = LATENCIES, **kw) -> list[CellResult]:
     """Every cell of plants x cases x latencies at one rate [Hz] (48 for the defaults)."""
     return [evaluate_cell(make_law, p, c, lat, rate, **kw)
@@ -290,7 +291,8 @@ def baseline_cells(rate: float, **kw) -> list[CellResult]:
 
 def passes(r: CellResult, settle: float = 2.0, track: float = 2e-5, V_max: float = 200.0) -> bool:
     """The matrix's pass rule on a linear cell: stable, the slew settles within ``settle`` [s],
-    tracking max |e| over the last half <= ``track`` [rad], |V| below ``V_max`` [V] (not clipped)."""
+    tracking max |e| over the last half <= ``track`` [rad], |V| below ``V_max`` [V] (not
+    clipped)."""
     return bool(r.stable and r.settling <= settle and r.tracking <= track and r.peak_V < V_max)
 
 

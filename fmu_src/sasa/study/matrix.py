@@ -27,7 +27,6 @@ ring-down run without it, as in its linear calibration).
 """
 from __future__ import annotations
 
-import copy
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -36,7 +35,7 @@ from typing import Any
 import numpy as np
 
 from ..errors import SasaError
-from .loops import MARKER_FEEDBACK, closed_loop
+from .loops import closed_loop
 
 ROOT = Path(__file__).resolve().parents[3]
 SCENARIO_DIR = ROOT / "scenarios" / "robust"
@@ -264,9 +263,6 @@ def passes(cell: Cell, fig: dict[str, Any]) -> bool:
     return d is not None and p is not None and d <= p
 
 
-CONTROLLER_INTERFACE = None
-
-
 def check_controller_fmu(path: Path) -> dict[str, Any]:
     """The row entry of a controller FMU given on the command line, after checking that it has
     SasaController's inputs (theta, theta_dot, eta[j], eta_dot[j], theta_d, theta_d_dot,
@@ -303,13 +299,8 @@ def check_controller_fmu(path: Path) -> dict[str, Any]:
     return {"fmu": str(path.resolve()), "sampled": has_period, "parameters": {}}
 
 
-def copy_doc(doc: dict) -> dict:
-    return copy.deepcopy(doc)
-
-
 __all__ = ["Cell", "MatrixError", "PLANTS", "ERRORS", "SENSING", "LATENCIES", "RATES", "TASKS",
-           "ROWS", "cell_doc", "cell_figures", "passes", "check_controller_fmu",
-           "MARKER_FEEDBACK"]
+           "ROWS", "cell_doc", "cell_figures", "passes", "check_controller_fmu", "run_matrix"]
 
 
 # ----------------------------------------------------------------------------------------------
