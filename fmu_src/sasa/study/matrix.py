@@ -443,7 +443,7 @@ def write_outputs(rows: list[dict[str, Any]], out: Path, wall: float,
              f"{len(rows)} cells, wall time {wall:.1f} s. Model error `worst`: "
              f"{corner or ISSUE_CORNER}. Pass rule: docs/robustness.md section 5.", "",
              "| row | cells | passed | worst settling [s] | worst tracking [rad] | peak V [V] | "
-             "saturated cells | min disk margin | worst cell |",
+             "saturated cells | min disk margin | first failing cell |",
              "|---|---|---|---|---|---|---|---|---|"]
     by_row: dict[str, list] = {}
     for r in rows:
