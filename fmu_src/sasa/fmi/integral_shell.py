@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 
+from ..errors import InvalidValue
 from .shell_logic import ShellLogic
 
 
@@ -58,7 +59,7 @@ class IntegralControllerLogic(ShellLogic):
     def _step(self, t: float, h: float) -> None:
         T = self.law.dt
         if abs(h - T) > 1e-9 * T:
-            raise ValueError(f"communication step {h!r} s differs from sample_period = {T!r} s "
+            raise InvalidValue(f"communication step {h!r} s differs from sample_period = {T!r} s "
                              "(the discrete-time law runs at its sample period)")
         th_d, th = self._values[self._thd], self._values[self._th]
         V = self.law.step(th_d, th)
