@@ -10,8 +10,9 @@
   host's ``sys.modules``), which also encodes the sizes N, n, M;
 * modelDescription.xml gets ``unit`` attributes, <UnitDefinitions>, ``min``/``max`` of the
   parameters, descriptions, ModelStructure (Outputs with their input dependencies,
-  InitialUnknowns), canGetAndSetFMUstate/canSerializeFMUstate, a GUID derived from the content
-  and no generation time stamp;
+  InitialUnknowns), a <DefaultExperiment> (the registry's: the paper slew),
+  canGetAndSetFMUstate/canSerializeFMUstate, a GUID derived from the content and no generation
+  time stamp;
 * FMI 2.0: the linux64 binary is the status shim (:mod:`sasa.fmi.native`, compiled once per
   build with the system C compiler), which forwards to pythonfmu's library shipped as
   ``binaries/linux64/<modelIdentifier>_pythonfmu.so`` and lets the shells return fmi2Error
@@ -190,6 +191,31 @@ def _insert_type_definitions(root: ET.Element, iface: Interface, fmi_version: in
     root.insert(list(root).index(anchor) + 1, td)
 
 
+def _number(x: float) -> str:
+    """A float as the shortest text that reads back to it (``10.0`` -> ``10``)."""
+    r = repr(float(x))
+    return r[:-2] if r.endswith(".0") else r
+
+
+def _insert_default_experiment(root: ET.Element, iface: Interface) -> None:
+    """Replace any <DefaultExperiment> by the component's (:mod:`sasa.fmi.registry`), in schema
+    order: after <LogCategories> (or what precedes it), before <VendorAnnotations> and
+    <ModelVariables> (FMI 2.0 and 3.0 alike)."""
+    for old in root.findall("DefaultExperiment"):
+        root.remove(old)
+    de = registry.component(iface.model_name).default_experiment
+    node = ET.Element("DefaultExperiment", {"startTime": _number(de.start),
+                                            "stopTime": _number(de.stop),
+                                            "stepSize": _number(de.step)})
+    children = list(root)
+    for tag in ("VendorAnnotations", "ModelVariables"):
+        anchor = root.find(tag)
+        if anchor is not None:
+            root.insert(children.index(anchor), node)
+            return
+    raise RuntimeError(f"{iface.model_name}: modelDescription without <ModelVariables>")
+
+
 def _xml_booleans(start: str) -> str:
     """pythonfmu's Python-style Boolean start value(s) ("True", "1", ...) as XML "true"/"false"."""
     return " ".join("true" if x in ("True", "true", "1") else "false" for x in start.split())
@@ -272,6 +298,7 @@ def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None
         root.remove(old)
     root.insert(list(root).index(cs) + 1, _unit_definitions(used_units))
     _insert_type_definitions(root, iface, 2)
+    _insert_default_experiment(root, iface)
 
     # ModelStructure: outputs with direct dependencies, and the initial unknowns
     ms = root.find("ModelStructure")
@@ -333,6 +360,7 @@ def postprocess_model_description3(xml: bytes, iface: Interface, guid: str | Non
     if used_units:
         root.insert(list(root).index(cs) + 1, _unit_definitions(used_units))
     _insert_type_definitions(root, iface, 3)
+    _insert_default_experiment(root, iface)
 
     # ModelStructure: Outputs with their direct dependencies (value references), InitialUnknowns
     ms = root.find("ModelStructure")

@@ -29,10 +29,25 @@ from . import reader as _reader
 from .interface import Interface, VarSpec
 
 __all__ = ["Component", "COMPONENTS", "NAMES", "UnknownComponent", "component", "interface",
-           "component_values"]
+           "component_values", "DefaultExperiment", "PAPER_SLEW_EXPERIMENT"]
 
 C_COMMON = ("galerkin.h", "galerkin.c", "linalg.h", "linalg.c")
 """The Galerkin and linear-algebra C sources shared by the beam-model components."""
+
+
+@dataclass(frozen=True)
+class DefaultExperiment:
+    """The <DefaultExperiment> of a modelDescription: start and stop time [s], and the
+    communication step [s] (FMI 2.0 and 3.0 ``stepSize``) a host uses when told nothing."""
+
+    start: float
+    stop: float
+    step: float
+
+
+PAPER_SLEW_EXPERIMENT = DefaultExperiment(start=0.0, stop=10.0, step=0.01)
+"""The paper slew (docs/model.md section 7) as scenarios/sampled/slewing_cfg1_delta1.toml runs
+it: 10 s from 0 at the 10 ms communication step."""
 
 
 class UnknownComponent(SasaError, KeyError):
@@ -57,6 +72,7 @@ class Component:
         c_sources: the native FMU's model C sources, names relative to the native sources
             directory of :mod:`sasa.fmi.cbuild`, the model header first (config.h includes it);
             empty: no native FMU
+        default_experiment: the modelDescription's <DefaultExperiment>
     """
 
     name: str
@@ -67,6 +83,7 @@ class Component:
     shell: str
     shell3: str
     c_sources: tuple[str, ...] = ()
+    default_experiment: DefaultExperiment = PAPER_SLEW_EXPERIMENT
 
     def interface(self, N: int = 4, n: int = 2, M: int = 6) -> Interface:
         """The interface at the build sizes N (beam coordinates), n (patches), M (markers);
