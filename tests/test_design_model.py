@@ -90,7 +90,7 @@ def test_controller_fmu_design_model_and_metric_match_the_physics_law(fmu_dir, d
     W = ("euclidean", "mass", pullback(model, p))[metric]
     ref = SasaController(model, ControlGains(delta=0.5), [True, False], 200.0, metric=W)
     c = fmu(fmu_dir, "SasaController", f"d{design_model}m{metric}").init(
-        design_model=design_model, metric=metric, delta=0.5)
+        design_model=design_model, metric=metric, delta=0.5, sample_period=0.0)   # the law
     rng = np.random.default_rng(7)
     for k in range(3):
         u = _inputs(rng)

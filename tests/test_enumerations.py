@@ -40,7 +40,7 @@ def test_the_interface_declares_the_codes_with_item_names():
         ("SasaPlant", "actuator_reading"): ("composite", "literal"),
         ("SasaPlant", "discretisation"): ("galerkin", "fem"),
         ("SasaController", "actuator_reading"): ("composite", "literal"),
-        ("SasaController", "sample_delay"): ("none", "one_period"),
+        ("SasaController", "sample_delay"): ("none", "one_period", "echo"),
         ("SasaController", "design_model"): ("galerkin", "fem"),
         ("SasaController", "metric"): ("euclidean", "mass", "pullback"),
         ("SasaController", "sample_hold"): ("theta", "model"),
@@ -199,9 +199,10 @@ def test_ssp_export_writes_item_names_or_integer_codes(fmu_dir, tmp_path):
         out = export_ssp(sc, tmp_path / f"p{int(coded)}.ssp", integer_codes=coded)
         with zipfile.ZipFile(out) as z:
             ssd = z.read(SSD_NAME)
-            ref_has_enum = has_enumerations_bytes(z.read("resources/SasaReference.fmu"), tmp_path)
+            root = etree.fromstring(ssd)
+            source = root.find(".//ssd:Component[@name='reference']", NS).get("source")
+            ref_has_enum = has_enumerations_bytes(z.read(source), tmp_path)
         validate_ssd(ssd)
-        root = etree.fromstring(ssd)
         par = root.find(".//ssd:Component[@name='reference']//ssv:Parameter[@name='profile']", NS)
         if coded:
             assert par.find("ssv:Integer", NS).get("value") == "2" and not ref_has_enum

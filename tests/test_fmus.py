@@ -154,7 +154,8 @@ def test_model_structure_declares_controller_feedthrough_and_no_plant_feedthroug
     ctrl = read_model_description(str(fmu_dir / "SasaController.fmu"))
     deps = {u.variable.name: {d.name for d in u.dependencies} for u in ctrl.outputs}
     inputs = {v.name for v in ctrl.modelVariables if v.causality == "input"}
-    assert deps["V[1]"] == inputs
+    # the plant's echo sets the delay of the next sample, not the outputs of this one
+    assert deps["V[1]"] == inputs - {"V_applied[1]", "V_applied[2]"}
     assert deps["theta_r_dot"] == {"theta", "theta_d", "theta_d_dot"}
     cs = ctrl.coSimulation
     assert cs.canGetAndSetFMUstate and cs.canSerializeFMUstate
@@ -399,9 +400,8 @@ def test_rollback_restores_a_non_default_parameter_set(fmu_dir):
     ("SasaPlant", "patch_start[2]", 0.05, ["patch", "overlap"]),
     ("SasaController", "delta", 1.5, ["delta", "1.5", "[0, 1]"]),
     ("SasaController", "K_theta", 0.0, ["K_theta", "> 0"]),
-    ("SasaController", "sample_period", -0.01, ["sample_period", "-0.01", ">= 0"]),
-    ("SasaController", "sample_period", float("nan"), ["sample_period", "nan", ">= 0"]),
-    ("SasaController", "sample_delay", 2, ["sample_delay", "2", "0 (", "1 ("]),
+    ("SasaController", "sample_period", float("nan"), ["sample_period", "nan", "a finite number"]),
+    ("SasaController", "sample_delay", 3, ["sample_delay", "3", "0 (", "1 (", "2 ("]),
     # the design model, its mesh and the metric
     ("SasaController", "design_model", 2, ["design_model", "2", "0 (galerkin", "1 (fem"]),
     ("SasaController", "design_model", -1, ["design_model", "-1", "0 (galerkin", "1 (fem"]),
@@ -437,8 +437,11 @@ def test_invalid_parameter_is_an_error_naming_parameter_and_range_and_reset_reco
     f.slave.reset()
     f.init()
     f.step(0.0, 1e-3)
+    # every Real but an unconnected echo input (start NaN: "not connected") is finite
     assert all(math.isfinite(x) for x in f.slave.getReal([f.vr[n] for n in f.vr
-                                                           if f.type[n] == "Real"]))
+                                                           if f.type[n] == "Real"
+                                                           and not n.startswith("V_applied")
+                                                           or name == "SasaPlant"]))
     f.close()
 
 
@@ -662,7 +665,7 @@ def test_without_a_c_compiler_the_fmu_is_built_without_the_shim_and_errors_are_f
 def test_controller_is_direct_feedthrough_and_holds_inputs_over_its_step(fmu_dir):
     """Outputs follow the inputs at once (no doStep needed); doStep advances eta_r over [t, t+h]
     with the inputs held, exactly as SasaController.advance does."""
-    c = fmu(fmu_dir, "SasaController", "ft").init()
+    c = fmu(fmu_dir, "SasaController", "ft").init(sample_period=0.0)     # the continuous law
     ref = SasaController(galerkin_model(table1(), 4), ControlGains(), [True, False], 200.0)
     names = ["theta", "theta_dot", "eta[1]", "eta[2]", "eta[3]", "eta[4]", "eta_dot[1]",
              "eta_dot[2]", "eta_dot[3]", "eta_dot[4]", "theta_d", "theta_d_dot", "theta_d_ddot"]

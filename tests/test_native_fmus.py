@@ -111,7 +111,7 @@ def test_validate_and_interface(native_dir, component):
         if spec.causality != "output":
             start = {"Real": float, "Integer": int,
                      "Boolean": lambda x: x in ("true", "1")}[spec.type](v.start)
-            assert start == spec.start
+            assert start == spec.start or (math.isnan(start) and math.isnan(spec.start))
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     src = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
     with zipfile.ZipFile(path) as z:
@@ -482,7 +482,7 @@ def test_controller_matches_numpy_law(native_dir, tmp_path, drive, delta, metric
     from sasa.galerkin import galerkin_model
     from sasa.params import ControlGains, table1
     params = {"delta": delta, "drive[1]": drive[0], "drive[2]": drive[1], "lambda_theta": 2.0,
-              "V_max": 150.0, "metric": metric}
+              "V_max": 150.0, "metric": metric, "sample_period": 0.0}     # the continuous law
     f = Fmu(_native(native_dir, "SasaController"), tmp_path, name=f"c{drive}{delta}{metric}",
             params=params)
     ctl = SasaController(galerkin_model(table1(), 4), ControlGains(2.0, 0.5, 0.5, delta),

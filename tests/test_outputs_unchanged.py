@@ -34,6 +34,8 @@ REFERENCE = Path(__file__).with_name("data") / "paper_slew_0.1s.avx2.csv"
 RECORDED_KIND = "avx2"       # the SIMD kind of the machine that recorded REFERENCE
 CROSS_KIND_RTOL = 1e-9       # elsewhere: per column, relative to the column's largest |value|,
 CROSS_KIND_ATOL = 1e-15      # plus this (SI units): plant.angular_momentum is round-off (~1e-20)
+APPENDED_SINCE_RECORDING = ["plant.V_applied[1]", "plant.V_applied[2]"]
+"""Outputs the FMUs gained after REFERENCE was recorded (the plant's echo of its held voltage)."""
 
 
 def simd_kind() -> str:
@@ -58,7 +60,10 @@ def test_paper_slew_outputs_are_bit_identical_to_the_recorded_file(fmu_dir):
         columns = f.readline().strip().split(",")
     expected = np.loadtxt(REFERENCE, delimiter=",", skiprows=1, ndmin=2)
     got_columns, got = paper_slew_outputs(fmu_dir)
-    assert got_columns == columns
+    # outputs appended to the variable lists after the recording (value references are
+    # append-only): compared for their presence only, every recorded one bit for bit
+    assert [c for c in got_columns if c not in columns] == APPENDED_SINCE_RECORDING
+    got = got[:, [got_columns.index(c) for c in columns]]
     assert got.shape == expected.shape == (201, len(columns))
     if simd_kind() == RECORDED_KIND:
         differ = [c for j, c in enumerate(columns) if not np.array_equal(got[:, j], expected[:, j])]

@@ -223,16 +223,18 @@ class SampledController:
     # -- one sample ------------------------------------------------------------------------------
     def predict(self, u: ControlInputs, eta_r_dot: np.ndarray, eta_r: np.ndarray,
                 V_held: np.ndarray | None = None,
-                y_model: np.ndarray | None = None) -> SampledOutput:
+                y_model: np.ndarray | None = None, delay: int | None = None) -> SampledOutput:
         """The sample from measured inputs u and controller states (eta_r_dot, eta_r), without
         changing this object's state. V_held: the voltage the plant holds over the coming period
         (delay = 1 only; None at the first sample, which is applied at once). y_model: the
         internal model's plant state at the start of the period (hold = "model"; None at the
-        first sample: the measured, delay-compensated state)."""
+        first sample: the measured, delay-compensated state). delay: 0 or 1 for this sample
+        (None: the object's ``delay``)."""
         N, ny, s = self.N, 2 * self.N + 2, self._sl
+        delay = self.delay if delay is None else delay
         y = np.concatenate([[u.theta], u.eta, [u.theta_dot], u.eta_dot])
         d = np.array([u.theta_d, u.theta_d_dot, u.theta_d_ddot])
-        if self.delay and V_held is not None:
+        if delay and V_held is not None:
             z = np.concatenate([y, d, V_held])
             for _ in range(self.substeps):
                 z = self.Eo @ z + self.Po @ (self._f_open(z) - self.Mol @ z)
@@ -278,28 +280,38 @@ class SampledController:
         return np.concatenate([[u.theta, u.theta_dot], u.eta, u.eta_dot,
                                [u.theta_d, u.theta_d_dot, u.theta_d_ddot]])
 
-    def sample(self, u: ControlInputs) -> SampledOutput:
+    def sample(self, u: ControlInputs, delay: int | None = None) -> SampledOutput:
         """Take the sample of the period that starts (doStep): the prediction from inputs u and
         the states; the states move to its end and its voltage becomes the held one. With
         delay = 1 the first sample assumes the plant holds meanwhile what :meth:`output` gave
-        before any sample (the uncompensated sample of u)."""
+        before any sample (the uncompensated sample of u). delay: 0 or 1 for this sample (None:
+        the object's ``delay``)."""
+        delay = self.delay if delay is None else delay
         V_h = self.V_held
-        if self.delay and V_h is None:
-            V_h = self.predict(u, self.eta_r_dot, self.eta_r, None, self.y_model).V
-        out = self.predict(u, self.eta_r_dot, self.eta_r, V_h, self.y_model)
+        if delay and V_h is None:
+            V_h = self.predict(u, self.eta_r_dot, self.eta_r, None, self.y_model, delay=0).V
+        out = self.predict(u, self.eta_r_dot, self.eta_r, V_h, self.y_model, delay=delay)
         self.eta_r, self.eta_r_dot, self.V_held = out.eta_r, out.eta_r_dot, out.V
         if self.hold == "model":
             self.y_model = out.y_model
         self.last, self._u_last = out, self._key(u)
         return out
 
-    def output(self, u: ControlInputs) -> SampledOutput:
+    def output(self, u: ControlInputs, delay: int | None = None) -> SampledOutput:
         """The output for inputs u (an output read; no state changes): the last sample if u are
         its inputs, else a fresh prediction from u and the states (before the first sample, and
-        for a host that reads the outputs after changing the inputs)."""
+        for a host that reads the outputs after changing the inputs); delay as in :meth:`sample`."""
         if self.last is not None and np.array_equal(self._key(u), self._u_last):
             return self.last
-        return self.predict(u, self.eta_r_dot, self.eta_r, self.V_held, self.y_model)
+        return self.predict(u, self.eta_r_dot, self.eta_r, self.V_held, self.y_model, delay=delay)
+
+    def carry_state_from(self, other: "SampledController") -> None:
+        """Take over the states of ``other`` (a realisation of the same law at another period):
+        eta_r, eta_r_dot, the held voltage and the internal model; no last sample."""
+        self.eta_r, self.eta_r_dot = other.eta_r.copy(), other.eta_r_dot.copy()
+        self.V_held = None if other.V_held is None else other.V_held.copy()
+        self.y_model = None if other.y_model is None else other.y_model.copy()
+        self.last, self._u_last = None, None
 
     def get_state(self) -> np.ndarray:
         """[eta_r, eta_r_dot, has V_held, V_held, has last, last inputs (2N + 5), last eta_r,

@@ -107,6 +107,7 @@ delta = {delta!r}
 "drive[1]" = true
 "drive[2]" = false
 V_max = 200.0
+sample_period = 0.0     # the continuous law (the default, < 0, samples at the communication step)
 design_model = {design_code}   # {design_label}
 metric = {metric_code}         # {metric}
 

@@ -87,6 +87,7 @@ delta = {delta!r}
 "drive[2]" = {drive2}
 V_max = 200.0
 sample_period = 0.01
+sample_delay = 0       # none (Gauss-Seidel, plant first)
 
 [metrics]
 kind = "{mkind}"

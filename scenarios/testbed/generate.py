@@ -82,8 +82,11 @@ def scenario(case, plant, sampled=False):
     gains = SAMPLED_GAINS[kind] if sampled else GAINS
     ctrl = dict(gains, **{"drive[1]": True, "drive[2]": False, "V_max": 200.0})
     ctrl.update(TESTBED)
+    # explicit, not the defaults (sample_period < 0: the sampled-data realisation at the
+    # communication step; sample_delay = 2: read from the plant's echo)
+    ctrl["sample_period"] = 0.01 if sampled else 0.0
     if sampled:
-        ctrl["sample_period"] = 0.01
+        ctrl["sample_delay"] = 0
     ctrl.update(changes)
     who = ("sampled-data Galerkin controller (100 Hz, the paper's experiment gains)" if sampled
            else "4-function Galerkin controller (100 Hz)")

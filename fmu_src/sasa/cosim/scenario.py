@@ -144,6 +144,13 @@ class Variable:
     items: tuple[tuple[str, int], ...] | None = None  # Enumeration: (item name, value) pairs
 
     @property
+    def optional(self) -> bool:
+        """An input the FMU reads as "not connected" when it keeps its start value: a Real
+        input declared with start NaN (SasaController's V_applied echo)."""
+        return (self.causality == "input" and self.start is not None
+                and str(self.start).strip().lower() == "nan")
+
+    @property
     def value_type(self) -> str:
         """Type used for getting/setting: Enumeration is handled as Integer; the FMI 3.0 types
         the master supports map to their FMI 2.0 names (Float64 -> Real, Int32 -> Integer)."""
@@ -682,7 +689,7 @@ class _Validator(ProblemCollector):
         for inst in instances.values():
             for var in inst.inputs():
                 if ((inst.name, var.name) not in connected and (inst.name, var.name) not in inputs
-                        and (inst.name, var.name) not in companions):
+                        and (inst.name, var.name) not in companions and not var.optional):
                     with self.collecting():
                         raise self.err("inputs", f"input {inst.name}.{var.name} is neither connected nor given a value",
                                        f"a connection \"... -> {inst.name}.{var.name}\" or "

@@ -259,6 +259,9 @@ def _annotate(node: ET.Element, spec, used_units: list[str]) -> None:
             node.set(k, val)
     if spec.type == "Boolean" and "start" in node.attrib:
         node.set("start", _xml_booleans(node.get("start")))
+    if spec.type == "Real" and "start" in node.attrib:   # xs:double spells not-a-number NaN
+        node.set("start", " ".join("NaN" if x.lower() == "nan" else x
+                                   for x in node.get("start").split()))
 
 
 def postprocess_model_description(xml: bytes, iface: Interface, guid: str | None = None,

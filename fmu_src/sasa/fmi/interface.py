@@ -35,7 +35,8 @@ from ..params import (ACTUATOR_READINGS, DISCRETISATIONS, ControlGains,
 __all__ = ["UNITS", "Range", "VarSpec", "Interface", "Fmi3Variable", "fmi3_variables",
            "item_names", "default_marker_positions", "default_patches", "model_parameters",
            "design_parameters", "plant_variables", "controller_variables", "reference_variables",
-           "markers_variables", "voltage_variables", "robust_controller_variables", "METRICS", "SAMPLE_DELAYS", "SAMPLE_HOLDS",
+           "markers_variables", "voltage_variables", "robust_controller_variables", "METRICS",
+           "SAMPLE_DELAYS", "SAMPLE_HOLDS", "ECHO_DELAY", "SAMPLE_PERIOD_STEP",
            "REFERENCE_PROFILES", "VOLTAGE_PROFILES", "rate_input_name"]
 
 # --------------------------------------------------------------------------------------------
@@ -326,8 +327,16 @@ METRICS = ("euclidean", "mass", "pullback")
 """``metric`` codes 0, 1, 2 of SasaController (sasa.control.metric_matrix, pullback_metric)."""
 SAMPLE_DELAYS = (("none", "the host applies V from the instant the inputs were measured "
                           "(Gauss-Seidel, either order)"),
-                 ("one_period", "one period later (Jacobi): predict over it first"))
-"""``sample_delay`` codes 0, 1 of SasaController: periods between measurement and application."""
+                 ("one_period", "one period later (Jacobi): predict over it first"),
+                 ("echo", "read at each sample from the plant's echo V_applied (none while it "
+                          "equals the last V, one period while it equals the one before; none "
+                          "while V_applied is unconnected)"))
+"""``sample_delay`` codes 0, 1, 2 of SasaController: periods between measurement and application,
+or (2) that number read from the plant's echo of the voltage it held (:data:`ECHO_DELAY`)."""
+ECHO_DELAY = 2
+"""The ``sample_delay`` code that reads the delay from the ``V_applied`` echo."""
+SAMPLE_PERIOD_STEP = -1.0
+"""The default ``sample_period``: any value < 0 means the communication step of each doStep."""
 SAMPLE_HOLDS = (("theta", "each prediction starts from the measured state"),
                 ("model", "from the controller's internal model, the plant's attitude put where "
                           "the law puts the model's (needs the plant state: diverges behind the "
@@ -426,6 +435,12 @@ def plant_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarSpec]:
                          description=f"rate of V[{i + 1}] over the communication step: the plant "
                                      f"applies V[{i + 1}] + V_rate[{i + 1}] (t - t_k) (first-order "
                                      "hold); 0 holds V constant (zero-order hold) [V/s]"))
+    for i in range(n):
+        v.append(VarSpec(f"V_applied[{i + 1}]", "output", "discrete", unit="V",
+                         description=f"echo of the voltage V[{i + 1}] the plant held (at the start "
+                                     "of its last communication step; before the first step: "
+                                     f"V[{i + 1}] at initialisation), for SasaController's "
+                                     "V_applied (sample_delay = 2) [V]"))
     return v
 
 
@@ -475,12 +490,14 @@ def controller_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarSpec]:
     # the controller's own copy of the model (V_max is shared with the control parameters)
     v += model_parameters(n, M)
     # the sampled-data realisation (sasa.sampled)
-    v.append(_par("sample_period", 0.0, "s", "0: the continuous law, its states advanced with the "
-                  "inputs held (zero-order hold); > 0: the sampled-data realisation at this period "
-                  "(the mean voltage of the law run on the controller's model over the period, "
-                  "sasa.sampled), to be equal to the communication step", NON_NEGATIVE))
-    v.append(_enum("sample_delay", 0, SAMPLE_DELAYS,
-                   "periods between the measurement and the application of V (sample_period > 0)"))
+    v.append(_par("sample_period", SAMPLE_PERIOD_STEP, "s", "< 0 (the default): the sampled-data "
+                  "realisation at the communication step of each doStep (the continuous law's "
+                  "voltage before the first doStep); 0: the continuous law, its states advanced "
+                  "with the inputs held (zero-order hold); > 0: the sampled-data realisation at "
+                  "this period (the mean voltage of the law run on the controller's model over the "
+                  "period, sasa.sampled), to be equal to the communication step", FINITE))
+    v.append(_enum("sample_delay", ECHO_DELAY, SAMPLE_DELAYS,
+                   "periods between the measurement and the application of V (sample_period != 0)"))
     # the design model and the metric (docs/model.md section 11)
     v += design_parameters(N)
     v.append(_enum("metric", 0, METRICS,
@@ -489,7 +506,14 @@ def controller_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarSpec]:
                    "coordinates (euclidean), the coordinate-free W = A (mass), or the Galerkin-4 "
                    "Euclidean metric carried to the design basis (pullback)"))
     v.append(_enum("sample_hold", 0, SAMPLE_HOLDS,
-                   "the sampled-data realisation's held voltage (sample_period > 0; sasa.sampled)"))
+                   "the sampled-data realisation's held voltage (sample_period != 0; sasa.sampled)"))
+    for i in range(n):
+        v.append(VarSpec(f"V_applied[{i + 1}]", "input", "continuous", unit="V", start=math.nan,
+                         description=f"the voltage the plant held on patch {i + 1} over its last "
+                                     f"step (SasaPlant's V_applied[{i + 1}]): sample_delay = 2 "
+                                     "compares it with the last outputs V to tell whether the "
+                                     "host applies V at once or one step late; NaN (the start "
+                                     "value): unconnected [V]"))
     return v
 
 

@@ -24,6 +24,8 @@ class PlantLogic(ShellLogic):
         iface = self.iface
         self._V_slice = iface.group_slice("V")
         self._rate_slice = iface.group_slice("V_rate")
+        self._echo_slice = iface.group_slice("V_applied")
+        self._values[self._echo_slice] = [float(x) for x in self._values[self._V_slice]]
         # the outputs, in Plant.output_vector's order, as value references
         vrs: list[int] = []
         for k in (*self.plant.OUTPUT_ORDER, "angular_momentum"):
@@ -47,7 +49,9 @@ class PlantLogic(ShellLogic):
     def _step(self, t: float, h: float) -> None:
         v = self._values
         rate = v[self._rate_slice]
-        self.plant.do_step(v[self._V_slice], h, rate if any(rate) else None)
+        V = v[self._V_slice]
+        self.plant.do_step(V, h, rate if any(rate) else None)
+        v[self._echo_slice] = [float(x) for x in V]    # the voltage held over this step
         self._publish()
 
     def _hidden_get(self) -> dict:

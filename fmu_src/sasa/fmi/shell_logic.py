@@ -23,6 +23,7 @@ from ..errors import InvalidType, InvalidValue, SasaError
 from ..params import ParameterError
 from . import native
 from . import registry
+from . import start_values
 from .interface import Interface
 # Import the whole physics package now, eagerly: every FMU embeds its own copy of the package
 # under the same name, pythonfmu FMUs share sys.modules, and a master may delete the directory an
@@ -80,6 +81,8 @@ class ShellLogic:
     n: ClassVar[int] = 2
     M: ClassVar[int] = 6
     FEEDTHROUGH: ClassVar[bool] = False
+    NAN_INPUTS: ClassVar[tuple[str, ...]] = ()
+    """Input groups for which NaN means "unconnected" (not checked for finite values)."""
 
     def __init__(self, **kwargs):
         # pythonfmu 0.7.0's loader (findClass) releases one reference to the slave module's
@@ -101,7 +104,14 @@ class ShellLogic:
         self._values: list = [v.start if v.start is not None else
                               (False if v.type == "Boolean" else 0 if v.type == "Integer" else 0.0)
                               for v in iface]
+        # the start values the FMU's modelDescription.xml declares (a copy may declare others:
+        # sasa.fmi.start_values)
+        for vr, x in start_values.read_declared_starts(getattr(self, "resources", None),
+                                                       iface).items():
+            self._values[vr] = x
         self._input_vrs = iface.vrs("input")
+        self._checked_input_vrs = [vr for vr in self._input_vrs
+                                   if iface.variables[vr].group not in self.NAN_INPUTS]
         self._param_vrs = iface.vrs("parameter")
         self._settable_before = frozenset(self._input_vrs + self._param_vrs)
         self._settable_after = frozenset(self._input_vrs)
@@ -233,7 +243,7 @@ class ShellLogic:
             self._report_error()
             return False
         values = self._values
-        for vr in self._input_vrs:
+        for vr in self._checked_input_vrs:
             x = values[vr]
             if not math.isfinite(x):
                 self._error(f"non-finite input {self.iface.variables[vr].name} = {x!r} at "

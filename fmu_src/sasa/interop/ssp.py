@@ -76,10 +76,11 @@ def _value_text(value, type_: str) -> str:
 # export
 
 
-def build_ssd(scenario, fmu_sources: dict[Path, str], source_text: str | None = None,
+def build_ssd(scenario, fmu_sources: dict[str, str], source_text: str | None = None,
               integer_codes: bool = False) -> bytes:
-    """The SystemStructure.ssd of a validated scenario (bytes, UTF-8). Enumeration parameters
-    are ``ssv:Enumeration`` item names, or ``ssv:Integer`` codes with ``integer_codes``."""
+    """The SystemStructure.ssd of a validated scenario (bytes, UTF-8); ``fmu_sources``: the
+    package path of each instance's FMU. Enumeration parameters are ``ssv:Enumeration`` item
+    names, or ``ssv:Integer`` codes with ``integer_codes``."""
     sc = scenario
     E = etree.Element
     S = etree.SubElement
@@ -96,7 +97,7 @@ def build_ssd(scenario, fmu_sources: dict[Path, str], source_text: str | None = 
     units: dict[str, object] = {}
     for name, inst in sc.instances.items():
         comp = S(elements, _q("ssd", "Component"), name=name, type="application/x-fmu-sharedlibrary",
-                 source=fmu_sources[inst.fmu])
+                 source=fmu_sources[name])
         md = inst.model_description
         for ud in (md.unitDefinitions or []):
             units.setdefault(ud.name, ud)
@@ -172,26 +173,50 @@ def validate_ssd(ssd: bytes | Path | str) -> None:
         raise InvalidValue(f"SystemStructure.ssd does not validate against the SSP 1.0 schema:\n{errors}")
 
 
+def instance_values(scenario, name: str) -> dict:
+    """The values a scenario gives instance ``name``: its parameters and its unconnected inputs."""
+    inst = scenario.instances[name]
+    values = dict(inst.parameters)
+    values.update({v: val for (i, v), val in scenario.inputs.items() if i == name})
+    return values
+
+
 def export_ssp(scenario, out: Path | str, integer_codes: bool = False) -> Path:
     """Write the SSP package of a validated scenario to ``out`` (.ssp); returns the path.
+
+    An instance the scenario gives values (parameters, unconnected inputs) gets its own copy of
+    its FMU whose modelDescription.xml declares those values as start values
+    (:func:`sasa.fmi.start_values.with_start_values`; nothing else in the FMU changes, and the sasa
+    FMUs run their declared start values), so a host that reads the connections but not the
+    parameter bindings (FMPy's ``simulate_ssp``, fmu-manipulation-toolbox's containers) runs the
+    scenario; the bindings stay for the hosts that read them. Instances without values share the
+    FMU as it is.
 
     ``integer_codes``: for hosts that know no FMI 2.0 Enumeration nor ``ssv:Enumeration``
     (Ecos 0.7's ``ecos`` refuses the package: "Unknown XML node in ssv:Parameter"): the FMUs go in
     as their integer-coded copies (:mod:`sasa.interop.compat`) and the values as ``ssv:Integer``."""
     sc = scenario
     out = Path(out)
-    fmu_sources: dict[Path, str] = {}
+    fmu_sources: dict[str, str] = {}            # instance -> package path
+    contents: dict[str, tuple[Path, dict]] = {}  # package path -> (FMU, start values)
     used: set[str] = set()
-    for inst in sc.instances.values():
-        if inst.fmu in fmu_sources:
+    shared: dict[Path, str] = {}
+    for iname, inst in sc.instances.items():
+        values = instance_values(sc, iname) if inst.fmu.suffix == ".fmu" else {}
+        if not values and inst.fmu in shared:
+            fmu_sources[iname] = shared[inst.fmu]
             continue
-        name = inst.fmu.name
+        name = f"{inst.fmu.stem}_{iname}.fmu" if values else inst.fmu.name
         k = 1
         while name in used:
             k += 1
             name = f"{inst.fmu.stem}_{k}.fmu"
         used.add(name)
-        fmu_sources[inst.fmu] = f"resources/{name}"
+        arc = f"resources/{name}"
+        fmu_sources[iname] = arc
+        contents[arc] = (inst.fmu, values)
+        if not values:
+            shared[inst.fmu] = arc
     try:
         source_text = Path(sc.path).read_text()
     except OSError:
@@ -203,14 +228,30 @@ def export_ssp(scenario, out: Path | str, integer_codes: bool = False) -> Path:
         info = zipfile.ZipInfo(SSD_NAME, date_time=_ZIP_DATE)
         info.compress_type = zipfile.ZIP_DEFLATED
         z.writestr(info, ssd)
-        for fmu, arc in sorted(fmu_sources.items(), key=lambda kv: kv[1]):
+        for arc, (fmu, values) in sorted(contents.items()):
             info = zipfile.ZipInfo(arc, date_time=_ZIP_DATE)
             info.compress_type = zipfile.ZIP_STORED  # an FMU is a zip already
             if integer_codes and fmu.suffix == ".fmu":
                 from .compat import integer_coded_copy
                 fmu = integer_coded_copy(fmu)
-            z.writestr(info, fmu.read_bytes())
+            z.writestr(info, _with_starts(fmu, values) if values else fmu.read_bytes())
     return out
+
+
+def _with_starts(fmu: Path, values: dict) -> bytes:
+    """The bytes of a copy of ``fmu`` whose modelDescription.xml declares ``values`` as start
+    values (entries, their order and time stamps kept)."""
+    import io
+
+    from ..fmi.start_values import with_start_values
+    buf = io.BytesIO()
+    with zipfile.ZipFile(fmu) as zin, zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as zout:
+        for info in zin.infolist():
+            data = zin.read(info.filename)
+            if info.filename == "modelDescription.xml":
+                data = with_start_values(data, values)
+            zout.writestr(info, data)
+    return buf.getvalue()
 
 
 # ----------------------------------------------------------------------------------------------

@@ -27,6 +27,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from ..errors import InvalidValue, SasaError
+from ..fmi.interface import ECHO_DELAY
 
 _GAINS = ("lambda_theta", "K_theta", "K_xi", "delta")
 
@@ -81,9 +82,15 @@ def setup_from_scenario(path: Path, build_dir: Path | None = None,
     if alg not in ("jacobi", "implicit", "gauss-seidel"):
         notes.append(f"algorithm {alg!r} not modelled: analysed as gauss-seidel")
     sample_period = float(cv["sample_period"])
+    if sample_period < 0:       # the sampled-data realisation at the communication step
+        sample_period = period
     if sample_period > 0:       # the sampled-data realisation
+        delay = int(cv["sample_delay"])
+        if delay == ECHO_DELAY:   # read from the plant's echo: one period under Jacobi, if connected
+            echo = any(c.dst == ctrl and c.dst_var.startswith("V_applied") for c in sc.connections)
+            delay = int(echo and alg == "jacobi")
         if alg == "jacobi":
-            scheme = ("sampled-data-jacobi-compensated" if int(cv["sample_delay"]) == 1
+            scheme = ("sampled-data-jacobi-compensated" if delay == 1
                       else "sampled-data-jacobi")
         else:
             scheme = "sampled-data"

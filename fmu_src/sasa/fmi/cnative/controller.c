@@ -1,9 +1,12 @@
 /* SasaController: sasa.control.SasaController behind the shell logic of
- * sasa.fmi.shells.ControllerLogic: direct feedthrough, evaluated lazily at the current inputs
- * and states; doStep advances (eta_r, eta_r_dot) exactly with the inputs held. With
+ * sasa.fmi.controller_shell.ControllerLogic: direct feedthrough, evaluated lazily at the current
+ * inputs and states; doStep advances (eta_r, eta_r_dot) exactly with the inputs held. With
  * sample_period > 0, the sampled-data realisation of sasa.sampled.SampledController instead:
- * doStep takes the sample of the period, an output read returns it (section below). The
- * operations follow control.py and sampled.py in order. */
+ * doStep takes the sample of the period, an output read returns it (section below); with
+ * sample_period < 0 (the default) the same at each doStep's step, its matrices computed at the
+ * first doStep (and again when the step changes), the law's output before it. sample_delay = 2
+ * (the default) reads the delay from the V_applied echo (ControllerLogic's docstring). The
+ * operations follow control.py, sampled.py and controller_shell.py in order. */
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
@@ -265,18 +268,19 @@ static void propagate_held(const Derived *d, double *z)
  * period's end states in eta_r_end, eta_r_dot_end, y_model_end. V_held: the voltage the plant
  * holds over the coming period (sample_delay = 1; NULL at the first sample). y_model: the
  * internal model's state at the period's start (NULL at the first sample: the measured one) */
-static void predict(const ModelData *v, const Derived *d, const double *u, const double *eta_r_dot,
-                    const double *eta_r, const double *V_held, const double *y_model, Sample *o,
-                    double *eta_r_end, double *eta_r_dot_end, double *y_model_end)
+static void predict(const ModelData *v, const Derived *d, double T, int delay, const double *u,
+                    const double *eta_r_dot, const double *eta_r, const double *V_held,
+                    const double *y_model, Sample *o, double *eta_r_end, double *eta_r_dot_end,
+                    double *y_model_end)
 {
-    const double T = v->sample_period, Vmax = v->V_max;
+    const double Vmax = v->V_max;
     double y[NY], dd[3], x[NX], fx[NX], z[NZ], miss, worst = 0.0;
     LawOutput out, first;
     y[0] = u[0];
     y[NF + 1] = u[1];
     for (int j = 0; j < NF; j++) { y[1 + j] = u[2 + j]; y[NF + 2 + j] = u[2 + NF + j]; }
     for (int k = 0; k < 3; k++) dd[k] = u[2 + 2 * NF + k];
-    if (v->sample_delay && V_held != NULL) {      /* delay compensation: y, d one period on */
+    if (delay && V_held != NULL) {                /* delay compensation: y, d one period on */
         memcpy(z, y, sizeof y);
         memcpy(z + NY, dd, sizeof dd);
         memcpy(z + NY + 3, V_held, sizeof(double) * N_PATCH);
@@ -326,12 +330,14 @@ static void take_sample(ModelInstance *inst)
     const double *Vh = s->has_V_held ? s->V_held : NULL;
     const double *Ym = v->sample_hold == 1 && s->has_y_model ? s->y_model : NULL;
     Sample first;
-    if (v->sample_delay && Vh == NULL) {          /* the plant holds the uncompensated sample */
-        predict(v, &inst->d, s->last, s->eta_r_dot, s->eta_r, NULL, Ym, &first, r, e, ym);
+    if (s->delay && Vh == NULL) {                 /* the plant holds the uncompensated sample */
+        predict(v, &inst->d, s->period, 0, s->last, s->eta_r_dot, s->eta_r, NULL, Ym, &first, r,
+                e, ym);
         memcpy(V0, first.V, sizeof V0);
         Vh = V0;
     }
-    predict(v, &inst->d, s->last, s->eta_r_dot, s->eta_r, Vh, Ym, &s->sample, r, e, ym);
+    predict(v, &inst->d, s->period, s->delay, s->last, s->eta_r_dot, s->eta_r, Vh, Ym, &s->sample,
+            r, e, ym);
     memcpy(s->y_model, ym, sizeof ym);
     s->has_y_model = 1;
     memcpy(s->eta_r, r, sizeof r);
@@ -352,7 +358,7 @@ static void sampled_outputs(ModelInstance *inst)
     int same = s->has_sample;
     for (int k = 0; same && k < CTRL_NIN; k++) same = s->last[k] == s->sample_inputs[k];
     if (same) o = s->sample;
-    else predict(&inst->x.v, &inst->d, s->last, s->eta_r_dot, s->eta_r,
+    else predict(&inst->x.v, &inst->d, s->period, s->delay, s->last, s->eta_r_dot, s->eta_r,
                  s->has_V_held ? s->V_held : NULL,
                  inst->x.v.sample_hold == 1 && s->has_y_model ? s->y_model : NULL, &o, r, e, ym);
     publish(&inst->x.v, o.V, o.tau, o.theta_r_dot, o.s_theta, o.lyapunov, o.saturated);
@@ -401,14 +407,14 @@ static int exponential_euler_matrices(int n, const double *M, double h, double *
     return r;
 }
 
-/* the equations of motion of the controller's model and the exponential-Euler matrices
- * (SampledController.__init__); the law's terms in d must be built */
+/* the equations of motion of the controller's model and the Jacobians at rest of the prediction
+ * and the propagation (SampledController.__init__, before its matrix exponentials); the law's
+ * terms in d must be built */
 static int build_sampled(ModelInstance *inst, const double *A, const double *Phi, const double *c)
 {
     const ModelData *v = &inst->x.v;
     Derived *d = &inst->d;
-    const double h = v->sample_period / SUBSTEPS;
-    double M0[N1 * N1], scale[NX], zscale[NZ], cB[N_PATCH], cc = 0.0;
+    double M0[N1 * N1], scale[NX], zscale[NZ];
     int k = 0;
     M0[0] = d->J0;                                 /* M(0) = [[J0, 2C], [2C^T, 2A]] (Eq. 56) */
     for (int j = 0; j < NF; j++) {
@@ -439,10 +445,23 @@ static int build_sampled(ModelInstance *inst, const double *A, const double *Phi
     for (int i = 0; i < N_PATCH; i++) zscale[NY + 3 + i] = 1e-6;
     jacobian_at_rest(NX, scale, v, d, 1, d->Mcl);
     jacobian_at_rest(NZ, zscale, v, d, 0, d->Mol);
+    d->matrices_period = 0.0;
+    return SASA_OK;
+}
+
+/* the exponential-Euler matrices of period T and the theta landing's (c Bd)^+
+ * (SampledController.__init__) */
+static int sampled_matrices(ModelInstance *inst, double T)
+{
+    const ModelData *v = &inst->x.v;
+    Derived *d = &inst->d;
+    const double h = T / SUBSTEPS;
+    double cB[N_PATCH], cc = 0.0;
     if (exponential_euler_matrices(NX, d->Mcl, h, d->Ecl, d->Pcl) ||
         exponential_euler_matrices(NZ, d->Mol, h, d->Eol, d->Pol)) {
-        sasa_logf(inst, SASA_ERROR, "initialisation failed: the matrix exponential of the sampled "
-                  "prediction (sample_period = %.17g s) is not finite", v->sample_period);
+        sasa_logf(inst, SASA_ERROR, "the matrix exponential of the sampled prediction (period "
+                  "%.17g s) is not finite", T);
+        d->matrices_period = 0.0;
         return SASA_ERROR;
     }
     /* theta landing: c y = theta; Bd = dy(T)/dV held, the model's zero-order hold (with one
@@ -454,8 +473,40 @@ static int build_sampled(ModelInstance *inst, const double *A, const double *Phi
     }
     for (int i = 0; i < N_PATCH; i++)
         if (v->drive[i]) d->cB_pinv[i] = cB[i] / cc;
+    d->matrices_period = T;
     return SASA_OK;
 }
+
+/* the matrices of the state's period (a restored FMU state may hold another one) */
+static int ensure_matrices(ModelInstance *inst)
+{
+    const double T = inst->x.s.period;
+    if (T > 0 && inst->d.matrices_period != T) return sampled_matrices(inst, T);
+    return SASA_OK;
+}
+
+/* sample_delay = 2: the delay of this sample from the V_applied echo (ControllerLogic._read_delay):
+ * none while the echo equals the last output, one period while it equals the one before; the last
+ * reading while it equals both or neither; none while it is not finite (unconnected) */
+static void read_delay(ModelInstance *inst)
+{
+    const ModelData *v = &inst->x.v;
+    State *s = &inst->x.s;
+    int finite = 1, at_once = 1, late = 1;
+    for (int i = 0; i < N_PATCH; i++) finite &= isfinite(v->V_applied[i]) != 0;
+    if (!finite) {
+        s->delay = 0;
+        return;
+    }
+    if (!s->has_V_held || !s->has_V_before) return;
+    for (int i = 0; i < N_PATCH; i++) {
+        at_once &= v->V_applied[i] == s->V_held[i];
+        late &= v->V_applied[i] == s->V_before[i];
+    }
+    if (at_once != late) s->delay = at_once ? 0 : 1;
+}
+
+static int is_echo_input(int vr) { return vr >= vr_V_applied && vr < vr_V_applied + N_PATCH; }
 
 void model_refresh(ModelInstance *inst)
 {
@@ -465,7 +516,8 @@ void model_refresh(ModelInstance *inst)
     if (!inst->x.s.held_current) {
         int bad = 0;
         for (int vr = 0; vr < N_VARIABLES; vr++)
-            if (VARIABLES[vr].causality == 'i' && !sasa_is_finite(*sasa_real(inst, vr))) {
+            if (VARIABLES[vr].causality == 'i' && !is_echo_input(vr)
+                && !sasa_is_finite(*sasa_real(inst, vr))) {
                 sasa_logf(inst, SASA_ERROR, "non-finite input %s: outputs set to NaN", VARIABLES[vr].name);
                 bad = 1;
             }
@@ -477,7 +529,8 @@ void model_refresh(ModelInstance *inst)
         }
         hold_current_inputs(inst);
     }
-    if (v->sample_period > 0) sampled_outputs(inst);   /* the last sample, or a fresh one */
+    if (inst->x.s.period > 0 && ensure_matrices(inst) == SASA_OK)
+        sampled_outputs(inst);                   /* the last sample, or a fresh one */
     else law(inst);
 }
 
@@ -565,8 +618,15 @@ int model_build(ModelInstance *inst)
         for (int q = 0; q < a; q++)
             for (int j = 0; j < NF; j++) d->allocation[driven[q] * NF + j] = X[q * NF + j];
     }
-    if (v->sample_period > 0 && build_sampled(inst, A, Phi, c) != SASA_OK) return SASA_ERROR;
+    if (v->sample_period != 0 && build_sampled(inst, A, Phi, c) != SASA_OK) return SASA_ERROR;
+    if (v->sample_period > 0 && sampled_matrices(inst, v->sample_period) != SASA_OK) {
+        sasa_logf(inst, SASA_ERROR, "initialisation failed (sample_period = %.17g s)",
+                  v->sample_period);
+        return SASA_ERROR;
+    }
     memset(&inst->x.s, 0, sizeof inst->x.s);
+    inst->x.s.period = v->sample_period > 0 ? v->sample_period : 0.0;
+    inst->x.s.delay = v->sample_delay == 2 ? 0 : v->sample_delay;
     inst->x.ready = 1;      /* model_refresh needs it; exitInitializationMode sets it anyway */
     model_refresh(inst);
     return SASA_OK;
@@ -599,8 +659,21 @@ int model_step(ModelInstance *inst, double t, double h)
     double thr_d, thr_dd, Se[NF], vv[NF], x0[NF], m11, rhs, lam, p1, p2, p3, vx, va;
     const double *u;
     (void)t;
-    if (v->sample_period > 0) {
-        const double T = v->sample_period;
+    if (v->sample_period < 0 && (s->period == 0 || fabs(h - s->period) > 1e-9 * s->period)) {
+        /* the period follows the step: from the first doStep, or a new step */
+        if (!s->held_current) hold_current_inputs(inst);
+        if (s->period == 0) {            /* the plant holds the law's output meanwhile */
+            law(inst);
+            memcpy(s->V_held, v->V, sizeof s->V_held);
+            s->has_V_held = 1;
+        }
+        if (sampled_matrices(inst, h) != SASA_OK) return SASA_ERROR;
+        s->period = h;
+        s->has_sample = 0;
+    }
+    if (s->period > 0) {
+        const double T = s->period;
+        if (ensure_matrices(inst) != SASA_OK) return SASA_ERROR;
         if (fabs(h - T) > 1e-9 * T) {
             sasa_logf(inst, SASA_ERROR, "communication step %.17g s differs from sample_period = "
                       "%.17g s (the sampled-data realisation predicts over exactly one period); "
@@ -608,6 +681,16 @@ int model_step(ModelInstance *inst, double t, double h)
             return SASA_ERROR;
         }
         if (!s->held_current) hold_current_inputs(inst);
+        if (v->sample_delay == 2) {
+            if (!s->has_V_held) {        /* the first sample: the output the host read */
+                sampled_outputs(inst);
+                memcpy(s->V_before, v->V, sizeof s->V_before);
+            } else {
+                read_delay(inst);
+                memcpy(s->V_before, s->V_held, sizeof s->V_before);
+            }
+            s->has_V_before = 1;
+        }
         take_sample(inst);          /* from the inputs as they are now (sasa.sampled: timing) */
         inst->x.dirty = 1;
         return SASA_OK;

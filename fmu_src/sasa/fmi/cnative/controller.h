@@ -1,5 +1,5 @@
 /* SasaController: the SASA control law (paper Eqs. 34-35, 63-67) with its states eta_r, eta_r_dot,
- * and its sampled-data realisation (sample_period > 0, sasa.sampled, controller.c). */
+ * and its sampled-data realisation (sample_period != 0, sasa.sampled, controller.c). */
 #ifndef SASA_CONTROLLER_H
 #define SASA_CONTROLLER_H
 
@@ -31,6 +31,11 @@ typedef struct {
     Sample sample;
     int has_y_model;                         /* the internal model's state is set (a sample) */
     double y_model[CTRL_NY];                 /* the internal model's plant state (hold "model") */
+    double period;                           /* the realisation's period T (0: the continuous law;
+                                                sample_period < 0: the step, from the first doStep) */
+    int delay;                               /* periods of delay of the next sample (0 or 1) */
+    int has_V_before;                        /* sample_delay = 2: the output before the last */
+    double V_before[N_PATCH];
 } State;
 
 typedef struct {
@@ -51,6 +56,7 @@ typedef struct {
     double Mol[SAMPLED_NZ * SAMPLED_NZ];     /* Jacobian at rest of the open-loop propagation */
     double Eol[SAMPLED_NZ * SAMPLED_NZ], Pol[SAMPLED_NZ * SAMPLED_NZ];
     double cB_pinv[N_PATCH];                 /* (c Bd)^+ on the driven patches (theta landing) */
+    double matrices_period;                  /* the period of Ecl, Pcl, Eol, Pol, cB_pinv (0: none) */
 } Derived;
 
 #endif

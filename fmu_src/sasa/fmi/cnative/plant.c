@@ -171,6 +171,7 @@ int model_build(ModelInstance *inst)
         inst->x.s.y[1 + j] = v->eta_0[j];
         inst->x.s.y[NF + 2 + j] = v->eta_dot_0[j];
     }
+    for (int i = 0; i < N_PATCH; i++) v->V_applied[i] = v->V[i];   /* no step yet: the V set */
     publish(inst);
     return SASA_OK;
 singular:
@@ -277,6 +278,7 @@ int model_step(ModelInstance *inst, double t, double h)
         return SASA_DISCARD;
     }
     inst->x.s.t += h;
+    for (int i = 0; i < N_PATCH; i++) inst->x.v.V_applied[i] = v->V[i];   /* held over this step */
     publish(inst);
     return SASA_OK;
 }
