@@ -167,8 +167,9 @@ def test_export_ssp_writes_a_schema_valid_package_with_units_parameters_and_expe
     with zipfile.ZipFile(ssp_file) as z:
         names = sorted(z.namelist())
         ssd = z.read(SSD_NAME)
-    assert names == [SSD_NAME, "resources/SasaController.fmu", "resources/SasaPlant.fmu",
-                     "resources/SasaReference.fmu"], names
+    # an instance given parameters gets its own copy declaring them (tests/test_ssp_hosts.py)
+    assert names == [SSD_NAME, "resources/SasaController_controller.fmu", "resources/SasaPlant.fmu",
+                     "resources/SasaReference_reference.fmu"], names
     validate_ssd(ssd)
     root = etree.fromstring(ssd)
     assert root.get("version") == "1.0"

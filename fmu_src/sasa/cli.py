@@ -141,10 +141,15 @@ def cmd_report(args) -> int:
 
 
 def cmd_export_ssp(args) -> int:
-    from sasa.interop.ssp import export_ssp
+    from sasa.interop.ssp import export_ssp, starts_ignored
 
     sc = _load([args.scenario], args)[0]
     out = export_ssp(sc, Path(args.out), integer_codes=args.integer_codes)
+    ignored = starts_ignored(sc)
+    if ignored:
+        print(f"warning: {', '.join(ignored)}: native FMUs run their built-in start values; a host "
+              "that ignores the SSP parameter bindings runs them at their defaults (export the "
+              "pythonfmu FMUs of build/ for such hosts)", file=sys.stderr)
     print(out)
     return 0
 

@@ -181,6 +181,18 @@ def instance_values(scenario, name: str) -> dict:
     return values
 
 
+NATIVE_GENERATION_TOOL = "sasa.fmi.cbuild (native C)"
+
+
+def starts_ignored(scenario) -> list[str]:
+    """The instances given values whose FMU does not read its declared start values (the native
+    FMUs compile theirs in): in a host that ignores the parameter bindings they run their
+    defaults."""
+    return [name for name, inst in scenario.instances.items()
+            if instance_values(scenario, name) and inst.model_description is not None
+            and inst.model_description.generationTool == NATIVE_GENERATION_TOOL]
+
+
 def export_ssp(scenario, out: Path | str, integer_codes: bool = False) -> Path:
     """Write the SSP package of a validated scenario to ``out`` (.ssp); returns the path.
 
@@ -190,7 +202,8 @@ def export_ssp(scenario, out: Path | str, integer_codes: bool = False) -> Path:
     FMUs run their declared start values), so a host that reads the connections but not the
     parameter bindings (FMPy's ``simulate_ssp``, fmu-manipulation-toolbox's containers) runs the
     scenario; the bindings stay for the hosts that read them. Instances without values share the
-    FMU as it is.
+    FMU as it is. The native FMUs compile their start values in and do not read a copy's
+    (:func:`starts_ignored` names such instances; ``sasa export-ssp`` warns).
 
     ``integer_codes``: for hosts that know no FMI 2.0 Enumeration nor ``ssv:Enumeration``
     (Ecos 0.7's ``ecos`` refuses the package: "Unknown XML node in ssv:Parameter"): the FMUs go in

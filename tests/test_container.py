@@ -1,0 +1,80 @@
+"""fmu-manipulation-toolbox containers of reference + plant + controller (native FMUs), run with
+FMPy's ``simulate_fmu``: the container's default (parallel, Jacobi) mode gives the Jacobi
+master's result and its sequential mode (plant before controller) the Gauss-Seidel one, for
+``scenarios/sampled/slewing_cfg1_delta1.toml`` (its parameters as START lines; the controller
+reads the delay from the plant's echo), and the FMUs with no parameter set track the default
+reference (sasa.interop.container)."""
+from __future__ import annotations
+
+import dataclasses
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sasa.cosim.master import run_scenario
+from sasa.cosim.scenario import load_scenario, load_scenario_doc
+from sasa.fmi import cbuild
+from sasa.interop.container import build_container
+from sasa.study import host_defaults as hd
+
+pytest.importorskip("fmu_manipulation_toolbox")
+if shutil.which("fmucontainer") is None and not Path(sys.executable).with_name("fmucontainer").exists():
+    pytest.skip("fmucontainer not installed", allow_module_level=True)
+
+ROOT = Path(__file__).resolve().parents[1]
+SLEW = ROOT / "scenarios" / "sampled" / "slewing_cfg1_delta1.toml"
+
+
+@pytest.fixture(scope="module")
+def native_dir(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("native_container")
+    cbuild.build_native_fmus(out, components=("SasaPlant", "SasaController", "SasaReference"),
+                             quiet=True, fmi_versions=(2,))
+    return out
+
+
+_SIMULATE = """
+import sys, numpy as np
+from fmpy import simulate_fmu
+r = simulate_fmu(sys.argv[1], stop_time=float(sys.argv[2]), output_interval=float(sys.argv[3]))
+np.save(sys.argv[4], r)
+"""
+
+
+def _simulate(fmu: Path, stop: float = 10.0, step: float = 0.01):
+    """FMPy's simulate_fmu of a container, in a process of its own (a second container loaded
+    into the same process crashed it: measured, a segmentation fault), which must exit with 0."""
+    out = fmu.with_suffix(".npy")
+    p = subprocess.run([sys.executable, "-c", _SIMULATE, str(fmu), repr(stop), repr(step), str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0, p.stderr[-3000:]
+    return np.load(out)
+
+
+@pytest.mark.parametrize("sequential", [False, True])
+def test_container_gives_the_masters_result(native_dir, tmp_path, sequential):
+    sc = load_scenario(SLEW, build_dir=native_dir)
+    fmu = build_container(sc, tmp_path / "c", sequential=sequential)
+    r = _simulate(fmu)
+    t, theta = r["time"], r["plant.theta"]
+    ref_sc = sc if sequential else dataclasses.replace(sc, algorithm="jacobi", order=None)
+    ref = run_scenario(ref_sc, progress=False)
+    assert ref.ok, ref.error
+    want = np.interp(t, ref.column("time"), ref.column("plant.theta"))
+    late = t >= 9.0
+    assert np.all(np.abs(theta[late] - 1e-3) <= 2e-5)            # settled within 2 %
+    assert np.max(np.abs(theta[late] - want[late])) <= 1e-9
+
+
+def test_container_of_the_defaults_tracks_in_parallel_mode(native_dir, tmp_path):
+    doc = hd.scenario_doc(0.01, "Jacobi")
+    doc["output"] = {"record": ["plant.theta", "reference.theta_d"]}
+    sc = load_scenario_doc(doc, tmp_path / "defaults.toml", build_dir=native_dir)
+    r = _simulate(build_container(sc, tmp_path / "d"))
+    t = r["time"]
+    e = r["plant.theta"] - r["reference.theta_d"]
+    assert np.max(np.abs(e[t >= 5.0])) <= hd.TRACKING_BOUND
