@@ -28,8 +28,10 @@ def law() -> RobustLaw:
 
 
 def _io(name):
+    """Inputs and voltage outputs, but SasaController's optional echo input V_applied (the
+    plant's held voltage, sample_delay = 2), which the robust controller does without."""
     return [(v.name, v.unit, v.causality, v.variability, v.type, v.depends_on)
-            for v in interface(name) if v.causality == "input"
+            for v in interface(name) if (v.causality == "input" and v.group != "V_applied")
             or v.group == "V" or v.name == "saturated"]
 
 
@@ -55,7 +57,8 @@ def test_built_fmus_have_the_same_inputs_and_outputs(fmu_dir):
     def io(path):
         md = read_model_description(str(path))
         return [(v.name, v.unit, v.causality, v.type) for v in md.modelVariables
-                if v.causality == "input" or v.name.startswith("V[") or v.name == "saturated"]
+                if (v.causality == "input" and not v.name.startswith("V_applied["))
+                or v.name.startswith("V[") or v.name == "saturated"]
     assert io(fmu_dir / "SasaRobustController.fmu") == io(fmu_dir / "SasaController.fmu")
 
 
