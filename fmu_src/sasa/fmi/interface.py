@@ -524,7 +524,9 @@ def robust_controller_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarS
     the law's own tuning."""
     from dataclasses import replace
     from ..robust import RobustTuning
-    ctl = controller_variables(N, n, M)
+    # SasaController's inputs but its optional echo V_applied (sample_delay = 2), which this law
+    # does without
+    ctl = [x for x in controller_variables(N, n, M) if x.group != "V_applied"]
     v = [x for x in ctl if x.causality == "input"]
     for x in ctl:
         if x.group == "V":
