@@ -204,7 +204,8 @@ def test_every_closed_loop_scenario_uses_the_standard_connection_list():
     from sasa.study.loops import closed_loop
 
     root = PACKAGE.parents[1] / "scenarios"
-    standard = {tuple(closed_loop("state")), tuple(closed_loop("markers"))}
+    standard = {tuple(closed_loop("state")), tuple(closed_loop("markers")),
+                tuple(closed_loop("state", echo=True))}     # scenarios/sampled reads the echo
     files = [f for d in ("paper", "paper-short", "stiff", "sampled", "experiment", "testbed",
                          "converged")
              for f in sorted((root / d).glob("*.toml"))]

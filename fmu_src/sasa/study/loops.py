@@ -16,7 +16,7 @@ from __future__ import annotations
 
 from ..errors import InvalidValue
 
-__all__ = ["REFERENCE", "STATE_FEEDBACK", "MARKER_FEEDBACK", "ACTUATION", "closed_loop",
+__all__ = ["REFERENCE", "STATE_FEEDBACK", "MARKER_FEEDBACK", "ACTUATION", "ECHO", "closed_loop",
            "toml_lines", "toml_array"]
 
 REFERENCE = ("reference.theta_d -> controller.theta_d",
@@ -33,15 +33,18 @@ MARKER_FEEDBACK = ("plant.theta -> markers.theta_true",
                    "markers.eta -> controller.eta",
                    "markers.eta_dot -> controller.eta_dot")
 ACTUATION = ("controller.V -> plant.V",)
+ECHO = ("plant.V_applied -> controller.V_applied",)
+"""The plant's echo of the voltage it held, which SasaController's sample_delay = 2 reads."""
 
 
-def closed_loop(feedback: str = "state") -> list[str]:
+def closed_loop(feedback: str = "state", echo: bool = False) -> list[str]:
     """The reference -> controller -> plant loop, the controller fed by the plant's state
-    (``"state"``) or by the marker chain (``"markers"``)."""
+    (``"state"``) or by the marker chain (``"markers"``); ``echo``: and the plant's held voltage
+    (:data:`ECHO`)."""
     fb = {"state": STATE_FEEDBACK, "markers": MARKER_FEEDBACK}.get(feedback)
     if fb is None:
         raise InvalidValue(f"feedback = {feedback!r}: allowed 'state' or 'markers'")
-    return [*REFERENCE, *fb, *ACTUATION]
+    return [*REFERENCE, *fb, *ACTUATION, *(ECHO if echo else ())]
 
 
 def toml_lines(connections, indent: str = "    ") -> str:
