@@ -164,6 +164,7 @@ K_theta = {g.K_theta!r}
 K_xi = {g.K_xi!r}
 delta = {g.delta!r}
 V_max = 1e6
+sample_period = 0.0   # the continuous law, held over each step (the zero-order hold analysed)
 [bounds]
 "plant.theta" = [-0.05, 0.05]
 """
@@ -237,9 +238,13 @@ def test_cli_setup_picks_the_sampled_data_scheme_by_algorithm_and_delay(tmp_path
 
     base = (Path(__file__).resolve().parents[1] / "scenarios" / "sampled" / "slewing_cfg1_delta1.toml").read_text()
     jac = base.replace('algorithm = "gauss-seidel"', 'algorithm = "jacobi"')
-    (tmp_path / "j0.toml").write_text(jac)
-    (tmp_path / "j1.toml").write_text(jac.replace("\nsample_period = 0.01 ", "\nsample_delay = 1\nsample_period = 0.01 "))
+    assert "\nsample_delay = 2 " in jac      # read from the plant's echo, which is connected
+    (tmp_path / "j0.toml").write_text(jac.replace("\nsample_delay = 2 ", "\nsample_delay = 0 "))
+    (tmp_path / "j1.toml").write_text(jac.replace("\nsample_delay = 2 ", "\nsample_delay = 1 "))
+    (tmp_path / "j2.toml").write_text(jac)
     assert setup_from_scenario(tmp_path / "j0.toml", build_dir=fmu_dir)["scheme"] == "sampled-data-jacobi"
+    assert (setup_from_scenario(tmp_path / "j2.toml", build_dir=fmu_dir)["scheme"]
+            == "sampled-data-jacobi-compensated")
     assert (setup_from_scenario(tmp_path / "j1.toml", build_dir=fmu_dir)["scheme"]
             == "sampled-data-jacobi-compensated")
     # scenarios/sampled select the internal model's hold, which the analysis then carries
