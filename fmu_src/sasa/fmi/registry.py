@@ -29,7 +29,7 @@ from . import reader as _reader
 from .interface import Interface, VarSpec
 
 __all__ = ["Component", "COMPONENTS", "NAMES", "UnknownComponent", "component", "interface",
-           "component_values"]
+           "component_values", "DefaultExperiment", "PAPER_SLEW_EXPERIMENT"]
 
 C_COMMON = ("models/galerkin.h", "models/galerkin.c", "models/linalg.h", "models/linalg.c")
 """The Galerkin and linear-algebra C sources shared by the beam-model components."""
@@ -39,6 +39,21 @@ config.h sets ``HAS_<hook>`` to 1 for those of :attr:`Component.c_hooks`, and th
 calls only those: FIXED_AT_BUILD ``model_fixed_at_build`` (rejects parameter values the native
 build does not implement), REFRESH ``model_refresh`` (outputs that depend on the current inputs,
 recomputed before a get after a set), INPUTS_SET ``model_inputs_set`` (called after each set)."""
+
+
+@dataclass(frozen=True)
+class DefaultExperiment:
+    """The <DefaultExperiment> of a modelDescription: start and stop time [s], and the
+    communication step [s] (FMI 2.0 and 3.0 ``stepSize``) a host uses when told nothing."""
+
+    start: float
+    stop: float
+    step: float
+
+
+PAPER_SLEW_EXPERIMENT = DefaultExperiment(start=0.0, stop=10.0, step=0.01)
+"""The paper slew (docs/model.md section 7) as scenarios/sampled/slewing_cfg1_delta1.toml runs
+it: 10 s from 0 at the 10 ms communication step."""
 
 
 class UnknownComponent(SasaError, KeyError):
@@ -64,6 +79,7 @@ class Component:
             (:data:`sasa.ccompiler.C_DIR`), the model header first (config.h includes it);
             empty: no native FMU
         c_hooks: the optional functions (:data:`C_HOOKS`) its native model file defines
+        default_experiment: the modelDescription's <DefaultExperiment>
     """
 
     name: str
@@ -75,6 +91,7 @@ class Component:
     shell3: str
     c_sources: tuple[str, ...] = ()
     c_hooks: tuple[str, ...] = ()
+    default_experiment: DefaultExperiment = PAPER_SLEW_EXPERIMENT
 
     def interface(self, N: int = 4, n: int = 2, M: int = 6) -> Interface:
         """The interface at the build sizes N (beam coordinates), n (patches), M (markers);
