@@ -40,32 +40,13 @@ from .model import StructuralModel
 from .params import ParameterError, SasaParams, table1
 from .plant import basis_change, plant_model
 from .robust import DESIGN_MODELS, RobustLaw, RobustTuning, static_gains
+from .robustness import (LATENCIES, PARAMETER_CASES, PLANTS, SLEW, TRACKING,  # the cells
+                         perturbed_params)
 
 __all__ = ["PLANTS", "PARAMETER_CASES", "LATENCIES", "DesignError", "plant_ss", "make_law",
            "law_ss", "controller_ss", "loop_transfer", "disk_margin", "first_mode_damping", "simulate",
            "CellResult", "evaluate_cell", "evaluate_grid", "worst", "design", "Design", "ring_down",
            "first_mode_state", "decay_time", "SLEW", "TRACKING", "RING_DOWN"]
-
-PLANTS: dict[str, dict] = {
-    "G4": {"discretisation": "galerkin", "N": 4},
-    "FE-8": {"discretisation": "fem", "fem_modes": 8, "fem_elements": 60},
-    "FE-16": {"discretisation": "fem", "fem_modes": 16, "fem_elements": 60},
-}
-"""The plants of the cells, as keyword arguments of :func:`sasa.plant.plant_model`."""
-
-PARAMETER_CASES: dict[str, dict[str, float]] = {
-    "nominal": {},
-    "E_b x0.8": {"E_b": 0.8}, "E_b x1.2": {"E_b": 1.2},
-    "d31 x0.8": {"d31": 0.8}, "d31 x1.2": {"d31": 1.2},
-    "rho_b x0.8": {"rho_b": 0.8}, "rho_b x1.2": {"rho_b": 1.2},
-    "corner": {"E_b": 1.15, "d31": 0.8, "rho_b": 1.1},
-}
-"""Multipliers of the plant's parameters (the law keeps its own)."""
-
-LATENCIES = (0, 1)
-
-SLEW = {"kind": "slew", "amplitude": 1e-3, "duration": 10.0}
-TRACKING = {"kind": "tracking", "amplitude": 1e-3, "frequency": 0.02, "duration": 100.0}
 
 
 class DesignError(SasaError, ValueError):
@@ -76,13 +57,6 @@ class DesignError(SasaError, ValueError):
 
 # ----------------------------------------------------------------------------------------------
 # plant and law as python-control systems
-
-
-def perturbed_params(case: str | dict[str, float], base: SasaParams | None = None) -> SasaParams:
-    """``base`` (default Table 1) with the multipliers of ``case``."""
-    base = table1() if base is None else base
-    mult = PARAMETER_CASES[case] if isinstance(case, str) else dict(case)
-    return replace(base, **{k: getattr(base, k) * v for k, v in mult.items()})
 
 
 def plant_ss(params: SasaParams, discretisation: str = "galerkin", N: int = 4,

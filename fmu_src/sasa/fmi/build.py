@@ -37,7 +37,7 @@ from xml.dom import minidom
 from xml.etree import ElementTree as ET
 
 from ..ccompiler import NO_COMPILER, find_compiler
-from ..errors import BuildError, InvalidValue, MissingDependency
+from ..errors import BuildError, InternalError, InvalidValue, MissingDependency
 from ..files import atomic_write
 from . import native, registry
 from .interface import UNITS, Interface, fmi3_variables, rate_input_name
@@ -221,7 +221,7 @@ def _insert_default_experiment(root: ET.Element, iface: Interface) -> None:
         if anchor is not None:
             root.insert(children.index(anchor), node)
             return
-    raise RuntimeError(f"{iface.model_name}: modelDescription without <ModelVariables>")
+    raise InternalError(f"{iface.model_name}: modelDescription without <ModelVariables>")
 
 
 def _xml_booleans(start: str) -> str:

@@ -18,6 +18,7 @@ from pathlib import Path
 from typing import Any, Mapping
 from xml.etree import ElementTree as ET
 
+from ..errors import InvalidValue, UnknownName
 from .interface import Interface, fmi3_variables
 
 __all__ = ["declared_starts", "with_start_values", "parse_start", "start_text"]
@@ -30,7 +31,7 @@ def parse_start(text: str, type_: str):
     """One start value of an FMI type ("Real", "Integer", "Boolean") from its XML text."""
     if type_ == "Boolean":
         if text not in ("true", "false", "1", "0"):
-            raise ValueError(f"not an xs:boolean: {text!r}")
+            raise InvalidValue(f"not an xs:boolean: {text!r}")
         return text in ("true", "1")
     if type_ == "Integer":
         return int(text)
@@ -63,19 +64,19 @@ def declared_starts(xml: bytes, iface: Interface) -> dict[int, Any]:
         vars3 = fmi3_variables(iface)
         els = list(mv)
         if [e.get("name") for e in els[:len(vars3)]] != [v.name for v in vars3]:
-            raise ValueError(f"{iface.model_name}: the modelDescription's variables differ")
+            raise InvalidValue(f"{iface.model_name}: the modelDescription's variables differ")
         for el, v3 in zip(els, vars3):
             if v3.spec.causality not in ("parameter", "input") or el.get("start") is None:
                 continue
             texts = el.get("start").split()
             if len(texts) != len(v3.positions):
-                raise ValueError(f"{v3.name}: {len(texts)} start values, {len(v3.positions)} elements")
+                raise InvalidValue(f"{v3.name}: {len(texts)} start values, {len(v3.positions)} elements")
             for p, t in zip(v3.positions, texts):
                 out[p] = parse_start(t, iface.variables[p].type)
         return out
     svs = mv.findall("ScalarVariable")
     if [sv.get("name") for sv in svs] != [v.name for v in iface]:
-        raise ValueError(f"{iface.model_name}: the modelDescription's variables differ")
+        raise InvalidValue(f"{iface.model_name}: the modelDescription's variables differ")
     for p, (sv, spec) in enumerate(zip(svs, iface)):
         if spec.causality not in ("parameter", "input"):
             continue
@@ -127,5 +128,5 @@ def with_start_values(xml: bytes, values: Mapping[str, Any]) -> bytes:
             type_ = {"Enumeration": "Integer"}.get(el.tag, el.tag)
             el.set("start", start_text(todo.pop(name), type_))
     if todo:
-        raise KeyError(f"no parameter or input with a start value named {sorted(todo)}")
+        raise UnknownName(f"no parameter or input with a start value named {sorted(todo)}")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)

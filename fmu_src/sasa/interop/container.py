@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from ..cosim.scenario import load_scenario
+from ..errors import InvalidValue, ToolFailure
 from .ssp import instance_values
 
 __all__ = ["container_csv", "build_container"]
@@ -35,7 +36,7 @@ def container_csv(scenario) -> str:
     files = {}
     for name, inst in scenario.instances.items():
         if inst.fmu.name in files.values():
-            raise ValueError(f"instance {name}: {inst.fmu.name} is used twice (a container names "
+            raise InvalidValue(f"instance {name}: {inst.fmu.name} is used twice (a container names "
                              "its FMUs by file)")
         files[name] = inst.fmu.name
     lines = ["rule;from_fmu;from_port;to_fmu;to_port"]
@@ -70,7 +71,7 @@ def build_container(scenario, out_dir: Path, sequential: bool = False) -> Path:
     p = subprocess.run(cmd, cwd=out_dir, capture_output=True, text=True, timeout=600)
     fmu = out_dir / f"{stem}.fmu"
     if p.returncode != 0 or not fmu.exists():
-        raise RuntimeError(f"fmucontainer failed ({p.returncode}):\n{p.stdout[-3000:]}\n{p.stderr[-3000:]}")
+        raise ToolFailure(f"fmucontainer failed ({p.returncode}):\n{p.stdout[-3000:]}\n{p.stderr[-3000:]}")
     return fmu
 
 
