@@ -20,6 +20,7 @@ class IntegralControllerLogic(ShellLogic):
     """
 
     COMPONENT = "SasaIntegralController"
+    NAN_INPUTS = ("V_applied",)   # the optional voltage echo: accepted, not read, may stay NaN
     FEEDTHROUGH = True
 
     def _build(self) -> None:

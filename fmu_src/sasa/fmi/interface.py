@@ -612,7 +612,9 @@ def integral_controller_variables(N: int = 4, n: int = 2, M: int = 6) -> list[Va
     for name in [x.name for x in controller_variables(N, n, M) if x.causality == "input"]:
         spec = ctl[name]
         what = reads.get(name, spec.description.split(" [")[0] + " (not read by this law)")
-        v.append(VarSpec(name, "input", spec.variability, unit=spec.unit, start=0.0,
+        # the optional echo V_applied keeps its NaN start ("unconnected"), the rest start at 0
+        start = spec.start if spec.group == "V_applied" else 0.0
+        v.append(VarSpec(name, "input", spec.variability, unit=spec.unit, start=start,
                          description=f"{what} [{spec.unit}]"))
     for i in range(n):
         v.append(VarSpec(f"V[{i + 1}]", "output", "continuous", unit="V",

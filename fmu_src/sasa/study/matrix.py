@@ -284,7 +284,9 @@ def check_controller_fmu(path: Path) -> dict[str, Any]:
         have[v.name] = (v.causality, unit, v.type)
     ref = interface("SasaController")
     for spec in ref:
-        if spec.causality == "input" or spec.group in ("V", "saturated"):
+        # every input but the optional voltage echo V_applied (SasaController's sample_delay = 2)
+        if (spec.causality == "input" and spec.group != "V_applied") or \
+                spec.group in ("V", "saturated"):
             got = have.get(spec.name)
             want_type = "Real" if spec.type == "Real" else spec.type
             if got is None:
