@@ -23,6 +23,11 @@ from .interface import Interface, fmi3_variables
 
 __all__ = ["declared_starts", "with_start_values", "parse_start", "start_text"]
 
+STARTS_MARK = "(start values: sasa.fmi.start_values)"
+"""Appended to the generationTool of a modelDescription whose start values
+:func:`with_start_values` rewrote; the FMU parses only such a modelDescription (a build's own
+declares the interface's starts, which the FMU holds already)."""
+
 _FMI3_TYPES = {"Float64": "Real", "Int32": "Integer", "Int64": "Integer", "Boolean": "Boolean",
                "Enumeration": "Integer"}
 
@@ -94,7 +99,10 @@ def read_declared_starts(resources: str | Path | None, iface: Interface) -> dict
     path = Path(resources).parent / "modelDescription.xml"
     if not path.is_file():
         return {}
-    return declared_starts(path.read_bytes(), iface)
+    xml = path.read_bytes()
+    if STARTS_MARK.encode() not in xml:
+        return {}      # the build's own modelDescription: it declares the interface's starts
+    return declared_starts(xml, iface)
 
 
 def with_start_values(xml: bytes, values: Mapping[str, Any]) -> bytes:
@@ -129,4 +137,7 @@ def with_start_values(xml: bytes, values: Mapping[str, Any]) -> bytes:
             el.set("start", start_text(todo.pop(name), type_))
     if todo:
         raise UnknownName(f"no parameter or input with a start value named {sorted(todo)}")
+    tool = root.get("generationTool", "")
+    if STARTS_MARK not in tool:
+        root.set("generationTool", f"{tool} {STARTS_MARK}".strip())
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
