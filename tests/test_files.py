@@ -74,9 +74,7 @@ def test_a_directory_appears_whole_or_not_at_all(tmp_path):
     assert [x.name for x in tmp_path.iterdir()] == ["cache"]
 
 
-_REPLACE_ALLOWED = {"files.py",
-                    # the C tree's writers (the compiled library, the native FMU)
-                    "ccompiler.py", "fmi/cbuild.py"}
+_REPLACE_ALLOWED = {"files.py"}
 """Modules that may call os.replace / Path.rename themselves."""
 
 

@@ -16,8 +16,9 @@ import re
 import shlex
 import shutil
 import subprocess
-import tempfile
 from pathlib import Path
+
+from .files import atomic_write
 
 C_DIR = Path(__file__).parent / "c"
 """The package's C sources, one tree by purpose:
@@ -105,19 +106,14 @@ def compile_library(source: Path, stem: str, cflags, what: str,
     dest_dir = Path(dest_dir) if dest_dir is not None else source.parent
     dest_dir.mkdir(parents=True, exist_ok=True)
     target = dest_dir / library_name(source, stem)
-    fd, tmp = tempfile.mkstemp(suffix=".so", dir=dest_dir)
-    os.close(fd)
-    try:
+    write = atomic_write(target, "wb", file_mode=0o755)
+    with write:               # the compiler writes the temporary file write.tmp
         include = os.path.relpath(INCLUDE_DIR, source.parent)
-        proc = subprocess.run([*cc, *cflags, "-I", include, source.name, "-o", tmp, "-lm"],
+        proc = subprocess.run([*cc, *cflags, "-I", include, source.name, "-o", write.tmp, "-lm"],
                               cwd=source.parent, capture_output=True, text=True)
         if proc.returncode != 0:
             raise RuntimeError(f"compiling {source.name} failed:\n{proc.stderr}")
-        os.chmod(tmp, 0o755)
-        os.replace(tmp, target)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        os.chmod(write.tmp, 0o755)
     return target
 
 

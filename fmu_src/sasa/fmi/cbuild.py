@@ -38,6 +38,7 @@ from xml.etree import ElementTree as ET
 
 from ..ccompiler import C_DIR, NO_COMPILER
 from ..errors import BuildError, InvalidValue
+from ..files import atomic_write
 from .interface import Interface, fmi3_variables, rate_input_name
 from .registry import C_HOOKS, COMPONENTS, interface
 
@@ -402,21 +403,14 @@ def build_native_fmu(component: str, out_dir: Path, N: int = 4, n: int = 2, M: i
         for name, data in files.items():
             entries[f"sources/{name}"] = data
         final = out_dir / f"{component}.fmu"
-        fd, tmp_name = tempfile.mkstemp(prefix=f".{component}.", suffix=".fmu.tmp", dir=out_dir)
-        os.close(fd)
-        try:
-            with zipfile.ZipFile(tmp_name, "w", zipfile.ZIP_DEFLATED) as z:
-                for name in ["modelDescription.xml"] + sorted(e for e in entries
-                                                              if e != "modelDescription.xml"):
-                    info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
-                    info.compress_type = zipfile.ZIP_DEFLATED
-                    info.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
-                    z.writestr(info, entries[name])
-            os.chmod(tmp_name, 0o644)
-            os.replace(tmp_name, final)
-        finally:
-            if os.path.exists(tmp_name):
-                os.unlink(tmp_name)
+        with atomic_write(final, "wb", file_mode=0o644) as f, \
+                zipfile.ZipFile(f, "w", zipfile.ZIP_DEFLATED) as z:
+            for name in ["modelDescription.xml"] + sorted(e for e in entries
+                                                          if e != "modelDescription.xml"):
+                info = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = (0o755 if name.endswith(".so") else 0o644) << 16
+                z.writestr(info, entries[name])
     return final
 
 
