@@ -57,3 +57,15 @@ def test_without_the_echo_the_delay_is_assumed_none(native_dir, scheme, ok):
     assert r["ok"] is ok, r
     if not ok:
         assert r["peak_V"] == 200.0
+
+
+@pytest.mark.parametrize("step", [1e-2, 2e-2])
+@pytest.mark.parametrize("scheme", list(hd.SCHEMES))
+def test_robust_controller_tracks_at_its_defaults_without_a_time_stamp(fmu_dir, scheme, step):
+    """SasaRobustController with a plant whose echo it does not read (it has no V_applied input),
+    in every scheme: within its own tracking figure, far below the clip."""
+    r = hd.run(fmu_dir, step, scheme, controller="SasaRobustController")
+    assert r["status"] == "completed", r["error"]
+    assert r["max_e_second_half"] <= hd.CONTROLLERS["SasaRobustController"][0]
+    assert r["peak_V"] < 30.0
+    assert r["ok"]

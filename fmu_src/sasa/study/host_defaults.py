@@ -41,6 +41,15 @@ TRACKING_BOUND = 1e-6
 0.1 % of the default reference's 1 mrad amplitude. The paper's loop (the continuous law, Fig. 5)
 tracks to 5.3e-9 rad, the sampled-data realisation at 20 ms to 3.8e-8 rad (sasa.sampled)."""
 
+CONTROLLERS: dict[str, tuple[float, bool]] = {
+    "SasaController": (TRACKING_BOUND, True),
+    "SasaRobustController": (1e-5, False),
+}
+"""Controller FMU -> (its tracking bound [rad], whether it reads the plant's voltage echo).
+SasaRobustController is held to its own tracking figure of the robustness matrix (1e-5 rad:
+an integral loop with a static-inverse feedforward lags the 0.02 Hz sine by a few urad) and runs
+with a plant that carries no time stamp: it has no ``V_applied`` input."""
+
 CONNECTIONS = [
     "reference.theta_d -> controller.theta_d",
     "reference.theta_d_dot -> controller.theta_d_dot",
@@ -55,8 +64,11 @@ ECHO = "plant.V_applied -> controller.V_applied"
 """The plant's echo of the voltage it held over its last step (connected unless ``echo=False``)."""
 
 
-def scenario_doc(step: float, scheme: str, stop: float = 10.0, echo: bool = True) -> dict[str, Any]:
-    """A scenario of the three FMUs with no parameter set."""
+def scenario_doc(step: float, scheme: str, stop: float = 10.0, echo: bool = True,
+                 controller: str = "SasaController") -> dict[str, Any]:
+    """A scenario of the three FMUs with no parameter set (``controller``: a key of
+    :data:`CONTROLLERS`; the echo is connected only to a controller that reads it)."""
+    echo = echo and CONTROLLERS[controller][1]
     algorithm, order = SCHEMES[scheme]
     sim: dict[str, Any] = {"start": 0.0, "stop": stop, "step": step, "algorithm": algorithm}
     if order is not None:
@@ -68,13 +80,15 @@ def scenario_doc(step: float, scheme: str, stop: float = 10.0, echo: bool = True
         "simulation": sim,
         "output": {"record": ["plant.theta", "reference.theta_d", "controller.V"], "every": every},
         "instances": {"reference": {"fmu": "SasaReference"}, "plant": {"fmu": "SasaPlant"},
-                      "controller": {"fmu": "SasaController"}},
+                      "controller": {"fmu": controller}},
     }
 
 
-def run(build: Path, step: float, scheme: str, stop: float = 10.0, echo: bool = True) -> dict[str, Any]:
-    """One run: status, max |e| over the second half [rad], peak |V| [V] (every step), wall [s]."""
-    doc = scenario_doc(step, scheme, stop, echo)
+def run(build: Path, step: float, scheme: str, stop: float = 10.0, echo: bool = True,
+        controller: str = "SasaController") -> dict[str, Any]:
+    """One run: status, max |e| over the second half [rad], peak |V| [V] (every step), wall [s];
+    ``ok`` against the controller's bound (:data:`CONTROLLERS`)."""
+    doc = scenario_doc(step, scheme, stop, echo, controller)
     sc = load_scenario_doc(doc, Path(build) / "defaults.toml", build_dir=Path(build))
     t0 = time.perf_counter()
     r = run_scenario(sc, progress=False)
@@ -87,7 +101,7 @@ def run(build: Path, step: float, scheme: str, stop: float = 10.0, echo: bool = 
         half = t >= t[-1] / 2
         out["max_e_second_half"] = float(np.max(np.abs(e[half]))) if half.any() else math.nan
         out["peak_V"] = float(np.max(np.abs(r.column("controller.V[1]"))))
-    ok = (r.ok and out.get("max_e_second_half", math.inf) <= TRACKING_BOUND
+    ok = (r.ok and out.get("max_e_second_half", math.inf) <= CONTROLLERS[controller][0]
           and out.get("peak_V", math.inf) < 200.0)
     out["ok"] = bool(ok)
     return out
@@ -119,11 +133,12 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=float, nargs="+", default=list(STEPS))
     ap.add_argument("--stop", type=float, default=10.0)
     ap.add_argument("--no-echo", action="store_true", help="leave the plant's V_applied echo unconnected")
+    ap.add_argument("--controller", choices=list(CONTROLLERS), default="SasaController")
     a = ap.parse_args(argv)
     rows = []
     for scheme in SCHEMES:
         for s in a.steps:
-            r = run(a.build, s, scheme, a.stop, echo=not a.no_echo)
+            r = run(a.build, s, scheme, a.stop, echo=not a.no_echo, controller=a.controller)
             rows.append(r)
             print(f"{scheme:22s} {s:g} s: {r['status']} ok={r['ok']} "
                   f"max|e|={r.get('max_e_second_half', math.nan):.3g} "
