@@ -856,6 +856,7 @@ _LIFECYCLE = {   # a Real input (or None), a Real parameter and an invalid value
     "SasaPlant": ("V[1]", "patch_end[1]", 0.5),
     "SasaController": ("theta", "K_theta", 0.0),
     "SasaMarkers": ("theta_true", "sample_period", 0.0),
+    "SasaIntegralController": ("theta", "ki", 0.0),
 }
 
 
@@ -935,7 +936,7 @@ def test_no_markers_is_refused():
 
 
 _LIFECYCLE3_OUT = {"SasaReference": "theta_d", "SasaVoltage": "V", "SasaPlant": "theta",
-                   "SasaController": "V", "SasaMarkers": "eta"}
+                   "SasaController": "V", "SasaMarkers": "eta", "SasaIntegralController": "V"}
 
 
 @pytest.mark.serial

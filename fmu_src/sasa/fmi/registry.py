@@ -165,7 +165,8 @@ COMPONENTS: dict[str, Component] = {c.name: c for c in (
         "first-order command prefilter, sampled at the communication step) with SasaController's "
         "inputs and outputs",
         _iface.integral_controller_variables, sized=True, reader=_reader.integral_controller,
-        shell="IntegralControllerShell", shell3="IntegralControllerShell3"),
+        shell="IntegralControllerShell", shell3="IntegralControllerShell3",
+        c_sources=("models/integral.h", "models/integral.c"), c_hooks=("REFRESH",)),
 )}
 """The components by name, in build order."""
 
