@@ -857,6 +857,7 @@ _LIFECYCLE = {   # a Real input (or None), a Real parameter and an invalid value
     "SasaController": ("theta", "K_theta", 0.0),
     "SasaMarkers": ("theta_true", "sample_period", 0.0),
     "SasaIntegralController": ("theta", "ki", 0.0),
+    "SasaRobustController": ("theta", "bandwidth", 0.0),
 }
 
 
@@ -936,7 +937,8 @@ def test_no_markers_is_refused():
 
 
 _LIFECYCLE3_OUT = {"SasaReference": "theta_d", "SasaVoltage": "V", "SasaPlant": "theta",
-                   "SasaController": "V", "SasaMarkers": "eta", "SasaIntegralController": "V"}
+                   "SasaController": "V", "SasaMarkers": "eta", "SasaIntegralController": "V",
+                   "SasaRobustController": "V"}
 
 
 @pytest.mark.serial

@@ -158,7 +158,10 @@ COMPONENTS: dict[str, Component] = {c.name: c for c in (
         "static-inverse feedforward, roll-off, anti-windup at V_max and collocated beam damping "
         "(sasa.robust), with SasaController's inputs and voltage outputs",
         _iface.robust_controller_variables, sized=True, reader=_reader.robust_controller,
-        shell="RobustControllerShell", shell3="RobustControllerShell3"),
+        shell="RobustControllerShell", shell3="RobustControllerShell3",
+        c_sources=("models/robust.h", "models/robust.c", *C_COMMON, "models/fem.h", "models/fem.c",
+                   "models/eigen.h", "models/eigen.c"),
+        c_hooks=("REFRESH",)),
     Component(
         "SasaIntegralController",
         "Integral baseline attitude controller (a model-free integral loop on theta with a "
