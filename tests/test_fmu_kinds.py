@@ -28,6 +28,8 @@ needs_cc = pytest.mark.skipif(shutil.which("cc") is None and shutil.which("gcc")
     ("SasaMarkers", {"basis": 1}, "basis = fem"),
     ("SasaMarkers", {"noise_std": 1e-6}, "noise_std = 1e-06"),
     ("SasaMarkers", {"theta_noise_std": 1e-6}, "theta_noise_std = 1e-06"),
+    ("SasaRobustController", {"design_modes": 40}, "design_modes = 40"),
+    ("SasaRobustController", {"design_elements": 600}, "design_elements = 600"),
 ])
 def test_native_refusal_names_the_parameter(component, override, word):
     assert native_refusal(component, registry.component_values(component)) is None
@@ -65,6 +67,32 @@ def test_prefer_native_moves_each_instance_it_can_and_agrees_with_pythonfmu(fmu_
     assert choice.kinds["plant"][0] == choice.kinds["reference"][0] == "native"
     assert mixed.instances["controller"] is sc.instances["controller"]
     assert mixed.instances["plant"].fmu.parent == native_dir.resolve()
+
+
+@needs_cc
+@pytest.mark.parametrize("row", ["baseline", "robust"])
+def test_prefer_native_for_a_matrix_cell_document(fmu_dir, native_dir, row):
+    """A robustness-matrix cell with noisy markers at 50 Hz (a document, no scenario file of its
+    name): the controller and the plant run native, the noisy markers pythonfmu; theta within
+    1e-12 rad of the all-pythonfmu run."""
+    from sasa.study import matrix as mx
+    entry = mx.ROWS["baseline"] if row == "baseline" else {
+        "fmu": "SasaRobustController", "sampled": False, "parameters": {"damping_gain": 2.0}}
+    cell = mx.Cell(row, "FE-8", "nominal", "markers-noise", 1, 50.0, "slew")
+    doc = mx.cell_doc(cell, entry)
+    path = mx.SCENARIO_DIR / f"{cell.name}.toml"
+    assert not path.exists()
+    sc = load_scenario_doc(doc, path, build_dir=fmu_dir)
+    sc = dataclasses.replace(sc, stop=2.0, n_steps=100)
+    nat, choice = prefer_native(sc, fmu_dir, native_dir, doc=doc)
+    kinds = {n: k for n, (k, _, _) in choice.kinds.items()}
+    assert kinds == {"reference": "native", "plant": "native", "controller": "native",
+                     "markers": "pythonfmu"}, choice.lines()
+    assert "noise_std" in choice.kinds["markers"][2]
+    a, b = run_scenario(sc, progress=False), run_scenario(nat, progress=False)
+    assert a.ok and b.ok
+    assert np.max(np.abs(b.column("plant.theta"))) > 5e-4
+    assert np.max(np.abs(a.column("plant.theta") - b.column("plant.theta"))) < 1e-12
 
 
 def test_prefer_native_without_native_fmus_keeps_pythonfmu_and_says_why(fmu_dir, tmp_path):

@@ -82,3 +82,28 @@ def test_controller_fmu_without_the_interface_exits_2_naming_it(fmu_dir, capsys,
     assert "SasaReference.fmu" in err and "theta" in err
     ok = mx.check_controller_fmu(fmu_dir / "SasaIntegralController.fmu")
     assert ok["sampled"]
+
+
+@pytest.mark.skipif(__import__("shutil").which("cc") is None, reason="no C compiler")
+def test_cell_without_build_dir_runs_the_native_fmus(fmu_dir, native_dir, tmp_path, monkeypatch):
+    """Without --build-dir a cell runs the native FMUs of build/native where they serve it (the
+    noisy markers stay pythonfmu), with the figures of the pythonfmu run (theta apart by
+    round-off); native = False keeps the pythonfmu FMUs."""
+    import shutil
+    import sasa.cosim.scenario as scen
+    build = tmp_path / "build"
+    shutil.copytree(fmu_dir, build)
+    shutil.copytree(native_dir, build / "native")
+    monkeypatch.setattr(scen, "default_build_dir", lambda path: build)
+    path = ROBUST / "baseline_FE-8_nominal_markers-noise_lat1_100hz_slew.toml"
+    cell, doc = _cell_of(path), tomllib.loads(path.read_text())
+    nat = mx.run_cell({"cell": cell, "doc": doc, "build_dir": None})
+    assert nat["kinds"] == {"reference": "native", "plant": "native", "controller": "native",
+                            "markers": "pythonfmu"}
+    py = mx.run_cell({"cell": cell, "doc": doc, "build_dir": None, "native": False})
+    assert "kinds" not in py
+    ref = _run_file(path, fmu_dir)
+    assert py["status"] == nat["status"] == "completed" and py["pass"] == nat["pass"] == ref["pass"]
+    for k in ("settling", "max_err_last_half", "peak_V", "tip_ringing", "residual_vibration"):
+        assert py[k] == ref[k], k
+        assert nat[k] == pytest.approx(ref[k], rel=1e-6, abs=1e-12), k

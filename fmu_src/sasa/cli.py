@@ -249,8 +249,12 @@ def cmd_robustness(args) -> int:
     bd = Path(args.build_dir) if args.build_dir else None
     if not args.no_build:
         _auto_build(bd or Path(__file__).resolve().parents[2] / "build")
+    if bd is None and not args.pythonfmu:
+        print("sasa robustness: each instance runs its native FMU of build/native where one is "
+              "built and serves the cell (sasa.fmi.kinds; --pythonfmu: the pythonfmu FMUs only)",
+              file=sys.stderr)
     rows = mx.run_matrix(cells, controllers, Path(args.out), jobs=args.jobs, build_dir=bd,
-                         corner=corner, progress=not args.no_progress)
+                         corner=corner, progress=not args.no_progress, native=not args.pythonfmu)
     print((Path(args.out) / "matrix.md").read_text(), end="")
     print(f"{sum(bool(r['pass']) for r in rows)}/{len(rows)} cells pass; "
           f"{Path(args.out) / 'robustness.csv'}")
@@ -365,6 +369,10 @@ def _parser() -> argparse.ArgumentParser:
     rb.add_argument("--jobs", type=int, default=2, help="processes at once (default 2)")
     rb.add_argument("--out", default="results/robustness", help="default results/robustness")
     rb.add_argument("--no-progress", action="store_true")
+    rb.add_argument("--pythonfmu", action="store_true",
+                    help="run the pythonfmu FMUs of <project>/build even where native ones are "
+                         "built (without --build-dir, each instance runs its native FMU of "
+                         "build/native where one serves the cell)")
     scenario_opts(rb)
     rb.set_defaults(func=cmd_robustness)
 

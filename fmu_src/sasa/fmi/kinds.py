@@ -3,9 +3,10 @@ the instance's parameters, else the pythonfmu one of ``<build>``.
 
 The native SasaController and SasaMarkers fix at build what needs sasa's numpy/scipy models at
 initialisation (the finite-element design model and marker basis, the pullback metric, the
-markers' noise generator; the native SasaPlant has the Galerkin and the finite-element plant);
-:func:`native_refusal` names the parameter that needs the pythonfmu FMU. `sasa run`
-uses :func:`prefer_native` when no ``--build-dir`` is given, as `make all` does.
+markers' noise generator; the native SasaPlant has the Galerkin and the finite-element plant, the
+native SasaRobustController both design models, up to its limits of modes and elements);
+:func:`native_refusal` names the parameter that needs the pythonfmu FMU. `sasa run` and
+`sasa robustness` use :func:`prefer_native` when no ``--build-dir`` is given, as `make all` does.
 """
 from __future__ import annotations
 
@@ -19,6 +20,11 @@ from .reader import item, sizes_of
 
 __all__ = ["native_refusal", "prefer_native", "NativeChoice"]
 
+ROBUST_MAX_MODES = 32
+"""The native SasaRobustController's largest ``design_modes`` (``MAX_MODES`` of models/robust.c)."""
+ROBUST_MAX_ELEMENTS = 500
+"""Its largest ``design_elements`` (``SASA_FEM_MAX_ELEMENTS`` of models/fem.h)."""
+
 
 def native_refusal(component: str, values: Mapping[str, Any]) -> str | None:
     """Why the native ``component`` FMU cannot run an instance with parameter ``values`` (the
@@ -31,6 +37,12 @@ def native_refusal(component: str, values: Mapping[str, Any]) -> str | None:
             return "design_model = fem: the native controller is Galerkin-only (fixed at build)"
         if kind("metric", METRICS) == "pullback":
             return "metric = pullback: the native controller has the euclidean and mass metrics only"
+    if component == "SasaRobustController" and kind("design_model", DISCRETISATIONS) == "fem":
+        for name, most in (("design_modes", ROBUST_MAX_MODES),
+                           ("design_elements", ROBUST_MAX_ELEMENTS)):
+            if int(values.get(name, 0)) > most:
+                return (f"{name} = {int(values[name])}: the native robust controller takes at "
+                        f"most {most}")
     if component == "SasaMarkers":
         if kind("basis", DISCRETISATIONS) != "galerkin":
             return "basis = fem: the native markers fit Galerkin coordinates only (fixed at build)"
@@ -58,12 +70,15 @@ class NativeChoice:
                 for name, (kind, path, why) in self.kinds.items()]
 
 
-def prefer_native(sc, build_dir: Path, native_dir: Path | None = None):
+def prefer_native(sc, build_dir: Path, native_dir: Path | None = None,
+                  doc: Mapping[str, Any] | None = None):
     """Scenario ``sc`` (loaded with its bare FMU names in ``build_dir``) with each instance of a
     standard FMU of ``build_dir`` moved to the native FMU of the same name in ``native_dir``
     (default ``build_dir/native``) where that FMU exists, has the instance's FMI version and can
-    serve its parameters (:func:`native_refusal`). Returns (scenario, :class:`NativeChoice`)."""
-    from ..cosim.scenario import ScenarioError, load_scenario
+    serve its parameters (:func:`native_refusal`). ``doc``: the scenario document ``sc`` was
+    loaded from (:func:`sasa.cosim.scenario.load_scenario_doc`), when not its file ``sc.path``.
+    Returns (scenario, :class:`NativeChoice`)."""
+    from ..cosim.scenario import ScenarioError, load_scenario, load_scenario_doc
     from . import registry
 
     build_dir = Path(build_dir).resolve()
@@ -94,7 +109,8 @@ def prefer_native(sc, build_dir: Path, native_dir: Path | None = None):
     if not wanted:
         return sc, NativeChoice(kinds)
     try:   # the same scenario validated against the native FMUs' model descriptions
-        nat = load_scenario(sc.path, build_dir=native_dir)
+        nat = (load_scenario(sc.path, build_dir=native_dir) if doc is None
+               else load_scenario_doc(dict(doc), sc.path, build_dir=native_dir))
     except ScenarioError as e:
         reason = f"the scenario does not validate against {native_dir}: {str(e).splitlines()[0]}"
         for name in wanted:

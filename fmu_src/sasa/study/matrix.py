@@ -316,7 +316,9 @@ COLUMNS = ("row", "plant", "error", "sensing", "latency", "rate", "task", "statu
 
 def run_cell(task: dict[str, Any]) -> dict[str, Any]:
     """Run one cell in this process (a worker of :func:`run_matrix`): the scenario document
-    through the master, FMU instances reused across cells (sasa.campaign.pool); its row."""
+    through the master, FMU instances reused across cells (sasa.campaign.pool); its row. Without
+    ``build_dir`` (and unless ``native`` is False) the native FMUs of build/native where they
+    serve the cell; the row's ``kinds`` (not a column) then says which kind each instance ran."""
     import time
     from ..campaign.pool import process_pool
     from ..cosim.master import run_scenario
@@ -326,8 +328,14 @@ def run_cell(task: dict[str, Any]) -> dict[str, Any]:
     row: dict[str, Any] = {k: getattr(cell, k) for k in
                            ("row", "plant", "error", "sensing", "latency", "rate", "task")}
     try:
-        sc = load_scenario_doc(task["doc"], SCENARIO_DIR / f"{cell.name}.toml",
-                               build_dir=task.get("build_dir"))
+        path = SCENARIO_DIR / f"{cell.name}.toml"
+        sc = load_scenario_doc(task["doc"], path, build_dir=task.get("build_dir"))
+        if task.get("build_dir") is None and task.get("native", True):
+            # the native FMUs of build/native where they can serve the cell (sasa.fmi.kinds)
+            from ..cosim.scenario import default_build_dir
+            from ..fmi.kinds import prefer_native
+            sc, choice = prefer_native(sc, default_build_dir(path), doc=task["doc"])
+            row["kinds"] = {name: kind for name, (kind, _, _) in choice.kinds.items()}
         r = run_scenario(sc, progress=False, pool=process_pool())
         t = r.column("time")
         V = np.column_stack([r.column(c) for c in r.columns if c.startswith("controller.V[")])
@@ -367,9 +375,12 @@ def linear_figures(cell: Cell, corner: dict[str, float] | None) -> dict[str, Any
 
 def run_matrix(cells: list[Cell], controllers: dict[str, dict[str, Any]], out: Path,
                jobs: int = 2, build_dir: Path | None = None, corner: dict | None = None,
-               progress: bool = True) -> list[dict[str, Any]]:
+               progress: bool = True, native: bool = True) -> list[dict[str, Any]]:
     """Run ``cells`` (rows resolved in ``controllers``) ``jobs`` processes at once; write
-    ``out``/robustness.csv, matrix.md (table) and robustness.png (pass/fail map)."""
+    ``out``/robustness.csv, matrix.md (table) and robustness.png (pass/fail map). Without
+    ``build_dir``, each instance runs the native FMU of build/native where one is built and
+    serves it (:func:`sasa.fmi.kinds.prefer_native`; ``native = False``: the pythonfmu FMUs of
+    build/ only)."""
     import sys
     import time
     from concurrent.futures import ProcessPoolExecutor, as_completed
@@ -386,7 +397,7 @@ def run_matrix(cells: list[Cell], controllers: dict[str, dict[str, Any]], out: P
                 passive[key] = passive_decay_time(c, corner)
             extra = passive[key]
         tasks.append({"cell": c, "doc": cell_doc(c, controllers[c.row], corner),
-                      "build_dir": build_dir, "passive": extra})
+                      "build_dir": build_dir, "passive": extra, "native": native})
     rows: list[dict[str, Any]] = []
     import csv
     partial = out / "robustness.partial.csv"    # each cell as it finishes (a long run's trace)
