@@ -124,6 +124,7 @@ bench: build
 	$(PY) benchmarks/agreement_native.py
 	$(PY) benchmarks/bench_fem_plant_dostep.py --n 100 --rounds 40
 	$(PY) benchmarks/agreement_native_fem.py
+	$(PY) benchmarks/bench_controller_dostep.py --n 500 --rounds 5
 	$(PY) benchmarks/bench_campaign.py --fmus build build/native --runs 100 --memory-runs 20
 
 clean:
