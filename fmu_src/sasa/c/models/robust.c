@@ -188,9 +188,8 @@ static int design(ModelInstance *inst, const SasaParams *p)
         sasa_logf(inst, SASA_ERROR, "initialisation failed: out of memory");
         return SASA_ERROR;
     }
-    for (int j = 0; j < NF; j++) {              /* slopes @ signs: after the signs, below */
+    for (int j = 0; j < NF; j++)                /* the input matrix 2 Phi diag(c) (Eq. 63) */
         for (int i = 0; i < N_PATCH; i++) G[j * N_PATCH + i] = 2.0 * Phi[j * N_PATCH + i] * c[i];
-    }
     if (v->design_model == 0) {
         if (design_figures(inst, NF, A, C, E, G, g.J0) != SASA_OK) return SASA_ERROR;
     } else {

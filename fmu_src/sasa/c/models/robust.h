@@ -41,7 +41,7 @@ int sasa_robust_discretise(double wr, double wf, double zf, double wb, double zb
 /* Tustin (bilinear) discretisation s = alpha (z - 1)/(z + 1) of x' = A x + B u, y = C x (one
  * input, one output, no feedthrough; sasa.robust._tustin): Ad = M^-1 (alpha I + A),
  * Bd = 2 alpha M^-1 M^-1 B, Dd = C M^-1 B with M = alpha I - A (n x n, row-major; Cd = C).
- * Returns 0, or 1 if M is singular. */
+ * Returns 0, or 1 if M is singular or n > 4. */
 int sasa_tustin(int n, const double *A, const double *B, const double *C, double alpha,
                 double *Ad, double *Bd, double *Dd);
 
