@@ -20,7 +20,8 @@ from sasa.study import host_defaults as hd
 @pytest.fixture(scope="module")
 def native_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("native_defaults")
-    cbuild.build_native_fmus(out, components=("SasaPlant", "SasaController", "SasaReference"),
+    cbuild.build_native_fmus(out, components=("SasaPlant", "SasaController", "SasaReference",
+                                              "SasaRobustController"),
                              quiet=True, fmi_versions=(2,))
     return out
 
@@ -59,12 +60,16 @@ def test_without_the_echo_the_delay_is_assumed_none(native_dir, scheme, ok):
         assert r["peak_V"] == 200.0
 
 
+@pytest.mark.parametrize("kind", ["pythonfmu", "native"])
 @pytest.mark.parametrize("step", [1e-2, 2e-2])
 @pytest.mark.parametrize("scheme", list(hd.SCHEMES))
-def test_robust_controller_tracks_at_its_defaults_without_a_time_stamp(fmu_dir, scheme, step):
+def test_robust_controller_tracks_at_its_defaults_without_a_time_stamp(request, kind, scheme,
+                                                                        step):
     """SasaRobustController with a plant whose echo it does not read (it has no V_applied input),
-    in every scheme: within its own tracking figure, far below the clip."""
-    r = hd.run(fmu_dir, step, scheme, controller="SasaRobustController")
+    in every scheme, pythonfmu and native FMUs: within its own tracking figure, far below the
+    clip."""
+    build = request.getfixturevalue("fmu_dir" if kind == "pythonfmu" else "native_dir")
+    r = hd.run(build, step, scheme, controller="SasaRobustController")
     assert r["status"] == "completed", r["error"]
     assert r["max_e_second_half"] <= hd.CONTROLLERS["SasaRobustController"][0]
     assert r["peak_V"] < 30.0
