@@ -27,12 +27,14 @@ if shutil.which("fmucontainer") is None and not Path(sys.executable).with_name("
 
 ROOT = Path(__file__).resolve().parents[1]
 SLEW = ROOT / "scenarios" / "sampled" / "slewing_cfg1_delta1.toml"
+SWAP = ROOT / "scenarios" / "swap" / "slew_fe8_robust.toml"
 
 
 @pytest.fixture(scope="module")
 def native_dir(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("native_container")
-    cbuild.build_native_fmus(out, components=("SasaPlant", "SasaController", "SasaReference"),
+    cbuild.build_native_fmus(out, components=("SasaPlant", "SasaController", "SasaReference",
+                                                 "SasaRobustController"),
                              quiet=True, fmi_versions=(2,))
     return out
 
@@ -78,3 +80,21 @@ def test_container_of_the_defaults_tracks_in_parallel_mode(native_dir, tmp_path)
     t = r["time"]
     e = r["plant.theta"] - r["reference.theta_d"]
     assert np.max(np.abs(e[t >= 5.0])) <= hd.TRACKING_BOUND
+
+
+@pytest.mark.parametrize("sequential", [False, True])
+def test_container_with_the_robust_controller_swapped_in(native_dir, tmp_path, sequential):
+    """The swap of docs/robust.md in a container: scenarios/swap/slew_fe8_robust.toml (the paper
+    slew with SasaRobustController on the finite-element beam) settles within 2 % by 2 s in the
+    container's parallel (Jacobi: one untold sample of latency) and sequential modes, each as the
+    master of the same scheme does."""
+    sc = load_scenario(SWAP, build_dir=native_dir)
+    assert sc.instances["controller"].fmu.name == "SasaRobustController.fmu"
+    r = _simulate(build_container(sc, tmp_path / "s", sequential=sequential))
+    t, theta = r["time"], r["plant.theta"]
+    ref_sc = sc if sequential else dataclasses.replace(sc, algorithm="jacobi", order=None)
+    ref = run_scenario(ref_sc, progress=False)
+    assert ref.ok, ref.error
+    want = np.interp(t, ref.column("time"), ref.column("plant.theta"))
+    assert np.all(np.abs(theta[t >= 2.0] - 1e-3) <= 2e-5)
+    assert np.max(np.abs(theta - want)) <= 1e-9

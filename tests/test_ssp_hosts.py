@@ -86,3 +86,22 @@ def test_the_same_package_gives_the_gauss_seidel_result_under_gauss_seidel(scena
     assert np.array_equal(t, t2) and np.array_equal(theta, theta2)
     late = t >= 9.0
     assert np.all(np.abs(theta[late] - FINAL) <= 0.02 * FINAL)
+
+
+def test_the_robust_controller_swapped_in_runs_from_its_package(fmu_dir, tmp_path):
+    """scenarios/swap/slew_fe8_robust.toml (SasaRobustController on the finite-element beam)
+    exported and run by FMPy's simulate_ssp: the plant's copy carries discretisation = fem, and
+    the loop settles within 2 % by 2 s with one untold sample of latency (Jacobi), as the Jacobi
+    master does; the paper's package above needs the echo for that, this controller does not."""
+    from fmpy.ssp.simulation import simulate_ssp
+
+    sc = load_scenario(ROOT / "scenarios" / "swap" / "slew_fe8_robust.toml", build_dir=fmu_dir)
+    package = export_ssp(sc, tmp_path / "swap.ssp")
+    r = simulate_ssp(str(package), stop_time=10.0, step_size=0.01)
+    t, theta = r["time"], r["plant.theta"]
+    assert np.all(np.abs(theta[t >= 2.0] - FINAL) <= 0.02 * FINAL)
+    jac = run_scenario(dataclasses.replace(sc, algorithm="jacobi", order=None), progress=False)
+    assert jac.ok, jac.error
+    tj, thj = _theta(jac)
+    late = t >= 9.0
+    assert np.max(np.abs(theta[late] - np.interp(t[late], tj, thj))) <= 1e-9
