@@ -10,8 +10,9 @@ export MPLBACKEND ?= Agg
 
 ## all: the main job: set up, build the FMUs, run the ten paper scenarios (implicit master,
 ## scenarios/stiff), two of them with Gauss-Seidel at 5e-5 s, the experiment-rate set, the
-## sampled-data set (if scenarios/sampled exists), the open-loop checks, the references and the
-## stability sweep (JOBS processes at once), then write results/report.md and results/report.html
+## sampled-data set (if scenarios/sampled exists), the open-loop checks, the references, the
+## stability sweep and the robustness matrix's report subset with its linear table
+## (results/robustness/; JOBS processes at once), then write results/report.md and report.html
 JOBS ?= 2
 SETS := experiment=scenarios/experiment sampled=scenarios/sampled openloop=scenarios/openloop
 GS_RUNS := scenarios/paper/slewing_cfg1_delta1.toml scenarios/paper-short/tracking_cfg1_delta0.5.toml
@@ -32,7 +33,7 @@ all:
 	$(PY) -m sasa.study.mainjob run --out results --jobs $(JOBS) --sasa $(SASA) --paper scenarios/stiff \
 	  $(addprefix --set ,$(SETS)) $(addprefix --gs ,$(GS_RUNS)) \
 	  $(addprefix --stability-scheme ,$(STABILITY_EXTRA)) --t0-file results/.make_all_start \
-	  --build $$fmus
+	  --build $$fmus --robustness
 	@$(PY) -c "import time; print(f\"make all: {time.time() - float(open('results/.make_all_start').read()):.1f} s wall\")"
 
 ## report: rewrite results/report.md and results/report.html from results/

@@ -65,7 +65,8 @@ def test_cli_runs_a_cell_and_writes_csv_table_and_figure(fmu_dir, tmp_path, caps
     (["--errors", "E_b+30"], "E_b+30"),
     (["--sensing", "gps"], "gps"),
     (["--latency", "2"], "latency"),
-    (["--rates", "200"], "rate"),
+    (["--rates", "300"], "rate"),
+    (["--rows", "baseline", "--rates", "200"], "damp the beam"),
     (["--tasks", "hover"], "hover"),
     (["--rows", "lqr"], "lqr"),
 ])
@@ -107,3 +108,85 @@ def test_cell_without_build_dir_runs_the_native_fmus(fmu_dir, native_dir, tmp_pa
     for k in ("settling", "max_err_last_half", "peak_V", "tip_ringing", "residual_vibration"):
         assert py[k] == ref[k], k
         assert nat[k] == pytest.approx(ref[k], rel=1e-6, abs=1e-12), k
+
+
+def test_subset_report_holds_each_rows_worst_cell_of_the_recorded_run():
+    """The main job's cells (`--subset report`) contain, for every row of the recorded
+    `--subset worst` run (docs/measurements/robustness-worst.csv), one of that row's worst cells
+    (sasa.study.matrix.worst_cells), and for the robust row its worst cell at each of 200 and
+    1000 Hz of the recorded damping-rate run (docs/measurements/robustness-damping.csv)."""
+    data = ROOT / "docs" / "measurements"
+    cells = set(mx.REPORT_CELLS)
+    seen = set()
+    for name in ("robustness-worst.csv", "robustness-damping.csv"):
+        rows = mx.read_csv_rows(data / name)
+        groups: dict = {}
+        for r in rows:
+            if r["row"] in mx.REPORT_ROWS:
+                groups.setdefault((r["row"], r["rate"]), []).append(r)
+        for key, rs in groups.items():
+            worst = {mx.cell_key(r) for r in mx.worst_cells(rs)}
+            assert worst & cells, (name, key, sorted(worst))
+            seen.add(key)
+    assert {(row, 100.0) for row in mx.REPORT_ROWS} | {("robust", 200.0), ("robust", 1000.0)} \
+        <= seen
+
+
+def test_a_diverged_cell_has_no_figures_and_reads_diverged():
+    """A run stopped at the |theta| bound keeps its peak voltage only; its outcome is "diverged"
+    and the summary counts it instead of printing its last error."""
+    cell = mx.Cell("baseline", "FE-8", "nominal", "state", 0, 100.0, "tracking")
+    import numpy as np
+    t = np.linspace(0, 3, 301)
+    fig = mx.cell_figures(cell, t, 1e3 * t, np.zeros_like(t), np.full((301, 1), 200.0),
+                          np.zeros_like(t), np.ones_like(t), ok=False)
+    assert fig["max_err_last_half"] is None and fig["peak_V"] == 200.0
+    r = {**{k: getattr(cell, k) for k in ("row", "plant", "error", "sensing", "latency", "rate",
+                                         "task")}, **fig, "status": "failed", "pass": False,
+         "error_message": "plant: bound exceeded: plant.theta = 0.06 outside [-0.05, 0.05]"}
+    assert mx.outcome(r) == "diverged"
+    line = mx.row_summary([r])
+    assert line[mx.SUMMARY_HEAD.index("worst tracking [rad]")] == "1 diverged"
+
+
+@pytest.mark.parametrize("rate", [50.0, 200.0])
+def test_stored_robust_tunings_are_what_sasa_design_produces(rate):
+    from sasa.params import table1
+    from sasa.robust_design import design
+    from sasa.study.matrix_axes import ROBUST_TUNINGS
+    assert design(table1(), rate).tuning.as_dict() == ROBUST_TUNINGS[("table1", rate)]
+
+
+def test_robust_row_takes_the_designed_tuning_and_runs_at_damping_rates():
+    from sasa.study.matrix_axes import ROBUST_TUNINGS, rates_of
+    doc = mx.cell_doc(mx.Cell("robust", "FE-8", "nominal", "state", 1, 1000.0, "ringdown"))
+    ctl = doc["instances"]["controller"]
+    assert ctl["fmu"] == "SasaRobustController"
+    assert ctl["parameters"]["damping_gain"] == ROBUST_TUNINGS[("table1", 1000.0)]["damping_gain"]
+    assert ctl["parameters"]["first_period"] == 1e-3
+    assert rates_of(mx.ROWS["robust"]) == (100.0, 50.0, 200.0, 1000.0)
+    assert rates_of(mx.ROWS["baseline"]) == (100.0, 50.0)
+
+
+def test_main_report_has_the_robustness_section_with_failures_in_words(tmp_path):
+    """The main job's report renders OUT/robustness (here the recorded `--subset worst` CSV and a
+    small linear table): the per-row table, the per-cell table with "diverged" for the runs that
+    left the bound (never their last error), the figure embedded in the HTML, the linear table."""
+    import shutil
+
+    from sasa.study.mainreport import write_main_report
+    from sasa.study.matrix_axes import ROWS
+    from sasa.study.matrix_linear import linear_table, write_linear
+    rob = tmp_path / "robustness"
+    rob.mkdir()
+    shutil.copy(ROOT / "docs" / "measurements" / "robustness-worst.csv", rob / "robustness.csv")
+    write_linear(linear_table({"baseline": ROWS["baseline"]}, plants=("G4",), rates=(100.0,)),
+                 rob / "linear-baseline-paper.csv")
+    md, html = write_main_report(tmp_path, tmp_path / "no-build")
+    text = md.read_text()
+    sec = text[text.index("## Robustness matrix"):text.index("## Every run")]
+    assert "| paper-sh1-d0.5 | 24 | 1 |" in sec and "diverged" in sec
+    assert "e+" not in sec          # no last value of a diverged run (up to 1e80 rad)
+    assert "| baseline | 100 | G4 | " in sec
+    assert (tmp_path / "figures" / "robustness.png").is_file()
+    assert "data:image/png;base64" in html.read_text()

@@ -225,7 +225,8 @@ def cmd_robustness(args) -> int:
         try:
             rates.append(float(r))
         except ValueError:
-            raise mx.MatrixError(f"rate = {r!r}: allowed one of 100, 50") from None
+            raise mx.MatrixError(f"rate = {r!r}: allowed one of "
+                                 f"{', '.join(f'{x:g}' for x in mx.RATES)}") from None
     lat = []
     for v in args.latency:
         try:
@@ -236,12 +237,25 @@ def cmd_robustness(args) -> int:
         combos = [(p, e, s, l, r, t) for p in ("FE-8",) for e in ("d31-20", "worst")
                   for s in ("state", "markers-noise") for l in (0, 1) for r in (100.0,)
                   for t in ("slew", "tracking", "ringdown")]
+    elif args.subset == "report":  # the main job's cells (docs/robustness.md section 5)
+        if args.rows == list(mx.ROWS) and not args.controller:
+            controllers = {k: mx.ROWS[k] for k in mx.REPORT_ROWS}
+        combos = list(mx.REPORT_CELLS)
     else:
         combos = list(itertools.product(args.plants, args.errors, args.sensing, lat, rates,
                                         args.tasks))
-    cells = [mx.Cell(row, *c) for row in controllers for c in combos]
+    for c in combos:
+        mx.Cell("-", *c)           # names a bad axis value
+    cells = [mx.Cell(row, *c) for row in controllers for c in combos
+             if c[4] in mx.rates_of(controllers[row])]
+    if not cells and combos and controllers:
+        raise mx.MatrixError(f"rate = {', '.join(f'{r:g}' for r in rates)}: allowed 100, 50 for "
+                             f"the rows {', '.join(controllers)}; 200 and 1000 Hz only for rows "
+                             f"that damp the beam ({', '.join(mx.DAMPING_FMUS)})")
     corner = None
-    if any(c.error == "worst" for c in cells) and not args.issue_corner:
+    if args.subset == "report" and not args.issue_corner:
+        corner = dict(mx.SEARCHED_CORNER)
+    elif any(c.error == "worst" for c in cells) and not args.issue_corner:
         from sasa.robustness import worst_corner
         corner = worst_corner(min(rates) if rates else 100.0)
         print(f"sasa robustness: worst corner of the box (baseline's linear loop): {corner}",
@@ -255,6 +269,9 @@ def cmd_robustness(args) -> int:
               file=sys.stderr)
     rows = mx.run_matrix(cells, controllers, Path(args.out), jobs=args.jobs, build_dir=bd,
                          corner=corner, progress=not args.no_progress, native=not args.pythonfmu)
+    if args.linear:
+        from sasa.study.matrix_linear import linear_table, write_linear
+        write_linear(linear_table(controllers), Path(args.out) / "linear.csv")
     print((Path(args.out) / "matrix.md").read_text(), end="")
     print(f"{sum(bool(r['pass']) for r in rows)}/{len(rows)} cells pass; "
           f"{Path(args.out) / 'robustness.csv'}")
@@ -361,9 +378,13 @@ def _parser() -> argparse.ArgumentParser:
                     help="default 100 50")
     rb.add_argument("--tasks", nargs="*", default=list(ax.TASKS), metavar="TASK",
                     help=f"default all: {', '.join(ax.TASKS)}")
-    rb.add_argument("--subset", choices=("worst",),
-                    help="only the cells where the rows are weakest (FE-8, d31 -20 % and the "
-                         "worst corner, state and noisy markers, both latencies, 100 Hz)")
+    rb.add_argument("--subset", choices=("worst", "report"),
+                    help="worst: only the cells where the rows are weakest (FE-8, d31 -20 %% and "
+                         "the worst corner, state and noisy markers, both latencies, 100 Hz); "
+                         "report: the main job's cells (each row's worst cell of the recorded "
+                         "runs; the paper's zoh, sh0 and sh1 laws at delta 0.5, the baseline and "
+                         "robust unless --rows/--controller are given; the worst corner "
+                         "searched before, not searched again)")
     rb.add_argument("--issue-corner", action="store_true",
                     help="model error 'worst' = E_b x1.15, d31 x0.8, rho_b x1.1 (no search)")
     rb.add_argument("--jobs", type=int, default=2, help="processes at once (default 2)")
@@ -373,6 +394,11 @@ def _parser() -> argparse.ArgumentParser:
                     help="run the pythonfmu FMUs of <project>/build even where native ones are "
                          "built (without --build-dir, each instance runs its native FMU of "
                          "build/native where one serves the cell)")
+    rb.add_argument("--linear", action="store_true",
+                    help="also write linear.csv: each row's loop on G4, FE-8, FE-16 and the "
+                         "testbed (nominal) at 100 and 50 Hz, and 200 and 1000 Hz for the rows "
+                         "that damp the beam: gain, phase and disk margins, spectral radius, "
+                         "first-mode damping (sasa.study.matrix_linear)")
     scenario_opts(rb)
     rb.set_defaults(func=cmd_robustness)
 

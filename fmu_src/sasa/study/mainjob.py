@@ -5,7 +5,7 @@ on JOBS processes at once, then write ``OUT/report.md`` and ``OUT/report.html``.
         --paper scenarios/stiff --set experiment=scenarios/experiment \\
         [--set sampled=scenarios/sampled] --set openloop=scenarios/openloop \\
         --gs scenarios/paper/slewing_cfg1_delta1.toml --gs scenarios/paper-short/tracking_cfg1_delta0.5.toml \\
-        [--t0-file results/.make_all_start]
+        [--t0-file results/.make_all_start] [--robustness]
     python -m sasa.study.mainjob report --out results      # re-render the report only
 
 Layout of OUT: ``paper/<stem>/`` (the ten paper scenarios, by the path given to ``--paper``;
@@ -13,7 +13,9 @@ results.csv and summary.json: their figures are the report's ``figures/<stem>.pn
 ``<set>/<stem>/`` for each ``--set``, ``gs/<stem>/`` (the Gauss-Seidel comparison runs),
 ``reference/<stem>.csv`` + ``.json`` (the monolithic continuous reference, ``sasa.simulate``, on
 the finest output grid of the runs compared with it: time [s], theta [rad]), ``stability.csv`` (spectral radius against the period),
-``job.json`` (every task with its command, wall time and outcome), ``figures/``.
+``job.json`` (every task with its command, wall time and outcome), ``figures/``; with
+``--robustness``, ``robustness/`` (the robustness matrix's report subset: robustness.csv,
+matrix.md, robustness.png, and the linear tables linear-*.csv; :func:`robustness_tasks`).
 
 A task is a separate process (``sasa run`` or this module's ``reference`` / ``stability``
 commands), so an FMU process that aborts at exit (pythonfmu's exit-time fault) costs nothing: a run task
@@ -72,9 +74,35 @@ def _output_interval(path: Path) -> float:
     return float(doc["simulation"]["step"]) * int(doc.get("output", {}).get("every", 1))
 
 
+def robustness_tasks(out: Path, sasa: str, build: Path | None, python: str = sys.executable
+                     ) -> list[Task]:
+    """The robustness matrix's tasks (docs/robustness.md section 5): the runs of
+    ``sasa robustness --subset report`` into OUT/robustness (one process: the runs take a few
+    tens of seconds), and the linear table (:mod:`sasa.study.matrix_linear`) in two processes
+    (the baseline and the paper's law; SasaRobustController), into OUT/robustness/linear-*.csv.
+    ``build`` is the job's FMU directory: a native one (``.../native``) runs the project's native
+    FMUs where they can serve a cell (`sasa robustness` without --build-dir); a pythonfmu one
+    runs its pythonfmu FMUs only."""
+    rob = out / "robustness"
+    cmd = shlex.split(sasa) + ["robustness", "--subset", "report", "--no-build", "--no-progress",
+                               "--jobs", "1", "--out", str(rob)]
+    if build is not None:
+        b = Path(build)
+        cmd += [] if b.name == "native" else ["--build-dir", str(b), "--pythonfmu"]
+    me = [python, "-m", "sasa.study.mainjob"]
+    return [Task("robustness runs", "robustness matrix", cmd),
+            *[Task(f"robustness linear {g}", "robustness matrix",
+                   me + ["linear", "--out", str(rob), "--group", g]) for g in LINEAR_GROUPS]]
+
+
+LINEAR_GROUPS = {"baseline-paper": ("baseline", "paper-zoh-d1", "paper-zoh-d0.5", "paper-zoh-d0"),
+                 "robust": ("robust",)}
+"""The linear table's rows, per process of the main job."""
+
+
 def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path], jobs: int,
          build: Path | None = None, python: str = sys.executable,
-         set_builds: dict[str, Path] | None = None) -> list[Task]:
+         set_builds: dict[str, Path] | None = None, robustness: bool = False) -> list[Task]:
     """The tasks, longest first (the pool starts them in this order). ``sasa``: the sasa command
     (split like a shell word list, e.g. "python -m sasa.cli"). ``set_builds``: the FMU directory
     of a set that needs other FMUs than ``build`` (e.g. the open-loop checks' finite-element
@@ -86,6 +114,8 @@ def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path
         run += ["--build-dir", str(build)]
     tasks = [Task(f"gs {p.stem}", "gauss-seidel 5e-5 s", run + ["--out", str(out / "gs"), str(p)],
                   [str(p)], str(out / "gs")) for p in gs]
+    if robustness:
+        tasks += robustness_tasks(out, sasa, build, python)
     papers = _tomls(paper)
     refs = papers + [p for p in gs if p.stem not in {q.stem for q in papers}]
     # the runs the report compares with a reference: the paper set, the Gauss-Seidel runs and the
@@ -207,6 +237,20 @@ def stability_curves(periods: np.ndarray, schemes: dict[str, str]) -> dict[str, 
     return out
 
 
+def cmd_linear(args) -> int:
+    """The linear table of one group of rows (:data:`LINEAR_GROUPS`) into
+    OUT/linear-GROUP.csv."""
+    from .matrix_axes import ROWS
+    from .matrix_linear import linear_table, write_linear
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    rows = linear_table({k: ROWS[k] for k in LINEAR_GROUPS[args.group]})
+    write_linear(rows, out / f"linear-{args.group}.csv")
+    print(f"linear {args.group}: {len(rows)} loops in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
 def cmd_stability(args) -> int:
     out = Path(args.out)
     periods = np.geomspace(1e-5, 5e-2, 161)
@@ -242,7 +286,8 @@ def cmd_run(args) -> int:
             print(f"set {name}: {d} absent or empty, skipped")
     set_builds = dict(item.split("=", 1) for item in args.set_build)
     tasks = plan(out, args.sasa, Path(args.paper), sets, [Path(p) for p in args.gs], args.jobs,
-                 Path(args.build), set_builds={k: Path(v) for k, v in set_builds.items()})
+                 Path(args.build), set_builds={k: Path(v) for k, v in set_builds.items()},
+                 robustness=args.robustness)
     for t in tasks:
         if t.name == "stability":
             for s in args.stability_scheme:
@@ -292,12 +337,19 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--build", default="build", help="the FMU directory (default: build)")
     r.add_argument("--set-build", action="append", default=[], metavar="NAME=DIR",
                    help="the FMU directory of set NAME (default: --build)")
+    r.add_argument("--robustness", action="store_true",
+                   help="also the robustness matrix's report subset and linear table "
+                        "(OUT/robustness)")
     r.set_defaults(func=cmd_run)
     f = sub.add_parser("reference", help="monolithic continuous reference of scenarios (worker)")
     f.add_argument("--out", required=True)
     f.add_argument("--build", default=None, help="the FMU directory (default: <project>/build)")
     f.add_argument("scenarios", nargs="+")
     f.set_defaults(func=cmd_reference)
+    li = sub.add_parser("linear", help="the robustness matrix's linear table of a row group (worker)")
+    li.add_argument("--out", required=True)
+    li.add_argument("--group", required=True, choices=tuple(LINEAR_GROUPS))
+    li.set_defaults(func=cmd_linear)
     s = sub.add_parser("stability", help="spectral radius against the period (worker)")
     s.add_argument("--out", required=True)
     s.add_argument("--scheme", action="append", default=[], metavar="SCHEME=LABEL")

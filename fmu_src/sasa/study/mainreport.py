@@ -195,6 +195,88 @@ def _stages(job: dict) -> list[list[str]]:
     return rows
 
 
+def robustness_section(rep: Report, out: Path) -> None:
+    """The robustness matrix's section from OUT/robustness (``sasa robustness --subset report``
+    and the linear tables of :mod:`sasa.study.mainjob`): a table per row, a table per cell, the
+    pass/fail figure and the linear table; nothing when the job did not run it."""
+    from . import matrix as mx
+    from .matrix_axes import REPORT_ROWS, SEARCHED_CORNER
+    rob = out / "robustness"
+    csv_path = rob / "robustness.csv"
+    linear = sorted(rob.glob("linear-*.csv")) if rob.is_dir() else []
+    if not csv_path.is_file() and not linear:
+        return
+    rep.heading("Robustness matrix (the main job's subset)")
+    rep.para("Each controller row against plants it was not designed on, through the FMUs on the "
+             "master (`sasa robustness --subset report`; docs/robustness.md section 5). The subset "
+             "holds each row's worst cell of the recorded runs "
+             "(docs/measurements/robustness-matrix.md): FE-8 with model error `worst` (the "
+             f"searched corner {SEARCHED_CORNER}) and `d31-20`, the plant state (and the noisy "
+             "markers where a row's worst cell is there), latency 0 and 1 that the controller is "
+             "not told, slew and ring-down; the ring-down at 200 and 1000 Hz for the row that "
+             "damps the beam. A cell passes when the run completed, |V| stayed "
+             "below 200 V and the slew settled (2 %) within 2 s, or the ring-down decayed no "
+             "slower than the passive beam. A run that left the |theta| <= 0.05 rad bound is "
+             "reported as diverged, without figures. DM: the balanced disk margin of the "
+             "row's linearised loop in the cell (empty where the row has no linearisation). "
+             "The full matrix: `make robustness`. CSV: `robustness/robustness.csv` and "
+             "`robustness/linear-*.csv`.")
+    if csv_path.is_file():
+        rows = mx.read_csv_rows(csv_path)
+        groups = mx.by_row(rows)
+        rep.table(mx.SUMMARY_HEAD, [mx.row_summary(rs) for rs in groups.values()])
+        names = [n for n in REPORT_ROWS if n in groups] + [n for n in groups if n not in REPORT_ROWS]
+        cells: dict[str, dict[str, dict]] = {}
+        for r in rows:
+            cells.setdefault(mx._cell_label(r), {})[r["row"]] = r
+        rep.table(["cell"] + names, [[label] + [mx.cell_entry(by[n]) if n in by else "not run"
+                                                for n in names] for label, by in cells.items()])
+        png = mx.pass_map(rows, out / "figures" / "robustness.png", "Main job's subset")
+        if png is not None:
+            rep.figure(png, "The robustness subset: one line per controller row, one square per "
+                            "cell (pass green, fail red, diverged black; blank: a rate the row "
+                            "does not run at).")
+    else:
+        rep.para("**robustness runs: no robustness.csv** (see the job's log).")
+    if linear:
+        from .matrix_linear import LINEAR_PLANTS
+        lrows = [r for p in linear for r in mx.read_csv_rows(p)]
+        rep.para("Linear analysis on the nominal plants (`sasa.study.matrix_linear`; python-control): "
+                 "the row's loop broken at its voltage, zero-order hold at the rate, latency 0 / 1 "
+                 "sample. Spectral radius of the closed loop (< 1: stable); gain margin [1], phase "
+                 "margin [deg] (python-control's, the smallest in size over the unit-gain crossings: negative "
+                 "where that crossing lies at a phase lead, its size the lead that would reach -1) "
+                 "and disk margin of a stable loop; the first beam mode's damping ratio closed "
+                 "loop / passive (the closed-loop pole nearest the passive mode). The paper's "
+                 "sampled-data realisations have no linearisation here. CSV: "
+                 "`robustness/linear-*.csv`.")
+        key: dict[tuple, dict[int, dict]] = {}
+        for r in lrows:
+            key.setdefault((r["row"], r["rate"], r["plant"]), {})[r["latency"]] = r
+
+        def both(d: dict[int, dict], k: str, spec: str) -> str:
+            return " / ".join("-" if d.get(lat, {}).get(k) is None else format(d[lat][k], spec)
+                              for lat in (0, 1))
+
+        def zr(d: dict[int, dict]) -> str:     # an unstable loop has no damping figure
+            return " / ".join(f"{d[lat]['zeta_closed'] / d[lat]['zeta_passive']:.2f}"
+                              if lat in d and d[lat].get("zeta_passive") and d[lat].get("stable")
+                              else "-" for lat in (0, 1))
+
+        def dm(d: dict[int, dict]) -> str:
+            return " / ".join("-" if lat not in d or d[lat].get("stable") is None else
+                              "unstable" if not d[lat]["stable"] else
+                              format(d[lat]["disk_margin"], ".3g") for lat in (0, 1))
+        order = {p: i for i, p in enumerate(LINEAR_PLANTS)}
+        rep.table(["row", "rate [Hz]", "plant", "spectral radius", "gain margin", "phase margin [deg]",
+                   "disk margin", "ζ closed / passive"],
+                  [[row, f"{rate:g}", plant, both(d, "spectral_radius", ".4f"),
+                    both(d, "gain_margin", ".3g"), both(d, "phase_margin", ".3g"),
+                    dm(d), zr(d)]
+                   for (row, rate, plant), d in sorted(key.items(), key=lambda kv: (
+                       kv[0][0], -kv[0][1] if kv[0][1] <= 100 else kv[0][1], order.get(kv[0][2], 9)))])
+
+
 def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple[Path, Path]:
     """Write OUT/report.md, OUT/report.html and OUT/figures/*.png; return the two report paths."""
     out, build_dir = Path(out), Path(build_dir)
@@ -318,6 +400,8 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
                    for r in ol])
     else:
         rep.para("**no open-loop runs**.")
+
+    robustness_section(rep, out)
 
     # every run
     rep.heading("Every run")

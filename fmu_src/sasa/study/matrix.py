@@ -48,7 +48,8 @@ class MatrixError(SasaError, ValueError):
 
 
 from .matrix_axes import (ERRORS, FF_GAIN, ISSUE_CORNER, LATENCIES, PLANTS, RATES,  # noqa: E402
-                          ROWS, SENSING, TASKS, TESTBED_PLANT)
+                          ROWS, SENSING, TASKS, TESTBED_PLANT, rates_of, DAMPING_FMUS,
+                          SEARCHED_CORNER, REPORT_ROWS, REPORT_CELLS, base_params, parameter_set)
 
 TIP_RINGDOWN = 1e-4
 """Initial tip deflection of the ring-down [m] (inside the admissible envelope of every plant)."""
@@ -85,16 +86,6 @@ class Cell:
     def name(self) -> str:
         return (f"{self.row}_{self.plant}_{self.error}_{self.sensing}_lat{self.latency}_"
                 f"{self.rate:g}hz_{self.task}")
-
-
-def parameter_set(plant: str) -> str:
-    return "testbed" if plant == "testbed" else "table1"
-
-
-def base_params(plant: str):
-    """The SasaParams of a plant's nominal set."""
-    from ..params import table1, testbed
-    return testbed() if plant == "testbed" else table1()
 
 
 def multipliers(cell: Cell, corner: dict[str, float] | None = None) -> dict[str, float]:
@@ -184,6 +175,12 @@ def cell_doc(cell: Cell, controller: dict[str, Any] | None = None,
         ctl.update({"drive[1]": True, "drive[2]": False, "V_max": V_MAX})
         if cell.plant == "testbed":     # the controller's own model: the testbed set it is for
             ctl.update(TESTBED_PLANT)
+    if row.get("design"):       # the tuning `sasa design` produces for the rate and the set
+        from .matrix_linear import robust_tuning
+        ctl.update(robust_tuning(parameter_set(cell.plant), cell.rate).as_dict())
+        ctl.update({"first_period": dt, "V_max": V_MAX})
+        if cell.plant == "testbed":
+            ctl.update(TESTBED_PLANT)
     if row["fmu"] == "SasaIntegralController" and cell.task == "tracking":
         ctl["ff_gain"] = feedforward(cell.plant)
     instances: dict[str, Any] = {
@@ -218,7 +215,9 @@ def _rms(x: np.ndarray) -> float:
 def cell_figures(cell: Cell, t: np.ndarray, theta: np.ndarray, theta_d: np.ndarray,
                  V: np.ndarray, tip: np.ndarray, saturated: np.ndarray, ok: bool,
                  passive: float | None = None) -> dict[str, Any]:
-    """The matrix's columns of one run (docs/robustness.md section 5)."""
+    """The matrix's columns of one run (docs/robustness.md section 5). A run that did not
+    complete (``ok`` false: it left the |theta| bound, read a non-finite value or failed) keeps
+    its peak voltage and saturation only; the other figures are None."""
     from ..cosim.metrics import settling_time
     dt = 1.0 / cell.rate
     out: dict[str, Any] = {"completed": bool(ok)}
@@ -246,6 +245,10 @@ def cell_figures(cell: Cell, t: np.ndarray, theta: np.ndarray, theta_d: np.ndarr
         else:
             out["decay_time"] = float(t[above[-1] + 1]) if above[-1] + 1 < len(t) else None
         out["passive_decay_time"] = passive
+    if not ok:      # a run that diverged or failed has no figures: its last values are not one
+        for k in ("settling", "max_err_last_half", "tip_ringing", "residual_vibration",
+                  "decay_time"):
+            out[k] = None
     return out
 
 
@@ -311,7 +314,8 @@ __all__ = ["Cell", "MatrixError", "PLANTS", "ERRORS", "SENSING", "LATENCIES", "R
 COLUMNS = ("row", "plant", "error", "sensing", "latency", "rate", "task", "status", "pass",
            "settling", "max_err_last_half", "peak_V", "saturated", "tip_ringing",
            "residual_vibration", "decay_time", "passive_decay_time", "disk_margin",
-           "zeta_passive", "zeta_closed", "wall_time", "error_message")
+           "zeta_passive", "zeta_closed", "wall_time", "error_message", "outcome", "gain_margin",
+           "phase_margin", "spectral_radius", "fmu_kinds")
 
 
 def run_cell(task: dict[str, Any]) -> dict[str, Any]:
@@ -336,6 +340,7 @@ def run_cell(task: dict[str, Any]) -> dict[str, Any]:
             from ..fmi.kinds import prefer_native
             sc, choice = prefer_native(sc, default_build_dir(path), doc=task["doc"])
             row["kinds"] = {name: kind for name, (kind, _, _) in choice.kinds.items()}
+            row["fmu_kinds"] = " ".join(f"{k}={v}" for k, v in row["kinds"].items())
         r = run_scenario(sc, progress=False, pool=process_pool())
         t = r.column("time")
         V = np.column_stack([r.column(c) for c in r.columns if c.startswith("controller.V[")])
@@ -353,24 +358,16 @@ def run_cell(task: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
-def linear_figures(cell: Cell, corner: dict[str, float] | None) -> dict[str, Any]:
-    """Disk margin and first-mode damping (passive, closed) of the baseline's linearised loop in
-    the cell (sasa.robustness); empty for rows without a linearisation here."""
-    if cell.row != "baseline":
+def linear_figures(cell: Cell, corner: dict[str, float] | None,
+                   entry: dict[str, Any] | None = None) -> dict[str, Any]:
+    """The linear columns of the cell's row on its plant and model error at its rate and latency
+    (:func:`sasa.study.matrix_linear.loop_figures`: disk, gain and phase margins, spectral radius,
+    first-mode damping passive and closed loop); empty for rows without a linearisation."""
+    from .matrix_linear import loop_figures
+    entry = ROWS.get(cell.row) if entry is None else entry
+    if entry is None:
         return {}
-    from .. import robustness as rb
-    from ..baseline import BaselineGains
-    plant = "FE-8" if cell.plant == "testbed" else cell.plant
-    mult = multipliers(cell, corner)
-    law = rb.BaselineLaw(BaselineGains(), 1.0 / cell.rate)
-    sys = rb.cell_plant(plant, mult, base_params(cell.plant))
-    L = rb.loop_transfer(law, sys, 1.0 / cell.rate, cell.latency)
-    import control as ct
-    stable = bool(np.all(np.abs(ct.poles(ct.feedback(L, 1))) < 1.0))
-    from .. import linear as lin
-    dm = lin.loop_margins(L)["disk_margin"] if stable else 0.0
-    zp, zc = rb.first_mode_damping(sys, L, 1.0 / cell.rate)
-    return {"disk_margin": dm, "zeta_passive": zp, "zeta_closed": zc}
+    return loop_figures(entry, cell.plant, multipliers(cell, corner), cell.rate, cell.latency)
 
 
 def run_matrix(cells: list[Cell], controllers: dict[str, dict[str, Any]], out: Path,
@@ -420,10 +417,11 @@ def run_matrix(cells: list[Cell], controllers: dict[str, dict[str, Any]], out: P
         key = (c.row, c.plant, c.error, c.latency, c.rate)
         if key not in lin_cache:
             try:
-                lin_cache[key] = linear_figures(c, corner)
+                lin_cache[key] = linear_figures(c, corner, controllers[c.row])
             except Exception as e:  # noqa: BLE001
                 lin_cache[key] = {"error_message": f"linear analysis: {e}"}
         r.update({k: v for k, v in lin_cache[key].items() if k not in r or r[k] is None})
+        r["outcome"] = outcome(r)
     order = {c.name: i for i, c in enumerate(cells)}
     rows.sort(key=lambda r: order[Cell(r["row"], r["plant"], r["error"], r["sensing"],
                                        r["latency"], r["rate"], r["task"]).name])
@@ -442,6 +440,158 @@ def _fmt(v) -> str:
     return str(v)
 
 
+def outcome(r: dict[str, Any]) -> str:
+    """The cell's verdict in words: "pass"; "diverged" (the run left the |theta| bound or read a
+    non-finite value); "error" (the run failed otherwise); else the first failed criterion."""
+    if r.get("status") != "completed":
+        msg = (r.get("error_message") or "").lower()
+        return "diverged" if ("bound exceeded" in msg or "non-finite" in msg
+                              or "nan" in msg) else "error"
+    if r.get("pass"):
+        return "pass"
+    if r.get("saturated"):
+        return "saturated"
+    if r["task"] == "slew":
+        s = r.get("settling")
+        return "not settled in 10 s" if s is None else f"settles in {s:.2f} s > 2 s"
+    if r["task"] == "tracking":
+        return f"max |e| {r.get('max_err_last_half'):.2g} rad > 2e-5"
+    d = r.get("decay_time")
+    return "no decay in 10 s" if d is None else "slower than passive"
+
+
+def severity(r: dict[str, Any]) -> tuple[int, float, float]:
+    """How badly a cell went, larger is worse: (level, ratio, -disk margin) with level 4 for a
+    run that did not complete, 3 saturated, 2 another failure, 1 a pass, and ratio the task's
+    figure over its limit (settling / 2 s, max |e| / 2e-5 rad, decay / passive decay; inf when
+    the slew never settles or the tip never decays)."""
+    if r.get("status") != "completed":
+        level, ratio = 4, 0.0
+    else:
+        level = 1 if r.get("pass") else 3 if r.get("saturated") else 2
+        if r["task"] == "slew":
+            ratio = math.inf if r.get("settling") is None else r["settling"] / 2.0
+        elif r["task"] == "tracking":
+            e = r.get("max_err_last_half")
+            ratio = math.inf if e is None else e / 2e-5
+        else:
+            d, p = r.get("decay_time"), r.get("passive_decay_time")
+            ratio = math.inf if d is None or not p else d / p
+        if level == 3:
+            ratio = r.get("peak_V") or 0.0
+    dm = r.get("disk_margin")
+    return level, ratio, -(dm if dm is not None else 0.0)
+
+
+def worst_cells(rs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """A row's worst cells: every cell of the largest :func:`severity` (ties kept)."""
+    top = max(severity(r) for r in rs)
+    return [r for r in rs if severity(r) == top]
+
+
+def cell_key(r: dict[str, Any]) -> tuple[str, str, str, int, float, str]:
+    """(plant, error, sensing, latency, rate, task) of a row of the matrix."""
+    return (r["plant"], r["error"], r["sensing"], int(r["latency"]), float(r["rate"]), r["task"])
+
+
+def _cell_label(r: dict[str, Any]) -> str:
+    return (f"{r['plant']} {r['error']} {r['sensing']} lat {r['latency']} {r['rate']:g} Hz "
+            f"{r['task']}")
+
+
+def _worst(vals: list, spec: str, bad: int) -> str:
+    txt = f"{max(vals):{spec}}" if vals else ""
+    return (f"{txt}; {bad} diverged" if txt else f"{bad} diverged") if bad else txt
+
+
+def row_summary(rs: list[dict[str, Any]]) -> list[str]:
+    """One row's line of the summary table (:data:`SUMMARY_HEAD`). A figure is taken over the
+    cells that completed; cells that diverged are counted as such, never given a number."""
+    def done(task):
+        return [r for r in rs if r["task"] == task and r.get("status") == "completed"]
+
+    def diverged(task):
+        return sum(1 for r in rs if r["task"] == task and r.get("status") != "completed")
+    slews = done("slew")
+    st = [r["settling"] for r in slews]
+    st_w = "never" if any(s is None for s in st) else _worst(st, ".3g", 0)
+    if diverged("slew"):
+        st_w = f"{st_w}; {diverged('slew')} diverged" if st_w else f"{diverged('slew')} diverged"
+    tr = [r["max_err_last_half"] for r in done("tracking")]
+    rd = done("ringdown")
+    dec = [r for r in rd if r.get("passive_decay_time")]
+    never = sum(1 for r in dec if r.get("decay_time") is None)
+    ratios = [r["decay_time"] / r["passive_decay_time"] for r in dec
+              if r.get("decay_time") is not None]
+    parts = ([f"{max(ratios):.2f}"] if ratios else []) + ([f"{never} no decay"] if never else []) \
+        + ([f"{diverged('ringdown')} diverged"] if diverged("ringdown") else [])
+    dec_w = "; ".join(parts)
+    lin = [r for r in rs if r.get("spectral_radius") is not None]
+    stable = [r for r in lin if r["spectral_radius"] < 1.0]
+    unstable = len(lin) - len(stable)
+    dms = [r["disk_margin"] for r in stable if r.get("disk_margin") is not None]
+    dm_w = "; ".join(([f"{min(dms):.3g}"] if dms else [])
+                     + ([f"unstable in {unstable}"] if unstable else [])) if lin else "n/a"
+    zr = [r["zeta_closed"] / r["zeta_passive"] for r in stable
+          if r.get("zeta_closed") is not None and r.get("zeta_passive")]
+    worst = worst_cells(rs)[0]
+    peak = max((r.get("peak_V") or 0.0) for r in rs)
+    return [rs[0]["row"], str(len(rs)), str(sum(bool(r["pass"]) for r in rs)), st_w,
+            _worst(tr, ".3g", diverged("tracking")), dec_w, f"{peak:.1f}",
+            str(sum(bool(r.get("saturated")) for r in rs)),
+            dm_w, f"{min(zr):.2f}-{max(zr):.2f}" if zr else "n/a",
+            f"{_cell_label(worst)}: {outcome(worst)}"]
+
+
+SUMMARY_HEAD = ["row", "cells", "passed", "worst settling [s]", "worst tracking [rad]",
+                "worst ring-down decay / passive", "peak V [V]", "saturated cells",
+                "min disk margin (stable loops)", "first-mode damping closed / passive (stable loops)",
+                "worst cell (the first of its ties)"]
+
+
+def by_row(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
+    out: dict[str, list] = {}
+    for r in rows:
+        out.setdefault(r["row"], []).append(r)
+    return out
+
+
+def pass_map(rows: list[dict[str, Any]], path: Path, title: str) -> Path | None:
+    """A figure: one line per row, one square per cell, green pass / red fail / black diverged,
+    the cells labelled when there are few of them."""
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        from matplotlib.colors import ListedColormap
+    except Exception:  # noqa: BLE001 -- the figure is optional (no matplotlib)
+        return None
+    groups = by_row(rows)
+    names = list(groups)
+    n = max(len(v) for v in groups.values())
+    grid = np.full((len(names), n), np.nan)
+    for i, nm in enumerate(names):
+        grid[i, :len(groups[nm])] = [2.0 if r["pass"] else 0.0 if r.get("status") != "completed"
+                                     else 1.0 for r in groups[nm]]
+    labels = n <= 60 and all(len(v) == n for v in groups.values())
+    fig, ax = plt.subplots(figsize=(min(16, 3 + 0.22 * n), 1.2 + 0.45 * len(names)
+                                    + (2.6 if labels else 0)))
+    ax.imshow(grid, aspect="auto", cmap=ListedColormap(["black", "tab:red", "tab:green"]),
+              vmin=0, vmax=2, interpolation="nearest")
+    ax.set_yticks(range(len(names)), names)
+    if labels:
+        first = groups[names[0]]
+        ax.set_xticks(range(n), [_cell_label(r) for r in first], rotation=90, fontsize=7)
+    else:
+        ax.set_xlabel("cell (plant x error x sensing x latency x rate x task, CSV order)")
+    ax.set_title(title + ": pass (green), fail (red), diverged (black)")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
 def write_outputs(rows: list[dict[str, Any]], out: Path, wall: float,
                   corner: dict | None = None) -> None:
     """robustness.csv (one line per cell), matrix.md (per row: cells passed, worst figures,
@@ -455,43 +605,57 @@ def write_outputs(rows: list[dict[str, Any]], out: Path, wall: float,
     lines = ["# Robustness matrix", "",
              f"{len(rows)} cells, wall time {wall:.1f} s. Model error `worst`: "
              f"{corner or ISSUE_CORNER}. Pass rule: docs/robustness.md section 5.", "",
-             "| row | cells | passed | worst settling [s] | worst tracking [rad] | peak V [V] | "
-             "saturated cells | min disk margin | first failing cell |",
-             "|---|---|---|---|---|---|---|---|---|"]
-    by_row: dict[str, list] = {}
-    for r in rows:
-        by_row.setdefault(r["row"], []).append(r)
-    for name, rs in by_row.items():
-        st = [r["settling"] for r in rs if r["task"] == "slew"]
-        st_w = "never" if any(s is None for s in st) else (f"{max(st):.3g}" if st else "")
-        tr = [r["max_err_last_half"] for r in rs if r["task"] == "tracking"
-              and r.get("max_err_last_half") is not None]
-        dms = [r["disk_margin"] for r in rs if r.get("disk_margin") is not None]
-        bad = [r for r in rs if not r["pass"]]
-        worst = bad[0] if bad else None
-        wtxt = (f"{worst['plant']} {worst['error']} {worst['sensing']} lat {worst['latency']} "
-                f"{worst['rate']:g} Hz {worst['task']}" if worst else "")
-        tr_w = f"{max(tr):.3g}" if tr else ""
-        peak = max((r.get("peak_V") or 0.0) for r in rs)
-        n_sat = sum(bool(r.get("saturated")) for r in rs)
-        dm_w = f"{min(dms):.3g}" if dms else "n/a"
-        lines.append(f"| {name} | {len(rs)} | {sum(bool(r['pass']) for r in rs)} | {st_w} | "
-                     f"{tr_w} | {peak:.1f} | {n_sat} | {dm_w} | {wtxt} |")
+             "| " + " | ".join(SUMMARY_HEAD) + " |", "|" + "---|" * len(SUMMARY_HEAD)]
+    for rs in by_row(rows).values():
+        lines.append("| " + " | ".join(row_summary(rs)) + " |")
     (out / "matrix.md").write_text("\n".join(lines) + "\n")
-    try:
-        import matplotlib.pyplot as plt
-        names = list(by_row)
-        n = max(len(v) for v in by_row.values())
-        grid = np.full((len(names), n), np.nan)
-        for i, nm in enumerate(names):
-            grid[i, :len(by_row[nm])] = [1.0 if r["pass"] else 0.0 for r in by_row[nm]]
-        fig, ax = plt.subplots(figsize=(min(16, 2 + 0.08 * n), 1 + 0.4 * len(names)))
-        ax.imshow(grid, aspect="auto", cmap="RdYlGn", vmin=0, vmax=1, interpolation="nearest")
-        ax.set_yticks(range(len(names)), names)
-        ax.set_xlabel("cell (plant x error x sensing x latency x rate x task, CSV order)")
-        ax.set_title("Robustness matrix: pass (green) / fail (red)")
-        fig.tight_layout()
-        fig.savefig(out / "robustness.png", dpi=100)
-        plt.close(fig)
-    except Exception:  # noqa: BLE001 -- the figure is optional (no matplotlib backend)
-        pass
+    pass_map(rows, out / "robustness.png", "Robustness matrix")
+
+
+_INTS = ("latency",)
+_BOOLS = ("pass", "saturated", "stable")
+_TEXT = ("row", "plant", "error", "sensing", "task", "status", "error_message", "outcome",
+         "fmu_kinds", "note")
+
+
+def read_csv_rows(path: Path) -> list[dict[str, Any]]:
+    """The rows of a robustness.csv or linear CSV with their types (empty: None)."""
+    import csv
+    out = []
+    with open(path, newline="") as f:
+        for r in csv.DictReader(f):
+            d: dict[str, Any] = {}
+            for k, v in r.items():
+                if v == "" and k not in _TEXT:
+                    d[k] = None
+                elif k in _TEXT:
+                    d[k] = v
+                elif k in _BOOLS:
+                    d[k] = v == "1"
+                elif k in _INTS:
+                    d[k] = int(v)
+                else:
+                    d[k] = float(v)
+            out.append(d)
+    return out
+
+
+def cell_entry(r: dict[str, Any]) -> str:
+    """A cell of one row in a few words: the outcome, the task's figure, peak |V|, disk margin."""
+    o = r.get("outcome") or outcome(r)
+    parts = [o]
+    if r.get("status") == "completed":
+        if r["task"] == "slew" and r.get("settling") is not None and o == "pass":
+            parts.append(f"{r['settling']:.2f} s")
+        if r["task"] == "tracking" and r.get("max_err_last_half") is not None and o == "pass":
+            parts.append(f"{r['max_err_last_half']:.2g} rad")
+        if r["task"] == "ringdown" and r.get("passive_decay_time"):
+            d = r.get("decay_time")
+            parts.append(("no decay" if d is None else f"{d:.2f} s")
+                         + f" (passive {r['passive_decay_time']:.2f} s)")
+    parts.append(f"{r.get('peak_V') or 0.0:.1f} V")
+    if r.get("disk_margin") is not None:
+        parts.append(f"DM {r['disk_margin']:.2f}" if r.get("spectral_radius") is None
+                     or r["spectral_radius"] < 1 else
+                     f"unstable (rho {r['spectral_radius']:.2f})")
+    return ", ".join(parts)

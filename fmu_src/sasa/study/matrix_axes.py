@@ -13,6 +13,17 @@ TESTBED_PLANT: dict[str, Any] = {
 }
 """The testbed set (sasa.params.testbed) as SasaPlant / SasaController parameters."""
 
+def parameter_set(plant: str) -> str:
+    """The nominal parameter set of a plant of :data:`PLANTS`: "testbed" or "table1"."""
+    return "testbed" if plant == "testbed" else "table1"
+
+
+def base_params(plant: str):
+    """The SasaParams of a plant's nominal set (the set its controllers are designed on)."""
+    from ..params import table1, testbed
+    return testbed() if plant == "testbed" else table1()
+
+
 PLANTS: dict[str, dict[str, Any]] = {
     "G4": {**TABLE1_PLANT, "discretisation": 0},
     "FE-8": {**TABLE1_PLANT, "discretisation": 1, "fem_modes": 8},
@@ -34,7 +45,13 @@ ISSUE_CORNER = {"E_b": 1.15, "d31": 0.8, "rho_b": 1.1}
 
 SENSING = ("state", "markers", "markers-noise")
 LATENCIES = (0, 1)
-RATES = (100.0, 50.0)
+RATES = (100.0, 50.0, 200.0, 1000.0)
+"""Every rate [Hz]: 100 and 50 Hz for every row, 200 and 1000 Hz for the rows that damp the beam
+(:data:`DAMPING_RATES`)."""
+BASE_RATES = (100.0, 50.0)
+DAMPING_RATES = (200.0, 1000.0)
+DAMPING_FMUS = ("SasaRobustController",)
+"""The controller FMUs that claim to damp the beam: their rows run at :data:`DAMPING_RATES` too."""
 TASKS = ("slew", "tracking", "ringdown")
 
 PAPER_GAINS = {"lambda_theta": 3.0, "K_theta": 0.5, "K_xi": 0.5}
@@ -45,9 +62,101 @@ for _real, _extra in (("zoh", {"sample_period": 0.0}), ("sh0", {"sample_hold": 0
         ROWS[f"paper-{_real}-d{_d:g}"] = {"fmu": "SasaController", "sampled": _real != "zoh",
                                           "parameters": {**PAPER_GAINS, "delta": _d, **_extra}}
 ROWS["baseline"] = {"fmu": "SasaIntegralController", "sampled": True, "parameters": {}}
-"""The built-in rows: controller FMU, whether its sample_period follows the rate, parameters."""
+ROWS["robust"] = {"fmu": "SasaRobustController", "sampled": False, "parameters": {},
+                  "design": True}
+"""The built-in rows: controller FMU, whether its sample_period follows the rate, parameters;
+``design``: the row's tuning is what `sasa design` produces for the cell's rate and parameter set
+(sasa.study.matrix_linear.robust_tuning)."""
+
+
+def rates_of(entry: dict[str, Any]) -> tuple[float, ...]:
+    """The rates [Hz] a row runs at: :data:`RATES` for a row that damps the beam, else
+    :data:`BASE_RATES`."""
+    stem = str(entry.get("fmu", "")).replace("\\", "/").rsplit("/", 1)[-1].removesuffix(".fmu")
+    return RATES if stem in DAMPING_FMUS else BASE_RATES
 
 FF_GAIN: dict[str, float | None] = {"table1": -32607.965152786073, "testbed": None}
 """The baseline's tracking feedforward [V/rad] (sasa.robustness.baseline_feedforward), per set;
 None: computed on first use."""
 
+
+SEARCHED_CORNER = {"E_b": 0.8, "d31": 1.2, "rho_b": 1.2}
+"""The corner :func:`sasa.robustness.worst_corner` found at 100 Hz (the baseline's linearised loop
+on FE-8, latency 0 and 1; docs/measurements/robustness-matrix.md): model error ``worst`` of the
+main job's subset, which does not search again."""
+
+REPORT_ROWS = ("paper-zoh-d0.5", "paper-sh0-d0.5", "paper-sh1-d0.5", "baseline", "robust")
+"""The rows of the main job's subset (`sasa robustness --subset report`)."""
+
+REPORT_CELLS: tuple[tuple[str, str, str, int, float, str], ...] = (
+    ("FE-8", "worst", "state", 0, 100.0, "slew"),
+    ("FE-8", "worst", "state", 1, 100.0, "slew"),
+    ("FE-8", "worst", "markers-noise", 0, 100.0, "slew"),
+    ("FE-8", "worst", "state", 0, 100.0, "ringdown"),
+    ("FE-8", "worst", "state", 1, 100.0, "ringdown"),
+    ("FE-8", "d31-20", "state", 0, 100.0, "slew"),
+    ("FE-8", "d31-20", "state", 1, 100.0, "slew"),
+    ("FE-8", "worst", "state", 0, 200.0, "ringdown"),
+    ("FE-8", "d31-20", "markers-noise", 1, 1000.0, "ringdown"),
+)
+"""The main job's cells (plant, error, sensing, latency, rate, task): at 200 and 1000 Hz only the
+rows that damp the beam run. They hold each report row's worst cell (sasa.study.matrix.worst_cells)
+of the recorded runs docs/measurements/robustness-worst.csv (`--subset worst`, every row) and, per
+rate, of docs/measurements/robustness-damping.csv (the robust row at 200 and 1000 Hz);
+tests/test_matrix.py checks it."""
+
+
+ROBUST_TUNINGS: dict[tuple[str, float], dict[str, float]] = {
+    ("table1", 100.0): {
+        "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
+        "rolloff": 39.082776191797386, "rolloff_damping": 0.7, "feedforward": 1.0,
+        "lead_samples": 1.0, "damping_gain": 0.0, "damping_frequency": 0.0, "damping_width": 0.5,
+        "damping_phase": 0.0, "damping_rolloff": 0.0,
+    },
+    ("table1", 50.0): {
+        "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
+        "rolloff": 39.082776191797386, "rolloff_damping": 0.7, "feedforward": 1.0,
+        "lead_samples": 1.0, "damping_gain": 0.0, "damping_frequency": 0.0, "damping_width": 0.5,
+        "damping_phase": 0.0, "damping_rolloff": 0.0,
+    },
+    ("table1", 200.0): {
+        "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
+        "rolloff": 39.082776191797386, "rolloff_damping": 0.7, "feedforward": 1.0,
+        "lead_samples": 1.0, "damping_gain": 16.0, "damping_frequency": 140.04661468727397,
+        "damping_width": 1.0, "damping_phase": 1.4, "damping_rolloff": 3.0,
+    },
+    ("table1", 1000.0): {
+        "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
+        "rolloff": 39.082776191797386, "rolloff_damping": 0.7, "feedforward": 1.0,
+        "lead_samples": 1.0, "damping_gain": 9.0, "damping_frequency": 140.04661468727397,
+        "damping_width": 1.0, "damping_phase": 1.4, "damping_rolloff": 3.0,
+    },
+    ("testbed", 100.0): {
+        "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
+        "rolloff": 33.363823614260134, "rolloff_damping": 0.7, "feedforward": 1.0,
+        "lead_samples": 1.0, "damping_gain": 0.0, "damping_frequency": 0.0, "damping_width": 0.5,
+        "damping_phase": 0.0, "damping_rolloff": 0.0,
+    },
+    ("testbed", 50.0): {
+        "bandwidth": 3.9366, "reference_bandwidth": 7.8732, "rolloff": 33.363823614260134,
+        "rolloff_damping": 0.7, "feedforward": 1.0, "lead_samples": 1.0, "damping_gain": 0.0,
+        "damping_frequency": 0.0, "damping_width": 0.5, "damping_phase": 0.0,
+        "damping_rolloff": 0.0,
+    },
+    ("testbed", 200.0): {
+        "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
+        "rolloff": 33.363823614260134, "rolloff_damping": 0.7, "feedforward": 1.0,
+        "lead_samples": 1.0, "damping_gain": 12.0, "damping_frequency": 119.55370128443215,
+        "damping_width": 1.0, "damping_phase": 1.4, "damping_rolloff": 3.0,
+    },
+    ("testbed", 1000.0): {
+        "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
+        "rolloff": 33.363823614260134, "rolloff_damping": 0.7, "feedforward": 1.0,
+        "lead_samples": 1.0, "damping_gain": 9.0, "damping_frequency": 119.55370128443215,
+        "damping_width": 1.0, "damping_phase": 1.4, "damping_rolloff": 3.0,
+    },
+}
+"""SasaRobustController's tuning per (parameter set, rate [Hz]): what `sasa design --rate RATE`
+(sasa.robust_design.design) produces for its defaults (both patches, FE-8 design model) on the
+Table 1 and the testbed set, stored because the design takes 1-8 s per rate
+(tests/test_matrix.py checks them against the design)."""
