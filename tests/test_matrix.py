@@ -190,3 +190,19 @@ def test_main_report_has_the_robustness_section_with_failures_in_words(tmp_path)
     assert "| baseline | 100 | G4 | " in sec
     assert (tmp_path / "figures" / "robustness.png").is_file()
     assert "data:image/png;base64" in html.read_text()
+
+
+def test_main_job_plans_the_robustness_tasks_on_the_jobs_fmu_kind(tmp_path):
+    """`mainjob run --robustness` adds the report subset's runs and the linear table (two
+    processes); a native FMU directory runs native where it can, a pythonfmu one pythonfmu only."""
+    from sasa.study.mainjob import LINEAR_GROUPS, robustness_tasks
+    nat = robustness_tasks(tmp_path, "sasa", tmp_path / "build" / "native")
+    assert [t.name for t in nat] == ["robustness runs"] + [f"robustness linear {g}"
+                                                           for g in LINEAR_GROUPS]
+    run = nat[0].cmd
+    assert run[:4] == ["sasa", "robustness", "--subset", "report"]
+    assert run[run.index("--build-dir") + 1] == str(tmp_path / "build")
+    assert "--pythonfmu" not in run
+    py = robustness_tasks(tmp_path, "sasa", tmp_path / "build")[0].cmd
+    assert py[py.index("--build-dir") + 1] == str(tmp_path / "build") and "--pythonfmu" in py
+    assert set(sum(LINEAR_GROUPS.values(), ())) <= set(mx.ROWS)

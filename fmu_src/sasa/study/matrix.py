@@ -6,7 +6,8 @@ written by the same function, ``scenarios/robust/generate.py``):
 
 * rows (:data:`ROWS`): the paper's law in each realisation (zero-order hold ``sample_period = 0``;
   the sampled-data realisation ``sample_hold`` 0 and 1), delta 1, 0.5, 0, the paper's simulation
-  gains, configuration 1; the integral baseline (SasaIntegralController); and any controller FMU
+  gains, configuration 1; the integral baseline (SasaIntegralController); SasaRobustController
+  with the tuning `sasa design` produces for the cell's rate (``robust``); and any controller FMU
   with SasaController's interface (:func:`check_controller_fmu`);
 * plants (:data:`PLANTS`): Galerkin-4, finite elements with 8 and 16 modes (Table 1), the testbed
   set on 8 finite-element modes;
@@ -17,12 +18,15 @@ written by the same function, ``scenarios/robust/generate.py``):
 * sensing: the plant state; SasaMarkers (40 rad/s rate filter) without noise, or with 1 um
   deflection and 1 urad attitude noise;
 * latency 0 (Gauss-Seidel, plant first) or 1 (Jacobi): the controller is not told;
-* rate 100 or 50 Hz (communication step = the controller's and markers' sample period);
+* rate 100 or 50 Hz, and 200 or 1000 Hz for the rows that damp the beam
+  (:func:`sasa.study.matrix_axes.rates_of`; communication step = the controller's and markers'
+  sample period);
 * task: slew 0 -> 1 mrad (10 s), tracking 1e-3 sin(2 pi 0.02 t) (100 s), ring-down (theta_d = 0,
   the beam released at rest from its first mode with a 0.1 mm tip deflection, 10 s).
 
-Columns (:func:`cell_figures`) and the pass rule (:func:`passes`) are those of docs/robustness.md
-section 5. The baseline's feedforward is used on the tracking task only (its slew and
+Columns (:func:`cell_figures`, the linear ones :func:`linear_figures`, :func:`outcome`) and the
+pass rule (:func:`passes`) are those of docs/robustness.md section 5; a row's worst cell is
+:func:`worst_cells`. The baseline's feedforward is used on the tracking task only (its slew and
 ring-down run without it, as in its linear calibration).
 """
 from __future__ import annotations
