@@ -572,23 +572,31 @@ def pass_map(rows: list[dict[str, Any]], path: Path, title: str) -> Path | None:
         return None
     groups = by_row(rows)
     names = list(groups)
-    n = max(len(v) for v in groups.values())
+    keys: list[tuple] = []
+    for r in rows:                      # the cells in order of first appearance
+        if cell_key(r) not in keys:
+            keys.append(cell_key(r))
+    col = {k: j for j, k in enumerate(keys)}
+    n = len(keys)
     grid = np.full((len(names), n), np.nan)
     for i, nm in enumerate(names):
-        grid[i, :len(groups[nm])] = [2.0 if r["pass"] else 0.0 if r.get("status") != "completed"
-                                     else 1.0 for r in groups[nm]]
-    labels = n <= 60 and all(len(v) == n for v in groups.values())
-    fig, ax = plt.subplots(figsize=(min(16, 3 + 0.22 * n), 1.2 + 0.45 * len(names)
-                                    + (2.6 if labels else 0)))
+        for r in groups[nm]:
+            grid[i, col[cell_key(r)]] = 2.0 if r["pass"] else \
+                0.0 if r.get("status") != "completed" else 1.0
+    labels = n <= 60
+    fig, ax = plt.subplots(figsize=(min(16, 4 + 0.3 * n), 1.5 + 0.45 * len(names)
+                                    + (2.8 if labels else 0)))
     ax.imshow(grid, aspect="auto", cmap=ListedColormap(["black", "tab:red", "tab:green"]),
               vmin=0, vmax=2, interpolation="nearest")
     ax.set_yticks(range(len(names)), names)
     if labels:
-        first = groups[names[0]]
-        ax.set_xticks(range(n), [_cell_label(r) for r in first], rotation=90, fontsize=7)
+        ax.set_xticks(range(n), [_cell_label(dict(zip(("plant", "error", "sensing", "latency",
+                                                         "rate", "task"), k))) for k in keys],
+                      rotation=90, fontsize=7)
     else:
         ax.set_xlabel("cell (plant x error x sensing x latency x rate x task, CSV order)")
-    ax.set_title(title + ": pass (green), fail (red), diverged (black)")
+    ax.set_title(title + "\npass (green), fail (red), diverged (black), not run (white)",
+                 fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)
