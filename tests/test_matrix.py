@@ -51,11 +51,17 @@ def test_cli_runs_a_cell_and_writes_csv_table_and_figure(fmu_dir, tmp_path, caps
     rc = main(["robustness", "--rows", "baseline", "--plants", "G4", "--errors", "d31-20",
                "--sensing", "state", "--latency", "1", "--rates", "50", "--tasks", "slew",
                "--out", str(tmp_path), "--build-dir", str(fmu_dir), "--no-build",
-               "--no-progress"])
+               "--no-progress", "--linear"])
     assert rc == 0
     rows = list(csv.DictReader(open(tmp_path / "robustness.csv")))
     assert len(rows) == 1 and rows[0]["task"] == "slew" and rows[0]["pass"] == "1"
-    assert float(rows[0]["disk_margin"]) > 0
+    assert float(rows[0]["disk_margin"]) > 0 and rows[0]["outcome"] == "pass"
+    assert float(rows[0]["spectral_radius"]) < 1 and float(rows[0]["phase_margin"]) > 0
+    lin = list(csv.DictReader(open(tmp_path / "linear.csv")))
+    assert {(r["plant"], float(r["rate"]), r["latency"]) for r in lin} == {
+        (p, f, lat) for p in ("G4", "FE-8", "FE-16", "testbed") for f in (100.0, 50.0)
+        for lat in ("0", "1")}
+    assert all(r["row"] == "baseline" and r["stable"] == "1" for r in lin)
     assert (tmp_path / "matrix.md").is_file() and (tmp_path / "robustness.png").is_file()
     assert "1/1 cells pass" in capsys.readouterr().out
 
