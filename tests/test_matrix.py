@@ -207,8 +207,7 @@ def test_main_job_plans_the_robustness_tasks_on_the_jobs_fmu_kind(tmp_path):
                                                            for g in LINEAR_GROUPS]
     run = nat[0].cmd
     assert run[:4] == ["sasa", "robustness", "--subset", "report"]
-    assert run[run.index("--build-dir") + 1] == str(tmp_path / "build")
-    assert "--pythonfmu" not in run
+    assert "--build-dir" not in run and "--pythonfmu" not in run
     py = robustness_tasks(tmp_path, "sasa", tmp_path / "build")[0].cmd
     assert py[py.index("--build-dir") + 1] == str(tmp_path / "build") and "--pythonfmu" in py
     assert set(sum(LINEAR_GROUPS.values(), ())) <= set(mx.ROWS)

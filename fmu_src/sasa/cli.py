@@ -207,7 +207,8 @@ def cmd_sweep(args) -> int:
 
 
 def cmd_robustness(args) -> int:
-    """Exit 0 when every cell ran (whatever passed), 2 for a bad axis value or controller FMU."""
+    """Exit 0 when every cell ran (whatever passed), 1 when a cell could not run (its
+    error_message says why), 2 for a bad axis value or controller FMU."""
     import itertools
 
     from sasa.study import matrix as mx
@@ -260,7 +261,7 @@ def cmd_robustness(args) -> int:
         corner = worst_corner(min(rates) if rates else 100.0)
         print(f"sasa robustness: worst corner of the box (baseline's linear loop): {corner}",
               file=sys.stderr)
-    bd = Path(args.build_dir) if args.build_dir else None
+    bd = Path(args.build_dir).resolve() if args.build_dir else None
     if not args.no_build:
         _auto_build(bd or Path(__file__).resolve().parents[2] / "build")
     if bd is None and not args.pythonfmu:
@@ -275,6 +276,11 @@ def cmd_robustness(args) -> int:
     print((Path(args.out) / "matrix.md").read_text(), end="")
     print(f"{sum(bool(r['pass']) for r in rows)}/{len(rows)} cells pass; "
           f"{Path(args.out) / 'robustness.csv'}")
+    broken = [r for r in rows if r.get("outcome") == "error"]
+    if broken:
+        print(f"sasa robustness: {len(broken)} cells did not run, e.g. "
+              f"{broken[0]['error_message'][:300]}", file=sys.stderr)
+        return 1
     return 0
 
 

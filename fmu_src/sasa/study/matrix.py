@@ -515,7 +515,8 @@ def row_summary(rs: list[dict[str, Any]]) -> list[str]:
         return [r for r in rs if r["task"] == task and r.get("status") == "completed"]
 
     def diverged(task):
-        return sum(1 for r in rs if r["task"] == task and r.get("status") != "completed")
+        return sum(1 for r in rs if r["task"] == task and r.get("status") != "completed"
+                   and outcome(r) == "diverged")
     slews = done("slew")
     st = [r["settling"] for r in slews]
     st_w = "never" if any(s is None for s in st) else _worst(st, ".3g", 0)
@@ -539,12 +540,16 @@ def row_summary(rs: list[dict[str, Any]]) -> list[str]:
     zr = [r["zeta_closed"] / r["zeta_passive"] for r in stable
           if r.get("zeta_closed") is not None and r.get("zeta_passive")]
     worst = worst_cells(rs)[0]
-    peak = max((r.get("peak_V") or 0.0) for r in rs)
+    ran = [r for r in rs if outcome(r) != "error"]
+    errors = len(rs) - len(ran)
+    peak = max((r.get("peak_V") or 0.0) for r in ran) if ran else None
     return [rs[0]["row"], str(len(rs)), str(sum(bool(r["pass"]) for r in rs)), st_w,
-            _worst(tr, ".3g", diverged("tracking")), dec_w, f"{peak:.1f}",
+            _worst(tr, ".3g", diverged("tracking")), dec_w,
+            "-" if peak is None else f"{peak:.1f}",
             str(sum(bool(r.get("saturated")) for r in rs)),
             dm_w, f"{min(zr):.2f}-{max(zr):.2f}" if zr else "n/a",
-            f"{_cell_label(worst)}: {outcome(worst)}"]
+            f"{_cell_label(worst)}: {outcome(worst)}"
+            + (f" ({errors} cells did not run: see error_message)" if errors else "")]
 
 
 SUMMARY_HEAD = ["row", "cells", "passed", "worst settling [s]", "worst tracking [rad]",
