@@ -264,7 +264,8 @@ def test_fmu_follows_the_host_step_and_matches_the_law(fmu_dir):
     """The FMU at 50 Hz (its first_period left at 0.01 s) against the law run in numpy on the
     FMU's recorded inputs: the same voltages to round-off. Gauss-Seidel with the plant first sets
     the controller's inputs at t_k+1 before its doStep(t_k, h): the step advances the law with
-    those inputs, and the output at t_k+1 is the law at them."""
+    the sample of t_k it held, and the output at t_k+1 is the law at the inputs of t_k+1, as
+    sasa.robust_design models the loop (no latency)."""
     from sasa.cosim.master import run_scenario
     from sasa.cosim.scenario import load_scenario_doc
     doc = _slew_doc({"fmu": "SasaRobustController"}, stop=1.0, step=0.02)
@@ -278,8 +279,12 @@ def test_fmu_follows_the_host_step_and_matches_the_law(fmu_dir):
                                                      for j in range(1, 5)])
     ref = [col(f"reference.{n}") for n in ("theta_d", "theta_d_dot", "theta_d_ddot")]
     V = [law.output(theta[0], ed[0]).V[0]]
+    # the first step advances with the inputs of exitInitializationMode: the plant at rest and
+    # the reference's outputs before it leaves initialisation (0)
+    held = (0.0, np.zeros(4), 0.0, 0.0, 0.0)
     for k in range(1, len(theta)):
-        law.advance(theta[k], ed[k], ref[0][k], ref[1][k], ref[2][k])
+        law.advance(*held)
+        held = (theta[k], ed[k], ref[0][k], ref[1][k], ref[2][k])
         V.append(law.output(theta[k], ed[k]).V[0])
     got = col("controller.V[1]")
     assert np.max(np.abs(got)) > 20.0

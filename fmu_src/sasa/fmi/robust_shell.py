@@ -11,9 +11,18 @@ from .shell_logic import ShellLogic
 class RobustControllerLogic(ShellLogic):
     """SasaRobustController: :class:`sasa.robust.RobustLaw`, direct feedthrough, lazy evaluation.
 
-    The outputs are the law at its states and the current inputs. ``doStep(t, h)`` discretises
-    the law at the step h (kept while h is unchanged: the sample period follows the host's
-    step) and advances its states over one period with the inputs as they are at t.
+    The outputs are the law at its states and the current inputs: V_k = C z_k + D y_k, with y_k
+    the sample the host has set. ``doStep(t, h)`` discretises the law at the step h (kept while
+    h is unchanged: the sample period follows the host's step) and advances its states over
+    one period with the sample held since the previous doStep (the inputs at initialisation
+    before the first), z_{k+1} = A z_k + B y_k; then it holds the inputs as they are now.
+
+    That is the law :mod:`sasa.robust_design` analyses, in every host order: Gauss-Seidel with
+    the plant first sets y_{k+1} before the controller's doStep k and reads V_{k+1} after it
+    (no latency); Jacobi sets y_k before doStep k and applies what it reads after it one step
+    later (one sample of latency). Advancing with the inputs present at the call instead would
+    run z_{k+1} = A z_k + B y_{k+1} under Gauss-Seidel: one sample of lead on the law's dynamic
+    part, which the design does not model.
     """
 
     COMPONENT = "SasaRobustController"
@@ -27,8 +36,15 @@ class RobustControllerLogic(ShellLogic):
         self._eta_dot_sl = iface.group_slice("eta_dot")
         self._V_sl = iface.group_slice("V")
         self._sat, self._u, self._r = (iface.by_name[k] for k in ("saturated", "u", "theta_ref"))
+        self._held = self._sample()
         self._ready = True
         self._refresh()
+
+    def _sample(self) -> tuple:
+        """(theta, eta_dot, theta_d, theta_d_dot, theta_d_ddot) as the inputs are now."""
+        theta, eta_dot = self._inputs()
+        v = self._values
+        return (theta, eta_dot, *(float(v[i]) for i in self._ref))
 
     def _inputs(self) -> tuple[float, np.ndarray]:
         v = self._values
@@ -56,17 +72,21 @@ class RobustControllerLogic(ShellLogic):
         v[self._sat] = bool(out.saturated)
 
     def _step(self, t: float, h: float) -> None:
-        theta, eta_dot = self._inputs()
         law = self.law
         law.at_period(h)
-        v = self._values
-        law.advance(theta, eta_dot, *(v[i] for i in self._ref))
+        law.advance(*self._held)
+        self._held = self._sample()
         self._dirty = True
 
     def _hidden_get(self) -> dict:
-        return {"law": self.law.get_state(), "period": self.law.period}
+        theta, eta_dot, *ref = self._held
+        return {"law": self.law.get_state(), "period": self.law.period,
+                "held": np.concatenate([[theta], eta_dot, ref])}
 
     def _hidden_set(self, hidden: dict) -> None:
         self.law.set_state(np.asarray(hidden["law"], dtype=float))
         if hidden.get("period") is not None:
             self.law.at_period(float(hidden["period"]))
+        held = np.asarray(hidden["held"], dtype=float)
+        n = held.size - 4
+        self._held = (float(held[0]), held[1:1 + n].copy(), *(float(x) for x in held[1 + n:]))

@@ -1,8 +1,9 @@
 /* SasaRobustController: sasa.robust.RobustLaw behind the shell logic of
  * sasa.fmi.robust_shell.RobustControllerLogic: direct feedthrough, evaluated lazily at the
  * current inputs and states; doStep(t, h) discretises the law at h (kept while h is unchanged:
- * the sample period follows the host's step) and advances its states over one period with the
- * inputs as they are at t. At initialisation: the design model (the Galerkin matrices of
+ * the sample period follows the host's step), advances its states over one period with the
+ * sample held since the previous doStep (the inputs at initialisation before the first), then
+ * holds the inputs as they are now (the shell's docstring says why). At initialisation: the design model (the Galerkin matrices of
  * galerkin.c, or the finite-element beam of fem.c truncated to its design_modes lowest clamped
  * modes by eigen.c), its static gains g = -(2C/J0) (2E)^-1 2 Phi diag(c), its first beam mode
  * (2E u = w^2 (2A - 4 C C^T / J0) u), and the Galerkin slopes Phi of the measured coordinates.
@@ -306,8 +307,20 @@ static int at_period(ModelInstance *inst, double T)
 }
 
 /* RobustLaw._terms: (u_ff, e_f, u_fb, u_d) at the current states and inputs */
-static void terms(const ModelInstance *inst, double *u_ff, double *e_f, double *u_fb, double *u_d,
-                  double *y_out)
+/* the inputs as they are now become the held sample */
+static void hold_inputs(ModelInstance *inst)
+{
+    const ModelData *v = &inst->x.v;
+    State *s = &inst->x.s;
+    s->held_theta = v->theta;
+    memcpy(s->held_eta_dot, v->eta_dot, sizeof s->held_eta_dot);
+    s->held_ref[0] = v->theta_d;
+    s->held_ref[1] = v->theta_d_dot;
+    s->held_ref[2] = v->theta_d_ddot;
+}
+
+static void terms(const ModelInstance *inst, double theta, const double *eta_dot, double *u_ff,
+                  double *e_f, double *u_fb, double *u_d, double *y_out)
 {
     const ModelData *v = &inst->x.v;
     const State *s = &inst->x.s;
@@ -315,9 +328,9 @@ static void terms(const ModelInstance *inst, double *u_ff, double *e_f, double *
     const double T = s->period, r = s->z[0], rd = s->z[1];
     double y = 0.0;
     *u_ff = v->feedforward * (r + v->lead_samples * T * rd) / d->g_u;
-    *e_f = (s->m.Cf[0] * s->w[0] + s->m.Cf[1] * s->w[1]) + s->m.Df * (r - v->theta);
+    *e_f = (s->m.Cf[0] * s->w[0] + s->m.Cf[1] * s->w[1]) + s->m.Df * (r - theta);
     *u_fb = s->x + d->ki * T * *e_f;
-    for (int j = 0; j < NF; j++) y += d->rate_row[j] * v->eta_dot[j];
+    for (int j = 0; j < NF; j++) y += d->rate_row[j] * eta_dot[j];
     {
         double cd = 0.0;
         for (int k = 0; k < 4; k++) cd += s->m.Cd[k] * s->d[k];
@@ -347,7 +360,7 @@ void model_refresh(ModelInstance *inst)
     }
     v->theta_ref = inst->x.s.z[0];
     if (inst->x.s.period == 0.0 && at_period(inst, v->first_period) != SASA_OK) return;
-    terms(inst, &u_ff, &e_f, &u_fb, &u_d, &y);
+    terms(inst, v->theta, v->eta_dot, &u_ff, &e_f, &u_fb, &u_d, &y);
     u = u_ff + u_fb + u_d;
     for (int i = 0; i < N_PATCH; i++) {         /* np.clip(signs u, -V_max, V_max) */
         const double Vls = d->signs[i] * u;
@@ -376,17 +389,20 @@ int model_build(ModelInstance *inst)
     }
     if (design(inst, &p) != SASA_OK) return SASA_ERROR;
     memset(&inst->x.s, 0, sizeof inst->x.s);
+    hold_inputs(inst);
     inst->x.ready = 1;      /* model_refresh needs it; exitInitializationMode sets it anyway */
     model_refresh(inst);
     return SASA_OK;
 }
 
-/* RobustLaw.advance over one period h with the inputs as they are now */
+/* RobustLaw.advance over one period h with the held sample, then hold the inputs as they are */
 int model_step(ModelInstance *inst, double t, double h)
 {
     const ModelData *v = &inst->x.v;
     State *s = &inst->x.s;
     const double wr = v->reference_bandwidth, Vmax = v->V_max;
+    const double theta = s->held_theta, *eta_dot = s->held_eta_dot;
+    const double theta_d = s->held_ref[0], theta_d_dot = s->held_ref[1], theta_d_ddot = s->held_ref[2];
     double u_ff, e_f, u_fb, u_d, y, u, dx, q0, q1, q2, w[2], dd[4], z[2];
     State saved = *s;
     (void)t;
@@ -394,7 +410,7 @@ int model_step(ModelInstance *inst, double t, double h)
         *s = saved;
         return SASA_ERROR;
     }
-    terms(inst, &u_ff, &e_f, &u_fb, &u_d, &y);
+    terms(inst, theta, eta_dot, &u_ff, &e_f, &u_fb, &u_d, &y);
     u = u_ff + u_fb + u_d;
     dx = inst->d.ki * s->period * e_f;
     if (!(fabs(u) > Vmax && dx * u > 0)) {      /* conditional integration */
@@ -402,11 +418,11 @@ int model_step(ModelInstance *inst, double t, double h)
         const double a = -Vmax > xn ? -Vmax : xn;
         s->x = Vmax < a ? Vmax : a;
     }
-    q0 = v->theta_d_ddot + 2.0 * wr * v->theta_d_dot + wr * wr * v->theta_d;
-    q1 = 2.0 * wr * v->theta_d_ddot + wr * wr * v->theta_d_dot;
-    q2 = wr * wr * v->theta_d_ddot;
+    q0 = theta_d_ddot + 2.0 * wr * theta_d_dot + wr * wr * theta_d;
+    q1 = 2.0 * wr * theta_d_ddot + wr * wr * theta_d_dot;
+    q2 = wr * wr * theta_d_ddot;
     for (int i = 0; i < 2; i++)
-        w[i] = (s->m.Af[i * 2] * s->w[0] + s->m.Af[i * 2 + 1] * s->w[1]) + s->m.Bf[i] * (s->z[0] - v->theta);
+        w[i] = (s->m.Af[i * 2] * s->w[0] + s->m.Af[i * 2 + 1] * s->w[1]) + s->m.Bf[i] * (s->z[0] - theta);
     for (int i = 0; i < 4; i++) {
         double a = 0.0;
         for (int k = 0; k < 4; k++) a += s->m.Ad[i * 4 + k] * s->d[k];
@@ -418,6 +434,7 @@ int model_step(ModelInstance *inst, double t, double h)
     memcpy(s->w, w, sizeof w);
     memcpy(s->d, dd, sizeof dd);
     memcpy(s->z, z, sizeof z);
+    hold_inputs(inst);
     inst->x.dirty = 1;
     return SASA_OK;
 }
