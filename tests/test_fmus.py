@@ -599,7 +599,7 @@ def test_fmu_binary_is_the_status_shim_forwarding_to_pythonfmu(fmu_dir):
     Fmu(fmu_dir / "SasaReference.fmu", "channel").close()   # loads the shim in this process
     lib = ctypes.CDLL(str(Path(_UNZIPPED[fmu_dir / "SasaReference.fmu"]) / "binaries" / "linux64"
                           / "SasaReference.so"))
-    assert lib.sasa_shim_version() == 1
+    assert lib.sasa_shim_version() == 2
     assert lib.sasa_shim_report_status(3) == 0
 
 

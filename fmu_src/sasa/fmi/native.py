@@ -235,3 +235,87 @@ def make_exit_safe(resources, model_identifier: str) -> bool:
             done = True
         _dlclose(lib)   # the pin (RTLD_NODELETE) outlives this reference
     return done
+
+
+# --------------------------------------------------------------------------------------------
+# run time: the first lines of every slave script
+
+HOST_NEEDS = ("a pythonfmu FMU runs in the host's own Python, which must have numpy and scipy "
+              "(sasa's native, C, FMUs need nothing)")
+"""What the host of a pythonfmu FMU must provide (part of the import-failure message)."""
+
+
+def prepare_slave(script: str, model_identifier: str) -> str:
+    """Run by every slave script before it imports its shell; return the resources directory.
+
+    script: the slave script's ``__file__`` (it lies in the FMU's ``resources/``). Makes this
+    FMU's pythonfmu library exit-safe (:func:`make_exit_safe`) before anything that can fail
+    (numpy, scipy, the physics), so that a host whose Python cannot import them still exits
+    cleanly. Standard library only. Harmless when pythonfmu's builder imports the script.
+    """
+    resources = os.path.dirname(os.path.abspath(script))
+    make_exit_safe(resources, model_identifier)
+    return resources
+
+
+def import_failure_message(model_identifier: str, error: BaseException) -> str:
+    """The message for a slave script whose shell could not be imported (names the module)."""
+    what = f"{type(error).__name__}: {error}"
+    if isinstance(error, ModuleNotFoundError) and error.name:
+        what = f"no module named '{error.name}' in this host's Python ({what})"
+    return (f"{model_identifier}: the FMU's Python code cannot be imported: {what}; {HOST_NEEDS}; "
+            f"this host runs Python {sys.version.split()[0]} with sys.prefix {sys.prefix}")
+
+
+def report_import_failure(resources, model_identifier: str, error: BaseException) -> str:
+    """FMI 2.0: make the host see why the slave script could not import its shell; return the
+    message (:func:`import_failure_message`).
+
+    With the status shim, inside the host's fmi2Instantiate: the shim logs the message at
+    fmi2Error when pythonfmu returns no instance (pythonfmu 0.7.0 itself shows its reason only
+    with debug logging on). Otherwise (an FMU without the shim, the builder): on stderr. The
+    script then re-raises: pythonfmu's fmi2Instantiate returns NULL.
+    """
+    message = import_failure_message(model_identifier, error)
+    if not _report_to_shim(resources, model_identifier, message):
+        print(f"[ERROR] {message}", file=sys.stderr, flush=True)
+    return message
+
+
+def _report_to_shim(resources, model_identifier: str, message: str) -> bool:
+    """True if the shim the host loaded for this FMU took the message (see
+    :func:`report_import_failure`)."""
+    if not sys.platform.startswith("linux") or not hasattr(os, "RTLD_NOLOAD"):
+        return False
+    path = shim_path(resources, model_identifier)
+    if path is None or not path.is_file():
+        return False
+    try:
+        lib = ctypes.CDLL(str(path), mode=os.RTLD_NOLOAD | os.RTLD_NOW | os.RTLD_LOCAL)
+    except OSError:
+        return False  # not loaded in this process
+    try:
+        fn = lib.sasa_shim_report_instantiate_error
+    except AttributeError:
+        _dlclose(lib)  # pythonfmu's own library, or a shim of version 1
+        return False
+    fn.argtypes = [ctypes.c_char_p]
+    fn.restype = ctypes.c_int
+    took = fn(message.encode("utf-8", "replace")) == 1
+    _dlclose(lib)
+    return took
+
+
+def unavailable_slave(base: type, message: str) -> type:
+    """FMI 3.0: a stand-in for the shell that could not be imported: a subclass of pythonfmu3's
+    ``base`` whose creation raises ImportError(message).
+
+    pythonfmu3 0.3.4 dereferences the module it failed to import (the host segfaults), but it
+    handles a slave class that raises: it logs "Fatal py exception encountered" with the
+    exception at fmi3Fatal, without debug logging, and fmi3InstantiateCoSimulation returns NULL.
+    """
+    def __new__(cls, *args, **kwargs):   # before any abstract-class check of the base
+        raise ImportError(message)
+
+    return type("UnavailableSlave", (base,), {"__new__": __new__,
+                                              "__doc__": f"Cannot be created: {message}"})

@@ -21,6 +21,12 @@
  * progress on the calling thread, and 0 otherwise (no call in progress, e.g. another copy of the
  * library than the one the host loaded): the slave then falls back to pythonfmu's own statuses.
  *
+ * Instantiation failures: pythonfmu 0.7.0 gives the reason why its slave could not be created (for
+ * example a module the host's Python lacks) to the host's logger only when debug logging is on.
+ * The slave script reports its reason with sasa_shim_report_instantiate_error() (through ctypes)
+ * during the forwarded fmi2Instantiate; when pythonfmu then returns NULL, the shim logs the reason
+ * (or, with none reported, that pythonfmu could not create the slave) at fmi2Error.
+ *
  * Input derivatives: fmi2SetRealInputDerivatives (order 1) is mapped onto the FMU's rate inputs
  * (SasaPlant: the derivative of V[i] is written to V_rate[i]), read at the first fmi2Instantiate
  * from <resources>/sasa_input_rates.txt (lines "<valueReference of the input> <valueReference of
@@ -42,7 +48,7 @@
 
 #include "fmi2Functions.h"
 
-#define SASA_SHIM_VERSION 1
+#define SASA_SHIM_VERSION 2
 #define TARGET_SUFFIX "_pythonfmu.so"
 
 /* ---- the forwarded functions: name, and the FMI type of the function ------------------------ */
@@ -133,7 +139,22 @@ FMI2_Export int sasa_shim_report_status(int status) {
     return 1;
 }
 
-/* The interface version of this shim (1). */
+/* The reason reported by the slave during the fmi2Instantiate in progress on this thread. */
+static __thread int instantiating;
+static __thread char instantiate_error[1024];
+
+/* Record why the slave being created cannot be (a text, copied; at most 1023 bytes are kept).
+ * Returns 1 if an fmi2Instantiate of this library is in progress on this thread (the text is
+ * logged at fmi2Error if pythonfmu returns no instance), 0 otherwise (nothing recorded). */
+FMI2_Export int sasa_shim_report_instantiate_error(const char *message) {
+    if (!instantiating || message == NULL) {
+        return 0;
+    }
+    snprintf(instantiate_error, sizeof instantiate_error, "%s", message);
+    return 1;
+}
+
+/* The interface version of this shim (2: with sasa_shim_report_instantiate_error). */
 FMI2_Export int sasa_shim_version(void) { return SASA_SHIM_VERSION; }
 
 #define ENTER                                                                                      \
@@ -200,6 +221,25 @@ static void forget_instance(fmi2Component c) {
     pthread_mutex_unlock(&instances_lock);
 }
 
+/* Log message at fmi2Error through a host's logger (if any). */
+static void log_with(fmi2CallbackLogger logger, fmi2ComponentEnvironment env, const char *name,
+                     const char *message) {
+    /* the message is the format itself (hosts such as FMPy do not expand varargs): '%' -> '%%' */
+    char text[2048];
+    size_t k = 0;
+    if (logger == NULL) {
+        return;
+    }
+    for (; *message != '\0' && k + 2 < sizeof text; ++message) {
+        if (*message == '%') {
+            text[k++] = '%';
+        }
+        text[k++] = *message;
+    }
+    text[k] = '\0';
+    logger(env, name ? name : "", fmi2Error, "logStatusError", text);
+}
+
 static void log_error(fmi2Component c, const char *message) {
     instance_entry *e;
     fmi2CallbackLogger logger = NULL;
@@ -215,19 +255,7 @@ static void log_error(fmi2Component c, const char *message) {
         }
     }
     pthread_mutex_unlock(&instances_lock);
-    if (logger != NULL) {
-        /* the message is the format itself (hosts such as FMPy do not expand varargs): '%' -> '%%' */
-        char text[512];
-        size_t k = 0;
-        for (; *message != '\0' && k + 2 < sizeof text; ++message) {
-            if (*message == '%') {
-                text[k++] = '%';
-            }
-            text[k++] = *message;
-        }
-        text[k] = '\0';
-        logger(env, name, fmi2Error, "logStatusError", text);
-    }
+    log_with(logger, env, name, message);
 }
 
 /* ---- input derivatives -> rate inputs ------------------------------------------------------- */
@@ -328,10 +356,19 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
     {
         /* a status reported while the slave is created is not returned: there is no status */
         ENTER
+        instantiating = 1;
+        instantiate_error[0] = '\0';
         c = target.fmi2Instantiate(instanceName, fmuType, fmuGUID, fmuResourceLocation,
                                    functions, visible, loggingOn);
+        instantiating = 0;
         --call_depth;
         reported_status = saved_status;
+    }
+    if (c == NULL && functions != NULL) {
+        log_with(functions->logger, functions->componentEnvironment, instanceName,
+                 instantiate_error[0] != '\0' ? instantiate_error
+                 : "pythonfmu could not create the slave (fmi2Instantiate with loggingOn = "
+                   "fmi2True shows pythonfmu's reason)");
     }
     if (c != NULL) {
         read_rate_table(fmuResourceLocation);
