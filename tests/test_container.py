@@ -98,3 +98,41 @@ def test_container_with_the_robust_controller_swapped_in(native_dir, tmp_path, s
     want = np.interp(t, ref.column("time"), ref.column("plant.theta"))
     assert np.all(np.abs(theta[t >= 2.0] - 1e-3) <= 2e-5)
     assert np.max(np.abs(theta - want)) <= 1e-9
+
+
+def test_container_build_logs_no_error_and_exposes_the_optional_rate_inputs(native_dir, tmp_path):
+    """V_rate[1..2] (unconnected, no value: zero-order hold) become container inputs with the
+    plant's start value 0, so the toolbox reports no unconnected input; without those INPUT
+    lines (the control) it logs each of them as an ERROR."""
+    import xml.etree.ElementTree as ET
+    import zipfile
+
+    from sasa.interop import container
+
+    sc = load_scenario(SLEW, build_dir=native_dir)
+    assert container.unconnected_inputs(sc) == [("plant", "V_rate[1]"), ("plant", "V_rate[2]")]
+    fmu = build_container(sc, tmp_path / "c")
+    log = (tmp_path / "c" / f"{SLEW.stem}.fmucontainer.log").read_text()
+    assert "ERROR" not in log, log
+    with zipfile.ZipFile(fmu) as z:
+        root = ET.fromstring(z.read("modelDescription.xml"))
+    inputs = {v.get("name"): v.find("Real").get("start") for v in root.iter("ScalarVariable")
+              if v.get("causality") == "input"}
+    assert {k: float(x) for k, x in inputs.items()} == {"plant.V_rate[1]": 0.0,
+                                                        "plant.V_rate[2]": 0.0}
+
+    d = tmp_path / "control"
+    d.mkdir()
+    for f in (tmp_path / "c").glob("*.fmu"):
+        if f != fmu:
+            shutil.copyfile(f, d / f.name)
+    csv = "".join(line + "\n" for line in container.container_csv(sc).splitlines()
+                  if not line.startswith("INPUT;"))
+    (d / "control.csv").write_text(csv)
+    tool = Path(sys.executable).with_name("fmucontainer")
+    p = subprocess.run([str(tool if tool.exists() else "fmucontainer"), "-container",
+                        f"control.csv:{sc.step!r}", "-fmu-directory", str(d), "-no-auto-input",
+                        "-no-auto-link", "-no-auto-output"], cwd=d, capture_output=True,
+                       text=True, timeout=600)
+    errors = [line for line in (p.stdout + p.stderr).splitlines() if line.startswith("ERROR")]
+    assert len(errors) == 2 and all("V_rate[" in e and "not connected" in e for e in errors), errors
