@@ -152,8 +152,11 @@ def test_failed_import_under_valgrind_reads_no_freed_memory_at_exit(
     env = {**os.environ, "OPENBLAS_NUM_THREADS": "1", "PYTHONMALLOC": "malloc",
            "TMPDIR": str(tmp_path), "SASA_EXIT_REPAIR": repair}
     env.pop("PYTHONPATH", None)
-    p = subprocess.run([exe, "--tool=memcheck", "--leak-check=no", "--num-callers=40",
-                        "--xml=yes", f"--xml-file={xml}", str(python_without_scipy), "-m", "fmpy",
+    # --undef-value-errors=no: only addressability matters here (the invalid read); without it
+    # the interpreter's uninitialised-value reports make a 100 MB report and a slow run
+    p = subprocess.run([exe, "--tool=memcheck", "--leak-check=no", "--undef-value-errors=no",
+                        "--num-callers=40", "--xml=yes", f"--xml-file={xml}",
+                        str(python_without_scipy), "-m", "fmpy",
                         "simulate", str(fmu_dir / "SasaReference.fmu")],
                        capture_output=True, text=True, timeout=1800, env=env, cwd=tmp_path)
     assert p.returncode == 1 and _MODULE_LINE.search(p.stdout), (p.returncode, p.stdout,
