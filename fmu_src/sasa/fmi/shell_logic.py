@@ -94,7 +94,9 @@ class ShellLogic:
             _MODULE_DICT_REFS.append(vars(module))
         super().__init__(**kwargs)
         # pythonfmu's library would read freed memory at process exit: repair that for this
-        # FMU's binary, now that the library is loaded (sasa.fmi.native.make_exit_safe)
+        # FMU's binary (sasa.fmi.native.make_exit_safe). The slave script did so when it was
+        # imported (prepare_slave); a later extraction of the same FMU loads another copy of
+        # the library but finds the script imported already, so repair each instance's copy.
         native.make_exit_safe(getattr(self, "resources", None), type(self).__name__)
         iface = self.interface()
         self.iface = iface
