@@ -128,6 +128,18 @@ def test_fmpy_simulate_without_scipy_fails_cleanly_and_names_scipy(
                for out in fmi2)
 
 
+@pytest.mark.slow
+def test_without_the_status_shim_the_reason_goes_to_stderr(python_without_scipy, fmu_noshim_dir,
+                                                          tmp_path):
+    """An FMI 2.0 FMU built without the shim (no C compiler) has no channel to the host's
+    logger at instantiation: the script prints the reason on stderr; the host still fails
+    cleanly."""
+    results = simulate_runs(python_without_scipy, [fmu_noshim_dir / "SasaPlant.fmu"], 2, tmp_path)
+    for _, rc, out in results:
+        assert rc == 1 and "Failed to instantiate" in out, (rc, out[-1000:])
+        assert re.search(r"^\[ERROR\] SasaPlant: .*no module named 'scipy'", out, re.MULTILINE), out
+
+
 def _valgrind() -> str:
     exe = shutil.which("valgrind")
     if exe is None:

@@ -17,7 +17,11 @@ fresh copy) and returns a function ``report(status) -> bool``; True means the st
 returned by the FMI call in progress on this thread, False (or no reporter at all) that the
 caller must fall back to pythonfmu's own statuses (exception -> fmi2Fatal, False -> fmi2Discard).
 Run time, exit safety: :func:`make_exit_safe` repairs pythonfmu's (and pythonfmu3's) teardown
-for one FMU binary in this process; every shell calls it when it is created (see its docstring).
+for one FMU binary in this process; every slave script calls it first (:func:`prepare_slave`,
+before it imports numpy and scipy) and every shell when it is created (see its docstring).
+Run time, a host that cannot import the shell (no scipy): :func:`report_import_failure` (FMI 2.0,
+through the shim's ``sasa_shim_report_instantiate_error``) and :func:`unavailable_slave` (FMI
+3.0) make instantiation fail with a message naming the missing module.
 
 This module is embedded in the FMUs (the shells import it); the compiler part is only used by
 :mod:`sasa.fmi.build`.
