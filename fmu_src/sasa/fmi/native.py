@@ -310,16 +310,20 @@ def _report_to_shim(resources, model_identifier: str, message: str) -> bool:
     return took
 
 
+class ShellUnavailable(SasaError, ImportError):
+    """The FMU's shell cannot be imported in this host (the message names the missing module)."""
+
+
 def unavailable_slave(base: type, message: str) -> type:
     """FMI 3.0: a stand-in for the shell that could not be imported: a subclass of pythonfmu3's
-    ``base`` whose creation raises ImportError(message).
+    ``base`` whose creation raises :class:`ShellUnavailable` (an ImportError) with message.
 
     pythonfmu3 0.3.4 dereferences the module it failed to import (the host segfaults), but it
     handles a slave class that raises: it logs "Fatal py exception encountered" with the
     exception at fmi3Fatal, without debug logging, and fmi3InstantiateCoSimulation returns NULL.
     """
     def __new__(cls, *args, **kwargs):   # before any abstract-class check of the base
-        raise ImportError(message)
+        raise ShellUnavailable(message)
 
     return type("UnavailableSlave", (base,), {"__new__": __new__,
                                               "__doc__": f"Cannot be created: {message}"})
