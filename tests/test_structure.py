@@ -197,7 +197,7 @@ def test_one_default_in_the_interface_changes_the_fmu_the_reference_and_stabilit
 
 
 def test_every_closed_loop_scenario_uses_the_standard_connection_list():
-    """scenarios/{paper,paper-short,stiff,sampled,experiment,testbed,converged}: their connections are
+    """scenarios/{paper,paper-short,stiff,sampled,experiment,testbed,converged,friction}: their connections are
     sasa.study.loops.closed_loop("state") or ("markers"), written once for all."""
     import tomllib
 
@@ -207,7 +207,7 @@ def test_every_closed_loop_scenario_uses_the_standard_connection_list():
     standard = {tuple(closed_loop("state")), tuple(closed_loop("markers")),
                 tuple(closed_loop("state", echo=True))}     # scenarios/sampled reads the echo
     files = [f for d in ("paper", "paper-short", "stiff", "sampled", "experiment", "testbed",
-                         "converged")
+                         "converged", "friction")
              for f in sorted((root / d).glob("*.toml"))]
     assert len(files) >= 60
     odd = [f.relative_to(root) for f in files

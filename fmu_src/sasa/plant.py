@@ -13,6 +13,7 @@ import numpy as np
 
 from .beam import outer_fibre_distance
 from .dynamics import angular_momentum
+from .friction import BearingFriction
 from .galerkin import comparison_functions, galerkin_model, piecewise_gauss
 from .model import StructuralModel
 from .params import (DISCRETISATIONS, ParameterError, SasaParams, default_marker_positions,
@@ -51,16 +52,19 @@ class Plant:
         marker_positions: positions [m] of the deflection outputs (default: six,
             :func:`sasa.params.default_marker_positions`, as SasaPlant's)
         max_substep: internal integrator step bound [s]
+        clamped: bus held fixed (theta = theta_dot = 0)
+        friction: Coulomb friction and stiction of the bus bearing (:mod:`sasa.friction`;
+            default none)
     """
 
     def __init__(self, params: SasaParams, N: int = 4, discretisation: str = "galerkin",
                  fem_modes: int = 8, fem_elements: int = 60,
                  marker_positions: Sequence[float] | None = None, max_substep: float = 1e-3,
-                 clamped: bool = False):
+                 clamped: bool = False, friction: BearingFriction | None = None):
         self.params = params
         self.N = validate_n_functions(N)
         self.model = plant_model(params, N, discretisation, fem_modes, fem_elements, clamped)
-        self.stepper = PlantStepper(self.model, max_substep)
+        self.stepper = PlantStepper(self.model, max_substep, friction=friction)
         l = params.l
         pos = np.asarray(default_marker_positions(6, l) if marker_positions is None
                          else marker_positions, dtype=float)

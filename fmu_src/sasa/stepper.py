@@ -24,6 +24,7 @@ operations in C, about 20 times faster); this numpy code is the reference and th
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import math
 
 import numpy as np
@@ -32,6 +33,7 @@ from scipy.linalg import expm
 from . import stepper_kernel
 from .dynamics import EquationsOfMotion, bus_inertia, linearised, momentum_invariant
 from .errors import InvalidValue, MissingDependency, NonFiniteState
+from .friction import BearingFriction, holding_torque, slip, torque_response
 from .model import StructuralModel
 
 
@@ -57,6 +59,7 @@ class _StepCoefficients:
 
     def __init__(self, L: np.ndarray, h: float):
         self.kernel_ref = None   # ctypes view for the compiled kernel (PlantStepper sets it)
+        self.torque_response = None   # sasa.friction.torque_response (PlantStepper sets it)
         e2, p1h, _, _ = phi_functions(0.5 * h * L)
         e, p1, p2, p3 = phi_functions(h * L)
         self.P1 = h * p1
@@ -80,15 +83,20 @@ class PlantStepper:
     ETD2RK (Cox & Matthews 2002), whose error there is far below that of the 1 ms ETDRK4 steps;
     longer ones use ETDRK4.
 
+    ``friction``: Coulomb friction and stiction of the bearing (:mod:`sasa.friction`; default
+    none): the substeps then switch between the held bus (stuck) and the free one (slipping).
+
     ``use_kernel``: True requires the compiled kernel, False forces numpy, None (default) uses the
     kernel when it can be loaded.
     """
 
     def __init__(self, model: StructuralModel, max_substep: float = 2e-3, etd2_below: float = 1e-4,
-                 use_kernel: bool | None = None):
+                 use_kernel: bool | None = None, friction: BearingFriction | None = None):
         if not (max_substep > 0 and math.isfinite(max_substep)):
             raise InvalidValue(f"max_substep = {max_substep!r}: allowed a finite value > 0")
         self.model = model
+        self.friction = BearingFriction() if friction is None else friction
+        self._held: PlantStepper | None = None     # the bus held (stuck), for the friction
         self.eom = EquationsOfMotion(model)
         self.max_substep = max_substep
         self.etd2_below = etd2_below
@@ -220,6 +228,48 @@ class PlantStepper:
             return np.array(y, dtype=float)
         k = max(1, math.ceil(h / self.max_substep - 1e-9))
         hs = h / k
+        if self.friction.active and not self.model.clamped:
+            return self._step_with_friction(y, V, k, hs, V_rate)
+        return self._substeps(y, V, k, hs, V_rate, h)
+
+    def _step_with_friction(self, y: np.ndarray, V: np.ndarray, k: int, hs: float,
+                            V_rate: np.ndarray | None) -> np.ndarray:
+        """k substeps of hs [s] of the stick/slip model of :mod:`sasa.friction`: a stuck bus
+        (theta_dot = 0) takes the held bus's substep while the holding torque at its end is at
+        most the breakaway torque; otherwise the frictionless substep plus the response to the
+        Coulomb torque."""
+        V = np.asarray(V, dtype=float)
+        rate = None if V_rate is None else np.asarray(V_rate, dtype=float)
+        c = self.coefficients(hs)
+        if c.torque_response is None:
+            c.torque_response = torque_response(c.P1, self._Minv_t)
+        held = self._held_stepper()
+        n, fr = self._n, self.friction
+        u = np.array(y, dtype=float)
+        for s in range(k):
+            Vs = V if rate is None else V + (s * hs) * rate
+            if u[n + 1] == 0.0:
+                uh = held._substeps(u, Vs, 1, hs, rate, hs)
+                uh[0], uh[n + 1] = u[0], 0.0
+                V1 = V if rate is None else V + ((s + 1) * hs) * rate
+                if abs(holding_torque(self.model, held.L, held._Bacc, uh, V1)) <= fr.static:
+                    u = uh
+                    continue
+            free = self._substeps(u, Vs, 1, hs, rate, hs)
+            u = slip(self.model, free, c.torque_response, hs, fr.coulomb)
+        return u
+
+    def _held_stepper(self) -> "PlantStepper":
+        """The stepper of the same model with the bus held (clamped; no friction), made once."""
+        if self._held is None:
+            self._held = PlantStepper(dataclasses.replace(self.model, clamped=True),
+                                      self.max_substep, self.etd2_below,
+                                      use_kernel=self._kernel is not None)
+        return self._held
+
+    def _substeps(self, y: np.ndarray, V: np.ndarray, k: int, hs: float,
+                  V_rate: np.ndarray | None, h: float) -> np.ndarray:
+        """k frictionless substeps of hs [s] (h = k hs) from y, ending on the invariant of y."""
         c = self.coefficients(hs)
         etd2 = hs <= self.etd2_below
         if self._kernel is not None:

@@ -65,6 +65,7 @@ UNITS: dict[str, dict[str, int]] = {
     "1/s": {"s": -1},
     "Hz": {"s": -1},
     "N.m.s/rad": {"kg": 1, "m": 2, "s": -1, "rad": -1},
+    "N.m": {"kg": 1, "m": 2, "s": -2},
     "N.s/rad": {"kg": 1, "m": 1, "s": -1, "rad": -1},
     "N.s/m2": {"kg": 1, "m": -1, "s": -1},
     "V.s/rad": {"kg": 1, "m": 2, "s": -2, "A": -1, "rad": -1},
@@ -445,6 +446,13 @@ def plant_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarSpec]:
                                      "of its last communication step; before the first step: "
                                      f"V[{i + 1}] at initialisation), for SasaController's "
                                      "V_applied (sample_delay = 2) [V]"))
+    v.append(_par("bearing_coulomb", 0.0, "N.m", "Coulomb (kinetic) friction torque of the bus "
+                  "bearing while the bus turns, against its rate; 0: none (sasa.friction)",
+                  NON_NEGATIVE))
+    v.append(_par("bearing_breakaway", 0.0, "N.m", "breakaway (stiction) torque of the bus "
+                  "bearing: a bus at rest stays stuck while the torque holding it is at most "
+                  "this; 0: equal to bearing_coulomb, else at least bearing_coulomb "
+                  "(sasa.friction)", NON_NEGATIVE))
     return v
 
 

@@ -28,7 +28,8 @@ from ..params import (ACTUATOR_READINGS, DISCRETISATIONS, ControlGains, Paramete
 from .interface import METRICS, SAMPLE_HOLDS, item_names
 
 __all__ = ["sizes_of", "group", "item", "model_params", "control_gains",
-           "drive_mask", "trajectory", "plant_options", "plant", "design_kind", "design_model",
+           "drive_mask", "trajectory", "plant_options", "bearing_friction", "plant", "design_kind",
+           "design_model",
            "controller_metric", "controller", "sample_hold", "marker_basis", "marker_estimator",
            "robust_tuning", "robust_controller", "integral_controller"]
 
@@ -136,7 +137,16 @@ def plant_options(values: Mapping[str, Any]) -> dict[str, Any]:
             "fem_modes": int(values["fem_modes"]), "fem_elements": int(values["fem_elements"]),
             "clamped": bool(values["clamped"]),
             "theta_0": float(values["theta_0"]), "theta_dot_0": float(values["theta_dot_0"]),
-            "eta_0": group(values, "eta_0"), "eta_dot_0": group(values, "eta_dot_0")}
+            "eta_0": group(values, "eta_0"), "eta_dot_0": group(values, "eta_dot_0"),
+            "friction": bearing_friction(values)}
+
+
+def bearing_friction(values: Mapping[str, Any]):
+    """SasaPlant's Coulomb bearing (``bearing_coulomb``, ``bearing_breakaway`` [N m]; none when
+    absent): a :class:`sasa.friction.BearingFriction`."""
+    from ..friction import BearingFriction
+    return BearingFriction(coulomb=float(values.get("bearing_coulomb", 0.0)),
+                           breakaway=float(values.get("bearing_breakaway", 0.0)))
 
 
 def plant(values: Mapping[str, Any], N: int):
@@ -146,7 +156,8 @@ def plant(values: Mapping[str, Any], N: int):
     params, pos = model_params(values)
     o = plant_options(values)
     p = Plant(params, N=N, discretisation=o["discretisation"], fem_modes=o["fem_modes"],
-              fem_elements=o["fem_elements"], marker_positions=pos, clamped=o["clamped"])
+              fem_elements=o["fem_elements"], marker_positions=pos, clamped=o["clamped"],
+              friction=o["friction"])
     p.reset(o["theta_0"], o["theta_dot_0"], o["eta_0"], o["eta_dot_0"])
     return p
 

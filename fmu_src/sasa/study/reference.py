@@ -48,10 +48,13 @@ def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
     o = reader.plant_options(pv)
     at_rest = (o["theta_0"] == 0 and o["theta_dot_0"] == 0 and not o["eta_0"].any()
                and not o["eta_dot_0"].any())
-    if o["discretisation"] != "galerkin" or o["clamped"] or not at_rest:
-        raise InvalidValue(f"monolithic_reference models a free Galerkin plant starting at rest; "
+    if o["discretisation"] != "galerkin" or o["clamped"] or not at_rest or o["friction"].active:
+        raise InvalidValue(f"monolithic_reference models a free Galerkin plant starting at rest "
+                           f"without Coulomb bearing friction; "
                            f"instance {plant!r} has discretisation {o['discretisation']!r}, "
-                           f"clamped {o['clamped']}, initial state at rest: {at_rest}")
+                           f"clamped {o['clamped']}, initial state at rest: {at_rest}, "
+                           f"bearing_coulomb / bearing_breakaway "
+                           f"{o['friction'].coulomb} / {o['friction'].breakaway} N m")
     N = reader.sizes_of(sc.instances[plant].variables)["N"]
     if reader.design_kind(cv) != "galerkin":
         raise InvalidValue(f"monolithic_reference feeds the plant's Galerkin state to the controller; "

@@ -3,8 +3,8 @@
  * fem_elements elements is assembled and its generalized eigenproblem solved at initialisation
  * (fem.c, eigen.c); the state y = [theta, q, theta_dot, q_dot] holds the K modal coordinates q.
  * The equations of motion and the exponential integrator are those of the Galerkin plant
- * (plant.c, paper Eqs. 56-58), with the modal matrices; the substep loop is stepper_kernel.c's
- * with its sizes at run time (fem_kernel.c). The Galerkin outputs eta, eta_dot are the L2
+ * (plant.c, paper Eqs. 56-58, with the Coulomb bearing of bearing.h), with the modal matrices;
+ * the substep loop is stepper_kernel.c's with its sizes at run time (fem_kernel.c). The Galerkin outputs eta, eta_dot are the L2
  * least-squares projection of the deflection field onto the N comparison functions, and eta_0,
  * eta_dot_0 are mapped to modal coordinates by the projection the other way (sasa.plant.basis_change). */
 #include <math.h>
@@ -12,6 +12,7 @@
 #include <stdlib.h>
 #include <string.h>
 
+#include "bearing.h"
 #include "eigen.h"
 #include "fem.h"
 #include "fem_plant_api.h"
@@ -130,6 +131,43 @@ void sasa_fem_plant_publish(ModelInstance *inst)
         Cd += fp->C[i] * qd[i];
     }
     v->angular_momentum = (fp->J0 + 2.0 * eSe) * y[K + 1] + 2.0 * Cd;   /* Eq. 30 */
+}
+
+/* the held bus's stepper data (the clamped model, as sasa_fem_plant_build's clamped branch;
+ * bearing.h): L_held = [[0, I], [-M^-1 K, -M^-1 D]] with M^-1 = diag(0, (2A)^-1) and no
+ * theta_dot -> theta coupling, Minv_e_held, Bacc_held = M^-1 [0; G]; 0, or 1 if 2A is singular */
+static int held_build(FemPlant *fp, const double *Ar, const double *twoE, const double *G, int np,
+                      double mu)
+{
+    const int K = fp->K, K1 = K + 1, m = fp->m;
+    double twoA[SASA_FEM_MAX_MODES * SASA_FEM_MAX_MODES], inv[SASA_FEM_MAX_MODES * SASA_FEM_MAX_MODES];
+    for (int i = 0; i < K * K; i++) twoA[i] = 2.0 * Ar[i];
+    if (sasa_inverse(K, twoA, inv)) return 1;
+    memset(fp->L_held, 0, sizeof fp->L_held);
+    memset(fp->Minv_e_held, 0, sizeof fp->Minv_e_held);
+    memset(fp->Bacc_held, 0, sizeof fp->Bacc_held);
+    memset(fp->zero_held, 0, sizeof fp->zero_held);
+    for (int i = 1; i < K1; i++) fp->L_held[i * m + K1 + i] = 1.0;
+    for (int i = 0; i < K; i++) {
+        for (int j = 0; j < K; j++) {
+            double sk = 0.0, sd = 0.0;
+            for (int k = 0; k < K; k++) {
+                sk += inv[i * K + k] * twoE[k * K + j];
+                sd += inv[i * K + k] * (mu * twoE[k * K + j]);
+            }
+            fp->L_held[(K1 + 1 + i) * m + j + 1] = -sk;
+            fp->L_held[(K1 + 1 + i) * m + K1 + j + 1] = -sd;
+            fp->Minv_e_held[(i + 1) * K + j] = inv[i * K + j];
+        }
+        for (int q = 0; q < np; q++) {
+            double s = 0.0;
+            for (int k = 0; k < K; k++) s += inv[i * K + k] * G[k * np + q];
+            fp->Bacc_held[(i + 1) * np + q] = s;
+        }
+    }
+    for (int c = 0; c < FEM_CACHE; c++) fp->coef_held[c].valid = 0;
+    fp->next_coef_held = 0;
+    return 0;
 }
 
 int sasa_fem_plant_build(ModelInstance *inst, const SasaParams *p)
@@ -255,6 +293,9 @@ int sasa_fem_plant_build(ModelInstance *inst, const SasaParams *p)
     }
     for (int c = 0; c < FEM_CACHE; c++) fp->coef[c].valid = 0;
     fp->next_coef = 0;
+    if ((v->bearing_coulomb > 0.0 || v->bearing_breakaway > 0.0) && !clamped
+        && held_build(fp, Ar, twoE, G, np, v->mu))
+        goto singular;
     /* output maps: the modal basis at the tip and the markers; root strain = outer fibre
      * distance times the curvature of the first element at x = 0 */
     modal_row(&f, U, K, v->l, 0, tmp, fp->tip_map);
@@ -314,27 +355,28 @@ static int phi_functions(int m, const double *Z, double *out[4])
 }
 
 /* the matrices of one substep size hs (sasa.stepper._StepCoefficients), cached, row-major */
-static const FemCoefficients *coefficients(FemPlant *fp, double hs)
+static const FemCoefficients *coefficients_of(const FemPlant *fp, const double *L, const double *Minv_t,
+                                              FemCoefficients *coef, int *next, double hs)
 {
     const int m = fp->m, mm = m * m;
     FemCoefficients *c;
     double *Z, *p1h, *x2, *x3, *p1, *p2, *p3;
     for (int k = 0; k < FEM_CACHE; k++)
-        if (fp->coef[k].valid && fp->coef[k].hs == hs) return &fp->coef[k];
+        if (coef[k].valid && coef[k].hs == hs) return &coef[k];
     Z = calloc((size_t)mm * 7, sizeof(double));
     if (Z == NULL) return NULL;
     p1h = Z + mm; x2 = p1h + mm; x3 = x2 + mm; p1 = x3 + mm; p2 = p1 + mm; p3 = p2 + mm;
-    c = &fp->coef[fp->next_coef];
-    fp->next_coef = (fp->next_coef + 1) % FEM_CACHE;
+    c = &coef[*next];
+    *next = (*next + 1) % FEM_CACHE;
     c->valid = 0;
     {
         double *o[4] = {c->E2, p1h, x2, x3};
-        for (int i = 0; i < mm; i++) Z[i] = 0.5 * hs * fp->L[i];
+        for (int i = 0; i < mm; i++) Z[i] = 0.5 * hs * L[i];
         if (phi_functions(m, Z, o)) { free(Z); return NULL; }
     }
     {
         double *o[4] = {c->E, p1, p2, p3};
-        for (int i = 0; i < mm; i++) Z[i] = hs * fp->L[i];
+        for (int i = 0; i < mm; i++) Z[i] = hs * L[i];
         if (phi_functions(m, Z, o)) { free(Z); return NULL; }
     }
     for (int i = 0; i < mm; i++) {
@@ -345,6 +387,7 @@ static const FemCoefficients *coefficients(FemPlant *fp, double hs)
         c->F2[i] = hs * 2 * (p2[i] - 2 * p3[i]);
         c->F3[i] = hs * (4 * p3[i] - p2[i]);
     }
+    sasa_bearing_response(fp->K, c->P1, Minv_t, c->r);   /* before any transposition */
     if (fp->K == SASA_FEM_FAST_K) {   /* stored transposed, for sasa_fem_fast_substeps_t */
         double *mats[8] = {c->E, c->E2, c->Q2, c->F1, c->F2, c->F3, c->P1, c->P2};
         for (int q = 0; q < 8; q++)
@@ -361,6 +404,60 @@ static const FemCoefficients *coefficients(FemPlant *fp, double hs)
     return c;
 }
 
+/* the step matrices of the plant's own linear part */
+static const FemCoefficients *coefficients(FemPlant *fp, double hs)
+{
+    return coefficients_of(fp, fp->L, fp->Minv_t, fp->coef, &fp->next_coef, hs);
+}
+
+/* k substeps of hs of the stick/slip model (bearing.h; sasa.stepper.PlantStepper._step_with_friction):
+ * a stuck bus takes the held bus's substep (ch) while the holding torque at its end is at most the
+ * breakaway torque, else the frictionless substep (mats) with the Coulomb torque's response r; 0,
+ * or 1 with the state unchanged if it became non-finite */
+static int bearing_substeps(ModelInstance *inst, const sasa_plant_terms *terms,
+                            const sasa_step_matrices *mats, const FemCoefficients *c,
+                            const FemCoefficients *ch, int k, double hs, int ramp)
+{
+    const FemPlant *fp = &inst->d.fem;
+    const ModelData *v = &inst->x.v;
+    const int m = fp->m, K1 = fp->K + 1;
+    const double *z = fp->zero_held;
+    const double tau_s = v->bearing_breakaway > 0.0 ? v->bearing_breakaway : v->bearing_coulomb;
+    const sasa_plant_terms held = {fp->K, N_PATCH, 1, fp->S, z, fp->Minv_e_held, z, z, fp->Bacc_held,
+                                   z, fp->twoC, fp->J0, v->bearing_friction};
+    const sasa_step_matrices mh = {ch->E, ch->E2, ch->Q2, ch->F1, ch->F2, ch->F3, ch->P1, ch->P2};
+    int (*substeps)(const sasa_plant_terms *, const sasa_step_matrices *, int, int, double,
+                    const double *, const double *, double *) =
+        fp->K == SASA_FEM_FAST_K ? sasa_fem_fast_substeps_t : sasa_fem_substeps;
+    const int etd2 = hs <= ETD2_BELOW;
+    const double *rate = ramp ? v->V_rate : NULL;
+    double u[FEM_M_MAX], uh[FEM_M_MAX], Vs[N_PATCH > 0 ? N_PATCH : 1], V1[N_PATCH > 0 ? N_PATCH : 1];
+    memcpy(u, inst->x.s.y, sizeof(double) * m);
+    for (int s = 0; s < k; s++) {
+        for (int i = 0; i < N_PATCH; i++) Vs[i] = ramp ? v->V[i] + (s * hs) * v->V_rate[i] : v->V[i];
+        if (u[K1] == 0.0) {     /* stuck */
+            memcpy(uh, u, sizeof(double) * m);
+            if (substeps(&held, &mh, 1, etd2, hs, Vs, rate, uh)) return 1;
+            uh[0] = u[0];
+            uh[K1] = 0.0;
+            for (int i = 0; i < N_PATCH; i++)
+                V1[i] = ramp ? v->V[i] + ((s + 1) * hs) * v->V_rate[i] : v->V[i];
+            if (fabs(sasa_bearing_holding(fp->K, N_PATCH, fp->L_held, fp->Bacc_held, fp->twoC, uh, V1))
+                <= tau_s) {
+                memcpy(u, uh, sizeof(double) * m);
+                continue;
+            }
+        }
+        if (substeps(terms, mats, 1, etd2, hs, Vs, rate, u)) return 1;
+        sasa_bearing_slip(fp->K, fp->S, fp->twoC, fp->J0, v->bearing_friction, c->r, hs,
+                          v->bearing_coulomb, u);
+    }
+    for (int i = 0; i < m; i++)
+        if (!isfinite(u[i])) return 1;
+    memcpy(inst->x.s.y, u, sizeof(double) * m);
+    return 0;
+}
+
 int sasa_fem_plant_step(ModelInstance *inst, double t, double h)
 {
     FemPlant *fp = &inst->d.fem;
@@ -368,11 +465,15 @@ int sasa_fem_plant_step(ModelInstance *inst, double t, double h)
     const int k = (int)fmax(1.0, ceil(h / MAX_SUBSTEP - 1e-9));
     const double hs = h / k;
     const FemCoefficients *c = coefficients(fp, hs);
+    const int bearing = (v->bearing_coulomb > 0.0 || v->bearing_breakaway > 0.0) && !v->clamped;
+    const FemCoefficients *ch = bearing ? coefficients_of(fp, fp->L_held, fp->zero_held, fp->coef_held,
+                                                          &fp->next_coef_held, hs)
+                                        : NULL;
     sasa_plant_terms terms = {fp->K, N_PATCH, v->clamped != 0, fp->S, fp->Minv_t, fp->Minv_e, fp->w,
                               fp->lin_row, fp->Bacc, fp->bw, fp->twoC, fp->J0, v->bearing_friction};
     sasa_step_matrices mats;
     int ramp = 0;
-    if (c == NULL) {
+    if (c == NULL || (bearing && ch == NULL)) {
         sasa_logf(inst, SASA_DISCARD, "doStep(h = %.17g): the step matrices could not be computed; "
                   "state unchanged", h);
         return SASA_DISCARD;
@@ -380,7 +481,8 @@ int sasa_fem_plant_step(ModelInstance *inst, double t, double h)
     mats.E = c->E; mats.E2 = c->E2; mats.Q2 = c->Q2; mats.F1 = c->F1; mats.F2 = c->F2; mats.F3 = c->F3;
     mats.P1 = c->P1; mats.P2 = c->P2;
     for (int i = 0; i < N_PATCH; i++) ramp |= v->V_rate[i] != 0.0;
-    if ((fp->K == SASA_FEM_FAST_K ? sasa_fem_fast_substeps_t : sasa_fem_substeps)(
+    if (bearing ? bearing_substeps(inst, &terms, &mats, c, ch, k, hs, ramp)
+        : (fp->K == SASA_FEM_FAST_K ? sasa_fem_fast_substeps_t : sasa_fem_substeps)(
             &terms, &mats, k, hs <= ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL, inst->x.s.y)) {
         sasa_logf(inst, SASA_DISCARD, "doStep(t = %.17g, h = %.17g) failed: the plant state became "
                   "non-finite; state unchanged", t, h);

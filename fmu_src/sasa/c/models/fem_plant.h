@@ -17,6 +17,7 @@ typedef struct {
     double E[FEM_M_MAX * FEM_M_MAX], E2[FEM_M_MAX * FEM_M_MAX], Q2[FEM_M_MAX * FEM_M_MAX];
     double F1[FEM_M_MAX * FEM_M_MAX], F2[FEM_M_MAX * FEM_M_MAX], F3[FEM_M_MAX * FEM_M_MAX];
     double P1[FEM_M_MAX * FEM_M_MAX], P2[FEM_M_MAX * FEM_M_MAX];
+    double r[FEM_M_MAX];            /* response to a bus torque held over the substep (bearing.h) */
 } FemCoefficients;
 
 /* every array row-major with the runtime sizes K (modes) and m = 2 K + 2 */
@@ -31,6 +32,13 @@ typedef struct {
     double Bacc[(SASA_FEM_MAX_MODES + 1) * (N_PATCH > 0 ? N_PATCH : 1)], bw[N_PATCH > 0 ? N_PATCH : 1];
     FemCoefficients coef[FEM_CACHE];
     int next_coef;
+    /* the bus held (stuck on a Coulomb bearing, bearing.h): the clamped model's stepper, built
+     * when bearing_coulomb or bearing_breakaway > 0 */
+    double L_held[FEM_M_MAX * FEM_M_MAX], Minv_e_held[(SASA_FEM_MAX_MODES + 1) * SASA_FEM_MAX_MODES];
+    double Bacc_held[(SASA_FEM_MAX_MODES + 1) * (N_PATCH > 0 ? N_PATCH : 1)];
+    double zero_held[FEM_M_MAX + N_PATCH];
+    FemCoefficients coef_held[FEM_CACHE];
+    int next_coef_held;
     /* output maps (sasa.plant.Plant): Galerkin coordinates = to_galerkin q (N x K), the initial
      * modal coordinates = from_galerkin eta_0 (K x N), tip, markers (M x K), root strain */
     double to_galerkin[N_FUN * SASA_FEM_MAX_MODES], from_galerkin[SASA_FEM_MAX_MODES * N_FUN];

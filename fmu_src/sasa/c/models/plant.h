@@ -22,6 +22,7 @@ typedef struct {
     double E[PLANT_M * PLANT_M], E2[PLANT_M * PLANT_M], Q2[PLANT_M * PLANT_M];
     double F1[PLANT_M * PLANT_M], F2[PLANT_M * PLANT_M], F3[PLANT_M * PLANT_M];
     double P1[PLANT_M * PLANT_M], P2[PLANT_M * PLANT_M];
+    double r[PLANT_M];              /* response to a bus torque held over the substep (bearing.h) */
 } PlantCoefficients;
 
 typedef struct {
@@ -36,6 +37,12 @@ typedef struct {
     double Bacc[(N_FUN + 1) * N_PATCH], bw[N_PATCH];
     PlantCoefficients coef[PLANT_CACHE];
     int next_coef;
+    /* the bus held (stuck on a Coulomb bearing, bearing.h): the clamped model's stepper, built
+     * when bearing_coulomb or bearing_breakaway > 0 */
+    double L_held[PLANT_M * PLANT_M], Minv_e_held[(N_FUN + 1) * N_FUN];
+    double Bacc_held[(N_FUN + 1) * N_PATCH], zero_held[PLANT_M + N_PATCH];
+    PlantCoefficients coef_held[PLANT_CACHE];
+    int next_coef_held;
     /* output maps (sasa.plant.Plant) */
     double tip_map[N_FUN], marker_map[N_MARK > 0 ? N_MARK * N_FUN : 1], root_strain_map[N_FUN];
     /* discretisation = fem: the finite-element plant (fem_plant.c) instead of the above */
