@@ -160,6 +160,39 @@ def test_breakaway_zero_means_coulomb():
     assert not BearingFriction().active and BearingFriction(breakaway=1e-6).active
 
 
+def test_plant_parameters_build_the_bearing():
+    """SasaPlant's parameters as its shells read them (sasa.fmi.reader.plant): bearing_coulomb and
+    bearing_breakaway reach the plant's stepper, 0 is none, and a breakaway below the Coulomb
+    torque is refused naming bearing_breakaway."""
+    from sasa.fmi import reader
+    from sasa.fmi.registry import component_values
+    p = reader.plant(component_values("SasaPlant", {"bearing_coulomb": 2e-6,
+                                                    "bearing_breakaway": 3e-6}), 4)
+    assert p.stepper.friction == BearingFriction(coulomb=2e-6, breakaway=3e-6)
+    assert not reader.plant(component_values("SasaPlant"), 4).stepper.friction.active
+    with pytest.raises(ParameterError) as e:
+        reader.plant(component_values("SasaPlant", {"bearing_coulomb": 2e-6,
+                                                    "bearing_breakaway": 1e-6}), 4)
+    assert e.value.field == "bearing_breakaway"
+
+
+def test_reference_refuses_a_coulomb_bearing_and_stability_notes_it(fmu_dir):
+    """The monolithic reference and the linear analysis have no Coulomb bearing: the reference
+    refuses a plant with one, `sasa stability` analyses it frictionless and says so."""
+    from pathlib import Path
+    from sasa.cosim.scenario import load_scenario
+    from sasa.study.reference import monolithic_reference
+    from sasa.study.stability_cli import setup_from_scenario
+    folder = Path(__file__).resolve().parents[1] / "scenarios" / "friction"
+    path = folder / "experiment_markers_galerkin_coulomb1e-6.toml"
+    with pytest.raises(ValueError, match="bearing_coulomb"):
+        monolithic_reference(load_scenario(path, build_dir=fmu_dir), np.array([0.0, 0.01]))
+    notes = setup_from_scenario(path, build_dir=fmu_dir)["notes"]
+    assert any("Coulomb bearing" in n for n in notes), notes
+    plain = setup_from_scenario(folder / "experiment_markers_galerkin_none.toml", build_dir=fmu_dir)
+    assert not any("Coulomb" in n for n in plain["notes"]), plain["notes"]
+
+
 # ---------------------------------------------------------------------------------------------
 # The FMUs: the pythonfmu and native SasaPlant read bearing_coulomb and bearing_breakaway
 

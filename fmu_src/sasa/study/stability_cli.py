@@ -61,6 +61,10 @@ def setup_from_scenario(path: Path, build_dir: Path | None = None,
     if o["discretisation"] != "galerkin" or o["clamped"]:
         notes.append(f"the plant ({o['discretisation']}, clamped {o['clamped']}) is analysed as "
                      "the free Galerkin model of its parameters")
+    if o["friction"].active:
+        notes.append(f"the plant's Coulomb bearing (bearing_coulomb {o['friction'].coulomb} N m, "
+                     f"bearing_breakaway {o['friction'].breakaway} N m) is not modelled: the "
+                     "linear analysis is frictionless")
     if reader.model_params(cv)[0] != params:
         notes.append("the controller's own model parameters differ from the plant's: the "
                      "analysis uses the plant's for both")
