@@ -5,8 +5,8 @@ Hermite elements, the testbed parameters with the 0.8 g marker masses) slewing 0
 the bus bearing frictionless or with Coulomb friction (SasaPlant's ``bearing_coulomb``,
 ``bearing_breakaway``; docs/model.md section 12). ``<loop>_<bearing>.toml`` for each loop of
 LOOPS and each bearing of BEARINGS, and ``<variant>_<bearing>.toml`` for the other conditions of
-VARIANTS (horizon, rate filter, delta, the design-model plant) without friction and with a
-1e-6 N m bearing.
+VARIANTS (horizon, rate filter, delta, the sampled-data hold, the design-model plant) without
+friction and with a 1e-6 N m bearing (the hold: with every bearing).
 """
 from pathlib import Path
 
@@ -44,8 +44,9 @@ LOOPS = {
 BEARINGS = {"none": (0.0, 0.0), "coulomb1e-7": (1e-7, 0.0), "coulomb1e-6": (1e-6, 0.0),
             "coulomb1e-5": (1e-5, 0.0), "coulomb1e-4": (1e-4, 0.0),
             "coulomb1e-6_breakaway2e-6": (1e-6, 2e-6)}
-# the other conditions, each without friction and with a 1e-6 N m bearing: (base loop, changes of
-# the loop's controller, markers, stop and plant, description)
+# the other conditions, each without friction and with a 1e-6 N m bearing (or the bearings
+# given): (base loop, changes of the loop's controller, markers, stop and plant, description[,
+# bearings])
 VARIANTS = {
     "experiment_markers_200s": ("experiment_markers", {}, {}, 200.0, 1, "a 200 s horizon"),
     "experiment_markers_cutoff10": ("experiment_markers", {}, {"cutoff": 10.0}, None, 1,
@@ -54,6 +55,12 @@ VARIANTS = {
                                      "the marker rates low-passed at 200 rad/s"),
     "experiment_state_delta0.5": ("experiment_state", {"delta": 0.5}, {}, None, 1, "delta = 0.5"),
     "experiment_state_delta0": ("experiment_state", {"delta": 0.0}, {}, None, 1, "delta = 0"),
+    "experiment_state_hold_model": ("experiment_state", {"sample_hold": 1}, {}, None, 1,
+                                    "the held voltage from the controller's internal model "
+                                    "(sample_hold = 1, docs/model.md section 9)", tuple(BEARINGS)),
+    "experiment_markers_hold_model": ("experiment_markers", {"sample_hold": 1}, {}, None, 1,
+                                      "the held voltage from the controller's internal model "
+                                      "(sample_hold = 1)", tuple(BEARINGS)),
     "simulation_continuous_delta0.5": (
         "simulation_continuous", {"delta": 0.5}, {}, None, 1,
         "delta = 0.5 (the law of scenarios/converged/fem8plant_galerkin4_euclidean_delta0.5.toml, "
@@ -77,7 +84,7 @@ def scenario(loop: str, bearing: str, variant: str | None = None) -> str:
     text, gains, feedback, period, step, stop = LOOPS[loop]
     ctrl_changes, marker_changes, disc = {}, {}, 1
     if variant is not None:
-        _, ctrl_changes, marker_changes, vstop, disc, vtext = VARIANTS[variant]
+        _, ctrl_changes, marker_changes, vstop, disc, vtext, *_ = VARIANTS[variant]
         stop = vstop or stop
         text = f"{text}; {vtext}"
     coulomb, breakaway = BEARINGS[bearing]
@@ -152,8 +159,8 @@ if __name__ == "__main__":
             path = HERE / f"{loop}_{bearing}.toml"
             path.write_text(scenario(loop, bearing))
             print(path)
-    for variant, (loop, *_) in VARIANTS.items():
-        for bearing in VARIANT_BEARINGS:
+    for variant, (loop, *spec) in VARIANTS.items():
+        for bearing in (spec[5] if len(spec) > 5 else VARIANT_BEARINGS):
             path = HERE / f"{variant}_{bearing}.toml"
             path.write_text(scenario(loop, bearing, variant))
             print(path)

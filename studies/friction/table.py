@@ -3,7 +3,8 @@
 
 Per run: the slew metrics of its summary.json (max |e| over the last half, final |e|, 2 %
 settling time, peak |V1|, saturation), the bus attitude at the end, and the fraction of the last
-half with the bus stuck (plant.theta_dot exactly 0, which only a Coulomb bearing gives)."""
+half with the bus stuck (plant.theta_dot exactly 0, which only a Coulomb bearing gives); a failed
+run's from its partial summary and results, up to the failure."""
 from __future__ import annotations
 
 import csv
@@ -13,9 +14,10 @@ from pathlib import Path
 
 
 def row(run: Path) -> list[str]:
-    s = json.loads((run / "summary.json").read_text())
+    done = (run / "summary.json").exists()
+    s = json.loads((run / ("summary.json" if done else "summary.partial.json")).read_text())
     m = s.get("metrics", {})
-    with open(run / "results.csv") as f:
+    with open(run / ("results.csv" if done else "results.partial.csv")) as f:
         r = csv.reader(f)
         hdr = next(r)
         data = [[float(x) for x in line] for line in r]
@@ -26,7 +28,8 @@ def row(run: Path) -> list[str]:
     stuck = sum(x == 0.0 for x in half) / len(half)
     tags = s.get("tags", {})
     ts = m.get("settling_time_2pct")
-    return [s["scenario"], str(tags.get("plant", "")), str(tags.get("bearing", "")), s["status"],
+    status = s["status"] if done else f"{s['status']} at {s.get('failed_time')} s"
+    return [s["scenario"], str(tags.get("plant", "")), str(tags.get("bearing", "")), status,
             f"{m.get('max_abs_error_last_half', float('nan')):.3g}",
             f"{m.get('final_abs_error', float('nan')):.3g}", f"{theta[-1]:.3g}",
             "-" if ts is None else f"{ts:.2f}",
@@ -36,7 +39,7 @@ def row(run: Path) -> list[str]:
 
 def main(argv: list[str]) -> int:
     root = Path(argv[1] if len(argv) > 1 else "results/friction")
-    runs = sorted(p.parent for p in root.glob("*/summary.json"))
+    runs = sorted({p.parent for p in root.glob("*/summary*.json")})
     head = ["run", "plant", "bearing", "status", "max abs e, last half [rad]", "final abs e [rad]",
             "theta at the end [rad]", "settling 2 % [s]", "peak abs V1 [V]", "saturated",
             "stuck, last half"]
