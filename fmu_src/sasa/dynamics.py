@@ -7,7 +7,8 @@ y = [theta, eta (n), theta_dot, eta_dot (n)] with theta [rad] and eta in the mod
     M(eta) q_ddot + C_g(q, q_dot) q_dot + [b theta_dot; 2 E (eta + mu eta_dot)] = [0; Q],
     Q = 2 Phi diag(c) V,
 
-with b the (optional) bearing friction. A clamped model holds theta = theta_dot = 0.
+with b the (optional) viscous bearing friction; a Coulomb bearing's torque is added by the plant's
+stepper (:mod:`sasa.friction`). A clamped model holds theta = theta_dot = 0.
 """
 from __future__ import annotations
 
