@@ -348,7 +348,7 @@ def test_robust_matches_the_numpy_law(native_dir, tmp_path, params, bound):
     vrs = [f.vr[n] for n in CTRL_INPUTS]
     rng = np.random.default_rng(3)
     t, sat = 0.0, 0
-    held = (0.0, np.zeros(4), 0.0, 0.0, 0.0)     # the inputs at initialisation: their starts
+    held = None                 # the first step, with nothing held, takes the inputs then
     for k in range(120):
         h = 0.005 if 40 <= k < 80 else 0.01
         u = _robust_inputs(rng)
@@ -366,8 +366,9 @@ def test_robust_matches_the_numpy_law(native_dir, tmp_path, params, bound):
             if stage == "before":
                 f.slave.doStep(t, h)
                 law.at_period(h)
-                law.advance(*held)                 # the sample held since the last step
-                held = (theta, eta_dot, *u[10:13])
+                now = (theta, eta_dot, *u[10:13])
+                law.advance(*(now if held is None else held))  # the sample held since the last step
+                held = now
                 t += h
     if params.get("V_max"):
         assert sat > 10

@@ -279,12 +279,11 @@ def test_fmu_follows_the_host_step_and_matches_the_law(fmu_dir):
                                                      for j in range(1, 5)])
     ref = [col(f"reference.{n}") for n in ("theta_d", "theta_d_dot", "theta_d_ddot")]
     V = [law.output(theta[0], ed[0]).V[0]]
-    # the first step advances with the inputs of exitInitializationMode: the plant at rest and
-    # the reference's outputs before it leaves initialisation (0)
-    held = (0.0, np.zeros(4), 0.0, 0.0, 0.0)
+    held = None                 # the first step, with nothing held, takes the inputs then
     for k in range(1, len(theta)):
-        law.advance(*held)
-        held = (theta[k], ed[k], ref[0][k], ref[1][k], ref[2][k])
+        now = (theta[k], ed[k], ref[0][k], ref[1][k], ref[2][k])
+        law.advance(*(now if held is None else held))
+        held = now
         V.append(law.output(theta[k], ed[k]).V[0])
     got = col("controller.V[1]")
     assert np.max(np.abs(got)) > 20.0

@@ -104,4 +104,7 @@ def test_the_robust_controller_swapped_in_runs_from_its_package(fmu_dir, tmp_pat
     assert jac.ok, jac.error
     tj, thj = _theta(jac)
     late = t >= 9.0
-    assert np.max(np.abs(theta[late] - np.interp(t[late], tj, thj))) <= 1e-9
+    # FMPy's loop starts every connector at 0.0, so its first step sees no reference: the slew
+    # starts one step later, and the first beam mode's residual ringing (damped by the plant's
+    # 0.65 % alone at 100 Hz) keeps 2.4e-9 rad of that difference at 9 s (measured)
+    assert np.max(np.abs(theta[late] - np.interp(t[late], tj, thj))) <= 1e-8

@@ -14,8 +14,9 @@ class RobustControllerLogic(ShellLogic):
     The outputs are the law at its states and the current inputs: V_k = C z_k + D y_k, with y_k
     the sample the host has set. ``doStep(t, h)`` discretises the law at the step h (kept while
     h is unchanged: the sample period follows the host's step) and advances its states over
-    one period with the sample held since the previous doStep (the inputs at initialisation
-    before the first), z_{k+1} = A z_k + B y_k; then it holds the inputs as they are now.
+    one period with the sample held since the previous doStep, z_{k+1} = A z_k + B y_k (the
+    first doStep, with nothing held, with the inputs as they are then: what a host sets in or
+    after initialisation does not matter); then it holds the inputs as they are now.
 
     That is the law :mod:`sasa.robust_design` analyses, in every host order: Gauss-Seidel with
     the plant first sets y_{k+1} before the controller's doStep k and reads V_{k+1} after it
@@ -36,7 +37,7 @@ class RobustControllerLogic(ShellLogic):
         self._eta_dot_sl = iface.group_slice("eta_dot")
         self._V_sl = iface.group_slice("V")
         self._sat, self._u, self._r = (iface.by_name[k] for k in ("saturated", "u", "theta_ref"))
-        self._held = self._sample()
+        self._held = None
         self._ready = True
         self._refresh()
 
@@ -74,19 +75,25 @@ class RobustControllerLogic(ShellLogic):
     def _step(self, t: float, h: float) -> None:
         law = self.law
         law.at_period(h)
-        law.advance(*self._held)
-        self._held = self._sample()
+        now = self._sample()
+        law.advance(*(now if self._held is None else self._held))
+        self._held = now
         self._dirty = True
 
     def _hidden_get(self) -> dict:
-        theta, eta_dot, *ref = self._held
-        return {"law": self.law.get_state(), "period": self.law.period,
-                "held": np.concatenate([[theta], eta_dot, ref])}
+        held = None
+        if self._held is not None:
+            theta, eta_dot, *ref = self._held
+            held = np.concatenate([[theta], eta_dot, ref])
+        return {"law": self.law.get_state(), "period": self.law.period, "held": held}
 
     def _hidden_set(self, hidden: dict) -> None:
         self.law.set_state(np.asarray(hidden["law"], dtype=float))
         if hidden.get("period") is not None:
             self.law.at_period(float(hidden["period"]))
+        if hidden.get("held") is None:
+            self._held = None
+            return
         held = np.asarray(hidden["held"], dtype=float)
         n = held.size - 4
         self._held = (float(held[0]), held[1:1 + n].copy(), *(float(x) for x in held[1 + n:]))

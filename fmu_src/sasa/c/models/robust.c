@@ -2,8 +2,8 @@
  * sasa.fmi.robust_shell.RobustControllerLogic: direct feedthrough, evaluated lazily at the
  * current inputs and states; doStep(t, h) discretises the law at h (kept while h is unchanged:
  * the sample period follows the host's step), advances its states over one period with the
- * sample held since the previous doStep (the inputs at initialisation before the first), then
- * holds the inputs as they are now (the shell's docstring says why). At initialisation: the design model (the Galerkin matrices of
+ * sample held since the previous doStep (the first doStep with the inputs as they are then),
+ * then holds the inputs as they are now (the shell's docstring says why). At initialisation: the design model (the Galerkin matrices of
  * galerkin.c, or the finite-element beam of fem.c truncated to its design_modes lowest clamped
  * modes by eigen.c), its static gains g = -(2C/J0) (2E)^-1 2 Phi diag(c), its first beam mode
  * (2E u = w^2 (2A - 4 C C^T / J0) u), and the Galerkin slopes Phi of the measured coordinates.
@@ -317,6 +317,7 @@ static void hold_inputs(ModelInstance *inst)
     s->held_ref[0] = v->theta_d;
     s->held_ref[1] = v->theta_d_dot;
     s->held_ref[2] = v->theta_d_ddot;
+    s->held = 1;
 }
 
 static void terms(const ModelInstance *inst, double theta, const double *eta_dot, double *u_ff,
@@ -389,7 +390,6 @@ int model_build(ModelInstance *inst)
     }
     if (design(inst, &p) != SASA_OK) return SASA_ERROR;
     memset(&inst->x.s, 0, sizeof inst->x.s);
-    hold_inputs(inst);
     inst->x.ready = 1;      /* model_refresh needs it; exitInitializationMode sets it anyway */
     model_refresh(inst);
     return SASA_OK;
@@ -401,11 +401,16 @@ int model_step(ModelInstance *inst, double t, double h)
     const ModelData *v = &inst->x.v;
     State *s = &inst->x.s;
     const double wr = v->reference_bandwidth, Vmax = v->V_max;
-    const double theta = s->held_theta, *eta_dot = s->held_eta_dot;
-    const double theta_d = s->held_ref[0], theta_d_dot = s->held_ref[1], theta_d_ddot = s->held_ref[2];
+    double theta, eta_dot[NF], theta_d, theta_d_dot, theta_d_ddot;
     double u_ff, e_f, u_fb, u_d, y, u, dx, q0, q1, q2, w[2], dd[4], z[2];
     State saved = *s;
     (void)t;
+    if (!s->held) hold_inputs(inst);             /* the first doStep: the inputs as they are */
+    theta = s->held_theta;
+    memcpy(eta_dot, s->held_eta_dot, sizeof eta_dot);
+    theta_d = s->held_ref[0];
+    theta_d_dot = s->held_ref[1];
+    theta_d_ddot = s->held_ref[2];
     if (at_period(inst, h) != SASA_OK) {
         *s = saved;
         return SASA_ERROR;

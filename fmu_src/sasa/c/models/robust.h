@@ -20,10 +20,11 @@ typedef struct {
     double d[4];            /* damping filter */
     double period;          /* the period of m [s] (0: not discretised yet) */
     RobustDiscrete m;
-    /* the sample held since the previous doStep (at initialisation: the inputs then), which the
-     * next doStep advances the states with: theta [rad], eta_dot [m/s], theta_d [rad],
-     * theta_d_dot [rad/s], theta_d_ddot [rad/s^2] */
+    /* the sample held since the previous doStep, which the next doStep advances the states
+     * with: theta [rad], eta_dot [m/s], theta_d [rad], theta_d_dot [rad/s], theta_d_ddot
+     * [rad/s^2]; held = 0 before the first doStep (nothing held: it takes the inputs then) */
     double held_theta, held_eta_dot[N_FUN], held_ref[3];
+    int held;
 } State;
 
 typedef struct {
