@@ -96,7 +96,9 @@ REPORT_CELLS: tuple[tuple[str, str, str, int, float, str], ...] = (
     ("FE-8", "worst", "state", 1, 100.0, "ringdown"),
     ("FE-8", "d31-20", "state", 0, 100.0, "slew"),
     ("FE-8", "d31-20", "state", 1, 100.0, "slew"),
+    ("FE-8", "d31-20", "markers-noise", 1, 100.0, "ringdown"),
     ("FE-8", "worst", "state", 0, 200.0, "ringdown"),
+    ("FE-8", "d31-20", "markers-noise", 1, 200.0, "ringdown"),
     ("FE-8", "d31-20", "markers-noise", 1, 1000.0, "ringdown"),
 )
 """The main job's cells (plant, error, sensing, latency, rate, task): at 200 and 1000 Hz only the
