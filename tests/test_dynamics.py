@@ -1,4 +1,6 @@
 """Invariants of the equations of motion (Eq. 30, energy) and the plant's internal integrator."""
+import functools
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -16,13 +18,16 @@ def spinning_bent_state(n, seed=0):
     return np.concatenate([[0.0], 5e-5 * rng.standard_normal(n), [0.2], 2e-3 * rng.standard_normal(n)])
 
 
-def integrate(model, y0, T, V=None):
+def integrate(model, y0, T, n_out, V=None):
+    """DOP853 (rtol 1e-12, atol 1e-16) over [0, T] s; the states at n_out equally spaced times
+    (solve_ivp's t_eval: a step's interpolant is made only where an output time falls, not on
+    each of the tens of thousands of steps as dense_output does, at 3 more evaluations a step)."""
     eom = EquationsOfMotion(model)
     V = np.zeros(model.n_patches) if V is None else V
     sol = solve_ivp(lambda t, y: eom.rhs(t, y, V), (0, T), y0, method="DOP853", rtol=1e-12,
-                    atol=1e-16, dense_output=True)
+                    atol=1e-16, t_eval=np.linspace(0, T, n_out))
     assert sol.success
-    return sol
+    return sol.y.T
 
 
 @pytest.mark.parametrize("kind", ["galerkin", "fem-modal"])
@@ -30,8 +35,7 @@ def test_angular_momentum_is_conserved_without_input(kind):
     p = table1()
     model = galerkin_model(p, 4) if kind == "galerkin" else modal_truncation(fem_model(p, 40), 6)
     y0 = spinning_bent_state(model.n)
-    sol = integrate(model, y0, 5.0)
-    z = np.array([angular_momentum(model, sol.sol(t)) for t in np.linspace(0, 5, 201)])
+    z = np.array([angular_momentum(model, y) for y in integrate(model, y0, 5.0, 201)])
     drift = np.abs(z - z[0]).max() / abs(z[0])
     print(f"{kind}: z1(0) = {z[0]:.6e} kg m2/s, max relative drift over 5 s = {drift:.2e}")
     assert drift < 1e-9
@@ -40,8 +44,7 @@ def test_angular_momentum_is_conserved_without_input(kind):
 def test_energy_is_conserved_without_damping_or_input():
     model = galerkin_model(table1(mu=0.0), 4)
     y0 = spinning_bent_state(model.n, seed=1)
-    sol = integrate(model, y0, 5.0)
-    e = np.array([energy(model, sol.sol(t)) for t in np.linspace(0, 5, 201)])
+    e = np.array([energy(model, y) for y in integrate(model, y0, 5.0, 201)])
     drift = np.abs(e - e[0]).max() / e[0]
     print(f"energy(0) = {e[0]:.6e} J, max relative drift = {drift:.2e}")
     assert drift < 1e-8
@@ -49,8 +52,7 @@ def test_energy_is_conserved_without_damping_or_input():
 
 def test_kelvin_voigt_damping_dissipates_energy():
     model = galerkin_model(table1(), 4)
-    sol = integrate(model, spinning_bent_state(model.n, seed=2), 1.0)
-    e = np.array([energy(model, sol.sol(t)) for t in np.linspace(0, 1, 101)])
+    e = np.array([energy(model, y) for y in integrate(model, spinning_bent_state(model.n, seed=2), 1.0, 101)])
     assert np.all(np.diff(e) <= 1e-12 * e[0])
 
 
@@ -75,17 +77,33 @@ def test_bus_angle_at_rest_under_constant_voltage_follows_from_zero_momentum():
     assert model.tip_map() @ q == pytest.approx(fe.tip_map() @ eta_s, rel=2e-3)
 
 
-@pytest.mark.parametrize("h", [1e-4, 1e-3, 1e-2])
-def test_stepper_matches_tight_reference_for_held_voltages(h):
-    """ETDRK4 with the linear part exact: theta after 1 s within 1e-9 rad of a DOP853 solution."""
+def _held_voltages() -> np.ndarray:
+    """100 held voltage pairs [V], one per 10 ms: 50 sin(2 pi 3 t) on patch 1, -0.3 times it on 2."""
+    Vk = 50 * np.sin(2 * np.pi * 3 * 0.01 * np.arange(100))
+    return np.stack([Vk, -0.3 * Vk], 1)
+
+
+@functools.lru_cache(maxsize=None)
+def _held_voltage_reference() -> np.ndarray:
+    """The state after 1 s under _held_voltages() by DOP853 (rtol 1e-13), 10 ms interval by
+    interval; computed once per process for the three step sizes compared with it."""
     model = galerkin_model(table1(), 4)
     eom = EquationsOfMotion(model)
-    Vk = 50 * np.sin(2 * np.pi * 3 * 0.01 * np.arange(100))
-    V = np.stack([Vk, -0.3 * Vk], 1)
+    V = _held_voltages()
     y_ref = np.zeros(10)
     for k in range(100):
         y_ref = solve_ivp(lambda t, y: eom.rhs(t, y, V[k]), (0, 0.01), y_ref, method="DOP853",
                           rtol=1e-13, atol=1e-18).y[:, -1]
+    return y_ref
+
+
+@pytest.mark.xdist_group("test_dynamics_held_voltage_reference")   # one process: one reference
+@pytest.mark.parametrize("h", [1e-4, 1e-3, 1e-2])
+def test_stepper_matches_tight_reference_for_held_voltages(h):
+    """ETDRK4 with the linear part exact: theta after 1 s within 1e-9 rad of a DOP853 solution."""
+    model = galerkin_model(table1(), 4)
+    V = _held_voltages()
+    y_ref = _held_voltage_reference()
     st = PlantStepper(model, 1e-3)
     y = np.zeros(10)
     per = int(round(0.01 / h))
