@@ -15,6 +15,7 @@ from __future__ import annotations
 from typing import Callable
 
 import numpy as np
+import scipy.linalg
 
 from .beam import actuator_constant, beam_layout, neutral_axis
 from .errors import InvalidValue
@@ -203,8 +204,6 @@ def _clamped_modes(model: StructuralModel, K: int, vectors: bool):
     number ~ (l/h)^4, and the direct form loses ~eps*cond of omega_1^2 (1e-5 relative at 320
     elements), the inverse form only ~eps*(omega_1/omega_K)^2-type errors.
     """
-    import scipy.linalg   # here: importing this module (every FMU does) needs no scipy
-
     n = model.n
     res = scipy.linalg.eigh(model.A, model.E, eigvals_only=not vectors,
                             subset_by_index=[n - K, n - 1])
@@ -265,8 +264,6 @@ def static_deflection(model: StructuralModel, V: np.ndarray) -> np.ndarray:
     V = np.asarray(V, float).reshape(-1)
     if V.size != model.n_patches:
         raise InvalidValue(f"V has {V.size} entries: allowed {model.n_patches}, one per patch of the model")
-    import scipy.linalg
-
     return scipy.linalg.solve(model.E, model.Phi @ (model.c * V), assume_a="pos")
 
 
@@ -290,8 +287,6 @@ def galerkin_projection(model: StructuralModel, galerkin_basis: Callable[[np.nda
     psi = model.deflection_basis(xq)
     G = phi.T @ (wq[:, None] * phi)
     R = phi.T @ (wq[:, None] * psi)
-    import scipy.linalg
-
     return scipy.linalg.solve(G, R, assume_a="pos")
 
 

@@ -50,6 +50,7 @@ from dataclasses import dataclass, fields
 from typing import Sequence
 
 import numpy as np
+import scipy.linalg
 
 from .model import StructuralModel
 from .params import ParameterError
@@ -192,8 +193,6 @@ class RobustLaw:
         aug[1, 2] = 1.0
         aug[2, 3] = 1.0
         aug[3, 4] = 1.0
-        import scipy.linalg   # here: importing this module (every FMU does) needs no scipy
-
         E = scipy.linalg.expm(aug * T)
         self._Ar, self._Gr = E[:2, :2], E[:2, 2:]   # z+ = Ar z + Gr (q0, q1, q2)
         if t.rolloff > 0:
@@ -340,7 +339,5 @@ def first_mode_frequency(model: StructuralModel) -> float:
     """The first beam mode's natural frequency [rad/s] with the bus free (rigid-body mode
     removed: mass 2A - 4 C C^T / J0, stiffness 2E)."""
     Meff = 2.0 * model.A - np.outer(2.0 * model.C, 2.0 * model.C) / model.J0
-    import scipy.linalg
-
     w2 = scipy.linalg.eigh(2.0 * model.E, Meff, eigvals_only=True)
     return float(math.sqrt(w2[0]))

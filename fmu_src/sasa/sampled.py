@@ -77,6 +77,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.linalg import expm
 
 from .control import ControlInputs, SasaController
 from .dynamics import EquationsOfMotion
@@ -120,8 +121,6 @@ def _fd_jacobian(f, n: int, steps: np.ndarray) -> np.ndarray:
 
 def _etd_matrices(M: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray]:
     """(e^{Mh}, h phi1(Mh)) from one matrix exponential of [[M h, I h], [0, 0]]."""
-    from scipy.linalg import expm   # here: importing this module (every FMU does) needs no scipy
-
     n = M.shape[0]
     big = np.zeros((2 * n, 2 * n))
     big[:n, :n] = M * h

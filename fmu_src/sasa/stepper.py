@@ -28,6 +28,7 @@ import dataclasses
 import math
 
 import numpy as np
+from scipy.linalg import expm
 
 from . import stepper_kernel
 from .dynamics import EquationsOfMotion, bus_inertia, linearised, momentum_invariant
@@ -38,8 +39,6 @@ from .model import StructuralModel
 
 def phi_functions(Z: np.ndarray, k_max: int = 3) -> list[np.ndarray]:
     """[exp(Z), phi_1(Z), ..., phi_kmax(Z)], phi_k(Z) = sum_j Z^j / (j + k)!, from one expm."""
-    from scipy.linalg import expm   # here: importing this module (every FMU does) needs no scipy
-
     m = Z.shape[0]
     big = np.zeros(((k_max + 1) * m, (k_max + 1) * m))
     big[:m, :m] = Z
