@@ -136,3 +136,29 @@ def test_container_build_logs_no_error_and_exposes_the_optional_rate_inputs(nati
                        text=True, timeout=600)
     errors = [line for line in (p.stdout + p.stderr).splitlines() if line.startswith("ERROR")]
     assert len(errors) == 2 and all("V_rate[" in e and "not connected" in e for e in errors), errors
+
+
+def test_container_built_from_the_exported_ssp_gives_the_jacobi_result(fmu_dir, tmp_path):
+    """fmucontainer reads an .ssp's connections but not its parameter bindings: built from
+    `sasa export-ssp scenarios/sampled/slewing_cfg1_delta1.toml` (FMU copies that declare the
+    scenario's parameters, which the pythonfmu FMUs run), its default parallel (Jacobi) mode
+    settles the slew within 2 % and agrees with the Jacobi master over the last second."""
+    from sasa.interop.ssp import export_ssp
+    sc = load_scenario(SLEW, build_dir=fmu_dir)
+    d = tmp_path / "fromssp"
+    d.mkdir()
+    package = export_ssp(sc, d / "slew.ssp")
+    tool = Path(sys.executable).with_name("fmucontainer")
+    p = subprocess.run([str(tool if tool.exists() else "fmucontainer"), "-container",
+                        f"{package.name}:0.01", "-fmu-directory", str(d)],
+                       cwd=d, capture_output=True, text=True, timeout=600)
+    assert p.returncode == 0 and (d / "slew.fmu").exists(), p.stdout[-3000:] + p.stderr[-3000:]
+    r = _simulate(d / "slew.fmu")
+    t = r["time"]
+    theta = r[next(n for n in r.dtype.names if n.endswith(".theta") and "plant" in n.lower())]
+    late = t >= 9.0
+    assert np.all(np.abs(theta[late] - 1e-3) <= 2e-5)
+    jac = run_scenario(dataclasses.replace(sc, algorithm="jacobi", order=None), progress=False)
+    assert jac.ok, jac.error
+    want = np.interp(t, jac.column("time"), jac.column("plant.theta"))
+    assert np.max(np.abs(theta[late] - want[late])) <= 1e-9
