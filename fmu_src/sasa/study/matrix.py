@@ -22,7 +22,8 @@ written by the same function, ``scenarios/robust/generate.py``):
   (:func:`sasa.study.matrix_axes.rates_of`; communication step = the controller's and markers'
   sample period);
 * task: slew 0 -> 1 mrad (10 s), tracking 1e-3 sin(2 pi 0.02 t) (100 s), ring-down (theta_d = 0,
-  the beam released at rest from its first mode with a 0.1 mm tip deflection, 10 s).
+  the beam released at rest from its first mode with a 0.1 mm tip deflection and the bus at the
+  mode's own rotation, so that the momentum integral starts at 0; 10 s; :func:`ringdown_start`).
 
 Columns (:func:`cell_figures`, the linear ones :func:`linear_figures`, :func:`outcome`) and the
 pass rule (:func:`passes`) are those of docs/robustness.md section 5; a row's worst cell is
@@ -108,9 +109,12 @@ def plant_parameters(cell: Cell, corner: dict[str, float] | None = None) -> dict
     return params
 
 
-def ringdown_eta0(cell: Cell, corner: dict[str, float] | None = None) -> list[float]:
-    """Galerkin-4 coordinates of the plant's first flexible mode (free bus, linearised about
-    rest), scaled to a tip deflection of :data:`TIP_RINGDOWN`."""
+def ringdown_start(cell: Cell, corner: dict[str, float] | None = None) -> tuple[float, list[float]]:
+    """The ring-down's release: the plant's first flexible mode (free bus, linearised about
+    rest), scaled to a tip deflection of :data:`TIP_RINGDOWN`, as (theta_0 [rad], its Galerkin-4
+    coordinates eta_0 [m]). theta_0 = -2 C.v / J0 is the mode's own bus rotation, so the momentum
+    integral J0 theta + 2 C.eta starts at 0 and theta_d = 0 is the rest the beam returns to with
+    no deflection: the task measures the damping, not an attitude move against that integral."""
     from .. import linear as lin
     from ..plant import plant_model
     from ..fmi.registry import component_values
@@ -123,7 +127,8 @@ def ringdown_eta0(cell: Cell, corner: dict[str, float] | None = None) -> list[fl
     w2, V = np.linalg.eig(np.linalg.solve(Meff, 2 * model.E))
     v = np.real(V[:, np.argmin(np.real(w2))])
     v = v / (model.tip_map() @ v) * TIP_RINGDOWN
-    return [float(x) for x in lin.galerkin_output_map(model, 4) @ v]
+    theta_0 = float(-2.0 * (model.C @ v) / model.J0)
+    return theta_0, [float(x) for x in lin.galerkin_output_map(model, 4) @ v]
 
 
 def passive_decay_time(cell: Cell, corner: dict[str, float] | None = None) -> float:
@@ -171,7 +176,9 @@ def cell_doc(cell: Cell, controller: dict[str, Any] | None = None,
         {"profile": 1, "amplitude": 0.0}
     plant = plant_parameters(cell, corner)
     if cell.task == "ringdown":
-        plant.update({f"eta_0[{j + 1}]": x for j, x in enumerate(ringdown_eta0(cell, corner))})
+        theta_0, eta_0 = ringdown_start(cell, corner)
+        plant["theta_0"] = theta_0
+        plant.update({f"eta_0[{j + 1}]": x for j, x in enumerate(eta_0)})
     ctl = dict(row.get("parameters", {}))
     if row.get("sampled"):
         ctl["sample_period"] = dt
@@ -237,9 +244,9 @@ def cell_figures(cell: Cell, t: np.ndarray, theta: np.ndarray, theta_d: np.ndarr
     last = t >= t[-1] - 2.0
     out["residual_vibration"] = _rms(tip[last] - np.mean(tip[last]))
     if cell.task == "ringdown":
-        # about the final static deflection (holding theta_d = 0 against the released beam's
-        # momentum angle J0 theta + 2 C eta needs one); envelope: the largest deviation from each
-        # sample on
+        # about the final deflection (0 when the loop brings theta to 0, as the release's zero
+        # momentum integral allows; a loop that stops elsewhere holds a static one); envelope:
+        # the largest deviation from each sample on
         dev = np.abs(tip - np.mean(tip[last]))
         a0 = dev[0] if dev[0] > 0 else TIP_RINGDOWN
         env = np.maximum.accumulate(dev[::-1])[::-1]

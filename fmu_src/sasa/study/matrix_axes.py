@@ -97,6 +97,7 @@ REPORT_CELLS: tuple[tuple[str, str, str, int, float, str], ...] = (
     ("FE-8", "d31-20", "state", 0, 100.0, "slew"),
     ("FE-8", "d31-20", "state", 1, 100.0, "slew"),
     ("FE-8", "d31-20", "markers-noise", 1, 100.0, "ringdown"),
+    ("FE-8", "worst", "markers-noise", 1, 100.0, "ringdown"),
     ("FE-8", "worst", "state", 0, 200.0, "ringdown"),
     ("FE-8", "d31-20", "markers-noise", 1, 200.0, "ringdown"),
     ("FE-8", "d31-20", "markers-noise", 1, 1000.0, "ringdown"),
