@@ -124,15 +124,9 @@ def status_reporter(resources, model_identifier: str) -> Callable[[int], bool] |
     look-up is given back at once (``dlclose``): the host keeps the shim loaded while the
     instance lives, and the reporter is only called inside the host's calls into it.
     """
-    if not sys.platform.startswith("linux") or not hasattr(os, "RTLD_NOLOAD"):
+    lib = _loaded_shim(resources, model_identifier)
+    if lib is None:
         return None
-    path = shim_path(resources, model_identifier)
-    if path is None or not path.is_file():
-        return None
-    try:
-        lib = ctypes.CDLL(str(path), mode=os.RTLD_NOLOAD | os.RTLD_NOW | os.RTLD_LOCAL)
-    except OSError:
-        return None  # not loaded in this process
     try:
         fn = lib.sasa_shim_report_status
         version = lib.sasa_shim_version
@@ -152,6 +146,21 @@ def status_reporter(resources, model_identifier: str) -> Callable[[int], bool] |
         return bool(report(int(status)))
 
     return reporter
+
+
+def _loaded_shim(resources, model_identifier: str) -> ctypes.CDLL | None:
+    """A new reference to the status shim next to ``resources`` if this process has it loaded
+    (``RTLD_NOLOAD``: never loads it), else None (not Linux, no shim, or not loaded); the caller
+    gives the reference back with :func:`_dlclose`."""
+    if not sys.platform.startswith("linux") or not hasattr(os, "RTLD_NOLOAD"):
+        return None
+    path = shim_path(resources, model_identifier)
+    if path is None or not path.is_file():
+        return None
+    try:
+        return ctypes.CDLL(str(path), mode=os.RTLD_NOLOAD | os.RTLD_NOW | os.RTLD_LOCAL)
+    except OSError:
+        return None  # not loaded in this process
 
 
 def _dlclose(lib: ctypes.CDLL) -> None:
@@ -289,15 +298,9 @@ def report_import_failure(resources, model_identifier: str, error: BaseException
 def _report_to_shim(resources, model_identifier: str, message: str) -> bool:
     """True if the shim the host loaded for this FMU took the message (see
     :func:`report_import_failure`)."""
-    if not sys.platform.startswith("linux") or not hasattr(os, "RTLD_NOLOAD"):
+    lib = _loaded_shim(resources, model_identifier)
+    if lib is None:
         return False
-    path = shim_path(resources, model_identifier)
-    if path is None or not path.is_file():
-        return False
-    try:
-        lib = ctypes.CDLL(str(path), mode=os.RTLD_NOLOAD | os.RTLD_NOW | os.RTLD_LOCAL)
-    except OSError:
-        return False  # not loaded in this process
     try:
         fn = lib.sasa_shim_report_instantiate_error
     except AttributeError:
