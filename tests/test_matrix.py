@@ -211,3 +211,34 @@ def test_main_job_plans_the_robustness_tasks_on_the_jobs_fmu_kind(tmp_path):
     py = robustness_tasks(tmp_path, "sasa", tmp_path / "build")[0].cmd
     assert py[py.index("--build-dir") + 1] == str(tmp_path / "build") and "--pythonfmu" in py
     assert set(sum(LINEAR_GROUPS.values(), ())) <= set(mx.ROWS)
+
+
+def _trace(doc: dict, fmu_dir: Path, stop: float = 1.0):
+    import numpy as np
+
+    from sasa.cosim.master import run_scenario
+    from sasa.cosim.scenario import load_scenario_doc
+    doc = {**doc, "simulation": {**doc["simulation"], "stop": stop}}
+    r = run_scenario(load_scenario_doc(doc, mx.SCENARIO_DIR / "x.toml", build_dir=fmu_dir),
+                     progress=False)
+    assert r.ok, r.error
+    return np.column_stack([r.column("plant.theta"), r.column("controller.V[1]")])
+
+
+def test_latency_is_one_sample_behind_the_marker_chain_as_on_the_state(fmu_dir):
+    """The integral baseline feeds back theta only, and the noiseless marker chain passes theta
+    through unchanged, so each latency's run behind the markers is the run on the plant state,
+    bit for bit: latency 1 is one sample there too (sasa.study.matrix.host_scheme). A Jacobi
+    host behind the markers delays by two samples and gives another run."""
+    import numpy as np
+    runs = {(s, lat): _trace(mx.cell_doc(mx.Cell("baseline", "G4", "nominal", s, lat, 100.0,
+                                                 "slew")), fmu_dir)
+            for s in ("state", "markers") for lat in (0, 1)}
+    for lat in (0, 1):
+        assert np.array_equal(runs["state", lat], runs["markers", lat]), lat
+    assert np.max(np.abs(runs["state", 0][:, 0] - runs["state", 1][:, 0])) > 1e-6
+    jacobi = mx.cell_doc(mx.Cell("baseline", "G4", "nominal", "markers", 1, 100.0, "slew"))
+    jacobi["simulation"] = {k: v for k, v in jacobi["simulation"].items() if k != "order"}
+    jacobi["simulation"]["algorithm"] = "jacobi"
+    two = _trace(jacobi, fmu_dir)
+    assert np.max(np.abs(two[:, 0] - runs["state", 1][:, 0])) > 1e-6

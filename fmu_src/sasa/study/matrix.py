@@ -17,7 +17,8 @@ written by the same function, ``scenarios/robust/generate.py``):
   controller keeps the nominal set it was designed for;
 * sensing: the plant state; SasaMarkers (40 rad/s rate filter) without noise, or with 1 um
   deflection and 1 urad attitude noise;
-* latency 0 (Gauss-Seidel, plant first) or 1 (Jacobi): the controller is not told;
+* latency 0 (Gauss-Seidel, plant first) or 1 sample (:func:`host_scheme`): the controller is
+  not told;
 * rate 100 or 50 Hz, and 200 or 1000 Hz for the rows that damp the beam
   (:func:`sasa.study.matrix_axes.rates_of`; communication step = the controller's and markers'
   sample period);
@@ -154,6 +155,20 @@ def feedforward(plant: str) -> float:
     return float(FF_GAIN[key])
 
 
+def host_scheme(markers: bool, latency: int) -> dict[str, Any]:
+    """The master's ``algorithm`` (and ``order``) that give the controller ``latency`` samples of
+    delay: 0 is Gauss-Seidel with the plant first (then the markers); 1 is Jacobi for the plant
+    state, and Gauss-Seidel with the controller stepped before the markers behind the marker
+    chain (it reads the estimate of the previous step). Jacobi behind the marker chain would
+    delay by two samples, one per FMU between the plant and the controller."""
+    if latency == 0:
+        return {"algorithm": "gauss-seidel",
+                "order": ["reference", "plant"] + (["markers"] if markers else []) + ["controller"]}
+    if not markers:
+        return {"algorithm": "jacobi"}
+    return {"algorithm": "gauss-seidel", "order": ["reference", "plant", "controller", "markers"]}
+
+
 def cell_doc(cell: Cell, controller: dict[str, Any] | None = None,
              corner: dict[str, float] | None = None) -> dict[str, Any]:
     """The scenario document of a cell. ``controller``: the row's entry (default
@@ -166,11 +181,8 @@ def cell_doc(cell: Cell, controller: dict[str, Any] | None = None,
     dt = 1.0 / cell.rate
     markers = cell.sensing != "state"
     duration = 100.0 if cell.task == "tracking" else 10.0
-    order = ["reference", "plant"] + (["markers"] if markers else []) + ["controller"]
-    sim = {"start": 0.0, "stop": duration, "step": dt,
-           "algorithm": "gauss-seidel" if cell.latency == 0 else "jacobi"}
-    if cell.latency == 0:
-        sim["order"] = order
+    sim = {"start": 0.0, "stop": duration, "step": dt}
+    sim.update(host_scheme(markers, cell.latency))
     ref = {"profile": 1, "amplitude": 1e-3} if cell.task == "slew" else \
         {"profile": 0, "amplitude": 1e-3, "frequency": 0.02} if cell.task == "tracking" else \
         {"profile": 1, "amplitude": 0.0}
