@@ -317,6 +317,17 @@ def test_designed_damping_in_every_cell(rate):
     assert w["all_stable"]
     assert w["disk_margin"]["value"] >= 0.5
     assert w["damping_ratio"]["value"] >= 3.0
+    # the robustness matrix's searched corner (soft, heavy beam, strong actuator) as well
+    from sasa.study.matrix_axes import SEARCHED_CORNER
+    for plant in ("G4", "FE-8", "FE-16"):
+        P = rd.plant_ss(rd.perturbed_params(SEARCHED_CORNER, table1()), **rd.PLANTS[plant])
+        for lat in rd.LATENCIES:
+            L = rd.loop_transfer(law, P, 1.0 / rate, lat)
+            zp, zc = rd.first_mode_damping(P[["theta"], list(P.input_labels)], L, 1.0 / rate)
+            dm = rd.disk_margin(L, 1.0 / rate)
+            print(f"  searched corner, {plant}, latency {lat}: disk margin {dm:.3f}, "
+                  f"damping {zc / zp:.2f} x passive")
+            assert dm >= 0.5 and zc / zp >= 3.0, (plant, lat)
 
 
 def test_design_at_100_hz_is_the_default_tuning_and_leaves_the_beam_alone():

@@ -22,11 +22,13 @@ outputs, for loop analyses by signal name.
 :func:`design` produces a :class:`RobustTuning` from the physical parameters at a sample rate:
 it scales the loop to the design model's static gain and chooses the crossover, the roll-off
 and (where the rate allows) the beam-damping gain that maximise the worst disk margin over its
-own uncertainty set (the design model with E_b, d31 and rho_b at +-20 % and latency 0 or 1),
+own uncertainty set (the design model and the Galerkin-4 model with E_b, d31 and rho_b at
++-20 %, two corners of that box, and latency 0 or 1),
 subject to a crossover that settles the weakest of those plants in time.
 """
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import dataclass, field, replace
 from typing import Sequence
@@ -403,12 +405,28 @@ DESIGN_CASES: dict[str, dict[str, float]] = {
     "nominal": {}, "E_b x0.8": {"E_b": 0.8}, "E_b x1.2": {"E_b": 1.2},
     "d31 x0.8": {"d31": 0.8}, "d31 x1.2": {"d31": 1.2},
     "rho_b x0.8": {"rho_b": 0.8}, "rho_b x1.2": {"rho_b": 1.2},
+    "soft heavy strong corner": {"E_b": 0.8, "d31": 1.2, "rho_b": 1.2},
+    "corner": {"E_b": 1.15, "d31": 0.8, "rho_b": 1.1},
 }
-"""The design's own uncertainty set: multipliers of the law's parameters (with latency 0 and 1)."""
+"""The design's own uncertainty set: multipliers of the law's parameters (with latency 0 and 1),
+each on the design model and on the Galerkin-4 model of the same parameters. The two corners
+are the robustness matrix's: the worst one its search finds for the baseline
+(:func:`sasa.robustness.worst_corner`), whose lowest beam mode is 0.82 times the nominal one
+while the actuator is 1.2 times as strong, and the corner of its linear cells."""
+
+DAMPING_GRID = {"gain": (9.0, 12.0, 16.0), "phase": (1.4, 1.57), "centre": (0.95, 1.0)}
+"""The beam-damping candidates: gains [V s/rad], phase leads [rad] and band-pass centres (times
+the design model's first mode)."""
 
 SETTLING_RATE = 4.8
 """Decay rate [rad/s] of the attitude error in the weakest plant of the uncertainty set
 (2 % in ln(50) / 4.8 = 0.82 s after the reference model's transient)."""
+
+POINTING_DISK_MARGIN = 0.8
+"""The worst disk margin over the set that the pointing loop's bandwidth must keep."""
+
+DAMPING_DISK_MARGIN = 0.6
+"""The worst disk margin over the set that the beam damping must keep."""
 
 DAMPING_RATE = 150.0
 """From this rate [Hz] on, the design adds the collocated beam damping."""
@@ -431,9 +449,12 @@ class Design:
 
 def _design_set(params: SasaParams, design_model: str, design_modes: int, design_elements: int,
                 N: int) -> list[ct.StateSpace]:
-    kw = ({"discretisation": "fem", "fem_modes": design_modes, "fem_elements": design_elements}
-          if design_model == "fem" else {"discretisation": "galerkin"})
-    return [plant_ss(perturbed_params(c, params), N=N, **kw) for c in DESIGN_CASES.values()]
+    models = [{"discretisation": "galerkin", "N": N}]
+    if design_model == "fem":
+        models.insert(0, {"discretisation": "fem", "fem_modes": design_modes,
+                          "fem_elements": design_elements, "N": N})
+    return [plant_ss(perturbed_params(c, params), **kw)
+            for kw in models for c in DESIGN_CASES.values()]
 
 
 def _worst_on(law: RobustLaw, plants: Sequence[ct.StateSpace], T: float) -> tuple[float, float]:
@@ -454,13 +475,16 @@ def design(params: SasaParams | None = None, rate: float = 100.0,
 
     * bandwidth: the error of the weakest plant of the uncertainty set (static gain x0.8)
       decays at :data:`SETTLING_RATE`, so bandwidth = SETTLING_RATE / 0.8; it is lowered in
-      steps of 10 % while the worst disk margin over the set (python-control) is below 0.9;
+      steps of 10 % while the worst disk margin over the set (python-control) is below
+      :data:`POINTING_DISK_MARGIN`;
     * reference model at twice the bandwidth; roll-off at 0.3 of the first beam mode;
-    * from :data:`DAMPING_RATE` on, the collocated damping: band-pass (damping ratio 1) at 1.075
-      times the first mode (the middle of the spread of the set and of the Galerkin model's
-      stiffer mode), low-pass at 3 times that, and the gain and phase lead that maximise the
-      worst first-mode damping ratio over the set with a worst disk margin >= 0.6 (a grid:
-      gains 6, 9, 12, 16 V s/rad, leads 1.2 and 1.4 rad).
+    * from :data:`DAMPING_RATE` on, the collocated damping: band-pass (damping ratio 1) near
+      the design model's first mode, low-pass at 3 times its centre, and the gain, phase lead and
+      centre of :data:`DAMPING_GRID` that maximise the worst first-mode damping ratio over the
+      set with a worst disk margin >= :data:`DAMPING_DISK_MARGIN`.
+
+    The set is :data:`DESIGN_CASES` on the design model and on the Galerkin-4 model, with latency
+    0 and 1 sample.
 
     Raises :class:`DesignError` for parameters the law cannot be designed for (a zero static
     gain: zero actuator constant, no driven patch), and ParameterError for invalid ones.
@@ -494,22 +518,20 @@ def design(params: SasaParams | None = None, rate: float = 100.0,
     for _ in range(10):
         law = make_law(params, tuning, drive_, design_model, design_modes, design_elements, N)
         dm, zr = _worst_on(law, plants, T)
-        if dm >= 0.9:
+        if dm >= POINTING_DISK_MARGIN:
             break
         tuning = replace(tuning, bandwidth=0.9 * tuning.bandwidth,
                          reference_bandwidth=0.9 * tuning.reference_bandwidth)
     if rate >= DAMPING_RATE:
-        wb = 1.075 * w1
         best = None
-        for lead in (1.2, 1.4):
-            for kd in (6.0, 9.0, 12.0, 16.0):
-                cand = replace(tuning, damping_gain=kd, damping_frequency=wb, damping_width=1.0,
-                               damping_phase=lead, damping_rolloff=3.0)
-                law_c = make_law(params, cand, drive_, design_model, design_modes,
-                                 design_elements, N)
-                dm_c, zr_c = _worst_on(law_c, plants, T)
-                if dm_c >= 0.6 and (best is None or zr_c > best[2]):
-                    best = (cand, dm_c, zr_c)
+        for lead, kd, centre in itertools.product(DAMPING_GRID["phase"], DAMPING_GRID["gain"],
+                                                  DAMPING_GRID["centre"]):
+            cand = replace(tuning, damping_gain=kd, damping_frequency=centre * w1,
+                           damping_width=1.0, damping_phase=lead, damping_rolloff=3.0)
+            law_c = make_law(params, cand, drive_, design_model, design_modes, design_elements, N)
+            dm_c, zr_c = _worst_on(law_c, plants, T)
+            if dm_c >= DAMPING_DISK_MARGIN and (best is None or zr_c > best[2]):
+                best = (cand, dm_c, zr_c)
         if best is not None:
             tuning, dm, zr = best
     gu = float(np.sum(np.abs(g[np.asarray(drive_, bool)])))

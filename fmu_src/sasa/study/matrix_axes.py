@@ -110,56 +110,56 @@ tests/test_matrix.py checks it."""
 
 
 ROBUST_TUNINGS: dict[tuple[str, float], dict[str, float]] = {
-    ("table1", 100.0): {
+    ('table1', 100.0): {
         "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
         "rolloff": 39.082776191797386, "rolloff_damping": 0.7, "feedforward": 1.0,
         "lead_samples": 1.0, "damping_gain": 0.0, "damping_frequency": 0.0, "damping_width": 0.5,
         "damping_phase": 0.0, "damping_rolloff": 0.0,
     },
-    ("table1", 50.0): {
+    ('table1', 50.0): {
         "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
         "rolloff": 39.082776191797386, "rolloff_damping": 0.7, "feedforward": 1.0,
         "lead_samples": 1.0, "damping_gain": 0.0, "damping_frequency": 0.0, "damping_width": 0.5,
         "damping_phase": 0.0, "damping_rolloff": 0.0,
     },
-    ("table1", 200.0): {
+    ('table1', 200.0): {
         "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
         "rolloff": 39.082776191797386, "rolloff_damping": 0.7, "feedforward": 1.0,
-        "lead_samples": 1.0, "damping_gain": 16.0, "damping_frequency": 140.04661468727397,
-        "damping_width": 1.0, "damping_phase": 1.4, "damping_rolloff": 3.0,
+        "lead_samples": 1.0, "damping_gain": 16.0, "damping_frequency": 123.76212460735839,
+        "damping_width": 1.0, "damping_phase": 1.57, "damping_rolloff": 3.0,
     },
-    ("table1", 1000.0): {
+    ('table1', 1000.0): {
         "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
         "rolloff": 39.082776191797386, "rolloff_damping": 0.7, "feedforward": 1.0,
-        "lead_samples": 1.0, "damping_gain": 9.0, "damping_frequency": 140.04661468727397,
+        "lead_samples": 1.0, "damping_gain": 9.0, "damping_frequency": 130.27592063932462,
         "damping_width": 1.0, "damping_phase": 1.4, "damping_rolloff": 3.0,
     },
-    ("testbed", 100.0): {
+    ('testbed', 100.0): {
         "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
         "rolloff": 33.363823614260134, "rolloff_damping": 0.7, "feedforward": 1.0,
         "lead_samples": 1.0, "damping_gain": 0.0, "damping_frequency": 0.0, "damping_width": 0.5,
         "damping_phase": 0.0, "damping_rolloff": 0.0,
     },
-    ("testbed", 50.0): {
+    ('testbed', 50.0): {
         "bandwidth": 3.9366, "reference_bandwidth": 7.8732, "rolloff": 33.363823614260134,
         "rolloff_damping": 0.7, "feedforward": 1.0, "lead_samples": 1.0, "damping_gain": 0.0,
         "damping_frequency": 0.0, "damping_width": 0.5, "damping_phase": 0.0,
         "damping_rolloff": 0.0,
     },
-    ("testbed", 200.0): {
+    ('testbed', 200.0): {
         "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
         "rolloff": 33.363823614260134, "rolloff_damping": 0.7, "feedforward": 1.0,
-        "lead_samples": 1.0, "damping_gain": 12.0, "damping_frequency": 119.55370128443215,
-        "damping_width": 1.0, "damping_phase": 1.4, "damping_rolloff": 3.0,
+        "lead_samples": 1.0, "damping_gain": 16.0, "damping_frequency": 105.65210811182376,
+        "damping_width": 1.0, "damping_phase": 1.57, "damping_rolloff": 3.0,
     },
-    ("testbed", 1000.0): {
+    ('testbed', 1000.0): {
         "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
         "rolloff": 33.363823614260134, "rolloff_damping": 0.7, "feedforward": 1.0,
-        "lead_samples": 1.0, "damping_gain": 9.0, "damping_frequency": 119.55370128443215,
-        "damping_width": 1.0, "damping_phase": 1.4, "damping_rolloff": 3.0,
+        "lead_samples": 1.0, "damping_gain": 12.0, "damping_frequency": 105.65210811182376,
+        "damping_width": 1.0, "damping_phase": 1.57, "damping_rolloff": 3.0,
     },
 }
 """SasaRobustController's tuning per (parameter set, rate [Hz]): what `sasa design --rate RATE`
 (sasa.robust_design.design) produces for its defaults (both patches, FE-8 design model) on the
-Table 1 and the testbed set, stored because the design takes 1-8 s per rate
+Table 1 and the testbed set, stored because the design takes 1-30 s per rate
 (tests/test_matrix.py checks them against the design)."""
