@@ -242,3 +242,19 @@ def test_latency_is_one_sample_behind_the_marker_chain_as_on_the_state(fmu_dir):
     jacobi["simulation"]["algorithm"] = "jacobi"
     two = _trace(jacobi, fmu_dir)
     assert np.max(np.abs(two[:, 0] - runs["state", 1][:, 0])) > 1e-6
+
+
+def test_rate_summary_reports_slew_ringing_and_noiseless_residual_vibration():
+    """The by-rate table: tip ringing over the completed slews, residual vibration over the
+    noiseless slews only (with noise it measures the noise), median / largest in um."""
+    def row(sensing, ring, resid, task="slew", ok=True):
+        return {"row": "r", "rate": 100.0, "task": task, "sensing": sensing, "pass": ok,
+                "status": "completed", "settling": 0.5, "peak_V": 20.0, "tip_ringing": ring,
+                "residual_vibration": resid, "max_err_last_half": 1e-6}
+    rs = [row("state", 1e-6, 1e-8), row("markers", 3e-6, 3e-8), row("markers-noise", 5e-6, 9e-6),
+          row("state", 7e-6, 4e-6, task="tracking", ok=False)]
+    out = dict(zip(mx.RATE_HEAD, mx.rate_summary(rs)))
+    assert out["passed / cells"] == "3 / 4"
+    assert out["slew tip ringing median / max [um]"] == "3 / 5"
+    assert out["slew residual vibration median / max [um] (noiseless)"] == "0.02 / 0.03"
+    assert out["worst tracking [rad]"] == "1e-06"

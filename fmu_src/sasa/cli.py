@@ -379,9 +379,11 @@ def _parser() -> argparse.ArgumentParser:
                     help=f"default all: {', '.join(ax.SENSING)}")
     rb.add_argument("--latency", nargs="*", default=["0", "1"], metavar="N",
                     help="samples of latency the controller is not told: 0 (Gauss-Seidel, "
-                         "plant first) and/or 1 (Jacobi); default both")
-    rb.add_argument("--rates", nargs="*", default=["100", "50"], metavar="HZ",
-                    help="default 100 50")
+                         "plant first) and/or 1 (Jacobi, or the controller stepped before the "
+                         "markers); default both")
+    rb.add_argument("--rates", nargs="*", default=[f"{r:g}" for r in ax.RATES], metavar="HZ",
+                    help="default all: 100 and 50 Hz for every row, 200 and 1000 Hz for the rows "
+                         "that damp the beam")
     rb.add_argument("--tasks", nargs="*", default=list(ax.TASKS), metavar="TASK",
                     help=f"default all: {', '.join(ax.TASKS)}")
     rb.add_argument("--subset", choices=("worst", "report"),

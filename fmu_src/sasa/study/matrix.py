@@ -577,6 +577,42 @@ SUMMARY_HEAD = ["row", "cells", "passed", "worst settling [s]", "worst tracking 
                 "worst cell (the first of its ties)"]
 
 
+RATE_HEAD = ["row", "rate [Hz]", "passed / cells", "worst settling [s]", "worst tracking [rad]",
+             "worst ring-down decay / passive", "peak V [V]",
+             "slew tip ringing median / max [um]",
+             "slew residual vibration median / max [um] (noiseless)"]
+
+
+def _median_max(vals: list[float], scale: float = 1e6) -> str:
+    return f"{scale * float(np.median(vals)):.3g} / {scale * max(vals):.3g}" if vals else "-"
+
+
+def rate_summary(rs: list[dict[str, Any]]) -> list[str]:
+    """One row's cells at one rate in the columns of :data:`RATE_HEAD`: the tip ringing over its
+    completed slews and the residual vibration over its completed noiseless slews (with noise it
+    measures the noise), median and largest, in micrometres."""
+    done = [r for r in rs if r.get("status") == "completed"]
+    slews = [r for r in rs if r["task"] == "slew"]
+    st = [r.get("settling") for r in slews]
+    st_w = "-" if not slews else "never" if any(v is None for v in st) else f"{max(st):.3g}"
+    tr = [r["max_err_last_half"] for r in done if r["task"] == "tracking"
+          and r.get("max_err_last_half") is not None]
+    rd = [r for r in done if r["task"] == "ringdown" and r.get("passive_decay_time")]
+    ratios = [r["decay_time"] / r["passive_decay_time"] for r in rd
+              if r.get("decay_time") is not None]
+    never = len(rd) - len(ratios)
+    dec = "; ".join(([f"{max(ratios):.2f}"] if ratios else []) +
+                    ([f"{never} no decay"] if never else [])) or "-"
+    ring = [r["tip_ringing"] for r in done if r["task"] == "slew"
+            and r.get("tip_ringing") is not None]
+    resid = [r["residual_vibration"] for r in done if r["task"] == "slew"
+             and r["sensing"] != "markers-noise" and r.get("residual_vibration") is not None]
+    peak = max((r.get("peak_V") or 0.0) for r in rs)
+    return [rs[0]["row"], f"{rs[0]['rate']:g}", f"{sum(bool(r['pass']) for r in rs)} / {len(rs)}",
+            st_w, f"{max(tr):.3g}" if tr else "-", dec, f"{peak:.1f}",
+            _median_max(ring), _median_max(resid)]
+
+
 def by_row(rows: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
     out: dict[str, list] = {}
     for r in rows:
@@ -644,6 +680,13 @@ def write_outputs(rows: list[dict[str, Any]], out: Path, wall: float,
              "| " + " | ".join(SUMMARY_HEAD) + " |", "|" + "---|" * len(SUMMARY_HEAD)]
     for rs in by_row(rows).values():
         lines.append("| " + " | ".join(row_summary(rs)) + " |")
+    lines += ["", "By rate, with the beam's vibration during and after the slew "
+              "(docs/robustness.md section 5):", "",
+              "| " + " | ".join(RATE_HEAD) + " |", "|" + "---|" * len(RATE_HEAD)]
+    for rs in by_row(rows).values():
+        for rate in dict.fromkeys(r["rate"] for r in rs):
+            lines.append("| " + " | ".join(rate_summary([r for r in rs if r["rate"] == rate]))
+                         + " |")
     (out / "matrix.md").write_text("\n".join(lines) + "\n")
     pass_map(rows, out / "robustness.png", "Robustness matrix")
 
