@@ -266,9 +266,10 @@ def _p(a: np.ndarray):
 def test_robust_discretisation_matches_scipy(native_dir, tmp_path, tuning):
     """sasa_robust_discretise (the reference model's exponential, sasa_expm_ah2009, and the
     prewarped Tustin filters) against RobustLaw.at_period (scipy.linalg.expm, numpy inverses)
-    from 0.1 ms to 0.1 s (the 0.1 s roll-off prewarped below Nyquist): every matrix within 1e-14
-    of its largest entry. Measured at most 1.3e-15 but for the damping low-pass at 0.1 s, 6.6e-15
-    (its alpha I - A, entries up to (3 w_b)^2, is inverted by LU here, by LAPACK there)."""
+    from 0.1 ms to 0.1 s (the 0.1 s roll-off prewarped below Nyquist): every matrix within 3e-14
+    of its largest entry. Measured at most 4.2e-16 but with the damping low-pass, 1.3e-14 (its
+    alpha I - A, entries up to (3 w_b)^2, is inverted by LU here, by LAPACK there, and its input
+    carries the band-pass's feedthrough times (3 w_b)^2)."""
     import ctypes
     from sasa.fmi import registry
     from sasa.fmi.reader import robust_controller
@@ -276,6 +277,7 @@ def test_robust_discretisation_matches_scipy(native_dir, tmp_path, tuning):
     lib.sasa_robust_discretise.argtypes = [ctypes.c_double] * 8 + [ctypes.POINTER(ctypes.c_double)]
     law = robust_controller(registry.component_values("SasaRobustController", tuning), 4)
     t = law.tuning
+    worst = 0.0
     for T in (1e-4, 1e-3, 0.01, 0.02, 0.1):
         law.at_period(T)
         out = np.zeros(44)
@@ -287,8 +289,10 @@ def test_robust_discretisation_matches_scipy(native_dir, tmp_path, tuning):
             want = np.atleast_1d(np.asarray(getattr(law, f"_{name}"), float)).ravel()
             got = out[k:k + want.size]
             k += want.size
-            assert np.max(np.abs(got - want)) <= 1e-14 * max(
-                np.max(np.abs(want)), 1e-300), (T, name, got, want)
+            rel = np.max(np.abs(got - want)) / max(np.max(np.abs(want)), 1e-300)
+            worst = max(worst, rel)
+            assert rel <= 3e-14, (T, name, got, want)
+    print(f"largest relative difference {worst:.2g}")
 
 
 def test_expm_and_tustin_match_scipy(native_dir, tmp_path):
@@ -353,9 +357,9 @@ def test_robust_matches_the_numpy_law(native_dir, tmp_path, params, bound):
         h = 0.005 if 40 <= k < 80 else 0.01
         u = _robust_inputs(rng)
         f.slave.setReal(vrs, u.tolist())
-        theta, eta_dot = u[0], u[6:10]
+        theta, eta = u[0], u[2:6]
         for stage in ("before", "after"):
-            out = law.output(theta, eta_dot)
+            out = law.output(theta, eta)
             want = [*out.V, out.u, law.z[0]]
             got = f.get(ROBUST_OUTPUTS)
             scale = max(np.max(np.abs(want[:3])), 1.0)
@@ -366,7 +370,7 @@ def test_robust_matches_the_numpy_law(native_dir, tmp_path, params, bound):
             if stage == "before":
                 f.slave.doStep(t, h)
                 law.at_period(h)
-                now = (theta, eta_dot, *u[10:13])
+                now = (theta, eta, *u[10:13])
                 law.advance(*(now if held is None else held))  # the sample held since the last step
                 held = now
                 t += h

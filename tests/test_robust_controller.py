@@ -85,7 +85,7 @@ def test_linear_form_equals_the_law(law):
     theta = 1e-4 * rng.standard_normal(n)
     ed = 1e-3 * rng.standard_normal((n, 4))
     ref = 1e-4 * rng.standard_normal((n, 3))
-    y = ed @ law.rate_row
+    y = ed @ law.slope_row
     law.reset()
     law.at_period(T)
     u_law = []
@@ -107,8 +107,8 @@ def test_controller_ss_has_sasacontrollers_inputs_and_closes_the_same_loop(law):
     Pd = ct.c2d(P, T, method="zoh")
     Pd = ct.ss(Pd.A, Pd.B, Pd.C, Pd.D, T, inputs=list(P.input_labels),
                outputs=list(P.output_labels))
-    Kfb = K[["V1", "V2"], ["theta"] + [f"eta_dot{j}" for j in range(1, 5)]]
-    cl = ct.feedback(Pd[["theta"] + [f"eta_dot{j}" for j in range(1, 5)], ["V1", "V2"]], -Kfb)
+    Kfb = K[["V1", "V2"], ["theta"] + [f"eta{j}" for j in range(1, 5)]]
+    cl = ct.feedback(Pd[["theta"] + [f"eta{j}" for j in range(1, 5)], ["V1", "V2"]], -Kfb)
     p1 = np.sort_complex(ct.poles(cl))
     p2 = np.sort_complex(ct.poles(ct.feedback(rd.loop_transfer(law, P, T, 0), 1)))
     big = lambda p: np.sort_complex(p[np.abs(p) > 1e-6])  # noqa: E731
@@ -170,10 +170,10 @@ def test_anti_windup(law):
     assert last_out - 5.0 + T <= 2.0
     # without the conditional integration the same loop winds up and takes far longer
     class Windup(RobustLaw):
-        def advance(self, theta, eta_dot, *ref):
-            _, e_f, _, _ = self._terms(theta, eta_dot)
+        def advance(self, theta, eta, *ref):
+            _, e_f, _, _ = self._terms(theta, eta)
             x = self.x + self.ki * self.period * e_f
-            super().advance(theta, eta_dot, *ref)
+            super().advance(theta, eta, *ref)
             self.x = x
     wl = Windup(law.model, plant_model(table1(), 4).Phi, law.tuning, law.drive, law.V_max)
     tr2 = rd.simulate(wl, P, T, sc, latency=1, theta_d=cmd)
@@ -275,7 +275,7 @@ def test_fmu_follows_the_host_step_and_matches_the_law(fmu_dir):
     law = rd.make_law(table1(), RobustTuning())
     law.at_period(0.02)
     col = r.column
-    theta, ed = col("plant.theta"), np.column_stack([col(f"plant.eta_dot[{j}]")
+    theta, ed = col("plant.theta"), np.column_stack([col(f"plant.eta[{j}]")
                                                      for j in range(1, 5)])
     ref = [col(f"reference.{n}") for n in ("theta_d", "theta_d_dot", "theta_d_ddot")]
     V = [law.output(theta[0], ed[0]).V[0]]

@@ -17,7 +17,7 @@ patches with one signal u [V]: V_i = s_i u with s_i = sign(g_i) on the driven pa
 magnitudes, which minimise the peak voltage for a given attitude), 0 on the others, so that
 theta = g_u u statically with g_u = sum_driven |g_i| > 0.
 
-At sample k, from theta_d, theta_d_dot, theta_d_ddot, theta and eta_dot:
+At sample k, from theta_d, theta_d_dot, theta_d_ddot, theta and eta:
 
 * reference model (critically damped, w_r = ``reference_bandwidth``):
   r'' = theta_d'' + 2 w_r (theta_d' - r') + w_r^2 (theta_d - r), integrated exactly over the
@@ -29,11 +29,13 @@ At sample k, from theta_d, theta_d_dot, theta_d_ddot, theta and eta_dot:
   (w_f = ``rolloff``, zeta_f = ``rolloff_damping``; Tustin, prewarped at w_f) into the integrator
   x: u_fb = x + k_i T e_f, x <- x + k_i T e_f, with k_i = ``bandwidth`` / g_u [V/(rad s)]
   (the loop's crossover is ``bandwidth`` on the design model);
-* beam damping: u_d = -``damping_gain`` H(s) y, with y = sum_i s_i (psi'(l2i) - psi'(l1i))^T
-  eta_dot [rad/s] the rate of the driven patches' bending rotation in the measured coordinates
-  (the rate collocated with the patch moments: the power the patches put in is
-  sum_i V_i 2 c_i Phi_i^T eta_dot, so -y dissipates beam energy), through the band-pass
-  H(s) = 2 zeta_b w_b (s cos phi - w_b sin phi) / (s^2 + 2 zeta_b w_b s + w_b^2), which is
+* beam damping: u_d = -``damping_gain`` H(s) s y, with y = sum_i s_i (psi'(l2i) - psi'(l1i))^T
+  eta [rad] the driven patches' bending rotation in the measured coordinates, so that s y is
+  the rate collocated with the patch moments (the power the patches put in is
+  sum_i V_i 2 c_i Phi_i^T eta_dot, so -s y dissipates beam energy). The law differentiates the
+  rotation itself, through the band-pass: it reads eta, not eta_dot, so a host's rate estimate
+  (a marker chain's low-passed differences) does not delay it. H(s) s =
+  2 zeta_b w_b s (s cos phi - w_b sin phi) / (s^2 + 2 zeta_b w_b s + w_b^2), where H is
   e^{j phi} at w_b (w_b = ``damping_frequency``, 0: the design model's first beam mode;
   zeta_b = ``damping_width``; phi = ``damping_phase``, a phase lead for the hold and latency),
   then the low-pass m^2 w_b^2 / (s^2 + 1.4 m w_b s + m^2 w_b^2) that keeps the higher beam
@@ -143,7 +145,7 @@ class RobustLaw:
     """The law of the module docstring for one design model, tuning and driven-patch set.
 
     ``model`` gives the static gains (any basis); ``slopes`` (N, n_patches) maps the measured
-    eta_dot [m/s] to the patches' slope-difference rates, psi'(l2i) - psi'(l1i) of the measured
+    eta [m] to the patches' slope differences, psi'(l2i) - psi'(l1i) of the measured
     coordinates (the Phi of their Galerkin model). States: reference (r [rad], r' [rad/s]),
     roll-off (2), integrator x [V].
     """
@@ -171,7 +173,7 @@ class RobustLaw:
         slopes = np.asarray(slopes, float)
         if slopes.ndim != 2 or slopes.shape[1] != model.n_patches:
             raise ParameterError("slopes", slopes.shape, f"(N, {model.n_patches})")
-        self.rate_row = slopes @ self.signs          # y = rate_row @ eta_dot [rad/s]
+        self.slope_row = slopes @ self.signs         # y = slope_row @ eta [rad]
         self.first_mode = first_mode_frequency(model)
         self.w_b = tuning.damping_frequency or self.first_mode
         self.period: float | None = None
@@ -211,18 +213,26 @@ class RobustLaw:
         A = np.zeros((4, 4))
         A[:2, :2] = [[0.0, 1.0], [-wb * wb, -2.0 * zb * wb]]
         B = np.array([[0.0], [1.0], [0.0], [0.0]])
-        Cbp = 2.0 * zb * wb * np.array([-wb * math.sin(ph), math.cos(ph)])
+        # H(s) s on y: states (q, q') of q'' = y - 2 zeta_b w_b q' - w_b^2 q, output
+        # 2 zeta_b w_b (q'' cos phi - w_b q' sin phi) = Cbp (q, q') + Dbp y
+        k = 2.0 * zb * wb
+        Cbp = k * np.array([-wb * wb * math.cos(ph),
+                            -wb * math.sin(ph) - 2.0 * zb * wb * math.cos(ph)])
+        Dbp = k * math.cos(ph)
         C = np.zeros((1, 4))
+        D = np.zeros((1, 1))
         if t.damping_rolloff > 0:           # band-pass output into the low-pass
             wl = t.damping_rolloff * wb
             A[2:, 2:] = [[0.0, 1.0], [-wl * wl, -1.4 * wl]]
             A[3, :2] = wl * wl * Cbp
+            B[3, 0] = wl * wl * Dbp
             C[0, 2] = 1.0
         else:                                # d3, d4 unused: kept at rest (stable, decoupled)
             A[2:, 2:] = -wb * np.eye(2)
             C[0, :2] = Cbp
+            D[0, 0] = Dbp
         wp = min(wb, 0.99 * math.pi / T)
-        Ad, Bd, Cd, Dd = _tustin(A, B, C, np.zeros((1, 1)), wp / math.tan(wp * T / 2.0))
+        Ad, Bd, Cd, Dd = _tustin(A, B, C, D, wp / math.tan(wp * T / 2.0))
         self._Ad, self._Bd, self._Cd, self._Dd = Ad, Bd[:, 0], Cd[0], float(Dd[0, 0])
         self.period = float(T)
 
@@ -234,7 +244,7 @@ class RobustLaw:
         self.d = np.zeros(4)       # damping filter
 
     # -- the law ----------------------------------------------------------------------------
-    def _terms(self, theta: float, eta_dot: np.ndarray) -> tuple[float, float, float, float]:
+    def _terms(self, theta: float, eta: np.ndarray) -> tuple[float, float, float, float]:
         """(u_ff, e_f, u_fb, u_d) at the current states and inputs."""
         t = self.tuning
         T = self.period
@@ -242,28 +252,28 @@ class RobustLaw:
         u_ff = t.feedforward * (r + t.lead_samples * T * rd) / self.g_u
         e_f = float(self._Cf @ self.w) + self._Df * (r - theta)
         u_fb = self.x + self.ki * T * e_f
-        y = float(self.rate_row @ eta_dot)
+        y = float(self.slope_row @ eta)
         u_d = -t.damping_gain * (float(self._Cd @ self.d) + self._Dd * y)
         return u_ff, e_f, u_fb, u_d
 
-    def output(self, theta: float, eta_dot: np.ndarray) -> RobustOutput:
+    def output(self, theta: float, eta: np.ndarray) -> RobustOutput:
         """The voltages at the current states and inputs (needs :meth:`at_period`)."""
         if self.period is None:
             raise ParameterError("sample period", None, "set by at_period before the law runs")
-        u_ff, _, u_fb, u_d = self._terms(theta, eta_dot)
+        u_ff, _, u_fb, u_d = self._terms(theta, eta)
         u = u_ff + u_fb + u_d
         V_ls = self.signs * u
         V = np.clip(V_ls, -self.V_max, self.V_max)
         return RobustOutput(V=V, u=u, u_ff=u_ff, u_fb=u_fb, u_d=u_d,
                             saturated=bool(abs(u) > self.V_max))
 
-    def advance(self, theta: float, eta_dot: np.ndarray, theta_d: float, theta_d_dot: float,
+    def advance(self, theta: float, eta: np.ndarray, theta_d: float, theta_d_dot: float,
                 theta_d_ddot: float) -> None:
         """Advance every state over one period with these inputs (the sample's)."""
         if self.period is None:
             raise ParameterError("sample period", None, "set by at_period before the law runs")
         wr = self.tuning.reference_bandwidth
-        u_ff, e_f, u_fb, u_d = self._terms(theta, eta_dot)
+        u_ff, e_f, u_fb, u_d = self._terms(theta, eta)
         u = u_ff + u_fb + u_d
         dx = self.ki * self.period * e_f
         if not (abs(u) > self.V_max and dx * u > 0):       # conditional integration
@@ -274,7 +284,7 @@ class RobustLaw:
         q1 = 2.0 * wr * theta_d_ddot + wr * wr * theta_d_dot
         q2 = wr * wr * theta_d_ddot
         self.w = self._Af @ self.w + self._Bf * (self.z[0] - theta)
-        self.d = self._Ad @ self.d + self._Bd * float(self.rate_row @ eta_dot)
+        self.d = self._Ad @ self.d + self._Bd * float(self.slope_row @ eta)
         self.z = self._Ar @ self.z + self._Gr @ np.array([q0, q1, q2])
 
     def get_state(self) -> np.ndarray:
@@ -289,7 +299,7 @@ class RobustLaw:
     def matrices(self) -> dict[str, np.ndarray]:
         """The unsaturated law at the current period as (A, B, C, D): states [r, r', w1, w2, x,
         d1..d4] (:meth:`get_state`), inputs [theta, y, theta_d, theta_d_dot, theta_d_ddot] (y the
-        collocated rate, module docstring), output u [V]; V = signs u."""
+        driven patches' bending rotation, module docstring), output u [V]; V = signs u."""
         if self.period is None:
             raise ParameterError("sample period", None, "set by at_period before the law runs")
         t, T, wr = self.tuning, self.period, self.tuning.reference_bandwidth

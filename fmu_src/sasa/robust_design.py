@@ -66,8 +66,9 @@ def plant_ss(params: SasaParams, discretisation: str = "galerkin", N: int = 4,
     """Continuous plant about rest with the rigid-body mode removed (no bearing friction, the
     loop starts at rest: theta = -2 C eta / J0 exactly). States (q, q_dot) in the model's own
     coordinates under the mass 2A - 4 C C^T / J0; inputs V1..Vp [V]; outputs ``theta`` [rad],
-    ``eta_dot1..N`` [m/s] (the Galerkin coordinates of N comparison functions, the plant FMU's
-    outputs: the L2 fit of the deflection for a finite-element plant) and ``tip`` [m]."""
+    ``eta1..N`` [m] and ``eta_dot1..N`` [m/s] (the Galerkin coordinates of N comparison
+    functions, the plant FMU's outputs: the L2 fit of the deflection for a finite-element plant)
+    and ``tip`` [m]."""
     model = plant_model(params, N, discretisation, fem_modes, fem_elements)
     if model.bearing_friction != 0:
         raise ParameterError("bearing_friction", model.bearing_friction, "0 (momentum conserved)")
@@ -81,12 +82,14 @@ def plant_ss(params: SasaParams, discretisation: str = "galerkin", N: int = 4,
     Minv = np.linalg.inv(twoA - np.outer(twoC, twoC) / model.J0)
     A = np.block([[np.zeros((n, n)), np.eye(n)], [-Minv @ twoE, -model.mu * Minv @ twoE]])
     B = np.vstack([np.zeros((n, npat)), Minv @ model.input_matrix()])
-    C = np.zeros((N + 2, 2 * n))
+    C = np.zeros((2 * N + 2, 2 * n))
     C[0, :n] = -twoC / model.J0
-    C[1:1 + N, n:] = P
+    C[1:1 + N, :n] = P
+    C[1 + N:1 + 2 * N, n:] = P
     C[-1, :n] = model.tip_map()
-    outs = ["theta"] + [f"eta_dot{j}" for j in range(1, N + 1)] + ["tip"]
-    return ct.ss(A, B, C, np.zeros((N + 2, npat)), inputs=[f"V{i + 1}" for i in range(npat)],
+    outs = (["theta"] + [f"eta{j}" for j in range(1, N + 1)]
+            + [f"eta_dot{j}" for j in range(1, N + 1)] + ["tip"])
+    return ct.ss(A, B, C, np.zeros((2 * N + 2, npat)), inputs=[f"V{i + 1}" for i in range(npat)],
                  outputs=outs, name=f"plant_{model.kind}")
 
 
@@ -107,7 +110,7 @@ def make_law(params: SasaParams, tuning: RobustTuning, drive: Sequence[bool] | N
 
 def law_ss(law: RobustLaw, T: float) -> ct.StateSpace:
     """The unsaturated law at period T [s] as a discrete system: inputs ``theta`` [rad], ``y``
-    [rad/s] (collocated rate), ``theta_d``, ``theta_d_dot``, ``theta_d_ddot``; output ``u`` [V]."""
+    [rad] (the driven patches' bending rotation), ``theta_d``, ``theta_d_dot``, ``theta_d_ddot``; output ``u`` [V]."""
     law.at_period(T)
     m = law.matrices()
     return ct.ss(m["A"], m["B"], m["C"], m["D"], T,
@@ -118,12 +121,12 @@ def law_ss(law: RobustLaw, T: float) -> ct.StateSpace:
 def controller_ss(law: RobustLaw, T: float) -> ct.StateSpace:
     """The unsaturated law at period T [s] with SasaController's inputs and outputs: inputs
     ``theta``, ``theta_dot``, ``eta1..N``, ``eta_dot1..N``, ``theta_d``, ``theta_d_dot``,
-    ``theta_d_ddot``; outputs ``V1..Vp`` [V] (the law reads theta, eta_dot and the command)."""
+    ``theta_d_ddot``; outputs ``V1..Vp`` [V] (the law reads theta, eta and the command)."""
     K = law_ss(law, T)
-    N = law.rate_row.size
+    N = law.slope_row.size
     M = np.zeros((5, 2 * N + 5))            # [theta, y, refs] = M @ SasaController's inputs
     M[0, 0] = 1.0
-    M[1, 2 + N:2 + 2 * N] = law.rate_row
+    M[1, 2:2 + N] = law.slope_row
     M[2:, 2 + 2 * N:] = np.eye(3)
     ins = (["theta", "theta_dot"] + [f"eta{j}" for j in range(1, N + 1)]
            + [f"eta_dot{j}" for j in range(1, N + 1)] + ["theta_d", "theta_d_dot", "theta_d_ddot"])
@@ -135,8 +138,9 @@ def controller_ss(law: RobustLaw, T: float) -> ct.StateSpace:
 
 def _u_plant(law: RobustLaw, plant: ct.StateSpace) -> ct.StateSpace:
     """The continuous plant from u (V_i = s_i u) to (theta, y)."""
-    N = sum(1 for o in plant.output_labels if o.startswith("eta_dot"))
-    Cy = np.vstack([plant.C[0], law.rate_row @ plant.C[1:1 + N]])
+    eta = [i for i, o in enumerate(plant.output_labels) if o.startswith("eta") and
+           not o.startswith("eta_dot")]
+    Cy = np.vstack([plant.C[0], law.slope_row @ plant.C[eta]])
     return ct.ss(plant.A, plant.B @ law.signs[:, None], Cy, np.zeros((2, 1)),
                  inputs=["u"], outputs=["theta", "y"])
 
@@ -233,13 +237,14 @@ def simulate(law: RobustLaw | None, plant: ct.StateSpace, T: float, scenario: di
              latency: int = 0, noise: float = 1e-6, seed: int = 0,
              theta_d: np.ndarray | None = None, x0: np.ndarray | None = None) -> Trace:
     """The sampled loop with the law itself: the plant held over T [s] (zero-order hold); at
-    sample k the law sees theta(t_k) + N(0, noise^2) and eta_dot(t_k); its clipped voltages
+    sample k the law sees theta(t_k) + N(0, noise^2) and eta(t_k); its clipped voltages
     reach the plant ``latency`` samples later. ``theta_d`` overrides the scenario's command
     (its rates are then taken as 0); ``x0`` is the plant's initial state (default rest);
     ``law`` None leaves the patches at 0 V (the passive beam)."""
     d = ct.c2d(plant, T, method="zoh")
     Ad, Bd, Cd = np.asarray(d.A), np.asarray(d.B), np.asarray(d.C)
-    N = sum(1 for o in plant.output_labels if o.startswith("eta_dot"))
+    eta = [i for i, o in enumerate(plant.output_labels) if o.startswith("eta") and
+           not o.startswith("eta_dot")]
     n_steps = int(round(scenario["duration"] / T)) + 1
     t = np.arange(n_steps) * T
     ref = reference(scenario, t)
@@ -256,12 +261,12 @@ def simulate(law: RobustLaw | None, plant: ct.StateSpace, T: float, scenario: di
     for k in range(n_steps):
         y = Cd @ x
         theta[k], tip[k] = y[0], y[-1]
-        th_m, ed = y[0] + w[k], y[1:1 + N]
+        th_m, e = y[0] + w[k], y[eta]
         if law is None:
             v = np.zeros(plant.ninputs)
         else:
-            v = law.output(th_m, ed).V
-            law.advance(th_m, ed, ref[0, k], ref[1, k], ref[2, k])
+            v = law.output(th_m, e).V
+            law.advance(th_m, e, ref[0, k], ref[1, k], ref[2, k])
         queue.append(v)
         va = queue.pop(0)
         V[k] = va

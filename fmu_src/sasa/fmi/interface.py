@@ -568,7 +568,8 @@ def robust_controller_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarS
         _par("lead_samples", t.lead_samples, "1", "lead of the feedforward in host steps",
              NON_NEGATIVE),
         _par("damping_gain", t.damping_gain, "V.s/rad", "collocated beam damping: u_d = "
-             "-damping_gain times the driven patches' slope-difference rate (0: none)",
+             "-damping_gain times the driven patches' slope-difference rate, which the law "
+             "differentiates from eta (0: none)",
              NON_NEGATIVE),
         _par("damping_frequency", t.damping_frequency, "rad/s", "centre w_b of the damping "
              "band-pass (0: the design model's first beam mode)", NON_NEGATIVE),

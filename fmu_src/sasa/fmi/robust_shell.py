@@ -34,7 +34,7 @@ class RobustControllerLogic(ShellLogic):
         iface = self.iface
         self._theta = iface.by_name["theta"]
         self._ref = [iface.by_name[k] for k in ("theta_d", "theta_d_dot", "theta_d_ddot")]
-        self._eta_dot_sl = iface.group_slice("eta_dot")
+        self._eta_sl = iface.group_slice("eta")
         self._V_sl = iface.group_slice("V")
         self._sat, self._u, self._r = (iface.by_name[k] for k in ("saturated", "u", "theta_ref"))
         self._held = None
@@ -42,14 +42,14 @@ class RobustControllerLogic(ShellLogic):
         self._refresh()
 
     def _sample(self) -> tuple:
-        """(theta, eta_dot, theta_d, theta_d_dot, theta_d_ddot) as the inputs are now."""
-        theta, eta_dot = self._inputs()
+        """(theta, eta, theta_d, theta_d_dot, theta_d_ddot) as the inputs are now."""
+        theta, eta = self._inputs()
         v = self._values
-        return (theta, eta_dot, *(float(v[i]) for i in self._ref))
+        return (theta, eta, *(float(v[i]) for i in self._ref))
 
     def _inputs(self) -> tuple[float, np.ndarray]:
         v = self._values
-        return v[self._theta], np.array(v[self._eta_dot_sl], dtype=float)
+        return v[self._theta], np.array(v[self._eta_sl], dtype=float)
 
     def _refresh(self) -> None:
         """Evaluate the law at the current inputs and states (direct feedthrough)."""
@@ -83,8 +83,8 @@ class RobustControllerLogic(ShellLogic):
     def _hidden_get(self) -> dict:
         held = None
         if self._held is not None:
-            theta, eta_dot, *ref = self._held
-            held = np.concatenate([[theta], eta_dot, ref])
+            theta, eta, *ref = self._held
+            held = np.concatenate([[theta], eta, ref])
         return {"law": self.law.get_state(), "period": self.law.period, "held": held}
 
     def _hidden_set(self, hidden: dict) -> None:

@@ -125,7 +125,7 @@ ROBUST_TUNINGS: dict[tuple[str, float], dict[str, float]] = {
     ('table1', 200.0): {
         "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
         "rolloff": 39.082776191797386, "rolloff_damping": 0.7, "feedforward": 1.0,
-        "lead_samples": 1.0, "damping_gain": 16.0, "damping_frequency": 123.76212460735839,
+        "lead_samples": 1.0, "damping_gain": 12.0, "damping_frequency": 123.76212460735839,
         "damping_width": 1.0, "damping_phase": 1.57, "damping_rolloff": 3.0,
     },
     ('table1', 1000.0): {
@@ -149,7 +149,7 @@ ROBUST_TUNINGS: dict[tuple[str, float], dict[str, float]] = {
     ('testbed', 200.0): {
         "bandwidth": 5.999999999999999, "reference_bandwidth": 11.999999999999998,
         "rolloff": 33.363823614260134, "rolloff_damping": 0.7, "feedforward": 1.0,
-        "lead_samples": 1.0, "damping_gain": 16.0, "damping_frequency": 105.65210811182376,
+        "lead_samples": 1.0, "damping_gain": 12.0, "damping_frequency": 105.65210811182376,
         "damping_width": 1.0, "damping_phase": 1.57, "damping_rolloff": 3.0,
     },
     ('testbed', 1000.0): {

@@ -92,8 +92,10 @@ int sasa_robust_discretise(double wr, double wf, double zf, double wb, double zb
         out->Df = 1.0;
     }
     {                                           /* damping band-pass (and low-pass) */
+        /* H(s) s on the rotation y (robust.py): output Cbp (q, q') + Dbp y */
         const double k = 2.0 * zb * wb;
-        const double Cbp[2] = {k * (-wb * sin(ph)), k * cos(ph)};
+        const double Cbp[2] = {k * (-wb * wb * cos(ph)), k * (-wb * sin(ph) - 2.0 * zb * wb * cos(ph))};
+        const double Dbp = k * cos(ph);
         memset(A, 0, sizeof A);
         memset(C, 0, sizeof C);
         A[1] = 1.0;
@@ -107,6 +109,7 @@ int sasa_robust_discretise(double wr, double wf, double zf, double wb, double zb
             A[3 * 4 + 3] = -1.4 * wl;
             A[3 * 4 + 0] = wl * wl * Cbp[0];
             A[3 * 4 + 1] = wl * wl * Cbp[1];
+            B[3] = wl * wl * Dbp;
             C[2] = 1.0;
         } else {                                /* d3, d4 unused: kept at rest */
             A[2 * 4 + 2] = -wb;
@@ -116,6 +119,7 @@ int sasa_robust_discretise(double wr, double wf, double zf, double wb, double zb
         }
         wp = wb < 0.99 * SASA_PI / T ? wb : 0.99 * SASA_PI / T;
         if (sasa_tustin(4, A, B, C, wp / tan(wp * T / 2.0), out->Ad, out->Bd, &out->Dd)) return 1;
+        if (mult <= 0) out->Dd = Dbp + out->Dd;  /* the feedthrough D of the bare band-pass */
         memcpy(out->Cd, C, sizeof out->Cd);
     }
     return 0;
@@ -284,7 +288,7 @@ done:
     for (int j = 0; j < NF; j++) {
         double s = 0.0;
         for (int i = 0; i < N_PATCH; i++) s += Phi[j * N_PATCH + i] * d->signs[i];
-        d->rate_row[j] = s;
+        d->slope_row[j] = s;
     }
     d->w_b = v->damping_frequency != 0.0 ? v->damping_frequency : d->first_mode;
     return SASA_OK;
@@ -313,14 +317,14 @@ static void hold_inputs(ModelInstance *inst)
     const ModelData *v = &inst->x.v;
     State *s = &inst->x.s;
     s->held_theta = v->theta;
-    memcpy(s->held_eta_dot, v->eta_dot, sizeof s->held_eta_dot);
+    memcpy(s->held_eta, v->eta, sizeof s->held_eta);
     s->held_ref[0] = v->theta_d;
     s->held_ref[1] = v->theta_d_dot;
     s->held_ref[2] = v->theta_d_ddot;
     s->held = 1;
 }
 
-static void terms(const ModelInstance *inst, double theta, const double *eta_dot, double *u_ff,
+static void terms(const ModelInstance *inst, double theta, const double *eta, double *u_ff,
                   double *e_f, double *u_fb, double *u_d, double *y_out)
 {
     const ModelData *v = &inst->x.v;
@@ -331,7 +335,7 @@ static void terms(const ModelInstance *inst, double theta, const double *eta_dot
     *u_ff = v->feedforward * (r + v->lead_samples * T * rd) / d->g_u;
     *e_f = (s->m.Cf[0] * s->w[0] + s->m.Cf[1] * s->w[1]) + s->m.Df * (r - theta);
     *u_fb = s->x + d->ki * T * *e_f;
-    for (int j = 0; j < NF; j++) y += d->rate_row[j] * eta_dot[j];
+    for (int j = 0; j < NF; j++) y += d->slope_row[j] * eta[j];
     {
         double cd = 0.0;
         for (int k = 0; k < 4; k++) cd += s->m.Cd[k] * s->d[k];
@@ -361,7 +365,7 @@ void model_refresh(ModelInstance *inst)
     }
     v->theta_ref = inst->x.s.z[0];
     if (inst->x.s.period == 0.0 && at_period(inst, v->first_period) != SASA_OK) return;
-    terms(inst, v->theta, v->eta_dot, &u_ff, &e_f, &u_fb, &u_d, &y);
+    terms(inst, v->theta, v->eta, &u_ff, &e_f, &u_fb, &u_d, &y);
     u = u_ff + u_fb + u_d;
     for (int i = 0; i < N_PATCH; i++) {         /* np.clip(signs u, -V_max, V_max) */
         const double Vls = d->signs[i] * u;
@@ -401,13 +405,13 @@ int model_step(ModelInstance *inst, double t, double h)
     const ModelData *v = &inst->x.v;
     State *s = &inst->x.s;
     const double wr = v->reference_bandwidth, Vmax = v->V_max;
-    double theta, eta_dot[NF], theta_d, theta_d_dot, theta_d_ddot;
+    double theta, eta[NF], theta_d, theta_d_dot, theta_d_ddot;
     double u_ff, e_f, u_fb, u_d, y, u, dx, q0, q1, q2, w[2], dd[4], z[2];
     State saved = *s;
     (void)t;
     if (!s->held) hold_inputs(inst);             /* the first doStep: the inputs as they are */
     theta = s->held_theta;
-    memcpy(eta_dot, s->held_eta_dot, sizeof eta_dot);
+    memcpy(eta, s->held_eta, sizeof eta);
     theta_d = s->held_ref[0];
     theta_d_dot = s->held_ref[1];
     theta_d_ddot = s->held_ref[2];
@@ -415,7 +419,7 @@ int model_step(ModelInstance *inst, double t, double h)
         *s = saved;
         return SASA_ERROR;
     }
-    terms(inst, theta, eta_dot, &u_ff, &e_f, &u_fb, &u_d, &y);
+    terms(inst, theta, eta, &u_ff, &e_f, &u_fb, &u_d, &y);
     u = u_ff + u_fb + u_d;
     dx = inst->d.ki * s->period * e_f;
     if (!(fabs(u) > Vmax && dx * u > 0)) {      /* conditional integration */

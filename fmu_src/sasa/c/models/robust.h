@@ -21,9 +21,9 @@ typedef struct {
     double period;          /* the period of m [s] (0: not discretised yet) */
     RobustDiscrete m;
     /* the sample held since the previous doStep, which the next doStep advances the states
-     * with: theta [rad], eta_dot [m/s], theta_d [rad], theta_d_dot [rad/s], theta_d_ddot
+     * with: theta [rad], eta [m], theta_d [rad], theta_d_dot [rad/s], theta_d_ddot
      * [rad/s^2]; held = 0 before the first doStep (nothing held: it takes the inputs then) */
-    double held_theta, held_eta_dot[N_FUN], held_ref[3];
+    double held_theta, held_eta[N_FUN], held_ref[3];
     int held;
 } State;
 
@@ -32,7 +32,7 @@ typedef struct {
     double signs[N_PATCH];  /* sign(g_i) on the driven patches, 0 elsewhere */
     double g_u;             /* sum over the driven patches of |g_i| [rad/V] */
     double ki;              /* bandwidth / g_u [V/(rad s)] */
-    double rate_row[N_FUN]; /* Phi signs: y = rate_row eta_dot [rad/s] (Galerkin slopes) */
+    double slope_row[N_FUN]; /* Phi signs: y = slope_row eta [rad] (Galerkin slopes) */
     double first_mode;      /* the design model's first beam mode [rad/s] */
     double w_b;             /* damping_frequency, or first_mode for 0 [rad/s] */
 } Derived;
