@@ -74,7 +74,7 @@ paper: build
 	$(SASA) run --no-build --no-progress --out results/paper scenarios/stiff/*.toml
 	$(SASA) report results/paper
 
-## robustness: (opt-in, hours at JOBS=2) the full robustness matrix through the FMUs into
+## robustness: (opt-in, about 21 min at JOBS=2 on the 2-core VM) the full robustness matrix through the FMUs into
 ## results/robustness/ (robustness.csv, matrix.md, robustness.png; docs/robustness.md)
 robustness: build
 	$(SASA) robustness --no-build --jobs $(JOBS) --out results/robustness
