@@ -418,12 +418,18 @@ def build_native_fmus(out_dir: Path = Path("build/native"), N: int = 4, n: int =
                       components=NATIVE_COMPONENTS, quiet: bool = False,
                       fmi_versions=(2, 3)) -> list[Path]:
     """Build the native FMUs of ``components``: FMI 2.0 into out_dir, FMI 3.0 into
-    out_dir/fmi3 (the same file names); return their paths."""
-    paths = []
-    for version in fmi_versions:
-        d = Path(out_dir) if version == 2 else Path(out_dir) / "fmi3"
-        for component in components:
-            p = build_native_fmu(component, d, N, n, M, fmi_version=version)
+    out_dir/fmi3 (the same file names); return their paths. The compilers run on every core
+    at once (``SASA_BUILD_JOBS``, default the number of cores): each FMU is its own compiler
+    process and its own file, so the result does not depend on the order."""
+    from concurrent.futures import ThreadPoolExecutor
+    jobs = [(component, Path(out_dir) if version == 2 else Path(out_dir) / "fmi3", version)
+            for version in fmi_versions for component in components]
+    workers = int(os.environ.get("SASA_BUILD_JOBS") or os.cpu_count() or 1)
+    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        futures = [pool.submit(build_native_fmu, c, d, N, n, M, fmi_version=v) for c, d, v in jobs]
+        paths = []
+        for (component, _, version), fut in zip(jobs, futures):
+            p = fut.result()
             paths.append(p)
             if not quiet:
                 print(f"built {p} (native C, FMI {version}.0, N={N}, n={n}, M={M})")
