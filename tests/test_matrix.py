@@ -138,6 +138,33 @@ def test_subset_report_holds_each_rows_worst_cell_of_the_recorded_run():
         <= seen
 
 
+def test_subset_report_holds_each_rows_worst_cell_of_the_full_matrix():
+    """The main job's cells hold, for every report row at every rate it runs, one of its worst
+    cells in the recorded full matrix (docs/measurements/robustness-full.csv.gz; the robust row
+    from its later run, robustness-robust-row.csv.gz)."""
+    import gzip
+    data = ROOT / "docs" / "measurements"
+    rows = []
+    for name in ("robustness-full", "robustness-robust-row"):
+        plain = data / f"{name}.csv"
+        with gzip.open(data / f"{name}.csv.gz", "rt", newline="") as src:
+            text = src.read()
+        tmp = Path(pytest.importorskip("tempfile").mkdtemp()) / plain.name
+        tmp.write_text(text)
+        got = mx.read_csv_rows(tmp)
+        rows += [r for r in got if (r["row"] == "robust") == (name == "robustness-robust-row")]
+    assert len(rows) == 13824
+    cells = set(mx.REPORT_CELLS)
+    groups: dict = {}
+    for r in rows:
+        if r["row"] in mx.REPORT_ROWS:
+            groups.setdefault((r["row"], r["rate"]), []).append(r)
+    assert len(groups) == 4 * 2 + 4
+    for key, rs in groups.items():
+        worst = {mx.cell_key(r) for r in mx.worst_cells(rs)}
+        assert worst & cells, (key, sorted(worst)[:3])
+
+
 def test_a_diverged_cell_has_no_figures_and_reads_diverged():
     """A run stopped at the |theta| bound keeps its peak voltage only; its outcome is "diverged"
     and the summary counts it instead of printing its last error."""

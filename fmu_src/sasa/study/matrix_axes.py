@@ -101,12 +101,26 @@ REPORT_CELLS: tuple[tuple[str, str, str, int, float, str], ...] = (
     ("FE-8", "worst", "state", 0, 200.0, "ringdown"),
     ("FE-8", "d31-20", "markers-noise", 1, 200.0, "ringdown"),
     ("FE-8", "d31-20", "markers-noise", 1, 1000.0, "ringdown"),
+    ("FE-8", "d31-20", "markers-noise", 0, 200.0, "slew"),
+    ("FE-8", "d31-20", "state", 0, 1000.0, "slew"),
+    # the full matrix's worst cells per report row and rate (robustness-full.csv.gz and, for the
+    # robust row, robustness-robust-row.csv.gz)
+    ("G4", "E_b-20", "markers", 0, 50.0, "slew"),
+    ("G4", "E_b-20", "markers", 1, 50.0, "slew"),
+    ("G4", "nominal", "state", 1, 50.0, "slew"),
+    ("testbed", "worst", "state", 0, 100.0, "ringdown"),
+    ("testbed", "worst", "state", 0, 50.0, "ringdown"),
+    ("G4", "E_b+20", "state", 1, 100.0, "ringdown"),
+    ("FE-8", "worst", "state", 1, 50.0, "ringdown"),
+    ("G4", "worst", "markers-noise", 0, 200.0, "tracking"),
+    ("G4", "worst", "markers-noise", 1, 1000.0, "tracking"),
 )
 """The main job's cells (plant, error, sensing, latency, rate, task): at 200 and 1000 Hz only the
 rows that damp the beam run. They hold each report row's worst cell (sasa.study.matrix.worst_cells)
-of the recorded runs docs/measurements/robustness-worst.csv (`--subset worst`, every row) and, per
-rate, of docs/measurements/robustness-damping.csv (the robust row at 200 and 1000 Hz);
-tests/test_matrix.py checks it."""
+of the recorded runs docs/measurements/robustness-worst.csv (`--subset worst`, every row), per
+rate of docs/measurements/robustness-damping.csv (the robust row at 200 and 1000 Hz), and per
+rate of the full matrix (docs/measurements/robustness-full.csv.gz, the robust row from
+robustness-robust-row.csv.gz); tests/test_matrix.py checks it."""
 
 
 ROBUST_TUNINGS: dict[tuple[str, float], dict[str, float]] = {
