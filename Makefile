@@ -26,7 +26,7 @@ STABILITY_EXTRA ?=
 FMU_DIR ?= auto
 all:
 	@mkdir -p results && date +%s.%N > results/.make_all_start
-	@$(MAKE) --no-print-directory build
+	@$(MAKE) --no-print-directory build BUILD_FLAGS=--if-stale
 	fmus=$(FMU_DIR); if [ "$$fmus" = auto ]; then \
 	  if [ -f build/native/SasaPlant.fmu ]; then fmus=build/native; else fmus=build; fi; fi; \
 	echo "make all: the FMUs of $$fmus/"; \
@@ -59,9 +59,11 @@ ecos-deps:
 setup: $(VENV)/.installed
 
 ## build: write the pythonfmu FMUs into build/ and the native (C) ones into build/native/ (FMI 2.0)
-## and build/native/fmi3/ (FMI 3.0)
+## and build/native/fmi3/ (FMI 3.0); `make all` passes BUILD_FLAGS=--if-stale, which skips the
+## build when build/ holds the FMUs of the current sources (sasa.fmi.stamp)
+BUILD_FLAGS ?=
 build: setup
-	$(SASA) build
+	$(SASA) build $(BUILD_FLAGS)
 
 ## paper-gs: (opt-in, about 10 min) the ten paper scenarios with Gauss-Seidel at 5e-5 s into
 ## results/paper-gs/ (JOBS processes at once) and print the report table

@@ -57,6 +57,17 @@ def cmd_build(args) -> int:
     from sasa.ccompiler import NO_COMPILER, find_compiler
     out = args.out if args.out is not None else ("build" if args.fmi == 2 else "build/fmi3")
     native = args.fmi == 2 and not args.no_native
+    from sasa.fmi.stamp import fingerprint, up_to_date, write_stamp
+    fp = fingerprint({"fmi": args.fmi, "N": args.N, "n": args.n, "M": args.M, "native": native,
+                      "integer_codes": args.integer_codes})
+    if args.if_stale:
+        built = up_to_date(Path(out), fp)
+        if built is not None:
+            print(f"sasa build: the FMUs of {out}/ are up to date (built from these sources and "
+                  "options); nothing to do", file=sys.stderr)
+            for p in built:
+                print(p)
+            return 0
     have_cc = find_compiler() is not None
     if not have_cc:   # one line for everything a C compiler would have built
         print(f"sasa build: {NO_COMPILER}: building the pythonfmu FMUs without "
@@ -77,6 +88,7 @@ def cmd_build(args) -> int:
         for p in paths:
             if args.fmi == 2 and "fmi3" not in Path(p).parent.parts:
                 integer_coded_fmu(p, p)
+    write_stamp(Path(out), fp, paths)
     for p in paths:
         print(p)
     return 0
@@ -306,6 +318,9 @@ def _parser() -> argparse.ArgumentParser:
                    help="declare the integer codes (discretisation, profile, ...) of the FMI 2.0 "
                         "FMUs as Integer, not Enumeration, for importers that ignore FMI 2.0 "
                         "Enumerations (libcosim 0.0.6, Ecos 0.7); the binaries are the same")
+    b.add_argument("--if-stale", action="store_true",
+                   help="build only if the FMUs of --out were not built from these sources and "
+                        "options (sasa.fmi.stamp; what make all runs)")
     b.add_argument("--quiet", action="store_true")
     b.set_defaults(func=cmd_build)
 
