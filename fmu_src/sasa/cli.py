@@ -103,18 +103,25 @@ def cmd_validate(args) -> int:
 
 
 def cmd_run(args) -> int:
+    from contextlib import nullcontext
+
+    from sasa.cosim.plotworker import PlotWorker
+    # the plot process imports matplotlib while the scenarios load and the FMUs step
+    with (nullcontext() if args.no_plot else PlotWorker()) as plotter:
+        scenarios = _load(args.scenarios, args)
+        stems = [sc.stem for sc in scenarios]
+        if len(set(stems)) != len(stems):
+            dup = sorted({s for s in stems if stems.count(s) > 1})
+            print("error: scenarios with the same file name would share an output directory: "
+                  f"{', '.join(dup)}", file=sys.stderr)
+            return 2
+        return _run_all(args, scenarios, Path(args.out), plotter)
+
+
+def _run_all(args, scenarios, out: Path, plotter) -> int:
     from sasa.cosim.master import run_scenario
     from sasa.cosim.results import write_run
-
-    scenarios = _load(args.scenarios, args)
-    stems = [sc.stem for sc in scenarios]
-    if len(set(stems)) != len(stems):
-        dup = sorted({s for s in stems if stems.count(s) > 1})
-        print(f"error: scenarios with the same file name would share an output directory: {', '.join(dup)}",
-              file=sys.stderr)
-        return 2
     failed = 0
-    out = Path(args.out)
     for sc in scenarios:
         if not args.build_dir and not args.pythonfmu and sc.path.suffix.lower() != ".ssp":
             # the native FMUs of <build>/native where they are built and can serve the scenario
@@ -126,7 +133,7 @@ def cmd_run(args) -> int:
                     print(f"{sc.stem}: {line}", file=sys.stderr)
         progress = False if args.no_progress else None
         result = run_scenario(sc, progress=progress)
-        paths = write_run(result, out, plot=not args.no_plot)
+        paths = write_run(result, out, plot=not args.no_plot, plotter=plotter)
         where = paths["csv"].parent
         if result.ok:
             rtf = (sc.stop - sc.start) / result.wall_time if result.wall_time > 0 else float("inf")

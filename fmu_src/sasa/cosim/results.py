@@ -58,13 +58,24 @@ def result_paths(run_dir: Path, complete: bool) -> dict[str, Path]:
     return {k: run_dir / v for k, v in names.items()}
 
 
-def write_run(result: RunResult, out_dir: Path | str, plot: bool = True) -> dict[str, Path]:
-    """Write a run's files under ``out_dir/<stem>/``; return their paths."""
+def write_run(result: RunResult, out_dir: Path | str, plot: bool = True,
+              plotter=None) -> dict[str, Path]:
+    """Write a run's files under ``out_dir/<stem>/``; return their paths. ``plotter``: a
+    :class:`sasa.cosim.plotworker.PlotWorker` that draws the plot while the CSV is written
+    (else it is drawn here); summary.json is written last, with any plot error in it."""
     run_dir = Path(out_dir) / result.scenario.stem
     paths = result_paths(run_dir, result.ok)
     summary = summarize(result)
+    plotting = bool(plot and len(result.data))
+    sent = plotting and plotter is not None and plotter.submit(
+        result.columns, result.data, summary, paths["plot"])
     write_csv(paths["csv"], result.columns, result.data)
-    if plot and len(result.data):
+    if sent:
+        err = plotter.result()
+        if err is not None:          # a plot must never lose the data
+            summary["plot_error"] = err
+            paths.pop("plot")
+    elif plotting:
         from .plots import plot_run
 
         try:

@@ -1,0 +1,64 @@
+"""sasa run's plot process (sasa.cosim.plotworker): the same plot.png as drawn in-process, and
+a worker that dies costs the plot only, never the data."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from sasa.cosim.plots import plot_run
+from sasa.cosim.plotworker import PlotWorker
+
+
+def _run_data():
+    t = np.linspace(0.0, 10.0, 1001)
+    cols = ["time", "plant.theta", "reference.theta_d", "controller.V[1]"]
+    data = np.column_stack([t, 1e-3 * (1 - np.exp(-t)), np.full_like(t, 1e-3), 20 * np.exp(-t)])
+    summary = {"scenario": "x", "status": "completed",
+               "signals": {"attitude": "plant.theta", "desired": "reference.theta_d",
+                           "voltages": ["controller.V[1]"]}}
+    return cols, data, summary
+
+
+def test_worker_draws_the_same_png_as_in_process(tmp_path):
+    cols, data, summary = _run_data()
+    plot_run(cols, data, summary, tmp_path / "here.png")
+    with PlotWorker() as w:
+        assert w.submit(cols, data, summary, tmp_path / "there.png")
+        assert w.result() is None
+        assert w.submit(cols, data, summary, tmp_path / "again.png")   # one process, many plots
+        assert w.result() is None
+    here = (tmp_path / "here.png").read_bytes()
+    assert here == (tmp_path / "there.png").read_bytes() == (tmp_path / "again.png").read_bytes()
+
+
+def test_a_dead_worker_costs_the_plot_at_most_never_the_data(tmp_path, fmu_dir):
+    """A worker gone before the plot is sent: write_run draws it in-process. A worker that dies
+    while it draws: the plot's error names it and write_run keeps the CSV and the summary."""
+    from sasa.cosim.master import run_scenario
+    from sasa.cosim.results import write_run
+    from sasa.cosim.scenario import load_scenario_doc
+    from sasa.study import matrix as mx
+    doc = mx.cell_doc(mx.Cell("baseline", "G4", "nominal", "state", 0, 100.0, "slew"))
+    doc["simulation"]["stop"] = 0.5
+    r = run_scenario(load_scenario_doc(doc, tmp_path / "dead.toml", build_dir=fmu_dir),
+                     progress=False)
+    w = PlotWorker()
+    w._proc.kill()
+    w._proc.wait()
+    paths = write_run(r, tmp_path / "before", plotter=w)
+    w.close()
+    assert paths["csv"].is_file() and paths["plot"].is_file()
+
+    class Dying(PlotWorker):      # killed right after the request, long before it can draw
+        def submit(self, *a):
+            sent = super().submit(*a)
+            self._proc.kill()
+            self._proc.wait()
+            return sent
+    w = Dying()
+    paths = write_run(r, tmp_path / "during", plotter=w)
+    w.close()
+    assert "plot" not in paths and paths["csv"].is_file()
+    summary = json.loads(paths["summary"].read_text())
+    assert "plot worker ended" in summary["plot_error"]
