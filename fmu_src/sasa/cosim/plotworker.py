@@ -1,8 +1,8 @@
 """A process that draws the run plots while the master steps: ``sasa run``'s plot off the
 command's critical path.
 
-Importing matplotlib takes longer than a short run's stepping (docs/measurements/sasa-run-
-startup.md). :class:`PlotWorker` starts ``python -m sasa.cosim.plotworker`` before the runs: it
+Importing matplotlib takes longer than a short run's stepping
+(docs/measurements/sasa-run-startup.md). :class:`PlotWorker` starts ``python -m sasa.cosim.plotworker`` before the runs: it
 imports matplotlib while the FMUs step, then draws each plot it is sent
 (:func:`sasa.cosim.plots.plot_run`, the same PNG as in-process) while the command writes the
 run's CSV. Requests and replies are pickles on the worker's stdin and stdout.
