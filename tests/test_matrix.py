@@ -138,7 +138,7 @@ def test_subset_report_holds_each_rows_worst_cell_of_the_recorded_run():
         <= seen
 
 
-def test_subset_report_holds_each_rows_worst_cell_of_the_full_matrix():
+def test_subset_report_holds_each_rows_worst_cell_of_the_full_matrix(tmp_path):
     """The main job's cells hold, for every report row at every rate it runs, one of its worst
     cells in the recorded full matrix (docs/measurements/robustness-full.csv.gz; the robust row
     from its later run, robustness-robust-row.csv.gz)."""
@@ -149,7 +149,7 @@ def test_subset_report_holds_each_rows_worst_cell_of_the_full_matrix():
         plain = data / f"{name}.csv"
         with gzip.open(data / f"{name}.csv.gz", "rt", newline="") as src:
             text = src.read()
-        tmp = Path(pytest.importorskip("tempfile").mkdtemp()) / plain.name
+        tmp = tmp_path / plain.name
         tmp.write_text(text)
         got = mx.read_csv_rows(tmp)
         rows += [r for r in got if (r["row"] == "robust") == (name == "robustness-robust-row")]
