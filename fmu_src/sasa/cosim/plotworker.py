@@ -2,8 +2,9 @@
 command's critical path.
 
 Importing matplotlib takes longer than a short run's stepping
-(docs/measurements/sasa-run-startup.md). :class:`PlotWorker` starts ``python -m sasa.cosim.plotworker`` before the runs: it
-imports matplotlib while the FMUs step, then draws each plot it is sent
+(docs/measurements/sasa-run-startup.md). :class:`PlotWorker` starts
+``python -m sasa.cosim.plotworker`` before the runs: it imports matplotlib while the FMUs step,
+then draws each plot it is sent
 (:func:`sasa.cosim.plots.plot_run`, the same PNG as in-process) while the command writes the
 run's CSV. Requests and replies are pickles on the worker's stdin and stdout.
 """

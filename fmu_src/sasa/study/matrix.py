@@ -527,6 +527,15 @@ def _worst(vals: list, spec: str, bad: int) -> str:
     return (f"{txt}; {bad} diverged" if txt else f"{bad} diverged") if bad else txt
 
 
+def _decay_parts(ringdowns: list[dict[str, Any]]) -> list[str]:
+    """The worst decay / passive ratio and the count with no decay, of completed ring-downs."""
+    dec = [r for r in ringdowns if r.get("passive_decay_time")]
+    never = sum(1 for r in dec if r.get("decay_time") is None)
+    ratios = [r["decay_time"] / r["passive_decay_time"] for r in dec
+              if r.get("decay_time") is not None]
+    return ([f"{max(ratios):.2f}"] if ratios else []) + ([f"{never} no decay"] if never else [])
+
+
 def row_summary(rs: list[dict[str, Any]]) -> list[str]:
     """One row's line of the summary table (:data:`SUMMARY_HEAD`). A figure is taken over the
     cells that completed; cells that diverged are counted as such, never given a number."""
@@ -542,12 +551,7 @@ def row_summary(rs: list[dict[str, Any]]) -> list[str]:
     if diverged("slew"):
         st_w = f"{st_w}; {diverged('slew')} diverged" if st_w else f"{diverged('slew')} diverged"
     tr = [r["max_err_last_half"] for r in done("tracking")]
-    rd = done("ringdown")
-    dec = [r for r in rd if r.get("passive_decay_time")]
-    never = sum(1 for r in dec if r.get("decay_time") is None)
-    ratios = [r["decay_time"] / r["passive_decay_time"] for r in dec
-              if r.get("decay_time") is not None]
-    parts = ([f"{max(ratios):.2f}"] if ratios else []) + ([f"{never} no decay"] if never else []) \
+    parts = _decay_parts(done("ringdown")) \
         + ([f"{diverged('ringdown')} diverged"] if diverged("ringdown") else [])
     dec_w = "; ".join(parts)
     lin = [r for r in rs if r.get("spectral_radius") is not None]
@@ -597,12 +601,7 @@ def rate_summary(rs: list[dict[str, Any]]) -> list[str]:
     st_w = "-" if not slews else "never" if any(v is None for v in st) else f"{max(st):.3g}"
     tr = [r["max_err_last_half"] for r in done if r["task"] == "tracking"
           and r.get("max_err_last_half") is not None]
-    rd = [r for r in done if r["task"] == "ringdown" and r.get("passive_decay_time")]
-    ratios = [r["decay_time"] / r["passive_decay_time"] for r in rd
-              if r.get("decay_time") is not None]
-    never = len(rd) - len(ratios)
-    dec = "; ".join(([f"{max(ratios):.2f}"] if ratios else []) +
-                    ([f"{never} no decay"] if never else [])) or "-"
+    dec = "; ".join(_decay_parts([r for r in done if r["task"] == "ringdown"])) or "-"
     ring = [r["tip_ringing"] for r in done if r["task"] == "slew"
             and r.get("tip_ringing") is not None]
     resid = [r["residual_vibration"] for r in done if r["task"] == "slew"
