@@ -218,9 +218,9 @@ def test_integral_fmu_state_rollback_and_reset(native_dir, tmp_path):
 # ---------------------------------------------------------------------------------------------
 # SasaRobustController
 ROBUST = {"fmu": "SasaRobustController", "sampled": False, "parameters": {}}
-DAMPED = {"damping_gain": 4.0, "damping_rolloff": 3.0, "damping_phase": 0.3}
+DAMPED = {"damping_gain": 4.0, "damping_rolloff": 3.0, "damping_phase": 0.3, "feedback_delay": 0.5}
 """A tuning with every path of the law: roll-off, the damping band-pass at the design model's
-first mode (damping_frequency = 0) and its low-pass."""
+first mode (damping_frequency = 0) and its low-pass, the feedback's delayed reference."""
 ROBUST_OUTPUTS = ["V[1]", "V[2]", "u", "theta_ref"]
 
 
@@ -383,6 +383,7 @@ def test_robust_matches_the_numpy_law(native_dir, tmp_path, params, bound):
     ("bandwidth", 0.0, "invalid parameter bandwidth = 0: allowed finite, > 0 rad/s"),
     ("damping_phase", 2.0, "invalid parameter damping_phase = 2: allowed"),
     ("first_period", -0.01, "invalid parameter first_period = -0.01: allowed finite, > 0 s"),
+    ("feedback_delay", -0.5, "invalid parameter feedback_delay = -0.5: allowed finite, >= 0"),
     ("patch_end[1]", 0.5, "invalid parameter patch_end[1] = 0.5: allowed <= l = 0.297 m"),
     ("design_modes", 40, "invalid parameter design_modes = 40: allowed an integer with 1 <= "
                          "design_modes <= 32 in the native SasaRobustController"),

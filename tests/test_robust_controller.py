@@ -97,6 +97,41 @@ def test_linear_form_equals_the_law(law):
     assert np.allclose(resp.outputs, u_law, rtol=1e-9, atol=1e-12 * np.max(np.abs(u_law)))
 
 
+def _static_tracking_error(delay: float, stale: int, T: float = 0.02) -> float:
+    """Max |theta - theta_d| over the last half of 100 s of 1e-3 sin(2 pi 0.02 t) on the design
+    model's static gain (theta_{k+1} = g_u u_k), the law reading a measurement ``stale``
+    samples old beside a fresh command."""
+    law = rd.make_law(table1(), RobustTuning(feedback_delay=delay))
+    law.reset()
+    law.at_period(T)
+    w, A = 2 * math.pi * 0.02, 1e-3
+    n = int(round(100.0 / T))
+    theta = np.zeros(n + 1)
+    eta = np.zeros(4)
+    err = []
+    for k in range(n):
+        t = k * T
+        ref = (A * math.sin(w * t), A * w * math.cos(w * t), -A * w * w * math.sin(w * t))
+        meas = theta[max(k - stale, 0)]
+        u = law.output(meas, eta).u
+        law.advance(meas, eta, *ref)
+        theta[k + 1] = law.g_u * u
+        if t >= 50.0:
+            err.append(abs(theta[k] - ref[0]))
+    return max(err)
+
+
+def test_feedback_delay_centres_the_tracking_error_over_the_latencies():
+    """With the command fresh and the measurement 0 or 1 sample old, the integrator holds the
+    measured theta on r - D r': the error is -D theta' or (T - D) theta' (to the loop's finite
+    gain at 0.02 Hz, about 1/48). D = T/2 halves the worst one of D = 0 (theta' T, 2.5e-6 rad
+    at 50 Hz)."""
+    T, rate = 0.02, 1e-3 * 2 * math.pi * 0.02       # theta' amplitude [rad/s]
+    for delay, stale, expect in ((0.0, 0, 0.0), (0.0, 1, T), (0.5, 0, T / 2), (0.5, 1, T / 2)):
+        got = _static_tracking_error(delay, stale, T)
+        assert got == pytest.approx(expect * rate, abs=0.05 * T * rate), (delay, stale)
+
+
 def test_controller_ss_has_sasacontrollers_inputs_and_closes_the_same_loop(law):
     """controller_ss (SasaController's inputs, V1..V2) closed around the plant by name gives the
     closed-loop poles of loop_transfer."""
@@ -334,6 +369,8 @@ def test_design_at_100_hz_is_the_default_tuning_and_leaves_the_beam_alone():
     d = rd.design(table1(), 100.0)
     t = RobustTuning()
     assert d.tuning.damping_gain == 0.0
+    assert d.tuning.feedback_delay == t.feedback_delay == 0.0
+    assert rd.design(table1(), 50.0).tuning.feedback_delay == 0.5
     assert d.tuning.bandwidth == pytest.approx(t.bandwidth)
     assert d.tuning.reference_bandwidth == pytest.approx(t.reference_bandwidth)
     assert d.tuning.rolloff == pytest.approx(0.3 * d.first_mode)

@@ -25,10 +25,13 @@ At sample k, from theta_d, theta_d_dot, theta_d_ddot, theta and eta:
   tracks a smooth command exactly once its transient has gone, and a step is smoothed);
 * feedforward: u_ff = ``feedforward`` (r + L r') / g_u, L = ``lead_samples`` T (the hold's
   half sample and the latency a host may add);
-* feedback: e = r - theta through the roll-off F(s) = w_f^2 / (s^2 + 2 zeta_f w_f s + w_f^2)
-  (w_f = ``rolloff``, zeta_f = ``rolloff_damping``; Tustin, prewarped at w_f) into the integrator
-  x: u_fb = x + k_i T e_f, x <- x + k_i T e_f, with k_i = ``bandwidth`` / g_u [V/(rad s)]
-  (the loop's crossover is ``bandwidth`` on the design model);
+* feedback: e = r - D r' - theta, D = ``feedback_delay`` T (the reference delayed to the
+  measurement's mean age over the latencies the law may meet: a measurement a sample old
+  beside a fresh command reads as an error of theta' T without it), through the roll-off
+  F(s) = w_f^2 / (s^2 + 2 zeta_f w_f s + w_f^2) (w_f = ``rolloff``, zeta_f =
+  ``rolloff_damping``; Tustin, prewarped at w_f) into the integrator x: u_fb = x + k_i T e_f,
+  x <- x + k_i T e_f, with k_i = ``bandwidth`` / g_u [V/(rad s)] (the loop's crossover is
+  ``bandwidth`` on the design model);
 * beam damping: u_d = -``damping_gain`` H(s) s y, with y = sum_i s_i (psi'(l2i) - psi'(l1i))^T
   eta [rad] the driven patches' bending rotation in the measured coordinates, so that s y is
   the rate collocated with the patch moments (the power the patches put in is
@@ -78,7 +81,9 @@ class RobustTuning:
     the design model);
     damping_width [1]: its damping ratio zeta_b (> 0);
     damping_phase [rad]: its phase at w_b, phi (a lead, in [-pi/2, pi/2]);
-    damping_rolloff [1]: the damping low-pass at this multiple of w_b (0: none).
+    damping_rolloff [1]: the damping low-pass at this multiple of w_b (0: none);
+    feedback_delay [1]: delay of the reference the feedback compares theta with, in samples
+    (>= 0; 0.5 is the mean of a latency of 0 or 1 sample).
     """
 
     bandwidth: float = 6.0
@@ -92,13 +97,14 @@ class RobustTuning:
     damping_width: float = 0.5
     damping_phase: float = 0.0
     damping_rolloff: float = 0.0
+    feedback_delay: float = 0.0
 
     RANGES = {"bandwidth": (0.0, True), "reference_bandwidth": (0.0, True),
               "rolloff": (0.0, False), "rolloff_damping": (0.0, True),
               "feedforward": (None, False), "lead_samples": (0.0, False),
               "damping_gain": (0.0, False), "damping_frequency": (0.0, False),
               "damping_width": (0.0, True), "damping_phase": (-math.pi / 2, False),
-              "damping_rolloff": (0.0, False)}
+              "damping_rolloff": (0.0, False), "feedback_delay": (0.0, False)}
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -250,7 +256,7 @@ class RobustLaw:
         T = self.period
         r, rd = self.z
         u_ff = t.feedforward * (r + t.lead_samples * T * rd) / self.g_u
-        e_f = float(self._Cf @ self.w) + self._Df * (r - theta)
+        e_f = float(self._Cf @ self.w) + self._Df * (r - t.feedback_delay * T * rd - theta)
         u_fb = self.x + self.ki * T * e_f
         y = float(self.slope_row @ eta)
         u_d = -t.damping_gain * (float(self._Cd @ self.d) + self._Dd * y)
@@ -283,7 +289,8 @@ class RobustLaw:
         q0 = theta_d_ddot + 2.0 * wr * theta_d_dot + wr * wr * theta_d
         q1 = 2.0 * wr * theta_d_ddot + wr * wr * theta_d_dot
         q2 = wr * wr * theta_d_ddot
-        self.w = self._Af @ self.w + self._Bf * (self.z[0] - theta)
+        D = self.tuning.feedback_delay * self.period
+        self.w = self._Af @ self.w + self._Bf * (self.z[0] - D * self.z[1] - theta)
         self.d = self._Ad @ self.d + self._Bd * float(self.slope_row @ eta)
         self.z = self._Ar @ self.z + self._Gr @ np.array([q0, q1, q2])
 
@@ -310,13 +317,15 @@ class RobustLaw:
         B[:2, 2:] = self._Gr @ Q
         A[2:4, 2:4] = self._Af
         A[2:4, 0] = self._Bf
+        A[2:4, 1] = -t.feedback_delay * T * self._Bf
         B[2:4, 0] = -self._Bf
         A[5:9, 5:9] = self._Ad
         B[5:9, 1] = self._Bd
         kT = self.ki * T
-        ef_state = np.zeros(9)              # e_f = Cf w + Df (r - theta)
+        ef_state = np.zeros(9)              # e_f = Cf w + Df (r - D r' - theta)
         ef_state[2:4] = self._Cf
         ef_state[0] = self._Df
+        ef_state[1] = -self._Df * t.feedback_delay * T
         ef_in = np.zeros(5)
         ef_in[0] = -self._Df
         A[4] = kT * ef_state

@@ -436,6 +436,19 @@ DAMPING_DISK_MARGIN = 0.6
 DAMPING_RATE = 150.0
 """From this rate [Hz] on, the design adds the collocated beam damping."""
 
+FEEDBACK_DELAY = 0.5
+"""The feedback's reference delay [samples] below :data:`FEEDBACK_DELAY_RATE`: the mean of the
+latencies of the set (0 and 1), so that a measurement one sample old and a fresh one leave
+tracking errors of theta' T / 2 and -theta' T / 2 instead of theta' T and 0. It does not enter
+the loop transfer (margins and damping stay as they are)."""
+
+FEEDBACK_DELAY_RATE = 100.0
+"""From this rate [Hz] on, the design leaves the feedback's reference undelayed. At 50 Hz a
+sample of measurement age is theta' T = 2.5e-6 rad on the matrix's tracking task, a quarter of
+its 1e-5 rad target; at 100 Hz it is half that, and the delay would move the anti-windup
+recovery of the 100 Hz design (10 mrad held at V_max, then 1 mrad, latency 1) from 1.96 to
+2.15 s, past its 2 s: the beam mode the saturated swing excites rings in a different phase."""
+
 
 @dataclass
 class Design:
@@ -482,7 +495,9 @@ def design(params: SasaParams | None = None, rate: float = 100.0,
       decays at :data:`SETTLING_RATE`, so bandwidth = SETTLING_RATE / 0.8; it is lowered in
       steps of 10 % while the worst disk margin over the set (python-control) is below
       :data:`POINTING_DISK_MARGIN`;
-    * reference model at twice the bandwidth; roll-off at 0.3 of the first beam mode;
+    * reference model at twice the bandwidth; roll-off at 0.3 of the first beam mode; below
+      :data:`FEEDBACK_DELAY_RATE`, the feedback's reference delayed by :data:`FEEDBACK_DELAY`
+      samples;
     * from :data:`DAMPING_RATE` on, the collocated damping: band-pass (damping ratio 1) near
       the design model's first mode, low-pass at 3 times its centre, and the gain, phase lead and
       centre of :data:`DAMPING_GRID` that maximise the worst first-mode damping ratio over the
@@ -519,7 +534,8 @@ def design(params: SasaParams | None = None, rate: float = 100.0,
     law = make_law(params, base, drive_, design_model, design_modes, design_elements, N)
     w1 = law.first_mode
     tuning = replace(base, bandwidth=SETTLING_RATE / 0.8, reference_bandwidth=2 * SETTLING_RATE / 0.8,
-                     rolloff=0.3 * w1)
+                     rolloff=0.3 * w1,
+                     feedback_delay=FEEDBACK_DELAY if rate < FEEDBACK_DELAY_RATE else 0.0)
     for _ in range(10):
         law = make_law(params, tuning, drive_, design_model, design_modes, design_elements, N)
         dm, zr = _worst_on(law, plants, T)

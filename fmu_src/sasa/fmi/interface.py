@@ -597,6 +597,10 @@ def robust_controller_variables(N: int = 4, n: int = 2, M: int = 6) -> list[VarS
         VarSpec("design_elements", "parameter", "fixed", "Integer", None,
                 "number of Hermite finite elements per beam of the design model (design_model "
                 "= 1) [1]", 60, Range(2, None)),
+        _par("feedback_delay", t.feedback_delay, "1", "delay of the reference that the "
+             "feedback compares theta with, in host steps: e = r - feedback_delay h r' - theta "
+             "(0.5 centres the error between a fresh and a one-step-old measurement)",
+             NON_NEGATIVE),
     ]
     return v
 

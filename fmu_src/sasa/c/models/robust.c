@@ -333,7 +333,8 @@ static void terms(const ModelInstance *inst, double theta, const double *eta, do
     const double T = s->period, r = s->z[0], rd = s->z[1];
     double y = 0.0;
     *u_ff = v->feedforward * (r + v->lead_samples * T * rd) / d->g_u;
-    *e_f = (s->m.Cf[0] * s->w[0] + s->m.Cf[1] * s->w[1]) + s->m.Df * (r - theta);
+    *e_f = (s->m.Cf[0] * s->w[0] + s->m.Cf[1] * s->w[1])
+           + s->m.Df * (r - v->feedback_delay * T * rd - theta);
     *u_fb = s->x + d->ki * T * *e_f;
     for (int j = 0; j < NF; j++) y += d->slope_row[j] * eta[j];
     {
@@ -431,7 +432,8 @@ int model_step(ModelInstance *inst, double t, double h)
     q1 = 2.0 * wr * theta_d_ddot + wr * wr * theta_d_dot;
     q2 = wr * wr * theta_d_ddot;
     for (int i = 0; i < 2; i++)
-        w[i] = (s->m.Af[i * 2] * s->w[0] + s->m.Af[i * 2 + 1] * s->w[1]) + s->m.Bf[i] * (s->z[0] - theta);
+        w[i] = (s->m.Af[i * 2] * s->w[0] + s->m.Af[i * 2 + 1] * s->w[1])
+               + s->m.Bf[i] * (s->z[0] - v->feedback_delay * s->period * s->z[1] - theta);
     for (int i = 0; i < 4; i++) {
         double a = 0.0;
         for (int k = 0; k < 4; k++) a += s->m.Ad[i * 4 + k] * s->d[k];
