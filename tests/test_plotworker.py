@@ -12,8 +12,10 @@ from sasa.cosim.plotworker import PlotWorker
 
 def _run_data():
     t = np.linspace(0.0, 10.0, 1001)
-    cols = ["time", "plant.theta", "reference.theta_d", "controller.V[1]"]
-    data = np.column_stack([t, 1e-3 * (1 - np.exp(-t)), np.full_like(t, 1e-3), 20 * np.exp(-t)])
+    # plant.eta[1] is not drawn: the worker is sent the drawn columns only (plot_columns)
+    cols = ["time", "plant.eta[1]", "plant.theta", "reference.theta_d", "controller.V[1]"]
+    data = np.column_stack([t, np.sin(t), 1e-3 * (1 - np.exp(-t)), np.full_like(t, 1e-3),
+                            20 * np.exp(-t)])
     summary = {"scenario": "x", "status": "completed",
                "signals": {"attitude": "plant.theta", "desired": "reference.theta_d",
                            "voltages": ["controller.V[1]"]}}
@@ -28,6 +30,8 @@ def test_worker_draws_the_same_png_as_in_process(tmp_path):
         assert w.result() is None
         assert w.submit(cols, data, summary, tmp_path / "again.png")   # one process, many plots
         assert w.result() is None
+    from sasa.cosim.plots import plot_columns
+    assert plot_columns(cols, data, summary)[0] == [c for c in cols if c != "plant.eta[1]"]
     here = (tmp_path / "here.png").read_bytes()
     assert here == (tmp_path / "there.png").read_bytes() == (tmp_path / "again.png").read_bytes()
 

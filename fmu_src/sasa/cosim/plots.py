@@ -9,7 +9,19 @@ import numpy as np
 
 from ..files import atomic_write
 
-__all__ = ["plot_run"]
+__all__ = ["plot_run", "plot_columns"]
+
+
+def plot_columns(columns: list[str], data: np.ndarray,
+                 summary: dict[str, Any]) -> tuple[list[str], np.ndarray]:
+    """The columns :func:`plot_run` draws (time, attitude, desired, voltages; every column when
+    the run has no attitude signal), so that a plot process is sent only those."""
+    sig = summary.get("signals") or {}
+    if sig.get("attitude") not in columns:
+        return list(columns), data
+    want = [sig.get("attitude"), sig.get("desired"), *(sig.get("voltages") or [])]
+    keep = [0] + sorted({columns.index(c) for c in want if c in columns[1:]})
+    return [columns[i] for i in keep], data[:, keep]
 
 
 def plot_run(columns: list[str], data: np.ndarray, summary: dict[str, Any], path: Path | str) -> Path:
@@ -57,18 +69,25 @@ def plot_run(columns: list[str], data: np.ndarray, summary: dict[str, Any], path
         axes = [ax]
     for ax in np.atleast_1d(axes):
         ax.grid(True, alpha=0.3)
+        # short tick labels (a power of ten above the axis), so that fixed margins hold them
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4))
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    return save_figure(fig, path, dpi=110)
+    # fixed margins: a tight layout renders the figure once more to measure it (0.1 s of the
+    # 0.27 s this plot took with it, 10,001 samples)
+    fig.subplots_adjust(left=0.12, right=0.97, top=0.93 if att in col else 0.88,
+                        bottom=0.07 if att in col else 0.13, hspace=0.12)
+    return save_figure(fig, path, dpi=110, compress_level=1)
 
 
-def save_figure(fig, path: Path, dpi: int) -> Path:
-    """Write a matplotlib figure as PNG atomically (temp file renamed over ``path``) and close it."""
+def save_figure(fig, path: Path, dpi: int, compress_level: int = 6) -> Path:
+    """Write a matplotlib figure as PNG atomically (temp file renamed over ``path``) and close
+    it. ``compress_level``: zlib's, 0-9 (1 encodes a 10,000-sample plot in about half the time
+    of the default 6, for a file about 15 % larger)."""
     import matplotlib.pyplot as plt
 
     try:
         with atomic_write(path, "wb") as f:
-            fig.savefig(f, dpi=dpi, format="png")
+            fig.savefig(f, dpi=dpi, format="png", pil_kwargs={"compress_level": compress_level})
     finally:
         plt.close(fig)
     return path

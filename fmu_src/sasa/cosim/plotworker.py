@@ -6,13 +6,18 @@ Importing matplotlib takes longer than a short run's stepping
 ``python -m sasa.cosim.plotworker`` before the runs: it imports matplotlib while the FMUs step,
 then draws each plot it is sent
 (:func:`sasa.cosim.plots.plot_run`, the same PNG as in-process) while the command writes the
-run's CSV. Requests and replies are pickles on the worker's stdin and stdout.
+run's CSV. Requests and replies are pickles on the worker's stdin and stdout. A request holds
+only the columns the plot draws, and a thread writes it, so the command does not wait on the
+pipe while the worker is still importing; the worker leaves with ``os._exit`` once its stdin
+closes (every plot is written and answered by then), skipping matplotlib's teardown.
 """
 from __future__ import annotations
 
+import os
 import pickle
 import subprocess
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +32,8 @@ class PlotWorker:
     def __init__(self) -> None:
         self._proc: subprocess.Popen | None = None
         self._pending = False
+        self._sender: threading.Thread | None = None
+        self._send_error: str | None = None
         try:
             self._proc = subprocess.Popen([sys.executable, "-m", "sasa.cosim.plotworker"],
                                           stdin=subprocess.PIPE, stdout=subprocess.PIPE)
@@ -41,12 +48,20 @@ class PlotWorker:
         """Send one plot; False if the worker is not there (draw it in-process instead)."""
         if not self.alive or self._pending:
             return False
-        try:
-            pickle.dump((list(columns), data, summary, str(path)), self._proc.stdin,
-                        protocol=pickle.HIGHEST_PROTOCOL)
-            self._proc.stdin.flush()
-        except (OSError, ValueError):
-            return False
+        from .plots import plot_columns
+        cols, part = plot_columns(list(columns), data, summary)
+        request = pickle.dumps((cols, part, summary, str(path)), protocol=pickle.HIGHEST_PROTOCOL)
+        self._send_error = None
+        stdin = self._proc.stdin
+
+        def send() -> None:
+            try:
+                stdin.write(request)
+                stdin.flush()
+            except (OSError, ValueError) as e:
+                self._send_error = f"the plot worker ended before it took the plot ({e})"
+        self._sender = threading.Thread(target=send, name="sasa-plot-request", daemon=True)
+        self._sender.start()
         self._pending = True
         return True
 
@@ -55,6 +70,9 @@ class PlotWorker:
         if not self._pending:
             return "no plot was sent to the plot worker"
         self._pending = False
+        self._sender.join()
+        if self._send_error is not None:
+            return self._send_error
         try:
             return pickle.load(self._proc.stdout)
         except (EOFError, OSError, pickle.UnpicklingError):
@@ -94,7 +112,8 @@ def _serve() -> int:
         try:
             columns, data, summary, path = pickle.load(inp)
         except EOFError:
-            return 0
+            sys.stderr.flush()
+            os._exit(0)       # every reply is flushed; matplotlib's teardown is not needed
         try:
             plot_run(columns, data, summary, Path(path))
             reply = None
