@@ -45,6 +45,7 @@ $(VENV)/.installed: pyproject.toml
 	$(PY) -m pip install --upgrade pip >/dev/null
 	$(PY) -m pip install -e '.[test,interop,distributed,fmi3]'
 	$(PY) -m sasa.stepper_kernel
+	$(PY) -m sasa.closedloop_kernel
 	$(PY) -m sasa.cosim.fixedstep
 	$(MAKE) ecos-deps
 	touch $@

@@ -1,5 +1,7 @@
 """The ctypes mirrors of the C tree's headers: the structures, constants and entry points that
-:mod:`sasa.stepper_kernel` (plant kernel, ``c/include/stepper_kernel.h``) and
+:mod:`sasa.stepper_kernel` (plant kernel, ``c/include/stepper_kernel.h``),
+:mod:`sasa.closedloop_kernel` (the reference's right-hand side,
+``c/include/closedloop_kernel.h``) and
 :mod:`sasa.cosim.fixedstep` (master's loop, ``c/loop/fixedstep_loop.h``) declare in Python again.
 
 The headers are the declarations; these tests read them (a small parser of the C subset they use:
@@ -17,16 +19,18 @@ from pathlib import Path
 
 import pytest
 
-from sasa import stepper_kernel
+from sasa import closedloop_kernel, stepper_kernel
 from sasa.ccompiler import C_DIR, find_compiler
 from sasa.cosim import fixedstep
 
 KERNEL_H = C_DIR / "include" / "stepper_kernel.h"
+CLOSEDLOOP_H = C_DIR / "include" / "closedloop_kernel.h"
 LOOP_H = C_DIR / "loop" / "fixedstep_loop.h"
 
 MIRRORS = {
     KERNEL_H: {"sasa_plant_terms": stepper_kernel.PlantTerms,
                "sasa_step_matrices": stepper_kernel.StepMatrices},
+    CLOSEDLOOP_H: {"sasa_closed_loop": closedloop_kernel.ClosedLoop},
     LOOP_H: {"sasa_group": fixedstep.Group, "sasa_watch": fixedstep.Watch,
              "sasa_inst": fixedstep.Inst, "sasa_loop": fixedstep.Loop,
              "sasa_item": fixedstep.Item, "sasa_plan": fixedstep.PassPlan,
@@ -34,7 +38,7 @@ MIRRORS = {
              "sasa_implicit": fixedstep.ImplicitState},
 }
 """Each header's structs and the ctypes Structure that mirrors each."""
-MODULES = {KERNEL_H: stepper_kernel, LOOP_H: fixedstep}
+MODULES = {KERNEL_H: stepper_kernel, CLOSEDLOOP_H: closedloop_kernel, LOOP_H: fixedstep}
 """The module whose SIGNATURES and constants mirror each header."""
 
 _SCALARS = {"int": ctypes.c_int, "unsigned int": ctypes.c_uint, "double": ctypes.c_double,
@@ -180,7 +184,7 @@ def struct_problems(cls, fields: list[Decl], header: Header, mirrors: dict) -> l
             if (p := mismatch(ctype, d, header, mirrors)) is not None]
 
 
-HEADERS = [KERNEL_H, LOOP_H]
+HEADERS = [KERNEL_H, CLOSEDLOOP_H, LOOP_H]
 
 
 @pytest.fixture(scope="module", params=HEADERS, ids=lambda p: p.name)
@@ -225,12 +229,13 @@ def test_each_mirror_has_the_fields_of_its_struct(header):
 
 def test_each_signature_is_the_prototype_of_the_header(header):
     """Every entry point Python declares is in the header with the same return and parameter
-    types; the loop's header declares no entry point that Python does not set up (the kernel's
+    types; the loop's and the closed loop's headers declare no entry point that Python does not
+    set up (the kernel's
     header also declares the native plant's sasa_plant_substeps_t, which Python never calls)."""
     path, h = header
     signatures = MODULES[path].SIGNATURES
     assert set(signatures) <= set(h.functions)
-    if path == LOOP_H:
+    if path in (LOOP_H, CLOSEDLOOP_H):
         assert set(signatures) == set(h.functions)
     problems = {name: _signature_mismatch(restype, argtypes, *h.functions[name], h, MIRRORS[path])
                 for name, (restype, argtypes) in signatures.items()}

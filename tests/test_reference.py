@@ -63,6 +63,23 @@ def _loop(fmu_dir, name):
 
 
 @pytest.mark.parametrize("name", ["slewing_cfg1_delta1", "tracking_cfg2_delta0.5"])
+def test_compiled_rhs_equals_the_numpy_one(fmu_dir, name):
+    """ClosedLoopODE.compiled_rhs (C) against ClosedLoopODE.rhs on small and large states (the
+    large ones saturate a patch): the same arithmetic to round-off of the largest term."""
+    eom, ctl, traj = _loop(fmu_dir, name)
+    ode = ClosedLoopODE(eom, ctl, traj)
+    fast = ode.compiled_rhs()
+    if fast is None:
+        pytest.skip("no C compiler: the closed-loop kernel is not built")
+    rng = np.random.default_rng(11)
+    for scale in (1e-6, 1e-3):
+        for t in (0.0, 0.37, 2.5, 63.0):
+            z = rng.standard_normal(ode.size) * scale
+            want = ode.rhs(t, z)
+            assert np.max(np.abs(fast(t, z) - want)) <= 1e-13 * np.max(np.abs(want))
+
+
+@pytest.mark.parametrize("name", ["slewing_cfg1_delta1", "tracking_cfg2_delta0.5"])
 def test_closed_loop_rhs_and_jacobian(fmu_dir, name):
     """The right-hand side against SasaController.law + EquationsOfMotion.rhs (small and large
     states: the large ones saturate a patch, the small ones none), the Jacobian against central differences of

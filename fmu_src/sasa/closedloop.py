@@ -5,9 +5,10 @@ State z = [theta, eta (n), theta_dot, eta_dot (n), eta_r (N), eta_r_dot (N)]: th
 the controller measures eta_c = P eta and eta_c_dot = P eta_dot. The right-hand side is the
 composition of :meth:`sasa.control.SasaController.law` (Eqs. 34-35, 66-67, 63-65) and
 :class:`sasa.dynamics.EquationsOfMotion` (Eqs. 56-58), written out with the constant linear maps
-folded together; :meth:`ClosedLoopODE.jacobian` is its exact derivative (the +-V_max clip
-contributes zero rows for the saturated patches), so an implicit integrator (Radau, BDF) needs
-no finite-difference Jacobian.
+folded together (:meth:`ClosedLoopODE.compiled_rhs`: the same in C);
+:meth:`ClosedLoopODE.jacobian` is its exact derivative (the +-V_max clip contributes zero rows
+for the saturated patches), so an implicit integrator (Radau, BDF) needs no finite-difference
+Jacobian.
 """
 from __future__ import annotations
 
@@ -111,6 +112,13 @@ class ClosedLoopODE:
         out[2 * n + 2:2 * n + 2 + N] = erd
         out[2 * n + 2 + N:] = self.Cp * a_r                              # eta_r_ddot, Eq. 66
         return out
+
+    def compiled_rhs(self) -> Callable[[float, np.ndarray], np.ndarray] | None:
+        """:meth:`rhs` in C (:mod:`sasa.closedloop_kernel`, the same arithmetic; about 10 times
+        less CPU a call), or None without a compiled kernel."""
+        from . import closedloop_kernel
+        lib = closedloop_kernel.load()
+        return None if lib is None else closedloop_kernel.KernelRHS(lib, self)
 
     def voltages(self, t: float, z: np.ndarray) -> np.ndarray:
         """The clipped patch voltages V [V] at (t, z)."""

@@ -106,8 +106,8 @@ def simulate_closed_loop(eom: EquationsOfMotion, controller: SasaController, tra
             from .closedloop import ClosedLoopODE
             ode = ClosedLoopODE(eom, controller, trajectory, to_galerkin)
             jac = ode.jacobian if method in ("Radau", "BDF", "LSODA") else None
-            sol = solve_ivp(ode.rhs, (0.0, t_final), z0, method=method, rtol=rtol, atol=atol,
-                            t_eval=t_eval, jac=jac)
+            sol = solve_ivp(ode.compiled_rhs() or ode.rhs, (0.0, t_final), z0, method=method,
+                            rtol=rtol, atol=atol, t_eval=t_eval, jac=jac)
         else:
             def f(t, z):
                 y, erd = z[:2 * n + 2], z[2 * n + 2 + N:]

@@ -207,8 +207,9 @@ def cmd_reference(args) -> int:
         stem = Path(path).stem
         np.savetxt(out / f"{stem}.csv", np.column_stack([ref.t, ref.theta]), delimiter=",",
                    header="time,theta", comments="", fmt="%.12g")
+        method = f"LSODA, analytic Jacobian, rtol {REFERENCE_RTOL:g}, atol 1e-13"
         (out / f"{stem}.json").write_text(json.dumps({"scenario": stem, "horizon": horizon, "grid": grid,
-                                                     "wall_time": ref.wall, "method": f"LSODA, analytic Jacobian, rtol {REFERENCE_RTOL:g}"}))
+                                                     "wall_time": ref.wall, "method": method}))
         print(f"{stem}: reference over {horizon:g} s in {ref.wall:.2f} s", flush=True)
     return 0
 

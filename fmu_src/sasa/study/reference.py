@@ -28,15 +28,19 @@ def scenario_values(sc, name: str, component: str) -> dict:
 
 def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
                          reference: str = "reference", plant: str = "plant", rtol: float = 1e-10,
-                         method: str | None = None, jacobian: str = "analytic"):
+                         method: str | None = None, jacobian: str = "analytic",
+                         atol: float = 1e-13):
     """Continuous-controller closed loop of scenario ``sc`` at times ``t_eval`` [s] (the
-    solve_ivp ``method`` at relative tolerance ``rtol``, absolute 1e-14; ``method`` and
+    solve_ivp ``method`` at relative tolerance ``rtol``, absolute ``atol``; ``method`` and
     ``jacobian`` as :func:`sasa.simulate.simulate_closed_loop`'s: "analytic", the closed loop's
     exact Jacobian (:mod:`sasa.closedloop`), or "numerical", the law composed call by call with
     scipy's finite differences). The default, LSODA with the analytic Jacobian, agrees with the
     former reference (Radau, "numerical") within 1e-9 rad on every paper scenario
-    (tests/test_reference.py) at 1.2-10 times less CPU
-    (docs/measurements/monolithic-reference.md).
+    (tests/test_reference.py) at 1.2-10 times less CPU, and the right-hand side in C where
+    the kernel is compiled (:meth:`sasa.closedloop.ClosedLoopODE.compiled_rhs`) halves that
+    again (docs/measurements/monolithic-reference.md). ``atol`` 1e-13 rad: at 1e-14, round-off
+    of the right-hand side's size made LSODA's error test fail step after step on the
+    delta = 0 tracking run (5 to 35 times the evaluations, depending on the last bits).
 
     The plant must be a Galerkin plant starting at rest and free (SasaPlant's
     ``discretisation = 0``, zero initial state, ``clamped = false``); anything else is refused.
@@ -67,4 +71,4 @@ def monolithic_reference(sc, t_eval: np.ndarray, controller: str = "controller",
         warnings.simplefilter("ignore", RuntimeWarning)   # the integrators' step-size warnings
         return simulate_closed_loop(EquationsOfMotion(galerkin_model(plant_params, N)), ctl,
                                     reader.trajectory(rv), float(t_eval[-1]), t_eval=t_eval,
-                                    rtol=rtol, method=method, jacobian=jacobian)
+                                    rtol=rtol, atol=atol, method=method, jacobian=jacobian)
