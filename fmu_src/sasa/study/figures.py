@@ -59,9 +59,11 @@ def paper_figure(columns: list[str], data: np.ndarray, summary: dict[str, Any], 
         ax.set_xlabel("time [s]")
     for ax in axes.ravel():
         ax.grid(True, alpha=0.3)
+        ax.ticklabel_format(axis="y", style="sci", scilimits=(-3, 4))   # short tick labels
     fig.suptitle(title, fontsize=10)
-    fig.tight_layout()
-    return save_figure(fig, Path(path), dpi=90)
+    # fixed margins (a tight layout renders the figure once more to measure it)
+    fig.subplots_adjust(left=0.075, right=0.985, top=0.9, bottom=0.09, wspace=0.2, hspace=0.3)
+    return save_figure(fig, Path(path), dpi=90, compress_level=1)
 
 
 def stability_chart(periods: np.ndarray, curves: dict[str, np.ndarray], path: Path | str,
