@@ -172,3 +172,18 @@ class Library:
             fn.restype, fn.argtypes = restype, argtypes
         self._lib = lib
         return lib
+
+    def setup(self, label: str, without: str) -> int:
+        """Find or compile the library now (the Makefile's setup: ``python -m`` of its module) and
+        print where it is after ``label``; without a compiler say so, with ``without`` (what
+        runs instead), on stderr. Returns 0 either way."""
+        import sys
+
+        try:
+            path = find_library(self.source, self.stem) or compile_library(
+                self.source, self.stem, self.cflags, self.what)
+        except (OSError, RuntimeError) as e:
+            print(f"sasa: {self.what} not built ({e}); {without}", file=sys.stderr)
+            return 0
+        print(f"{label}: {path}")
+        return 0

@@ -11,7 +11,6 @@ compiler; without one :func:`load` returns None. ``SASA_NO_KERNEL=1`` forces the
 from __future__ import annotations
 
 import ctypes
-import sys
 
 import numpy as np
 
@@ -75,15 +74,7 @@ class KernelRHS:
 
 
 def main(argv=None) -> int:
-    try:
-        path = ccompiler.find_library(SOURCE, "closedloop_kernel") or \
-            ccompiler.compile_library(SOURCE, "closedloop_kernel", CFLAGS, "the closed-loop kernel")
-    except RuntimeError as e:
-        print(f"sasa: closed-loop kernel not built ({e}); the monolithic reference runs in numpy",
-              file=sys.stderr)
-        return 0
-    print(f"closed-loop kernel: {path}")
-    return 0
+    return _LIBRARY.setup("closed-loop kernel", "the monolithic reference runs in numpy")
 
 
 if __name__ == "__main__":

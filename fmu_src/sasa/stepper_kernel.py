@@ -15,7 +15,6 @@ Makefile's setup does).
 from __future__ import annotations
 
 import ctypes
-import sys
 from pathlib import Path
 
 from . import ccompiler
@@ -75,13 +74,7 @@ def load() -> ctypes.CDLL | None:
 
 
 def main(argv=None) -> int:
-    try:
-        path = find_library() or compile_kernel()
-    except RuntimeError as e:
-        print(f"sasa: plant kernel not built ({e}); the plant will step in numpy", file=sys.stderr)
-        return 0
-    print(f"plant kernel: {path}")
-    return 0
+    return _LIBRARY.setup("plant kernel", "the plant will step in numpy")
 
 
 if __name__ == "__main__":

@@ -293,16 +293,7 @@ def compiled_plan(cosim, alg) -> CompiledPlan | None:
 
 def main(argv=None) -> int:
     """Compile the loop (the Makefile's setup runs this); without a compiler say so and go on."""
-    import sys
-
-    try:
-        path = ccompiler.find_library(SOURCE, "fixedstep_loop") or compile_loop()
-    except (OSError, RuntimeError) as e:
-        print(f"sasa: master loop not compiled ({e}); Gauss-Seidel and Jacobi run in Python",
-              file=sys.stderr)
-        return 0
-    print(f"master loop: {path}")
-    return 0
+    return _LIBRARY.setup("master loop", "Gauss-Seidel and Jacobi run in Python")
 
 
 if __name__ == "__main__":
