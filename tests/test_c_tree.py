@@ -106,3 +106,28 @@ def test_a_hook_definition_without_its_flag_fails_the_build(tmp_path, monkeypatc
     _with_hooks(monkeypatch, "SasaMarkers", ("FIXED_AT_BUILD",))
     with pytest.raises(cbuild.NativeBuildError, match="model_refresh"):
         cbuild.build_native_fmu("SasaMarkers", tmp_path)
+
+
+@needs_cc
+def test_shared_objects_link_the_same_fmus_as_one_compiler_run(tmp_path):
+    """cbuild.compile_binary with an object directory (what build_native_fmus passes, shared by
+    every FMU of one build): the FMI 2.0 and then the FMI 3.0 SasaRobustController, each the
+    same file byte for byte as built alone; the second build reuses the first one's objects of
+    the translation units they share, and compiles again those whose includes differ (the layer,
+    the variable table)."""
+    objects = tmp_path / "objects"
+    objects.mkdir()
+    for version in (2, 3):
+        alone = cbuild.build_native_fmu("SasaRobustController", tmp_path / f"alone{version}",
+                                        fmi_version=version)
+        shared = cbuild.build_native_fmu("SasaRobustController", tmp_path / f"shared{version}",
+                                         fmi_version=version, object_dir=objects)
+        assert alone.read_bytes() == shared.read_bytes()
+        made = {p.name for p in objects.glob("*.o")}
+        if version == 2:
+            first = made
+        else:
+            again = {n.rsplit("-", 1)[0] for n in made - first}
+            reused = {n.rsplit("-", 1)[0] for n in first} - again
+            assert {"fmi3_layer", "variables"} <= again, again
+            assert {"eigen", "fem", "linalg"} <= reused, reused

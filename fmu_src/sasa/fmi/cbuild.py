@@ -361,23 +361,63 @@ def stage_sources(component: str, N: int, n: int, M: int, fmi_version: int = 2
     return iface, token, files
 
 
-def compile_binary(source_dir: Path, out: Path, c_files: list[str]) -> None:
-    """cc -O3 -shared -fPIC the sources into out (libm only; every symbol defined)."""
-    cmd = [*compiler(), *CFLAGS, "-shared", "-fPIC", "-Wl,--no-undefined", "-std=gnu99", "-Wall",
-           "-Wno-unused-function",
-           "-I", str(source_dir), "-I", str(fmi_headers()),
-           *[str(source_dir / f) for f in c_files], "-o", str(out), "-lm"]
+COMPILE_FLAGS = (*CFLAGS, "-fPIC", "-std=gnu99", "-Wall", "-Wno-unused-function")
+"""Every translation unit's flags (with ``-I`` the staged sources and the FMI headers)."""
+
+
+def compile_binary(source_dir: Path, out: Path, c_files: list[str],
+                   object_dir: Path | None = None) -> None:
+    """cc -O3 -shared -fPIC the sources into out (libm only; every symbol defined).
+
+    ``object_dir``: compile each source to an object there first, named after a hash of what
+    makes it (:func:`object_key`), and reuse one that is there: the FMUs of one build share
+    most of their translation units (FMI 2.0 and 3.0 differ in the layer and the variable
+    table). The linked binary is the same byte for byte either way (tests/test_c_tree.py)."""
+    include = ["-I", str(source_dir), "-I", str(fmi_headers())]
+    if object_dir is None:
+        cmd = [*compiler(), *COMPILE_FLAGS, "-shared", "-Wl,--no-undefined", *include,
+               *[str(source_dir / f) for f in c_files], "-o", str(out), "-lm"]
+        _run_compiler(cmd, out.name)
+        return
+    objects = []
+    for f in c_files:
+        obj = Path(object_dir) / f"{Path(f).stem}-{object_key(source_dir / f)}.o"
+        if not obj.is_file():
+            tmp = obj.with_name(f"{obj.name}.{uuid.uuid4().hex}.tmp")
+            _run_compiler([*compiler(), *COMPILE_FLAGS, *include, "-c", str(source_dir / f),
+                           "-o", str(tmp)], f)
+            os.replace(tmp, obj)        # a concurrent build of the same object writes the same
+        objects.append(str(obj))
+    _run_compiler([*compiler(), *COMPILE_FLAGS, "-shared", "-Wl,--no-undefined", *objects,
+                   "-o", str(out), "-lm"], out.name)
+
+
+def object_key(source: Path) -> str:
+    """Hash of what makes ``source``'s object: its text, the text of every file it includes
+    with quotes from its directory (recursively), the FMI headers, the compiler command and
+    the flags."""
+    from ..ccompiler import local_includes
+    h = hashlib.sha256(Path(source).read_bytes())
+    for dep in local_includes(source):
+        h.update(b"\0" + dep.name.encode() + b"\0" + dep.read_bytes())
+    for hdr in sorted(fmi_headers().glob("*.h")):
+        h.update(b"\0" + hdr.name.encode() + b"\0" + hdr.read_bytes())
+    h.update("\0".join([*compiler(), *COMPILE_FLAGS]).encode())
+    return h.hexdigest()[:16]
+
+
+def _run_compiler(cmd: list[str], what: str) -> None:
     r = subprocess.run(cmd, capture_output=True, text=True)
     if r.returncode != 0:
-        raise NativeBuildError(f"compiling {out.name} failed:\n{' '.join(cmd)}\n{r.stderr}")
+        raise NativeBuildError(f"compiling {what} failed:\n{' '.join(cmd)}\n{r.stderr}")
     if r.stderr.strip():
         print(r.stderr, file=sys.stderr)
 
 
 def build_native_fmu(component: str, out_dir: Path, N: int = 4, n: int = 2, M: int = 6,
-                     fmi_version: int = 2) -> Path:
+                     fmi_version: int = 2, object_dir: Path | None = None) -> Path:
     """Write out_dir/<component>.fmu (native, FMI 2.0 or 3.0) with its sources/ and its linux64
-    (FMI 2.0) or x86_64-linux (FMI 3.0) binary."""
+    (FMI 2.0) or x86_64-linux (FMI 3.0) binary (``object_dir``: as :func:`compile_binary`'s)."""
     if fmi_version not in (2, 3) or isinstance(fmi_version, bool):
         raise InvalidValue(f"fmi_version = {fmi_version!r}: allowed 2 or 3")
     iface, token, files = stage_sources(component, N, n, M, fmi_version)
@@ -397,7 +437,7 @@ def build_native_fmu(component: str, out_dir: Path, N: int = 4, n: int = 2, M: i
         for name, data in files.items():
             (src / name).write_bytes(data)
         binary = Path(tmp) / f"{component}.so"
-        compile_binary(src, binary, c_files)
+        compile_binary(src, binary, c_files, object_dir)
         entries = {"modelDescription.xml": md,
                    f"binaries/{platform}/{component}.so": binary.read_bytes()}
         for name, data in files.items():
@@ -419,14 +459,17 @@ def build_native_fmus(out_dir: Path = Path("build/native"), N: int = 4, n: int =
                       fmi_versions=(2, 3)) -> list[Path]:
     """Build the native FMUs of ``components``: FMI 2.0 into out_dir, FMI 3.0 into
     out_dir/fmi3 (the same file names); return their paths. The compilers run on every core
-    at once (``SASA_BUILD_JOBS``, default the number of cores): each FMU is its own compiler
-    process and its own file, so the result does not depend on the order."""
+    at once (``SASA_BUILD_JOBS``, default the number of cores), and the FMUs share the objects
+    of their common translation units (:func:`compile_binary`), so the result does not depend
+    on the order."""
     from concurrent.futures import ThreadPoolExecutor
     jobs = [(component, Path(out_dir) if version == 2 else Path(out_dir) / "fmi3", version)
             for version in fmi_versions for component in components]
     workers = int(os.environ.get("SASA_BUILD_JOBS") or os.cpu_count() or 1)
-    with ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
-        futures = [pool.submit(build_native_fmu, c, d, N, n, M, fmi_version=v) for c, d, v in jobs]
+    with tempfile.TemporaryDirectory(prefix="sasa_objects_") as objects, \
+            ThreadPoolExecutor(max_workers=max(1, workers)) as pool:
+        futures = [pool.submit(build_native_fmu, c, d, N, n, M, fmi_version=v,
+                               object_dir=Path(objects)) for c, d, v in jobs]
         paths = []
         for (component, _, version), fut in zip(jobs, futures):
             p = fut.result()
