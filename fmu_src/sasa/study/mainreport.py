@@ -278,6 +278,39 @@ def robustness_section(rep: Report, out: Path) -> None:
                        kv[0][0], -kv[0][1] if kv[0][1] <= 100 else kv[0][1], order.get(kv[0][2], 9)))])
 
 
+class _FigurePool:
+    """Draws the report's figures in ``jobs`` forked processes while the report goes on (each
+    figure's fixed cost, a few tenths of a second, is most of the report's time); in this process
+    where fork is not available or jobs is 1. :meth:`wait` raises the first drawing's error."""
+
+    def __init__(self, jobs: int) -> None:
+        import multiprocessing as mp
+        self._pool = None
+        self._futures: list = []
+        if jobs > 1 and "fork" in mp.get_all_start_methods():
+            import matplotlib
+            matplotlib.use("Agg")
+            import matplotlib.pyplot  # noqa: F401 -- imported once, before the fork
+            from concurrent.futures import ProcessPoolExecutor
+            self._pool = ProcessPoolExecutor(max_workers=jobs, mp_context=mp.get_context("fork"))
+
+    def draw(self, path: Path, fn, *args, **kwargs) -> Path:
+        """``fn(*args, **kwargs)``, which writes the figure ``path``; returns ``path``."""
+        if self._pool is None:
+            fn(*args, **kwargs)
+        else:
+            self._futures.append(self._pool.submit(fn, *args, **kwargs))
+        return Path(path)
+
+    def wait(self) -> None:
+        try:
+            for f in self._futures:
+                f.result()
+        finally:
+            if self._pool is not None:
+                self._pool.shutdown()
+
+
 def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple[Path, Path]:
     """Write OUT/report.md, OUT/report.html and OUT/figures/*.png; return the two report paths."""
     out, build_dir = Path(out), Path(build_dir)
@@ -322,6 +355,7 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
     rep.para(f"Scenarios `{job.get('paper', 'scenarios/stiff')}`; each figure: (a) attitude against desired, "
              "(b) attitude error, (c) patch voltages, as in the paper, and (d) the beam tip deflection.")
     paper_summaries = []
+    drawing = _FigurePool(int(job.get("jobs") or 2))
     for stem, fig_no in sorted(PAPER_FIGURES.items(), key=lambda kv: kv[1]):
         run = _run(paper_dir / stem)
         rep.heading(f"Fig. {fig_no}: {stem}", 3)
@@ -333,7 +367,8 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
         m = summary.get("metrics") or {}
         pv = [v for v in (m.get("peak_abs_voltage") or {}).values() if v is not None]
         title = (f"Fig. {fig_no} layout: {stem} ({summary.get('algorithm')}, step {summary.get('step'):g} s)")
-        png = paper_figure(cols, data, summary, out / "figures" / f"{stem}.png", title, _undriven(summary))
+        png = out / "figures" / f"{stem}.png"
+        drawing.draw(png, paper_figure, cols, data, summary, png, title, _undriven(summary))
         rep.figure(png, f"Fig. {fig_no} of the paper, {stem}: {summary.get('description', '')}. "
                         f"max |e| over the last half {_g(m.get('max_abs_error_last_half'))} rad, "
                         f"peak |V| {_g(max(pv) if pv else None)} V, max |tip| {_g(m.get('max_abs_tip_deflection'))} m.")
@@ -374,9 +409,10 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
         st = json.loads(sp.read_text())
         periods = np.array(st["periods"])
         curves = {c["label"]: np.array(c["rho"]) for c in st["curves"].values()}
-        png = stability_chart(periods, curves, out / "figures" / "stability.png",
-                              "Table 1, patch 1, λθ = 3, Kθ = Kξ = 0.5, δ = 0.5 (sasa.stability, exact linear analysis)",
-                              mark=(5e-5, 1e-2))
+        png = out / "figures" / "stability.png"
+        drawing.draw(png, stability_chart, periods, curves, png,
+                     "Table 1, patch 1, λθ = 3, Kθ = Kξ = 0.5, δ = 0.5 (sasa.stability, exact linear analysis)",
+                     mark=(5e-5, 1e-2))
         rep.figure(png, "Spectral radius of the linearised loop against the communication period "
                         "(dotted: 5e-5 s and 10 ms). Below 1: stable. docs/model.md section 6.")
         t_min = min(c.get("T_min", periods[0]) for c in st["curves"].values())
@@ -420,6 +456,7 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
     rep.table(["set", "scenario", "status", "algorithm", "step [s]", "stop [s]", "wall [s]",
                "max abs e, last half [rad]", "settling 2 % [s]", "peak abs V [V]", "error"], every)
 
+    drawing.wait()
     md = out / "report.md"
     with atomic_write(md, "w") as f:
         f.write(rep.markdown(out))
