@@ -382,11 +382,11 @@ def compile_binary(source_dir: Path, out: Path, c_files: list[str],
     objects = []
     for f in c_files:
         obj = Path(object_dir) / f"{Path(f).stem}-{object_key(source_dir / f)}.o"
-        if not obj.is_file():
-            tmp = obj.with_name(f"{obj.name}.{uuid.uuid4().hex}.tmp")
-            _run_compiler([*compiler(), *COMPILE_FLAGS, *include, "-c", str(source_dir / f),
-                           "-o", str(tmp)], f)
-            os.replace(tmp, obj)        # a concurrent build of the same object writes the same
+        if not obj.is_file():           # a concurrent build of the same object writes the same
+            write = atomic_write(obj, "wb", file_mode=0o644)
+            with write:                  # the compiler writes the temporary file write.tmp
+                _run_compiler([*compiler(), *COMPILE_FLAGS, *include, "-c", str(source_dir / f),
+                               "-o", write.tmp], f)
         objects.append(str(obj))
     _run_compiler([*compiler(), *COMPILE_FLAGS, "-shared", "-Wl,--no-undefined", *objects,
                    "-o", str(out), "-lm"], out.name)
