@@ -109,12 +109,12 @@ def test_a_hook_definition_without_its_flag_fails_the_build(tmp_path, monkeypatc
 
 
 @needs_cc
-def test_shared_objects_link_the_same_fmus_as_one_compiler_run(tmp_path):
-    """cbuild.compile_binary with an object directory (what build_native_fmus passes, shared by
-    every FMU of one build): the FMI 2.0 and then the FMI 3.0 SasaRobustController, each the
-    same file byte for byte as built alone; the second build reuses the first one's objects of
-    the translation units they share, and compiles again those whose includes differ (the layer,
-    the variable table)."""
+def test_shared_objects_link_the_same_fmus_as_a_build_alone(tmp_path):
+    """cbuild.compile_binary with an object directory shared by the FMUs of one build (what
+    build_native_fmus passes): the FMI 2.0 and then the FMI 3.0 SasaRobustController, each the
+    same file byte for byte as built alone (its own objects); the second build reuses the first
+    one's objects of the translation units they share, and compiles again those whose includes
+    differ (the layer, the variable table)."""
     objects = tmp_path / "objects"
     objects.mkdir()
     for version in (2, 3):

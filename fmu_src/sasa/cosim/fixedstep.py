@@ -98,11 +98,6 @@ def library_name() -> str:
     return ccompiler.library_name(SOURCE, "fixedstep_loop")
 
 
-def compile_loop(dest_dir: Path | None = None) -> Path:
-    """Compile the loop into dest_dir (default: beside the source); RuntimeError without a compiler."""
-    return ccompiler.compile_library(SOURCE, "fixedstep_loop", CFLAGS, "the master's loop", dest_dir)
-
-
 _LIBRARY = ccompiler.Library(SOURCE, "fixedstep_loop", CFLAGS, "the master's loop", SIGNATURES,
                             "SASA_NO_LOOP")
 

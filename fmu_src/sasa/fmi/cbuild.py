@@ -369,40 +369,47 @@ def compile_binary(source_dir: Path, out: Path, c_files: list[str],
                    object_dir: Path | None = None) -> None:
     """cc -O3 -shared -fPIC the sources into out (libm only; every symbol defined).
 
-    ``object_dir``: compile each source to an object there first, named after a hash of what
-    makes it (:func:`object_key`), and reuse one that is there: the FMUs of one build share
-    most of their translation units (FMI 2.0 and 3.0 differ in the layer and the variable
-    table). The linked binary is the same byte for byte either way (tests/test_c_tree.py)."""
-    include = ["-I", str(source_dir), "-I", str(fmi_headers())]
+    Each source is compiled to an object in ``object_dir`` (default: a temporary directory),
+    named after a hash of what makes it (:func:`object_key`), unless one is there already: the
+    FMUs of one build share that directory and most of their translation units (FMI 2.0 and 3.0
+    differ in the layer and the variable table). The linked binary is the same byte for byte
+    whether its objects were reused or not (tests/test_c_tree.py)."""
     if object_dir is None:
-        cmd = [*compiler(), *COMPILE_FLAGS, "-shared", "-Wl,--no-undefined", *include,
-               *[str(source_dir / f) for f in c_files], "-o", str(out), "-lm"]
-        _run_compiler(cmd, out.name)
-        return
+        with tempfile.TemporaryDirectory(prefix="sasa_objects_") as tmp:
+            return compile_binary(source_dir, out, c_files, Path(tmp))
+    cc = compiler()
+    include = ["-I", str(source_dir), "-I", str(fmi_headers())]
+    salt = _object_salt(cc)
     objects = []
     for f in c_files:
-        obj = Path(object_dir) / f"{Path(f).stem}-{object_key(source_dir / f)}.o"
+        obj = Path(object_dir) / f"{Path(f).stem}-{object_key(source_dir / f, salt)}.o"
         if not obj.is_file():           # a concurrent build of the same object writes the same
             write = atomic_write(obj, "wb", file_mode=0o644)
             with write:                  # the compiler writes the temporary file write.tmp
-                _run_compiler([*compiler(), *COMPILE_FLAGS, *include, "-c", str(source_dir / f),
+                _run_compiler([*cc, *COMPILE_FLAGS, *include, "-c", str(source_dir / f),
                                "-o", write.tmp], f)
         objects.append(str(obj))
-    _run_compiler([*compiler(), *COMPILE_FLAGS, "-shared", "-Wl,--no-undefined", *objects,
+    _run_compiler([*cc, *COMPILE_FLAGS, "-shared", "-Wl,--no-undefined", *objects,
                    "-o", str(out), "-lm"], out.name)
 
 
-def object_key(source: Path) -> str:
-    """Hash of what makes ``source``'s object: its text, the text of every file it includes
-    with quotes from its directory (recursively), the FMI headers, the compiler command and
-    the flags."""
-    from ..ccompiler import local_includes
-    h = hashlib.sha256(Path(source).read_bytes())
-    for dep in local_includes(source):
-        h.update(b"\0" + dep.name.encode() + b"\0" + dep.read_bytes())
+def _object_salt(cc: list[str]) -> bytes:
+    """What every object of a build depends on besides its own sources: the FMI headers, the
+    compiler command and the flags."""
+    h = hashlib.sha256()
     for hdr in sorted(fmi_headers().glob("*.h")):
         h.update(b"\0" + hdr.name.encode() + b"\0" + hdr.read_bytes())
-    h.update("\0".join([*compiler(), *COMPILE_FLAGS]).encode())
+    h.update("\0".join([*cc, *COMPILE_FLAGS]).encode())
+    return h.digest()
+
+
+def object_key(source: Path, salt: bytes) -> str:
+    """Hash of what makes ``source``'s object: its text, the text of every file it includes
+    with quotes from its directory (recursively), and ``salt`` (:func:`_object_salt`)."""
+    from ..ccompiler import local_includes
+    h = hashlib.sha256(salt + Path(source).read_bytes())
+    for dep in local_includes(source):
+        h.update(b"\0" + dep.name.encode() + b"\0" + dep.read_bytes())
     return h.hexdigest()[:16]
 
 
