@@ -1,5 +1,5 @@
 """The monolithic reference with its right-hand side in C (sasa.closedloop_kernel) and absolute
-tolerance 1e-13, against the same in numpy at 1e-14 (the reference before the kernel), on every
+tolerance 1e-13, against the numpy right-hand side at absolute tolerance 1e-14, on every
 paper scenario (scenarios/stiff/, whole horizon, 0.01 s grid), side by side in one process, the
 two interleaved per scenario (which goes first alternates).
 
@@ -25,8 +25,8 @@ NAMES = sorted(p.stem for p in (ROOT / "scenarios" / "stiff").glob("*.toml"))
 
 
 def run(sc, t, kernel: bool):
-    """(result, CPU [s], wall [s]) of the reference as it is (kernel) or as it was (numpy,
-    1e-14)."""
+    """(result, CPU [s], wall [s]) of the reference with the C right-hand side at atol 1e-13
+    (kernel) or the numpy one at 1e-14."""
     from sasa.study.reference import monolithic_reference
     os.environ["SASA_NO_KERNEL"] = "0" if kernel else "1"     # read at every load()
     c0, w0 = time.process_time(), time.perf_counter()
