@@ -20,20 +20,18 @@ GS_RUNS := scenarios/paper/slewing_cfg1_delta1.toml scenarios/paper-short/tracki
 STABILITY_EXTRA ?=
 # the FMUs the main job runs (the report names their kind): the native (C) ones of build/native
 # when `sasa build` made them (a C compiler was found), else the pythonfmu ones of build/;
-# FMU_DIR=build runs the pythonfmu ones anyway (decided after the build, in the recipe). Every
+# FMU_DIR=build runs the pythonfmu ones anyway (decided after the build, by the job). Every
 # set runs on the same kind, the open-loop checks' finite-element plant included (the native
-# SasaPlant has discretisation = fem)
+# SasaPlant has discretisation = fem). The job runs the build (sasa build --if-stale: skipped
+# when build/ holds the FMUs of these sources) with the tasks that need no FMUs beside it
 FMU_DIR ?= auto
 all:
 	@mkdir -p results && date +%s.%N > results/.make_all_start
-	@$(MAKE) --no-print-directory build BUILD_FLAGS=--if-stale
-	fmus=$(FMU_DIR); if [ "$$fmus" = auto ]; then \
-	  if [ -f build/native/SasaPlant.fmu ]; then fmus=build/native; else fmus=build; fi; fi; \
-	echo "make all: the FMUs of $$fmus/"; \
+	@$(MAKE) --no-print-directory setup
 	$(PY) -m sasa.study.mainjob run --out results --jobs $(JOBS) --sasa $(SASA) --paper scenarios/stiff \
 	  $(addprefix --set ,$(SETS)) $(addprefix --gs ,$(GS_RUNS)) \
 	  $(addprefix --stability-scheme ,$(STABILITY_EXTRA)) --t0-file results/.make_all_start \
-	  --build $$fmus --robustness
+	  --build-command "$(SASA) build --if-stale" --build $(FMU_DIR) --robustness
 	@$(PY) -c "import time; print(f\"make all: {time.time() - float(open('results/.make_all_start').read()):.1f} s wall\")"
 
 ## report: rewrite results/report.md and results/report.html from results/

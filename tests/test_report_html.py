@@ -139,7 +139,7 @@ def test_html_opens_in_headless_chromium_and_the_screenshot_shows_the_figures(re
 
 def test_plan_picks_up_a_sampled_set_and_gives_each_reference_the_finest_compared_grid(tmp_path):
     """A ``sampled`` set with a paper stem refines that stem's reference grid; the experiment set
-    (same stems, not compared) does not; Gauss-Seidel tasks come first."""
+    (same stems, not compared) does not; the tasks come longest (estimated) first."""
     from sasa.study.mainjob import plan
 
     paper, sampled, exp = tmp_path / "paper", tmp_path / "sampled", tmp_path / "experiment"
@@ -152,7 +152,9 @@ def test_plan_picks_up_a_sampled_set_and_gives_each_reference_the_finest_compare
     gs = tmp_path / "slewing_cfg1_delta1.toml"
     gs.write_text("[simulation]\nstep = 5e-5\n[output]\nevery = 20\n")
     tasks = plan(tmp_path / "out", "sasa", paper, {"experiment": exp, "sampled": sampled}, [gs], 2)
-    assert tasks[0].stage.startswith("gauss-seidel") and tasks[0].scenarios == [str(gs)]
+    assert [t.scenarios for t in tasks if t.stage.startswith("gauss-seidel")] == [[str(gs)]]
+    costs = [t.cost for t in tasks]
+    assert costs == sorted(costs, reverse=True)          # longest (estimated) first
     refs = [a for t in tasks if t.stage == "monolithic reference" for a in t.cmd if "@" in a]
     grids = {Path(a.split("@")[0]).stem: float(a.split("@")[1]) for a in refs}
     assert grids == {"slewing_cfg1_delta1": pytest.approx(1e-3), "tracking_cfg1_delta0.5": 0.005}

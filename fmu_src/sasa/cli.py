@@ -106,8 +106,10 @@ def cmd_run(args) -> int:
     from contextlib import nullcontext
 
     from sasa.cosim.plotworker import PlotWorker
-    # the plot process imports matplotlib while the scenarios load and the FMUs step
-    with (nullcontext() if args.no_plot else PlotWorker()) as plotter:
+    # the plot process imports matplotlib while the scenarios load and the FMUs step; a process
+    # that has imported it already (a main-job task, sasa.study.mainjob) draws in-process
+    worker = not args.no_plot and "matplotlib.pyplot" not in sys.modules
+    with (PlotWorker() if worker else nullcontext()) as plotter:
         scenarios = _load(args.scenarios, args)
         stems = [sc.stem for sc in scenarios]
         if len(set(stems)) != len(stems):

@@ -595,6 +595,18 @@ class SasaStability:
         return np.array([self.spectral_radius(T, scheme, gains, theta) for T in periods])
 
 
+def _edge(rho: Callable[[float], float], a: float, b: float, stable_a: bool, rtol: float) -> float:
+    """The stability transition in [a, b] (rho < 1 at a iff ``stable_a``, at b the other way)
+    by bisection in log to relative width rtol; returns the stable end of the last bracket."""
+    while b - a > rtol * a:
+        m = math.sqrt(a * b)
+        if (rho(m) < 1.0) == stable_a:
+            a = m
+        else:
+            b = m
+    return a if stable_a else b
+
+
 def stable_intervals(rho: Callable[[float], float], lo: float, hi: float, rtol: float = 1e-4,
                      n_scan: int = 240) -> list[tuple[float, float]]:
     """Intervals of [lo, hi] where rho < 1: a log scan of n_scan points, each stable/unstable
@@ -602,23 +614,13 @@ def stable_intervals(rho: Callable[[float], float], lo: float, hi: float, rtol: 
     spacing can be missed."""
     xs = np.geomspace(lo, hi, n_scan)
     ok = [rho(x) < 1.0 for x in xs]
-
-    def edge(a: float, b: float, stable_a: bool) -> float:
-        while b - a > rtol * a:
-            m = math.sqrt(a * b)
-            if (rho(m) < 1.0) == stable_a:
-                a = m
-            else:
-                b = m
-        return a if stable_a else b
-
     out: list[tuple[float, float]] = []
     start = xs[0] if ok[0] else None
     for i in range(1, n_scan):
         if ok[i] and not ok[i - 1]:
-            start = edge(xs[i - 1], xs[i], False)
+            start = _edge(rho, xs[i - 1], xs[i], False, rtol)
         elif not ok[i] and ok[i - 1]:
-            out.append((start, edge(xs[i - 1], xs[i], True)))
+            out.append((start, _edge(rho, xs[i - 1], xs[i], True, rtol)))
             start = None
     if start is not None:
         out.append((start, math.inf))
@@ -627,9 +629,23 @@ def stable_intervals(rho: Callable[[float], float], lo: float, hi: float, rtol: 
 
 def largest_stable(rho: Callable[[float], float], lo: float, hi: float, rtol: float = 1e-4,
                    n_scan: int = 240) -> float:
-    """Largest x with rho < 1 on all of [lo, x] (inf if stable up to hi, 0 if unstable at lo)."""
-    iv = stable_intervals(rho, lo, hi, rtol, n_scan)
-    return iv[0][1] if iv and iv[0][0] == lo else 0.0
+    """Largest x with rho < 1 on all of [lo, x] (inf if stable up to hi, 0 if unstable at lo):
+    the first interval of :func:`stable_intervals` on the same scan (:func:`largest_stable_on`
+    a log scan of n_scan points)."""
+    return largest_stable_on(rho, np.geomspace(lo, hi, n_scan), rtol)
+
+
+def largest_stable_on(rho: Callable[[float], float], xs: Sequence[float], rtol: float = 1e-4
+                      ) -> float:
+    """Largest x with rho < 1 on all of [xs[0], x], judged on the increasing scan ``xs`` (rho
+    is evaluated only up to its first unstable point), the transition refined by bisection to
+    relative width rtol; inf if every scan point is stable, 0 if xs[0] is not."""
+    if not rho(xs[0]) < 1.0:
+        return 0.0
+    for i in range(1, len(xs)):
+        if not rho(xs[i]) < 1.0:
+            return _edge(rho, float(xs[i - 1]), float(xs[i]), True, rtol)
+    return math.inf
 
 
 # ----------------------------------------------------------------------------------------------

@@ -5,7 +5,8 @@ on JOBS processes at once, then write ``OUT/report.md`` and ``OUT/report.html``.
         --paper scenarios/stiff --set experiment=scenarios/experiment \\
         [--set sampled=scenarios/sampled] --set openloop=scenarios/openloop \\
         --gs scenarios/paper/slewing_cfg1_delta1.toml --gs scenarios/paper-short/tracking_cfg1_delta0.5.toml \\
-        [--t0-file results/.make_all_start] [--robustness]
+        [--t0-file results/.make_all_start] [--robustness] \\
+        [--build-command ".venv/bin/sasa build --if-stale" --build auto]
     python -m sasa.study.mainjob report --out results      # re-render the report only
 
 Layout of OUT: ``paper/<stem>/`` (the ten paper scenarios, by the path given to ``--paper``;
@@ -18,22 +19,27 @@ the finest output grid of the runs compared with it: time [s], theta [rad]), ``s
 matrix.md, robustness.png, and the linear tables linear-*.csv; :func:`robustness_tasks`).
 
 A task is a separate process (``sasa run`` or this module's ``reference`` / ``stability``
-commands), so an FMU process that aborts at exit (pythonfmu's exit-time fault) costs nothing: a run task
-is judged by the summaries it wrote, not by its exit status. The job fails (exit 1) if a scenario
+commands), forked from the job's own after it imported the modules the tasks share
+(:data:`PRELOAD`), so an FMU process that aborts at exit (pythonfmu's exit-time fault) costs
+nothing: a run task is judged by the summaries it wrote, not by its exit status. The tasks start
+longest first (:func:`order_tasks`: the CPU times of the previous job in OUT, else estimates).
+With ``--build-command`` the job builds the FMUs itself, first, and runs the tasks that need none
+(the stability sweep, the linear tables) beside the build. The job fails (exit 1) if a scenario
 has no completed summary written by this job; the report is written in every case.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import resource
 import shlex
-import subprocess
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
@@ -55,6 +61,8 @@ class Task:
     ok: bool = False
     note: str = ""
     log: str = ""
+    cost: float = 1.0               # expected CPU time [s]: the order the tasks start in
+    needs_fmus: bool = True         # False: may run while the FMUs are being built
 
 
 def _chunks(items: list, n: int) -> list[list]:
@@ -64,6 +72,49 @@ def _chunks(items: list, n: int) -> list[list]:
 
 def _tomls(directory: Path) -> list[Path]:
     return sorted(Path(directory).glob("*.toml"))
+
+
+def _horizon(path: Path) -> float:
+    """The simulated time of a scenario file [s] (0 if it does not say)."""
+    import tomllib
+
+    sim = tomllib.loads(Path(path).read_text()).get("simulation", {})
+    try:
+        return float(sim["stop"]) - float(sim.get("start", 0.0))
+    except (KeyError, TypeError, ValueError):
+        return 0.0
+
+
+def _steps(path: Path) -> float:
+    """The co-simulation steps of a scenario file (0 if it does not say)."""
+    try:
+        return _horizon(path) / _step(path)
+    except (KeyError, TypeError, ValueError, ZeroDivisionError):
+        return 0.0
+
+
+def _step(path: Path) -> float:
+    """The co-simulation step of a scenario file [s]."""
+    import tomllib
+
+    return float(tomllib.loads(Path(path).read_text())["simulation"]["step"])
+
+
+def run_cost(scenarios: list[Path]) -> float:
+    """Expected CPU time of a ``sasa run`` of ``scenarios`` [s] (the 2-core VM, native FMUs:
+    about 0.25 s per scenario, 3 us per step, 0.4 s per process)."""
+    return 0.4 + sum(0.25 + 3e-6 * _steps(p) for p in scenarios)
+
+
+def order_tasks(tasks: list[Task], measured: dict[str, float] | None = None) -> list[Task]:
+    """The tasks longest first (the longest-processing-time order, which keeps the cores busy
+    to the end): by each task's CPU time in ``measured`` (name -> s, e.g. a previous job's
+    job.json), else by its :attr:`Task.cost` estimate."""
+    measured = measured or {}
+    for t in tasks:
+        if t.name in measured:
+            t.cost = float(measured[t.name])
+    return sorted(tasks, key=lambda t: -t.cost)
 
 
 def _output_interval(path: Path) -> float:
@@ -90,20 +141,24 @@ def robustness_tasks(out: Path, sasa: str, build: Path | None, python: str = sys
         b = Path(build)
         cmd += [] if b.name == "native" else ["--build-dir", str(b), "--pythonfmu"]
     me = [python, "-m", "sasa.study.mainjob"]
-    return [Task("robustness runs", "robustness matrix", cmd),
+    return [Task("robustness runs", "robustness matrix", cmd, cost=17.0),
             *[Task(f"robustness linear {g}", "robustness matrix",
-                   me + ["linear", "--out", str(rob), "--group", g]) for g in LINEAR_GROUPS]]
+                   me + ["linear", "--out", str(rob), "--group", g], cost=LINEAR_COST[g],
+                   needs_fmus=False)
+              for g in LINEAR_GROUPS]]
 
 
 LINEAR_GROUPS = {"baseline-paper": ("baseline", "paper-zoh-d1", "paper-zoh-d0.5", "paper-zoh-d0"),
                  "robust": ("robust",)}
 """The linear table's rows, per process of the main job."""
+LINEAR_COST = {"baseline-paper": 5.0, "robust": 7.5}
+"""Their expected CPU time [s] (the 2-core VM)."""
 
 
 def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path], jobs: int,
          build: Path | None = None, python: str = sys.executable,
          set_builds: dict[str, Path] | None = None, robustness: bool = False) -> list[Task]:
-    """The tasks, longest first (the pool starts them in this order). ``sasa``: the sasa command
+    """The tasks, longest first (:func:`order_tasks` by their estimates). ``sasa``: the sasa command
     (split like a shell word list, e.g. "python -m sasa.cli"). ``set_builds``: the FMU directory
     of a set that needs other FMUs than ``build`` (e.g. the open-loop checks' finite-element
     plant, which the native FMUs fix at build)."""
@@ -113,7 +168,7 @@ def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path
     if build is not None:
         run += ["--build-dir", str(build)]
     tasks = [Task(f"gs {p.stem}", "gauss-seidel 5e-5 s", run + ["--out", str(out / "gs"), str(p)],
-                  [str(p)], str(out / "gs")) for p in gs]
+                  [str(p)], str(out / "gs"), cost=run_cost([p])) for p in gs]
     if robustness:
         tasks += robustness_tasks(out, sasa, build, python)
     papers = _tomls(paper)
@@ -126,11 +181,12 @@ def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path
         tasks.append(Task(f"reference {i + 1}", "monolithic reference",
                           me + ["reference", "--out", str(out / "reference")]
                           + (["--build", str(build)] if build is not None else [])
-                          + [f"{p}@{grid[p.stem]:g}" for p in group]))
+                          + [f"{p}@{grid[p.stem]:g}" for p in group],
+                          cost=sum(0.4 + 0.02 * _horizon(p) for p in group)))
     for i, group in enumerate(_chunks(papers, jobs)):
         tasks.append(Task(f"paper {i + 1}", f"paper scenarios ({paper})",
                           run + ["--no-plot", "--out", str(out / "paper")] + [str(p) for p in group],
-                          [str(p) for p in group], str(out / "paper")))
+                          [str(p) for p in group], str(out / "paper"), cost=run_cost(group)))
     for name, d in sets.items():
         files = _tomls(d)
         set_run = run
@@ -139,9 +195,10 @@ def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path
         for i, group in enumerate(_chunks(files, jobs if len(files) > 8 else 1)):
             tasks.append(Task(f"{name} {i + 1}", f"{name} ({d})",
                               set_run + ["--out", str(out / name)] + [str(p) for p in group],
-                              [str(p) for p in group], str(out / name)))
-    tasks.append(Task("stability", "stability sweep", me + ["stability", "--out", str(out)]))
-    return tasks
+                              [str(p) for p in group], str(out / name), cost=run_cost(group)))
+    tasks.append(Task("stability", "stability sweep", me + ["stability", "--out", str(out)],
+                      cost=3.5, needs_fmus=False))
+    return order_tasks(tasks)
 
 
 def _judge(task: Task) -> None:
@@ -163,25 +220,121 @@ def _judge(task: Task) -> None:
                      "judged by its summaries")
 
 
-def execute(tasks: list[Task], jobs: int, log_dir: Path) -> None:
-    log_dir.mkdir(parents=True, exist_ok=True)
+PRELOAD = ("numpy", "scipy.integrate", "scipy.linalg", "control", "fmpy", "fmpy.fmi2",
+           "fmpy.fmi3", "matplotlib.pyplot", "sasa.cli", "sasa.cosim.master", "sasa.cosim.results",
+           "sasa.cosim.plots", "sasa.study.matrix", "sasa.study.matrix_linear",
+           "sasa.study.reference", "sasa.stability", "sasa.robust_design")
+"""The modules :func:`execute` imports once, before the tasks: each task's process is a fork of
+the job's, so it starts with them imported (python-control alone takes about 1.8 s of CPU to
+import: its scipy.signal and matplotlib)."""
 
-    def one(task: Task) -> None:
-        task.start = time.time()
+
+def entry_point(cmd: list[str]) -> tuple[str, list[str]] | None:
+    """(module, argv) when ``cmd`` runs this installation of sasa: ``python -m sasa.cli ...``,
+    ``python -m sasa.study.mainjob ...`` with this interpreter, or the ``sasa`` script beside
+    it; a forked process then calls the module's ``main(argv)`` instead of executing ``cmd``.
+    None for any other command."""
+    exe = os.path.abspath(sys.executable)
+    if len(cmd) >= 3 and os.path.abspath(cmd[0]) == exe and cmd[1] == "-m" \
+            and cmd[2] in ("sasa.cli", "sasa.study.mainjob"):
+        return cmd[2], cmd[3:]
+    if cmd and os.path.abspath(cmd[0]) == os.path.join(os.path.dirname(exe), "sasa"):
+        return "sasa.cli", cmd[1:]
+    return None
+
+
+def _preload(modules: tuple[str, ...]) -> None:
+    import importlib
+
+    if "matplotlib.pyplot" in modules:
+        try:
+            import matplotlib
+            matplotlib.use("Agg")
+        except ImportError:
+            pass
+    for name in modules:
+        try:
+            importlib.import_module(name)
+        except ImportError:         # an optional extra (fmpy.fmi3, matplotlib) not installed
+            pass
+
+
+def _child(task: Task, log: Path) -> None:
+    """The forked task process: its output to ``log``, then this installation's entry point
+    (:func:`entry_point`) or ``exec`` of the command; never returns."""
+    code = 1
+    try:
+        fd = os.open(log, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
+        os.dup2(fd, 1)
+        os.dup2(fd, 2)
+        os.close(fd)
+        # new streams on the descriptors (the inherited ones may be another file's, or buffers)
+        sys.stdout = open(1, "w", buffering=1, closefd=False)
+        sys.stderr = open(2, "w", buffering=1, closefd=False)
+        entry = entry_point(task.cmd)
+        if entry is None:
+            os.execvp(task.cmd[0], task.cmd)
+        import importlib
+        module, argv = entry
+        sys.argv = [task.cmd[0], *argv]
+        code = importlib.import_module(module).main(argv)
+    except SystemExit as e:
+        code = e.code if isinstance(e.code, int) else (0 if e.code is None else 1)
+    except BaseException:   # noqa: BLE001 -- reported in the task's log, judged by the parent
+        import traceback
+        traceback.print_exc()
+    finally:
+        for f in (sys.stdout, sys.stderr):
+            try:
+                f.flush()
+            except (OSError, ValueError):
+                pass
+        os._exit(code if isinstance(code, int) and 0 <= code < 256 else 1)
+
+
+def execute(tasks: list[Task], jobs: int, log_dir: Path, first: Task | None = None,
+            then: Callable[[bool], list[Task]] | None = None,
+            preload: tuple[str, ...] = PRELOAD) -> list[Task]:
+    """Run the tasks, ``jobs`` at once, longest first (:func:`order_tasks`); each in its own
+    process (a fork of this one, after importing ``preload``), its output to ``log_dir/<name>.log``;
+    sets each task's times, CPU time, exit status and verdict (:func:`_judge`). ``first`` (the
+    FMU build) starts before the imports and holds one of the ``jobs`` places while the tasks
+    that need no FMUs run; when it ends, ``then(ok)`` gives the tasks that need its FMUs. Returns
+    every task run, in the order they started."""
+    log_dir.mkdir(parents=True, exist_ok=True)
+    todo, running, started = order_tasks(list(tasks)), {}, []
+
+    def start(task: Task) -> None:
         log = log_dir / (task.name.replace(" ", "_") + ".log")
-        with open(log, "w") as f:
-            proc = subprocess.Popen(task.cmd, stdout=f, stderr=subprocess.STDOUT)
-            _, status, usage = os.wait4(proc.pid, 0)
-            proc.returncode = task.returncode = os.waitstatus_to_exitcode(status)
-        task.end = time.time()
-        task.cpu = usage.ru_utime + usage.ru_stime
         task.log = str(log)
+        sys.stdout.flush()
+        sys.stderr.flush()
+        task.start = time.time()
+        pid = os.fork()
+        if pid == 0:
+            _child(task, log)
+        running[pid] = task
+        started.append(task)
+
+    if first is not None:
+        start(first)
+    _preload(preload)
+    while todo or running:
+        while todo and len(running) < max(1, jobs):
+            start(todo.pop(0))
+        pid, status, usage = os.wait4(-1, 0)
+        task = running.pop(pid, None)
+        if task is None:            # not one of the tasks' processes
+            continue
+        task.end = time.time()
+        task.returncode = os.waitstatus_to_exitcode(status)
+        task.cpu = usage.ru_utime + usage.ru_stime
         _judge(task)
         print(f"[{task.end - task.start:6.1f} s wall, {task.cpu:5.1f} s CPU] {task.name}: {'ok' if task.ok else 'FAILED'}"
               + (f" ({task.note})" if task.note else ""), flush=True)
-
-    with ThreadPoolExecutor(max_workers=jobs) as pool:
-        list(pool.map(one, tasks))
+        if task is first and then is not None:
+            todo = order_tasks(todo + then(task.ok))
+    return started
 
 
 # ---------------------------------------------------------------------------------------------
@@ -228,7 +381,7 @@ def stability_curves(periods: np.ndarray, schemes: dict[str, str]) -> dict[str, 
     for scheme, label in schemes.items():
         try:
             rho = st.sweep_period(periods, scheme)
-            tmax = st.largest_stable_period(scheme, T_min=float(periods[0]))
+            tmax = _largest_stable_period(st, scheme, np.asarray(periods, float), rho)
         except (ValueError, KeyError) as e:     # a scheme this version of sasa.stability lacks
             print(f"stability: scheme {scheme!r} skipped: {e}", file=sys.stderr)
             continue
@@ -236,6 +389,26 @@ def stability_curves(periods: np.ndarray, schemes: dict[str, str]) -> dict[str, 
         out[scheme] = {"label": label, "rho": rho.tolist(), "T_max": float(tmax), "rho_at": at,
                        "T_min": float(periods[0])}
     return out
+
+
+def _largest_stable_period(st, scheme: str, periods: np.ndarray, rho: np.ndarray,
+                           T_hi: float = 1.0, per_decade: int = 48) -> float:
+    """T_max of ``scheme`` (:func:`sasa.stability.largest_stable_on`) on the scan of the swept
+    ``periods`` (their radii ``rho`` reused), continued beyond the last one up to ``T_hi`` [s]
+    on a log scan of ``per_decade`` points a decade while the loop stays stable."""
+    from ..stability import largest_stable, largest_stable_on
+
+    known = dict(zip(periods.tolist(), rho.tolist()))
+
+    def radius(T: float) -> float:
+        r = known.get(float(T))
+        return st.spectral_radius(T, scheme) if r is None else r
+
+    tmax = largest_stable_on(radius, periods.tolist())
+    if math.isinf(tmax) and periods[-1] < T_hi:
+        n = max(2, int(math.ceil(per_decade * math.log10(T_hi / periods[-1]))) + 1)
+        tmax = largest_stable(radius, float(periods[-1]), T_hi, n_scan=n)
+    return tmax
 
 
 def cmd_linear(args) -> int:
@@ -272,6 +445,25 @@ def cmd_stability(args) -> int:
 # ---------------------------------------------------------------------------------------------
 
 
+def resolve_build_dir(value: str, built: bool = True) -> str:
+    """The FMU directory ``--build`` names: ``auto`` is ``build/native`` when it holds the native
+    SasaPlant (``sasa build`` made the native FMUs: a C compiler was found), else ``build``
+    (the pythonfmu FMUs); with ``built`` False (before the build) ``auto`` is only a
+    placeholder for the tasks that need no FMUs."""
+    if value != "auto":
+        return value
+    return "build/native" if built and Path("build/native/SasaPlant.fmu").is_file() else "build"
+
+
+def _measured_cpu(job_json: Path) -> dict[str, float]:
+    """Each task's CPU time [s] in a previous job's job.json ({} if there is none)."""
+    try:
+        return {t["name"]: float(t["cpu"]) for t in json.loads(job_json.read_text())["tasks"]
+                if t.get("ok") and t.get("cpu")}
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+
+
 def cmd_run(args) -> int:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -285,24 +477,52 @@ def cmd_run(args) -> int:
             sets[name] = Path(d)
         else:
             print(f"set {name}: {d} absent or empty, skipped")
-    set_builds = dict(item.split("=", 1) for item in args.set_build)
-    tasks = plan(out, args.sasa, Path(args.paper), sets, [Path(p) for p in args.gs], args.jobs,
-                 Path(args.build), set_builds={k: Path(v) for k, v in set_builds.items()},
-                 robustness=args.robustness)
-    for t in tasks:
-        if t.name == "stability":
-            for s in args.stability_scheme:
-                t.cmd += ["--scheme", s]
-    print(f"main job: {len(tasks)} tasks on {args.jobs} processes", flush=True)
-    execute(tasks, args.jobs, out / "logs")
+    set_builds = {k: Path(v) for k, v in (item.split("=", 1) for item in args.set_build)}
+    measured = _measured_cpu(out / "job.json")
+    build = {"dir": args.build}
+
+    def planned(build_dir: str) -> list[Task]:
+        tasks = plan(out, args.sasa, Path(args.paper), sets, [Path(p) for p in args.gs], args.jobs,
+                     Path(build_dir), set_builds=set_builds, robustness=args.robustness)
+        for t in tasks:
+            if t.name == "stability":
+                for s in args.stability_scheme:
+                    t.cmd += ["--scheme", s]
+        return order_tasks(tasks, measured)
+
+    if args.build_command:
+        # the tasks that need no FMUs run while they are built; the others are planned after
+        first = Task("FMU build", "FMU build", shlex.split(args.build_command), cost=16.0)
+
+        def then(ok: bool) -> list[Task]:
+            if not ok:
+                print(f"main job: the FMU build failed (log {first.log}): the FMU tasks are not run",
+                      file=sys.stderr, flush=True)
+                return []
+            build["dir"] = resolve_build_dir(args.build)
+            print(f"main job: the FMUs of {build['dir']}/", flush=True)
+            return [t for t in planned(build["dir"]) if t.needs_fmus]
+
+        todo = [t for t in planned(resolve_build_dir(args.build, built=False)) if not t.needs_fmus]
+        print(f"main job: the FMU build and {len(todo)} tasks that need no FMUs on {args.jobs} "
+              "processes", flush=True)
+        tasks = execute(todo, args.jobs, out / "logs", first, then)
+    else:
+        build["dir"] = resolve_build_dir(args.build)
+        todo = planned(build["dir"])
+        print(f"main job: {len(todo)} tasks on {args.jobs} processes", flush=True)
+        tasks = execute(todo, args.jobs, out / "logs")
     t_end = time.time()
+    me = resource.getrusage(resource.RUSAGE_SELF)
     job = {"started": t_start, "t0": t0, "finished": t_end, "jobs": args.jobs,
+           "cpu_main": me.ru_utime + me.ru_stime,
            "loadavg_start": load_start, "loadavg_end": os.getloadavg(),
            "paper": str(args.paper), "sets": {k: str(v) for k, v in sets.items()},
-           "gs": [str(p) for p in args.gs], "build": str(args.build), "tasks": [asdict(t) for t in tasks]}
+           "gs": [str(p) for p in args.gs], "build": str(build["dir"]),
+           "tasks": [asdict(t) for t in tasks]}
     (out / "job.json").write_text(json.dumps(job, indent=1))
     from .mainreport import write_main_report
-    md, html_path = write_main_report(out, args.build)
+    md, html_path = write_main_report(out, build["dir"])
     failed = [t for t in tasks if not t.ok]
     print(f"main job: {time.time() - t0:.1f} s since the start of make all; report: {md}, {html_path}")
     for t in failed:
@@ -335,7 +555,12 @@ def main(argv: list[str] | None = None) -> int:
                             "implicit=implicit master, voltage ramp",
                             "sampled-data=sampled-data controller (held prediction)"])
     r.add_argument("--t0-file", help="file holding the epoch time make all started")
-    r.add_argument("--build", default="build", help="the FMU directory (default: build)")
+    r.add_argument("--build", default="build",
+                   help="the FMU directory (default: build); auto: build/native if it holds the "
+                        "native FMUs after the build, else build")
+    r.add_argument("--build-command", metavar="CMD",
+                   help="build the FMUs first with CMD (e.g. 'sasa build --if-stale'), the tasks "
+                        "that need no FMUs beside it")
     r.add_argument("--set-build", action="append", default=[], metavar="NAME=DIR",
                    help="the FMU directory of set NAME (default: --build)")
     r.add_argument("--robustness", action="store_true",

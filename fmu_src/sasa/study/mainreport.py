@@ -182,6 +182,9 @@ def _stages(job: dict) -> list[list[str]]:
     rows = []
     if job.get("t0") and job.get("started"):
         rows.append(["setup check and FMU build (make)", "-", _g(job["started"] - job["t0"], ".1f"), "-", "-"])
+    if job.get("cpu_main") is not None:
+        rows.append(["the job's own process (the imports its tasks share, the scheduling)", "-",
+                     "-", "-", _g(job["cpu_main"], ".1f")])
     stages: dict[str, list[dict]] = {}
     for t in job.get("tasks", []):
         stages.setdefault(t["stage"], []).append(t)
@@ -336,8 +339,10 @@ def write_main_report(out: Path | str, build_dir: Path | str = "build") -> tuple
          if load else "-"],
         ["FMU kind", f"{kind}: " + "; ".join(f"{k} ({v})" for k, v in kinds.items())],
         ["processes at once (JOBS)", str(job.get("jobs", "-"))],
-        ["CPU time of the job's processes (user + system)",
-         _g(sum(t.get("cpu", 0.0) for t in job.get("tasks", [])), ".1f") + " s"],
+        ["CPU time of the job's processes (user + system; the job's own, with the imports "
+         "its tasks share, included)",
+         _g(sum(t.get("cpu", 0.0) for t in job.get("tasks", [])) + job.get("cpu_main", 0.0), ".1f")
+         + " s"],
         ["wall time, start of make all to this report", _g(t_report - job["t0"], ".1f") + " s" if job.get("t0") else "-"],
         ["written", time.strftime("%Y-%m-%d %H:%M:%S UTC", time.gmtime(t_report))],
     ])
