@@ -67,9 +67,23 @@ def test_config_h_sets_each_model_hook_flag():
     for component in cbuild.NATIVE_COMPONENTS:
         hooks = registry.component(component).c_hooks
         assert set(hooks) <= set(registry.C_HOOKS), component
-        text = cbuild.generate_config(cbuild.interface(component), "{token}")
+        text = cbuild.generate_config(cbuild.interface(component))
         for hook in registry.C_HOOKS:
             assert f"#define HAS_{hook} {int(hook in hooks)}\n" in text, (component, hook)
+
+
+def test_fmi2_and_fmi3_share_config_h_and_differ_in_the_token_only_where_they_must():
+    """config.h is the same for both FMI versions (so every unit that does not include a
+    version's header compiles to one object for both); each version's variables.c defines its
+    own instantiation token, the one its model description declares."""
+    for component in cbuild.NATIVE_COMPONENTS:
+        _, tok2, f2 = cbuild.stage_sources(component, 4, 2, 6, 2)
+        _, tok3, f3 = cbuild.stage_sources(component, 4, 2, 6, 3)
+        assert f2["config.h"] == f3["config.h"], component
+        assert tok2 != tok3, component
+        for tok, files in ((tok2, f2), (tok3, f3)):
+            assert f'const char INSTANTIATION_TOKEN[] = "{tok}";' in files["variables.c"].decode()
+            assert b"INSTANTIATION_TOKEN" not in files["config.h"]
 
 
 def _model_defines(component: str, hook: str) -> bool:

@@ -47,6 +47,7 @@ typedef struct {
 extern const VarInfo VARIABLES[N_VARIABLES];
 extern const Var3Info VARIABLES3[N_VARIABLES3];
 extern const int REAL_INPUTS[N_REAL_INPUTS > 0 ? N_REAL_INPUTS : 1];   /* value references */
+extern const char INSTANTIATION_TOKEN[];    /* variables.c: this FMU's guid / instantiationToken */
 
 typedef struct {
     ModelData v;        /* every variable's value; VARIABLES[vr].offset locates it */
