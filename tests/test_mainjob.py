@@ -12,7 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sasa.study.mainjob import Task, entry_point, execute, order_tasks
+from sasa.study.mainjob import Task, entry_point, execute, order_tasks, previous_costs
 from sasa.stability import largest_stable, largest_stable_on, stable_intervals
 
 ME = [sys.executable, "-m", "sasa.study.mainjob"]
@@ -72,6 +72,21 @@ def test_order_is_longest_first_by_measured_cpu_else_by_estimate():
     a, b, c = Task("a", "s", [], cost=1.0), Task("b", "s", [], cost=5.0), Task("c", "s", [], cost=3.0)
     assert [t.name for t in order_tasks([a, b, c])] == ["b", "c", "a"]
     assert [t.name for t in order_tasks([a, b, c], {"a": 9.0})] == ["a", "b", "c"]
+
+
+def test_previous_costs_reuse_fmu_task_times_only_from_a_job_on_the_same_fmus(tmp_path):
+    import json
+    job = tmp_path / "job.json"
+    job.write_text(json.dumps({"build": "build/native", "tasks": [
+        {"name": "paper 1", "cpu": 1.5, "ok": True}, {"name": "stability", "cpu": 3.0, "ok": True},
+        {"name": "sampled 1", "cpu": 9.0, "ok": False}]}))
+    tasks = [Task("paper 1", "s", []), Task("stability", "s", [], needs_fmus=False),
+             Task("sampled 1", "s", [])]
+    assert previous_costs(tasks, job, "build/native") == {"paper 1": 1.5, "stability": 3.0}
+    assert previous_costs(tasks, job, "build") == {"stability": 3.0}
+    assert previous_costs(tasks, tmp_path / "absent.json", "build") == {}
+    job.write_text("{not json")
+    assert previous_costs(tasks, job, "build/native") == {}
 
 
 @pytest.mark.parametrize("edges", [(), (3e-3,), (3e-3, 2e-2, 0.5), (1e-9,)])

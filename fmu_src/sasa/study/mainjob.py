@@ -22,7 +22,8 @@ A task is a separate process (``sasa run`` or this module's ``reference`` / ``st
 commands), forked from the job's own after it imported the modules the tasks share
 (:data:`PRELOAD`), so an FMU process that aborts at exit (pythonfmu's exit-time fault) costs
 nothing: a run task is judged by the summaries it wrote, not by its exit status. The tasks start
-longest first (:func:`order_tasks`: the CPU times of the previous job in OUT, else estimates).
+longest first (:func:`order_tasks`: the CPU times of the previous job in OUT where it ran the
+same FMUs, else estimates).
 With ``--build-command`` the job builds the FMUs itself, first, and runs the tasks that need none
 (the stability sweep, the linear tables) beside the build. The job fails (exit 1) if a scenario
 has no completed summary written by this job; the report is written in every case.
@@ -455,13 +456,17 @@ def resolve_build_dir(value: str, built: bool = True) -> str:
     return "build/native" if built and Path("build/native/SasaPlant.fmu").is_file() else "build"
 
 
-def _measured_cpu(job_json: Path) -> dict[str, float]:
-    """Each task's CPU time [s] in a previous job's job.json ({} if there is none)."""
+def previous_costs(tasks: list[Task], job_json: Path, build_dir: str | Path) -> dict[str, float]:
+    """The CPU time [s] each of ``tasks`` took in a previous job (its job.json; {} if there is
+    none), by name, for :func:`order_tasks`: a task that needs the FMUs only if that job ran the
+    same FMU directory (the pythonfmu FMUs take several times the native ones' time)."""
     try:
-        return {t["name"]: float(t["cpu"]) for t in json.loads(job_json.read_text())["tasks"]
-                if t.get("ok") and t.get("cpu")}
+        job = json.loads(Path(job_json).read_text())
+        cpu = {t["name"]: float(t["cpu"]) for t in job["tasks"] if t.get("ok") and t.get("cpu")}
     except (OSError, ValueError, KeyError, TypeError):
         return {}
+    same = str(job.get("build")) == str(build_dir)
+    return {t.name: cpu[t.name] for t in tasks if t.name in cpu and (same or not t.needs_fmus)}
 
 
 def cmd_run(args) -> int:
@@ -478,7 +483,6 @@ def cmd_run(args) -> int:
         else:
             print(f"set {name}: {d} absent or empty, skipped")
     set_builds = {k: Path(v) for k, v in (item.split("=", 1) for item in args.set_build)}
-    measured = _measured_cpu(out / "job.json")
     build = {"dir": args.build}
 
     def planned(build_dir: str) -> list[Task]:
@@ -488,7 +492,7 @@ def cmd_run(args) -> int:
             if t.name == "stability":
                 for s in args.stability_scheme:
                     t.cmd += ["--scheme", s]
-        return order_tasks(tasks, measured)
+        return order_tasks(tasks, previous_costs(tasks, out / "job.json", build_dir))
 
     if args.build_command:
         # the tasks that need no FMUs run while they are built; the others are planned after
