@@ -151,6 +151,27 @@ def test_fem_plant_matches_numpy_plant(native_dir, tmp_path, h, ramp, clamped):
         assert abs(want[0]) > 1e-5          # the bus turned
 
 
+@pytest.mark.parametrize("discretisation", [0, 1])
+def test_plant_echoes_the_held_voltage_in_V_applied_for_both_discretisations(
+        native_dir, fmu_dir, tmp_path, discretisation):
+    """V_applied is the voltage the plant held over its last step (the V set before the first),
+    for the Galerkin and the finite-element plant alike, as the pythonfmu SasaPlant's."""
+    got = {}
+    for kind, d in (("native", native_dir), ("pythonfmu", fmu_dir)):
+        f = Fmu(d / "SasaPlant.fmu", tmp_path, name=f"{kind}{discretisation}",
+                params={"discretisation": discretisation, "V[1]": 12.5, "V[2]": -3.0})
+        rows = [f.get(["V_applied[1]", "V_applied[2]"])]
+        t = 0.0
+        for V in ([50.0, -20.0], [-75.0, 10.0]):
+            f.slave.setReal([f.vr["V[1]"], f.vr["V[2]"]], V)
+            f.slave.doStep(t, 0.01)
+            t += 0.01
+            rows.append(f.get(["V_applied[1]", "V_applied[2]"]))
+        f.free()
+        got[kind] = rows
+    assert got["native"] == [[12.5, -3.0], [50.0, -20.0], [-75.0, 10.0]] == got["pythonfmu"]
+
+
 @pytest.mark.parametrize("modes,elements", [(4, 20), (12, 90)])
 def test_fem_modes_and_elements_are_set_at_run_time(native_dir, tmp_path, modes, elements):
     from sasa.params import table1

@@ -5,7 +5,7 @@
  * r = hs phi_1(hs L) [0; M0^-1 e1], tau solved implicitly on the rate at the substep's end (the
  * stopping torque -theta_dot_free / r_bus if it is at most the Coulomb torque in size: theta_dot
  * = 0 exactly; else the Coulomb torque against theta_dot_free, and the invariant z1 + b theta,
- * Eq. 30, at its frictionless value plus tau hs). Included by plant.c and fem_plant.c. */
+ * Eq. 30, at its frictionless value plus tau hs). Included by modal_plant.c. */
 #ifndef SASA_BEARING_H
 #define SASA_BEARING_H
 

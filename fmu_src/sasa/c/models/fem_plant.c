@@ -3,7 +3,8 @@
  * fem_elements elements is assembled and its generalized eigenproblem solved at initialisation
  * (fem.c, eigen.c); the state y = [theta, q, theta_dot, q_dot] holds the K modal coordinates q.
  * The equations of motion and the exponential integrator are those of the Galerkin plant
- * (plant.c, paper Eqs. 56-58, with the Coulomb bearing of bearing.h), with the modal matrices;
+ * (plant.c, paper Eqs. 56-58, with the Coulomb bearing of bearing.h), with the modal matrices
+ * (the stepper's data, the step matrices and the bearing substeps: modal_plant.c, shared);
  * the substep loop is stepper_kernel.c's with its sizes at run time (fem_kernel.c). The Galerkin outputs eta, eta_dot are the L2
  * least-squares projection of the deflection field onto the N comparison functions, and eta_0,
  * eta_dot_0 are mapped to modal coordinates by the projection the other way (sasa.plant.basis_change). */
@@ -12,11 +13,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-#include "bearing.h"
 #include "eigen.h"
 #include "fem.h"
 #include "fem_plant_api.h"
 #include "linalg.h"
+#include "modal_plant.h"
 #include "sasa_model.h"
 #include "stepper_kernel.h"
 
@@ -94,14 +95,14 @@ static int basis_changes(const SasaFem *f, const double *U, int K, double l, Fem
     return 0;
 }
 
-/* the linear outputs and the angular momentum z1 = m11 theta_dot + 2 C q_dot (Eq. 30) */
+/* the outputs of the state: the Galerkin coordinates eta, eta_dot (to_galerkin q, q_dot), and
+ * the maps of q and the angular momentum (modal_plant.c) */
 void sasa_fem_plant_publish(ModelInstance *inst)
 {
     ModelData *v = &inst->x.v;
     const FemPlant *fp = &inst->d.fem;
     const int K = fp->K;
     const double *y = inst->x.s.y, *q = y + 1, *qd = y + K + 2;
-    double tip = 0.0, root = 0.0, eSe = 0.0, Cd = 0.0;
     v->theta = y[0];
     v->theta_dot = y[K + 1];
     for (int j = 0; j < N_FUN; j++) {
@@ -113,61 +114,9 @@ void sasa_fem_plant_publish(ModelInstance *inst)
         v->eta[j] = s;
         v->eta_dot[j] = sd;
     }
-    for (int i = 0; i < K; i++) {
-        tip += fp->tip_map[i] * q[i];
-        root += fp->root_strain_map[i] * q[i];
-    }
-    v->tip_deflection = tip;
-    for (int k = 0; k < N_MARK; k++) {
-        double s = 0.0;
-        for (int i = 0; i < K; i++) s += fp->marker_map[k * K + i] * q[i];
-        v->marker_deflection[k] = s;
-    }
-    v->root_strain = root;
-    for (int i = 0; i < K; i++) {
-        double s = 0.0;    /* (q^T S)_i */
-        for (int j = 0; j < K; j++) s += q[j] * fp->S[j * K + i];
-        eSe += s * q[i];
-        Cd += fp->C[i] * qd[i];
-    }
-    v->angular_momentum = (fp->J0 + 2.0 * eSe) * y[K + 1] + 2.0 * Cd;   /* Eq. 30 */
-}
-
-/* the held bus's stepper data (the clamped model, as sasa_fem_plant_build's clamped branch;
- * bearing.h): L_held = [[0, I], [-M^-1 K, -M^-1 D]] with M^-1 = diag(0, (2A)^-1) and no
- * theta_dot -> theta coupling, Minv_e_held, Bacc_held = M^-1 [0; G]; 0, or 1 if 2A is singular */
-static int held_build(FemPlant *fp, const double *Ar, const double *twoE, const double *G, int np,
-                      double mu)
-{
-    const int K = fp->K, K1 = K + 1, m = fp->m;
-    double twoA[SASA_FEM_MAX_MODES * SASA_FEM_MAX_MODES], inv[SASA_FEM_MAX_MODES * SASA_FEM_MAX_MODES];
-    for (int i = 0; i < K * K; i++) twoA[i] = 2.0 * Ar[i];
-    if (sasa_inverse(K, twoA, inv)) return 1;
-    memset(fp->L_held, 0, sizeof fp->L_held);
-    memset(fp->Minv_e_held, 0, sizeof fp->Minv_e_held);
-    memset(fp->Bacc_held, 0, sizeof fp->Bacc_held);
-    memset(fp->zero_held, 0, sizeof fp->zero_held);
-    for (int i = 1; i < K1; i++) fp->L_held[i * m + K1 + i] = 1.0;
-    for (int i = 0; i < K; i++) {
-        for (int j = 0; j < K; j++) {
-            double sk = 0.0, sd = 0.0;
-            for (int k = 0; k < K; k++) {
-                sk += inv[i * K + k] * twoE[k * K + j];
-                sd += inv[i * K + k] * (mu * twoE[k * K + j]);
-            }
-            fp->L_held[(K1 + 1 + i) * m + j + 1] = -sk;
-            fp->L_held[(K1 + 1 + i) * m + K1 + j + 1] = -sd;
-            fp->Minv_e_held[(i + 1) * K + j] = inv[i * K + j];
-        }
-        for (int q = 0; q < np; q++) {
-            double s = 0.0;
-            for (int k = 0; k < K; k++) s += inv[i * K + k] * G[k * np + q];
-            fp->Bacc_held[(i + 1) * np + q] = s;
-        }
-    }
-    for (int c = 0; c < FEM_CACHE; c++) fp->coef_held[c].valid = 0;
-    fp->next_coef_held = 0;
-    return 0;
+    sasa_modal_outputs(K, N_MARK, y, fp->tip_map, fp->root_strain_map, fp->marker_map, fp->S, fp->C,
+                       fp->J0, &v->tip_deflection, &v->root_strain, v->marker_deflection,
+                       &v->angular_momentum);
 }
 
 int sasa_fem_plant_build(ModelInstance *inst, const SasaParams *p)
@@ -175,13 +124,12 @@ int sasa_fem_plant_build(ModelInstance *inst, const SasaParams *p)
     ModelData *v = &inst->x.v;
     FemPlant *fp = &inst->d.fem;
     const int K = v->fem_modes, ne_req = v->fem_elements, clamped = v->clamped != 0;
-    const int K1 = K + 1, m = 2 * K + 2, np = N_PATCH;
+    const int m = 2 * K + 2, np = N_PATCH;
     SasaFem f;
     double *U = NULL, *work = NULL, *omega = NULL, *tmp;
     double Ar[SASA_FEM_MAX_MODES * SASA_FEM_MAX_MODES], Br[SASA_FEM_MAX_MODES * SASA_FEM_MAX_MODES];
     double Er[SASA_FEM_MAX_MODES * SASA_FEM_MAX_MODES], twoE[SASA_FEM_MAX_MODES * SASA_FEM_MAX_MODES];
     double G[SASA_FEM_MAX_MODES * (N_PATCH > 0 ? N_PATCH : 1)];
-    double M0[(SASA_FEM_MAX_MODES + 1) * (SASA_FEM_MAX_MODES + 1)], Minv[(SASA_FEM_MAX_MODES + 1) * (SASA_FEM_MAX_MODES + 1)];
     int status = SASA_ERROR, r;
 
     if (ne_req > SASA_FEM_MAX_ELEMENTS) {
@@ -235,67 +183,21 @@ int sasa_fem_plant_build(ModelInstance *inst, const SasaParams *p)
     fp->J0 = f.J0;
     for (int i = 0; i < K * K; i++) { fp->S[i] = Ar[i] - Br[i]; twoE[i] = 2.0 * Er[i]; }
 
-    /* M0 = M(0) = [[J0, 2C], [2C^T, 2A]] (Eq. 56); clamped: theta held, only 2A is inverted */
-    memset(Minv, 0, sizeof(double) * K1 * K1);
-    if (clamped) {
-        double twoA[SASA_FEM_MAX_MODES * SASA_FEM_MAX_MODES], inv[SASA_FEM_MAX_MODES * SASA_FEM_MAX_MODES];
-        for (int i = 0; i < K * K; i++) twoA[i] = 2.0 * Ar[i];
-        if (sasa_inverse(K, twoA, inv)) goto singular;
-        for (int i = 0; i < K; i++)
-            for (int j = 0; j < K; j++) Minv[(i + 1) * K1 + j + 1] = inv[i * K + j];
-    } else {
-        M0[0] = fp->J0;
-        for (int j = 0; j < K; j++) {
-            M0[j + 1] = M0[(j + 1) * K1] = 2.0 * fp->C[j];
-            for (int k = 0; k < K; k++) M0[(j + 1) * K1 + k + 1] = 2.0 * Ar[j * K + k];
-        }
-        if (sasa_inverse(K1, M0, Minv)) goto singular;
-    }
-    /* L = [[0, I], [-M0^-1 K, -M0^-1 D]], K = diag(0, 2E), D = mu K + b e1 e1^T */
-    memset(fp->L, 0, sizeof(double) * m * m);
-    for (int i = 0; i < K1; i++) fp->L[i * m + K1 + i] = 1.0;
-    for (int i = 0; i < K1; i++) {
-        fp->L[(K1 + i) * m + K1] = -(Minv[i * K1] * v->bearing_friction);
-        for (int j = 0; j < K; j++) {
-            double sk = 0.0, sd = 0.0;
-            for (int k = 0; k < K; k++) {
-                sk += Minv[i * K1 + k + 1] * twoE[k * K + j];
-                sd += Minv[i * K1 + k + 1] * (v->mu * twoE[k * K + j]);
-            }
-            fp->L[(K1 + i) * m + j + 1] = -sk;
-            fp->L[(K1 + i) * m + K1 + j + 1] = -sd;
+    {   /* the stepper's data (modal_plant.c), and the held bus's if the bearing has Coulomb friction */
+        const SasaModalModel mm = {K, np, fp->J0, v->mu, v->bearing_friction, Ar, twoE, fp->C, G};
+        if (sasa_modal_linear_part(&mm, clamped, fp->L, fp->Minv_t, fp->w, fp->Minv_e, fp->Bacc,
+                                   fp->lin_row, fp->bw))
+            goto singular;
+        for (int c = 0; c < FEM_CACHE; c++) fp->coef[c].valid = 0;
+        fp->next_coef = 0;
+        if ((v->bearing_coulomb > 0.0 || v->bearing_breakaway > 0.0) && !clamped) {
+            if (sasa_modal_held_part(&mm, fp->L_held, fp->Minv_e_held, fp->Bacc_held,
+                                     fp->zero_held, FEM_M_MAX + N_PATCH))
+                goto singular;
+            for (int c = 0; c < FEM_CACHE; c++) fp->coef_held[c].valid = 0;
+            fp->next_coef_held = 0;
         }
     }
-    if (clamped) fp->L[K1] = 0.0;
-    /* the constants of the nonlinear remainder g (sasa.stepper.PlantStepper._prepare_nonlinear) */
-    for (int i = 0; i < K1; i++) {
-        fp->Minv_t[i] = Minv[i * K1];
-        fp->w[i] = Minv[i * K1];
-        for (int j = 0; j < K; j++) fp->Minv_e[i * K + j] = Minv[i * K1 + j + 1];
-        for (int q = 0; q < np; q++) {
-            double s = 0.0;
-            for (int k = 0; k < K; k++) s += Minv[i * K1 + k + 1] * G[k * np + q];
-            fp->Bacc[i * np + q] = s;
-        }
-    }
-    memset(fp->lin_row, 0, sizeof(double) * m);
-    for (int j = 0; j < K; j++) {
-        double we = 0.0;
-        for (int k = 0; k < K; k++) we += fp->w[k + 1] * twoE[k * K + j];
-        fp->lin_row[1 + j] = -we;
-        fp->lin_row[K + 2 + j] = -v->mu * we;
-    }
-    fp->lin_row[K + 1] = -v->bearing_friction * fp->w[0];
-    for (int q = 0; q < np; q++) {
-        double s = 0.0;
-        for (int k = 0; k < K; k++) s += fp->w[k + 1] * G[k * np + q];
-        fp->bw[q] = s;
-    }
-    for (int c = 0; c < FEM_CACHE; c++) fp->coef[c].valid = 0;
-    fp->next_coef = 0;
-    if ((v->bearing_coulomb > 0.0 || v->bearing_breakaway > 0.0) && !clamped
-        && held_build(fp, Ar, twoE, G, np, v->mu))
-        goto singular;
     /* output maps: the modal basis at the tip and the markers; root strain = outer fibre
      * distance times the curvature of the first element at x = 0 */
     modal_row(&f, U, K, v->l, 0, tmp, fp->tip_map);
@@ -333,74 +235,23 @@ done:
     return status;
 }
 
-/* [exp(Z), phi_1(Z), phi_2(Z), phi_3(Z)] of the m x m matrix Z from one exponential of the
- * augmented matrix (plant.c's phi_functions at run-time size; sasa.stepper.phi_functions) */
-static int phi_functions(int m, const double *Z, double *out[4])
-{
-    const int big_n = 4 * m;
-    double *big = calloc((size_t)big_n * big_n * 2, sizeof(double)), *ex;
-    int r;
-    if (big == NULL) return 2;
-    ex = big + (size_t)big_n * big_n;
-    for (int i = 0; i < m; i++)
-        for (int j = 0; j < m; j++) big[i * big_n + j] = Z[i * m + j];
-    for (int k = 0; k < 3; k++)
-        for (int i = 0; i < m; i++) big[(k * m + i) * big_n + (k + 1) * m + i] = 1.0;
-    r = sasa_expm_ah2009(big_n, big, ex);
-    for (int k = 0; k < 4; k++)
-        for (int i = 0; i < m; i++)
-            for (int j = 0; j < m; j++) out[k][i * m + j] = ex[i * big_n + k * m + j];
-    free(big);
-    return r;
-}
-
-/* the matrices of one substep size hs (sasa.stepper._StepCoefficients), cached, row-major */
+/* the matrices of one substep size hs of the linear part L (modal_plant.c), cached in
+ * coef[FEM_CACHE] (next: the entry to replace); stored transposed for K = SASA_FEM_FAST_K
+ * (sasa_fem_fast_substeps_t), else row-major */
 static const FemCoefficients *coefficients_of(const FemPlant *fp, const double *L, const double *Minv_t,
                                               FemCoefficients *coef, int *next, double hs)
 {
-    const int m = fp->m, mm = m * m;
     FemCoefficients *c;
-    double *Z, *p1h, *x2, *x3, *p1, *p2, *p3;
     for (int k = 0; k < FEM_CACHE; k++)
         if (coef[k].valid && coef[k].hs == hs) return &coef[k];
-    Z = calloc((size_t)mm * 7, sizeof(double));
-    if (Z == NULL) return NULL;
-    p1h = Z + mm; x2 = p1h + mm; x3 = x2 + mm; p1 = x3 + mm; p2 = p1 + mm; p3 = p2 + mm;
     c = &coef[*next];
     *next = (*next + 1) % FEM_CACHE;
     c->valid = 0;
-    {
-        double *o[4] = {c->E2, p1h, x2, x3};
-        for (int i = 0; i < mm; i++) Z[i] = 0.5 * hs * L[i];
-        if (phi_functions(m, Z, o)) { free(Z); return NULL; }
-    }
-    {
-        double *o[4] = {c->E, p1, p2, p3};
-        for (int i = 0; i < mm; i++) Z[i] = hs * L[i];
-        if (phi_functions(m, Z, o)) { free(Z); return NULL; }
-    }
-    for (int i = 0; i < mm; i++) {
-        c->P1[i] = hs * p1[i];
-        c->P2[i] = hs * p2[i];
-        c->Q2[i] = 0.5 * hs * p1h[i];
-        c->F1[i] = hs * (p1[i] - 3 * p2[i] + 4 * p3[i]);
-        c->F2[i] = hs * 2 * (p2[i] - 2 * p3[i]);
-        c->F3[i] = hs * (4 * p3[i] - p2[i]);
-    }
-    sasa_bearing_response(fp->K, c->P1, Minv_t, c->r);   /* before any transposition */
-    if (fp->K == SASA_FEM_FAST_K) {   /* stored transposed, for sasa_fem_fast_substeps_t */
-        double *mats[8] = {c->E, c->E2, c->Q2, c->F1, c->F2, c->F3, c->P1, c->P2};
-        for (int q = 0; q < 8; q++)
-            for (int i = 0; i < m; i++)
-                for (int j = i + 1; j < m; j++) {
-                    const double x = mats[q][i * m + j];
-                    mats[q][i * m + j] = mats[q][j * m + i];
-                    mats[q][j * m + i] = x;
-                }
-    }
+    if (sasa_modal_step_matrices(fp->K, L, Minv_t, hs, fp->K == SASA_FEM_FAST_K, c->E, c->E2, c->Q2,
+                                 c->F1, c->F2, c->F3, c->P1, c->P2, c->r))
+        return NULL;
     c->hs = hs;
     c->valid = 1;
-    free(Z);
     return c;
 }
 
@@ -408,54 +259,6 @@ static const FemCoefficients *coefficients_of(const FemPlant *fp, const double *
 static const FemCoefficients *coefficients(FemPlant *fp, double hs)
 {
     return coefficients_of(fp, fp->L, fp->Minv_t, fp->coef, &fp->next_coef, hs);
-}
-
-/* k substeps of hs of the stick/slip model (bearing.h; sasa.stepper.PlantStepper._step_with_friction):
- * a stuck bus takes the held bus's substep (ch) while the holding torque at its end is at most the
- * breakaway torque, else the frictionless substep (mats) with the Coulomb torque's response r; 0,
- * or 1 with the state unchanged if it became non-finite */
-static int bearing_substeps(ModelInstance *inst, const sasa_plant_terms *terms,
-                            const sasa_step_matrices *mats, const FemCoefficients *c,
-                            const FemCoefficients *ch, int k, double hs, int ramp)
-{
-    const FemPlant *fp = &inst->d.fem;
-    const ModelData *v = &inst->x.v;
-    const int m = fp->m, K1 = fp->K + 1;
-    const double *z = fp->zero_held;
-    const double tau_s = v->bearing_breakaway > 0.0 ? v->bearing_breakaway : v->bearing_coulomb;
-    const sasa_plant_terms held = {fp->K, N_PATCH, 1, fp->S, z, fp->Minv_e_held, z, z, fp->Bacc_held,
-                                   z, fp->twoC, fp->J0, v->bearing_friction};
-    const sasa_step_matrices mh = {ch->E, ch->E2, ch->Q2, ch->F1, ch->F2, ch->F3, ch->P1, ch->P2};
-    int (*substeps)(const sasa_plant_terms *, const sasa_step_matrices *, int, int, double,
-                    const double *, const double *, double *) =
-        fp->K == SASA_FEM_FAST_K ? sasa_fem_fast_substeps_t : sasa_fem_substeps;
-    const int etd2 = hs <= ETD2_BELOW;
-    const double *rate = ramp ? v->V_rate : NULL;
-    double u[FEM_M_MAX], uh[FEM_M_MAX], Vs[N_PATCH > 0 ? N_PATCH : 1], V1[N_PATCH > 0 ? N_PATCH : 1];
-    memcpy(u, inst->x.s.y, sizeof(double) * m);
-    for (int s = 0; s < k; s++) {
-        for (int i = 0; i < N_PATCH; i++) Vs[i] = ramp ? v->V[i] + (s * hs) * v->V_rate[i] : v->V[i];
-        if (u[K1] == 0.0) {     /* stuck */
-            memcpy(uh, u, sizeof(double) * m);
-            if (substeps(&held, &mh, 1, etd2, hs, Vs, rate, uh)) return 1;
-            uh[0] = u[0];
-            uh[K1] = 0.0;
-            for (int i = 0; i < N_PATCH; i++)
-                V1[i] = ramp ? v->V[i] + ((s + 1) * hs) * v->V_rate[i] : v->V[i];
-            if (fabs(sasa_bearing_holding(fp->K, N_PATCH, fp->L_held, fp->Bacc_held, fp->twoC, uh, V1))
-                <= tau_s) {
-                memcpy(u, uh, sizeof(double) * m);
-                continue;
-            }
-        }
-        if (substeps(terms, mats, 1, etd2, hs, Vs, rate, u)) return 1;
-        sasa_bearing_slip(fp->K, fp->S, fp->twoC, fp->J0, v->bearing_friction, c->r, hs,
-                          v->bearing_coulomb, u);
-    }
-    for (int i = 0; i < m; i++)
-        if (!isfinite(u[i])) return 1;
-    memcpy(inst->x.s.y, u, sizeof(double) * m);
-    return 0;
 }
 
 int sasa_fem_plant_step(ModelInstance *inst, double t, double h)
@@ -471,8 +274,10 @@ int sasa_fem_plant_step(ModelInstance *inst, double t, double h)
                                         : NULL;
     sasa_plant_terms terms = {fp->K, N_PATCH, v->clamped != 0, fp->S, fp->Minv_t, fp->Minv_e, fp->w,
                               fp->lin_row, fp->Bacc, fp->bw, fp->twoC, fp->J0, v->bearing_friction};
+    const sasa_substeps_fn substeps = fp->K == SASA_FEM_FAST_K ? sasa_fem_fast_substeps_t
+                                                                : sasa_fem_substeps;
     sasa_step_matrices mats;
-    int ramp = 0;
+    int ramp = 0, failed;
     if (c == NULL || (bearing && ch == NULL)) {
         sasa_logf(inst, SASA_DISCARD, "doStep(h = %.17g): the step matrices could not be computed; "
                   "state unchanged", h);
@@ -481,9 +286,17 @@ int sasa_fem_plant_step(ModelInstance *inst, double t, double h)
     mats.E = c->E; mats.E2 = c->E2; mats.Q2 = c->Q2; mats.F1 = c->F1; mats.F2 = c->F2; mats.F3 = c->F3;
     mats.P1 = c->P1; mats.P2 = c->P2;
     for (int i = 0; i < N_PATCH; i++) ramp |= v->V_rate[i] != 0.0;
-    if (bearing ? bearing_substeps(inst, &terms, &mats, c, ch, k, hs, ramp)
-        : (fp->K == SASA_FEM_FAST_K ? sasa_fem_fast_substeps_t : sasa_fem_substeps)(
-            &terms, &mats, k, hs <= ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL, inst->x.s.y)) {
+    if (bearing) {
+        const sasa_step_matrices mh = {ch->E, ch->E2, ch->Q2, ch->F1, ch->F2, ch->F3, ch->P1, ch->P2};
+        failed = sasa_modal_bearing_substeps(substeps, &terms, &mats, c->r, fp->Minv_e_held,
+                                             fp->Bacc_held, fp->zero_held, fp->L_held, &mh, k,
+                                             hs <= ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL,
+                                             v->bearing_coulomb, v->bearing_breakaway, inst->x.s.y);
+    } else {
+        failed = substeps(&terms, &mats, k, hs <= ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL,
+                          inst->x.s.y);
+    }
+    if (failed) {
         sasa_logf(inst, SASA_DISCARD, "doStep(t = %.17g, h = %.17g) failed: the plant state became "
                   "non-finite; state unchanged", t, h);
         return SASA_DISCARD;
