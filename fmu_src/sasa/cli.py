@@ -2,7 +2,7 @@
 
 ::
 
-    sasa build [--out build] [-N 4] [-n 2] [-M 6]     build the five FMUs (and native ones)
+    sasa build [--out build] [-N 4] [-n 2] [-M 6]     build the seven FMUs (and native ones)
     sasa run SCENARIO... [--out results]              co-simulate; DIR/<stem>/results.csv, summary.json, plot.png
     sasa validate SCENARIO...                         check scenario files only
     sasa plot RESULT                                  (re)draw plot.png from a results.csv (or its directory)
