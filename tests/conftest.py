@@ -83,8 +83,9 @@ def built_names(directory: Path) -> list[str]:
 
 @pytest.fixture(scope="session")
 def fmu_dir(tmp_path_factory) -> Path:
-    """A directory holding the six pythonfmu FMUs (SasaPlant, SasaController, SasaReference,
-    SasaMarkers, SasaVoltage, SasaRobustController; N=4, n=2, M=6)."""
+    """A directory holding the pythonfmu FMUs of the registry (sasa.fmi.registry.NAMES: SasaPlant,
+    SasaController, SasaReference, SasaMarkers, SasaVoltage, SasaRobustController,
+    SasaIntegralController; N=4, n=2, M=6)."""
     from sasa.fmi.build import build_fmus
 
     return _shared_build(tmp_path_factory, "fmus", lambda out: build_fmus(out, quiet=True))

@@ -8,12 +8,12 @@ read files of an earlier FMU's extraction directory, which a host may have remov
 
 The checks, each in fresh processes so that the interpreter's exit is part of the test:
 
-* one full lifecycle of each FMU (FMI 2.0 and FMI 3.0) under valgrind memcheck: no memory error
-  with a frame in the FMUs' files; and, as a control that the check can fail, the same lifecycle
-  with the repair switched off shows the invalid read;
-* 200 lifecycles in fresh processes, all FMUs of both versions, two at a time with a busy loop
-  beside them: every process exits with status 0;
-* ``fmpy.simulate_fmu`` on every ordered pair of FMUs in one process, each extraction removed
+* one full lifecycle of each of the paper loop's FMUs (FMI 2.0 and FMI 3.0) under valgrind
+  memcheck: no memory error with a frame in the FMUs' files; and, as a control that the check can
+  fail, the same lifecycle with the repair switched off shows the invalid read;
+* 200 lifecycles in fresh processes, the paper loop's FMUs of both versions, two at a time with a
+  busy loop beside them: every process exits with status 0;
+* ``fmpy.simulate_fmu`` on every ordered pair of all the FMUs in one process, each extraction removed
   before the next run; and two builds from different sources in one process each run their own
   code.
 
@@ -34,11 +34,16 @@ from pathlib import Path
 
 import pytest
 
+from sasa.fmi.registry import NAMES
+
 HOSTS = Path(__file__).with_name("hosts")
 LIFECYCLE = HOSTS / "lifecycle.py"
 SEQUENCE = HOSTS / "sequence.py"
 ERROR_CYCLES = HOSTS / "error_cycles.py"
 COMPONENTS = ("SasaPlant", "SasaController", "SasaReference", "SasaMarkers", "SasaVoltage")
+"""The paper loop's FMUs: the valgrind and fresh-process lifecycles (serial, the costly ones)."""
+ALL_COMPONENTS = NAMES
+"""Every FMU of the registry: the ordered pairs in one process."""
 MEMORY_ERRORS = frozenset({"InvalidRead", "InvalidWrite", "InvalidFree", "MismatchedFree",
                            "InvalidMemPool", "Overlap", "UninitValue", "UninitCondition",
                            "SyscallParam"})
@@ -209,7 +214,8 @@ def test_simulate_fmu_on_every_ordered_pair_in_one_process(fmu_dir, fmu3_dir, ve
     """fmpy.simulate_fmu removes each run's extraction directory; the next FMU (of the same build,
     sharing the embedded package's modules) must not need anything from it."""
     d = fmu_dir if version == 2 else fmu3_dir
-    order = [str(d / f"{COMPONENTS[i]}.fmu") for i in de_bruijn_pairs(len(COMPONENTS))]
+    order = [str(d / f"{ALL_COMPONENTS[i]}.fmu") for i in de_bruijn_pairs(len(ALL_COMPONENTS))]
+    assert len(order) == len(ALL_COMPONENTS) ** 2 + 1
     p = subprocess.run([sys.executable, str(SEQUENCE), *order], capture_output=True, text=True,
                        timeout=600, env=_env())
     assert p.returncode == 0, (p.returncode, p.stdout[-2000:], p.stderr[-3000:])
