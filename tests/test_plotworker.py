@@ -66,3 +66,45 @@ def test_a_dead_worker_costs_the_plot_at_most_never_the_data(tmp_path, fmu_dir):
     assert "plot" not in paths and paths["csv"].is_file()
     summary = json.loads(paths["summary"].read_text())
     assert "plot worker ended" in summary["plot_error"]
+
+
+def test_a_one_thread_command_forks_the_worker_and_gets_the_same_png(tmp_path):
+    """In a process that runs one thread (as ``sasa run``) the worker is a fork of it; with a
+    second thread running it is a new interpreter; both draw the in-process PNG, and a fork
+    that is killed reads as ended."""
+    import subprocess
+    import sys
+    cols, data, summary = _run_data()
+    plot_run(cols, data, summary, tmp_path / "here.png")
+    np.save(tmp_path / "data.npy", data)
+    script = f"""
+import json, sys, threading, time
+import numpy as np
+from sasa.cosim.plotworker import PlotWorker
+cols, summary = {cols!r}, json.loads({json.dumps(json.dumps(summary))})
+data = np.load({str(tmp_path / "data.npy")!r})
+kinds = []
+w = PlotWorker()
+kinds.append(w.kind)
+assert w.submit(cols, data, summary, {str(tmp_path / "fork.png")!r}) and w.result() is None
+w.close()
+w = PlotWorker()
+w._proc.kill()
+w._proc.wait()
+assert not w.alive and w._proc.poll() is not None
+w.close()
+stop = threading.Event()
+t = threading.Thread(target=stop.wait)
+t.start()
+w = PlotWorker()
+kinds.append(w.kind)
+assert w.submit(cols, data, summary, {str(tmp_path / "spawn.png")!r}) and w.result() is None
+w.close()
+stop.set()
+print(" ".join(kinds))
+"""
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert p.returncode == 0, p.stderr[-2000:]
+    assert p.stdout.split() == ["fork", "spawn"]
+    here = (tmp_path / "here.png").read_bytes()
+    assert here == (tmp_path / "fork.png").read_bytes() == (tmp_path / "spawn.png").read_bytes()

@@ -2,22 +2,25 @@
 command's critical path.
 
 Importing matplotlib takes longer than a short run's stepping
-(docs/measurements/sasa-run-startup.md). :class:`PlotWorker` starts
-``python -m sasa.cosim.plotworker`` before the runs: it imports matplotlib while the FMUs step,
-then draws each plot it is sent
-(:func:`sasa.cosim.plots.plot_run`, the same PNG as in-process) while the command writes the
-run's CSV. Requests and replies are pickles on the worker's stdin and stdout. A request holds
+(docs/measurements/sasa-run-startup.md). :class:`PlotWorker` starts the plot process before the
+runs: a fork of the command (which has imported numpy and sasa by then, so the process only
+imports matplotlib) when the command runs one thread and the system has ``fork``, else
+``python -m sasa.cosim.plotworker``. It imports matplotlib while the FMUs step, then draws each
+plot it is sent (:func:`sasa.cosim.plots.plot_run`, the same PNG as in-process) while the
+command writes the run's CSV. Requests and replies are pickles on two pipes. A request holds
 only the columns the plot draws, and a thread writes it, so the command does not wait on the
-pipe while the worker is still importing; the worker leaves with ``os._exit`` once its stdin
+pipe while the worker is still importing; the worker leaves with ``os._exit`` once its input
 closes (every plot is written and answered by then), skipping matplotlib's teardown.
 """
 from __future__ import annotations
 
 import os
 import pickle
+import signal
 import subprocess
 import sys
 import threading
+import time
 from pathlib import Path
 from typing import Any
 
@@ -30,13 +33,19 @@ class PlotWorker:
     start or dies reports it as the plot's error; the data are never lost."""
 
     def __init__(self) -> None:
-        self._proc: subprocess.Popen | None = None
+        self._proc: subprocess.Popen | _ForkedWorker | None = None
         self._pending = False
         self._sender: threading.Thread | None = None
         self._send_error: str | None = None
+        self.kind = None
+        """How the process started: "fork", "spawn" (a new interpreter), None (it did not)."""
         try:
-            self._proc = subprocess.Popen([sys.executable, "-m", "sasa.cosim.plotworker"],
-                                          stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+            if hasattr(os, "fork") and threading.active_count() == 1:
+                self._proc, self.kind = _ForkedWorker(), "fork"
+            else:
+                self._proc = subprocess.Popen([sys.executable, "-m", "sasa.cosim.plotworker"],
+                                              stdin=subprocess.PIPE, stdout=subprocess.PIPE)
+                self.kind = "spawn"
         except OSError:
             self._proc = None
 
@@ -100,14 +109,69 @@ class PlotWorker:
         self.close()
 
 
-def _serve() -> int:
+class _ForkedWorker:
+    """The plot process as a fork of this one, with the part of :class:`subprocess.Popen`
+    that :class:`PlotWorker` uses (stdin, stdout, poll, wait, kill). Called while the process
+    runs one thread, so the fork holds no other thread's lock."""
+
+    def __init__(self) -> None:
+        import numpy  # noqa: F401 -- the command needs it anyway; the fork then has it
+        from . import plots  # noqa: F401
+
+        req_r, req_w = os.pipe()
+        rep_r, rep_w = os.pipe()
+        sys.stdout.flush()
+        sys.stderr.flush()
+        pid = os.fork()
+        if pid == 0:                  # the plot process: never returns
+            try:
+                os.close(req_w)
+                os.close(rep_r)
+                _serve(os.fdopen(req_r, "rb"), os.fdopen(rep_w, "wb"))
+            finally:
+                os._exit(1)
+        os.close(req_r)
+        os.close(rep_w)
+        self.pid, self.returncode = pid, None
+        self.stdin, self.stdout = os.fdopen(req_w, "wb"), os.fdopen(rep_r, "rb")
+
+    def poll(self) -> int | None:
+        if self.returncode is None:
+            pid, status = os.waitpid(self.pid, os.WNOHANG)
+            if pid:
+                self.returncode = os.waitstatus_to_exitcode(status)
+        return self.returncode
+
+    def wait(self, timeout: float | None = None) -> int:
+        if timeout is None:
+            if self.returncode is None:
+                self.returncode = os.waitstatus_to_exitcode(os.waitpid(self.pid, 0)[1])
+            return self.returncode
+        end = time.monotonic() + timeout
+        while self.poll() is None:
+            if time.monotonic() > end:
+                raise subprocess.TimeoutExpired("sasa plot worker", timeout)
+            time.sleep(0.002)
+        return self.returncode
+
+    def kill(self) -> None:
+        if self.returncode is None:
+            try:
+                os.kill(self.pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def _serve(inp=None, out=None) -> int:
+    """Draw each plot read from ``inp`` (default stdin), reply on ``out`` (default stdout)."""
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot  # noqa: F401 -- the import this process is for
 
     from .plots import plot_run
-    inp, out = sys.stdin.buffer, sys.stdout.buffer
-    sys.stdout = sys.stderr          # the replies own stdout: any print goes to stderr
+    inp = sys.stdin.buffer if inp is None else inp
+    out = sys.stdout.buffer if out is None else out
+    sys.stdout = sys.stderr          # the replies own the output: any print goes to stderr
     while True:
         try:
             columns, data, summary, path = pickle.load(inp)
