@@ -108,3 +108,25 @@ print(" ".join(kinds))
     assert p.stdout.split() == ["fork", "spawn"]
     here = (tmp_path / "here.png").read_bytes()
     assert here == (tmp_path / "fork.png").read_bytes() == (tmp_path / "spawn.png").read_bytes()
+
+
+def test_envelope_keeps_every_runs_extremes_in_time_order():
+    """A long line is drawn through the first and last samples and each run's smallest and
+    largest (sasa.cosim.plots.envelope); a short one through every sample."""
+    from sasa.cosim.plots import envelope
+    rng = np.random.default_rng(7)
+    t = np.linspace(0.0, 100.0, 20001)
+    y = np.cumsum(rng.normal(size=t.size))
+    y[12345] = 1e3                                  # a single spike survives
+    te, ye = envelope(t, y, buckets=512)
+    assert te[0] == t[0] and te[-1] == t[-1] and np.all(np.diff(te) > 0)
+    assert len(te) <= 2 * 512 + 2 + 40 and 1e3 in ye
+    k = -(-len(y) // 512)
+    kept = set(te.tolist())
+    for a in range(0, len(y) - k + 1, k):
+        run = slice(a, a + k)
+        assert t[run][np.argmin(y[run])] in kept and t[run][np.argmax(y[run])] in kept
+    np.testing.assert_array_equal(ye, np.interp(te, t, y))      # samples, not new values
+    short_t, short_y = envelope(t[:1000], y[:1000], buckets=512)
+    assert short_t is t[:1000] or np.array_equal(short_t, t[:1000])
+    assert np.array_equal(short_y, y[:1000])

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..files import atomic_write
 
-__all__ = ["plot_run", "plot_columns"]
+__all__ = ["plot_run", "plot_columns", "envelope"]
 
 
 def plot_columns(columns: list[str], data: np.ndarray,
@@ -22,6 +22,31 @@ def plot_columns(columns: list[str], data: np.ndarray,
     want = [sig.get("attitude"), sig.get("desired"), *(sig.get("voltages") or [])]
     keep = [0] + sorted({columns.index(c) for c in want if c in columns[1:]})
     return [columns[i] for i in keep], data[:, keep]
+
+
+ENVELOPE_BUCKETS = 2048
+"""A line of more samples than twice this is drawn through each bucket's extremes (:func:`envelope`)."""
+
+
+def envelope(t: np.ndarray, y: np.ndarray, buckets: int = ENVELOPE_BUCKETS
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """The samples of y(t) a plot line needs: the first and the last, and the smallest and the
+    largest of each of ``buckets`` runs of consecutive samples, in time order (all of them when
+    there are at most 2 ``buckets``). At 2048 buckets over a plot less than 2048 pixels wide,
+    each pixel column holds the extremes of every run in it, so the line covers the same pixels
+    (the plot's 825-pixel axes: 2.5 runs a column); the legend's placement and the drawing cost
+    that many vertices instead of every sample."""
+    n = len(y)
+    if n <= 2 * buckets:
+        return t, y
+    k = -(-n // buckets)                      # samples per run
+    m = n // k                                # whole runs
+    runs = y[:m * k].reshape(m, k)
+    base = np.arange(m) * k
+    keep = np.concatenate([[0, n - 1], base + runs.argmin(axis=1), base + runs.argmax(axis=1),
+                           np.arange(m * k, n)])
+    keep = np.unique(keep)
+    return t[keep], y[keep]
 
 
 def plot_run(columns: list[str], data: np.ndarray, summary: dict[str, Any], path: Path | str) -> Path:
@@ -44,18 +69,18 @@ def plot_run(columns: list[str], data: np.ndarray, summary: dict[str, Any], path
     if att in col:
         fig, axes = plt.subplots(3, 1, sharex=True, figsize=(7.5, 8))
         ax = axes[0]
-        ax.plot(t, 1e3 * data[:, col[att]], label=att)
+        ax.plot(*envelope(t, 1e3 * data[:, col[att]]), label=att)
         if des in col:
-            ax.plot(t, 1e3 * data[:, col[des]], "--", label=des)
+            ax.plot(*envelope(t, 1e3 * data[:, col[des]]), "--", label=des)
         ax.set_ylabel("attitude [mrad]")
         ax.legend(loc="best", fontsize=8)
         ax = axes[1]
         if des in col:
-            ax.plot(t, data[:, col[att]] - data[:, col[des]])
+            ax.plot(*envelope(t, data[:, col[att]] - data[:, col[des]]))
         ax.set_ylabel("error θ - θ_d [rad]")
         ax = axes[2]
         for v in volts:
-            ax.plot(t, data[:, col[v]], label=v)
+            ax.plot(*envelope(t, data[:, col[v]]), label=v)
         if volts:
             ax.legend(loc="best", fontsize=8)
         ax.set_ylabel("voltage [V]")
@@ -63,7 +88,7 @@ def plot_run(columns: list[str], data: np.ndarray, summary: dict[str, Any], path
     else:
         fig, ax = plt.subplots(1, 1, figsize=(7.5, 4))
         for c in columns[1:]:
-            ax.plot(t, data[:, col[c]], label=c)
+            ax.plot(*envelope(t, data[:, col[c]]), label=c)
         ax.legend(loc="best", fontsize=7)
         ax.set_xlabel("time [s]")
         axes = [ax]
