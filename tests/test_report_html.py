@@ -173,3 +173,17 @@ def test_deviation_is_taken_on_the_runs_times_within_the_reference_horizon():
     dev, horizon = _deviation(run, ref)
     assert horizon == pytest.approx(10.0)
     assert dev == pytest.approx(1e-8, rel=1e-6)
+
+
+def test_read_csv_of_some_columns_gives_those_of_the_whole_file(tmp_path):
+    from sasa.cosim.csvfile import read_csv, write_csv
+    data = np.arange(40.0).reshape(8, 5) / 7.0
+    cols = ["time", "a", "b", "c", "d"]
+    write_csv(tmp_path / "r.csv", cols, data)
+    all_cols, full = read_csv(tmp_path / "r.csv")
+    names, part = read_csv(tmp_path / "r.csv", columns=["c", "time", "missing", "a"])
+    assert all_cols == cols and names == ["time", "a", "c"]
+    np.testing.assert_array_equal(part, full[:, [0, 1, 3]])
+    names, part = read_csv(tmp_path / "r.csv", columns=["b"])
+    assert names == ["b"] and part.shape == (8, 1)
+    assert read_csv(tmp_path / "r.csv", columns=["missing"])[0] == []

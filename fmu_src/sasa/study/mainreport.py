@@ -59,14 +59,19 @@ def fmu_kinds(build_dir: Path) -> dict[str, str]:
     return out
 
 
-def _run(directory: Path) -> tuple[dict, list[str], np.ndarray] | None:
+def _run(directory: Path, extra: tuple[str, ...] = ()) -> tuple[dict, list[str], np.ndarray] | None:
+    """(summary, columns, rows) of a completed run: the time, the summary's signals (attitude,
+    desired, voltages, tip, saturated) and the ``extra`` columns; None if it did not complete."""
     s, c = directory / "summary.json", directory / "results.csv"
     if not (s.is_file() and c.is_file()):
         return None
     summary = json.loads(s.read_text())
     if summary.get("status") != "completed":
         return None
-    cols, data = read_csv(c)
+    sig = summary.get("signals") or {}
+    want = ["time", *extra, *(v for k, v in sig.items() if k != "voltages" and v),
+            *(sig.get("voltages") or [])]
+    cols, data = read_csv(c, columns=want)
     return summary, cols, data
 
 
@@ -99,7 +104,7 @@ def path_comparison(out: Path, paper_stems: list[str], columns: dict[str, str]) 
         ref = _reference(out, stem)
         row: dict[str, Any] = {"scenario": stem, "reference_wall": ref[2] if ref else None}
         for d in columns:
-            run = _run(out / d / stem)
+            run = _run(out / d / stem, ("plant.theta",))
             dev = _deviation(run, ref)
             row[d] = None if run is None else {
                 "max_dev": dev[0] if dev else None, "horizon": dev[1] if dev else None,
@@ -139,7 +144,7 @@ def openloop_checks(out: Path, build_dir: Path, set_name: str = "openloop") -> l
     if not d.is_dir():
         return rows
     for sub in sorted(d.iterdir()):
-        run = _run(sub)
+        run = _run(sub, ("plant.tip_deflection", "plant.theta"))
         if run is None:
             continue
         summary, cols, data = run
