@@ -21,8 +21,6 @@
 #include "sasa_model.h"
 #include "stepper_kernel.h"
 
-#define MAX_SUBSTEP 1e-3        /* sasa.plant.Plant: max_substep [s] */
-#define ETD2_BELOW 1e-4         /* sasa.stepper.PlantStepper: etd2_below [s] */
 #define BASIS_POINTS 24         /* sasa.plant.basis_change: Gauss points per element */
 
 int sasa_fem_substeps(const sasa_plant_terms *t, const sasa_step_matrices *c, int k, int etd2,
@@ -265,7 +263,7 @@ int sasa_fem_plant_step(ModelInstance *inst, double t, double h)
 {
     FemPlant *fp = &inst->d.fem;
     const ModelData *v = &inst->x.v;
-    const int k = (int)fmax(1.0, ceil(h / MAX_SUBSTEP - 1e-9));
+    const int k = sasa_modal_substep_count(h);
     const double hs = h / k;
     const FemCoefficients *c = coefficients(fp, hs);
     const int bearing = (v->bearing_coulomb > 0.0 || v->bearing_breakaway > 0.0) && !v->clamped;
@@ -276,7 +274,7 @@ int sasa_fem_plant_step(ModelInstance *inst, double t, double h)
                               fp->lin_row, fp->Bacc, fp->bw, fp->twoC, fp->J0, v->bearing_friction};
     const sasa_substeps_fn substeps = fp->K == SASA_FEM_FAST_K ? sasa_fem_fast_substeps_t
                                                                 : sasa_fem_substeps;
-    sasa_step_matrices mats;
+    sasa_step_matrices mats, mh;
     int ramp = 0, failed;
     if (c == NULL || (bearing && ch == NULL)) {
         sasa_logf(inst, SASA_DISCARD, "doStep(h = %.17g): the step matrices could not be computed; "
@@ -286,16 +284,12 @@ int sasa_fem_plant_step(ModelInstance *inst, double t, double h)
     mats.E = c->E; mats.E2 = c->E2; mats.Q2 = c->Q2; mats.F1 = c->F1; mats.F2 = c->F2; mats.F3 = c->F3;
     mats.P1 = c->P1; mats.P2 = c->P2;
     for (int i = 0; i < N_PATCH; i++) ramp |= v->V_rate[i] != 0.0;
-    if (bearing) {
-        const sasa_step_matrices mh = {ch->E, ch->E2, ch->Q2, ch->F1, ch->F2, ch->F3, ch->P1, ch->P2};
-        failed = sasa_modal_bearing_substeps(substeps, &terms, &mats, c->r, fp->Minv_e_held,
-                                             fp->Bacc_held, fp->zero_held, fp->L_held, &mh, k,
-                                             hs <= ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL,
-                                             v->bearing_coulomb, v->bearing_breakaway, inst->x.s.y);
-    } else {
-        failed = substeps(&terms, &mats, k, hs <= ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL,
-                          inst->x.s.y);
-    }
+    if (bearing)
+        mh = (sasa_step_matrices){ch->E, ch->E2, ch->Q2, ch->F1, ch->F2, ch->F3, ch->P1, ch->P2};
+    failed = sasa_modal_substeps(substeps, &terms, &mats, c->r, fp->Minv_e_held, fp->Bacc_held,
+                                 fp->zero_held, fp->L_held, bearing ? &mh : NULL, k,
+                                 hs <= SASA_ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL,
+                                 v->bearing_coulomb, v->bearing_breakaway, inst->x.s.y);
     if (failed) {
         sasa_logf(inst, SASA_DISCARD, "doStep(t = %.17g, h = %.17g) failed: the plant state became "
                   "non-finite; state unchanged", t, h);

@@ -171,14 +171,21 @@ int sasa_modal_step_matrices(int n, const double *L, const double *Minv_t, doubl
     return 0;
 }
 
-int sasa_modal_bearing_substeps(sasa_substeps_fn substeps, const sasa_plant_terms *terms,
-                                const sasa_step_matrices *mats, const double *r,
-                                const double *Minv_e_held, const double *Bacc_held,
-                                const double *zero_held, const double *L_held,
-                                const sasa_step_matrices *mh, int k, int etd2, double hs,
-                                const double *V, const double *V_rate, double coulomb,
-                                double breakaway, double *y)
+int sasa_modal_substep_count(double h)
 {
+    return (int)fmax(1.0, ceil(h / SASA_MAX_SUBSTEP - 1e-9));
+}
+
+int sasa_modal_substeps(sasa_substeps_fn substeps, const sasa_plant_terms *terms,
+                        const sasa_step_matrices *mats, const double *r,
+                        const double *Minv_e_held, const double *Bacc_held,
+                        const double *zero_held, const double *L_held,
+                        const sasa_step_matrices *mh, int k, int etd2, double hs,
+                        const double *V, const double *V_rate, double coulomb,
+                        double breakaway, double *y)
+{
+    if (mh == NULL)             /* no Coulomb bearing: the k substeps in one call */
+        return substeps(terms, mats, k, etd2, hs, V, V_rate, y);
     const int n = terms->n, np = terms->p, n1 = n + 1, m = 2 * n + 2;
     const double *z = zero_held;
     const double tau_s = breakaway > 0.0 ? breakaway : coulomb;

@@ -9,6 +9,9 @@
 
 #include "stepper_kernel.h"
 
+#define SASA_MAX_SUBSTEP 1e-3   /* sasa.plant.Plant: max_substep [s] */
+#define SASA_ETD2_BELOW 1e-4    /* sasa.stepper.PlantStepper: etd2_below [s] (ETD2RK at or below) */
+
 /* the structural model in the plant's coordinates (paper Eqs. 56-58) */
 typedef struct {
     int n;                  /* beam coordinates */
@@ -58,18 +61,23 @@ typedef int (*sasa_substeps_fn)(const sasa_plant_terms *t, const sasa_step_matri
                                 int etd2, double hs, const double *V, const double *Vrate,
                                 double *y);
 
-/* k substeps of hs of the stick/slip model (bearing.h; sasa.stepper.PlantStepper.
+/* The number k of equal substeps of a communication step h [s]: the fewest of at most
+ * SASA_MAX_SUBSTEP each (sasa.stepper.PlantStepper.step). */
+int sasa_modal_substep_count(double h);
+
+/* k substeps of hs (ETD2RK if etd2, else ETDRK4) of the frictionless plant (mats; mh NULL) or of
+ * the stick/slip model of a Coulomb bearing (bearing.h; sasa.stepper.PlantStepper.
  * _step_with_friction): a stuck bus takes the held bus's substep (mh, the terms of the held
  * model: Minv_e_held, Bacc_held, zeros elsewhere) while the holding torque at its end is at most
  * the breakaway torque (the Coulomb torque if breakaway is 0), else the frictionless substep
  * (mats) with the Coulomb torque's response r. V (np) held, or ramped at V_rate (NULL: held).
  * 0, or 1 with y unchanged if the state became non-finite. */
-int sasa_modal_bearing_substeps(sasa_substeps_fn substeps, const sasa_plant_terms *terms,
-                                const sasa_step_matrices *mats, const double *r,
-                                const double *Minv_e_held, const double *Bacc_held,
-                                const double *zero_held, const double *L_held,
-                                const sasa_step_matrices *mh, int k, int etd2, double hs,
-                                const double *V, const double *V_rate, double coulomb,
-                                double breakaway, double *y);
+int sasa_modal_substeps(sasa_substeps_fn substeps, const sasa_plant_terms *terms,
+                        const sasa_step_matrices *mats, const double *r,
+                        const double *Minv_e_held, const double *Bacc_held,
+                        const double *zero_held, const double *L_held,
+                        const sasa_step_matrices *mh, int k, int etd2, double hs,
+                        const double *V, const double *V_rate, double coulomb,
+                        double breakaway, double *y);
 
 #endif

@@ -23,8 +23,6 @@
 #define NF N_FUN
 #define N1 (N_FUN + 1)
 #define MS PLANT_M
-#define MAX_SUBSTEP 1e-3        /* sasa.plant.Plant: max_substep [s] */
-#define ETD2_BELOW 1e-4         /* sasa.stepper.PlantStepper: etd2_below [s] */
 
 /* the outputs of the state (modal_plant.c for those that are maps of eta) */
 static void publish(ModelInstance *inst)
@@ -150,7 +148,7 @@ static int galerkin_step(ModelInstance *inst, double t, double h)
 {
     const Derived *d = &inst->d;
     const ModelData *v = &inst->x.v;
-    const int k = (int)fmax(1.0, ceil(h / MAX_SUBSTEP - 1e-9));
+    const int k = sasa_modal_substep_count(h);
     const double hs = h / k;
     const PlantCoefficients *c = coefficients(inst, hs);
     const int bearing = (v->bearing_coulomb > 0.0 || v->bearing_breakaway > 0.0) && !v->clamped;
@@ -159,7 +157,7 @@ static int galerkin_step(ModelInstance *inst, double t, double h)
                                           : NULL;
     sasa_plant_terms terms = {NF, N_PATCH, v->clamped != 0, d->S, d->Minv_t, d->Minv_e, d->w,
                               d->lin_row, d->Bacc, d->bw, d->twoC, d->J0, v->bearing_friction};
-    sasa_step_matrices m;
+    sasa_step_matrices m, mh;
     int ramp = 0, failed;
     (void)t;
     if (c == NULL || (bearing && ch == NULL)) {
@@ -170,16 +168,12 @@ static int galerkin_step(ModelInstance *inst, double t, double h)
     m.E = c->E; m.E2 = c->E2; m.Q2 = c->Q2; m.F1 = c->F1; m.F2 = c->F2; m.F3 = c->F3;
     m.P1 = c->P1; m.P2 = c->P2;
     for (int i = 0; i < N_PATCH; i++) ramp |= v->V_rate[i] != 0.0;
-    if (bearing) {
-        const sasa_step_matrices mh = {ch->E, ch->E2, ch->Q2, ch->F1, ch->F2, ch->F3, ch->P1, ch->P2};
-        failed = sasa_modal_bearing_substeps(sasa_plant_substeps_t, &terms, &m, c->r, d->Minv_e_held,
-                                             d->Bacc_held, d->zero_held, d->L_held, &mh, k,
-                                             hs <= ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL,
-                                             v->bearing_coulomb, v->bearing_breakaway, inst->x.s.y);
-    } else {
-        failed = sasa_plant_substeps_t(&terms, &m, k, hs <= ETD2_BELOW, hs, v->V,
-                                       ramp ? v->V_rate : NULL, inst->x.s.y);
-    }
+    if (bearing)
+        mh = (sasa_step_matrices){ch->E, ch->E2, ch->Q2, ch->F1, ch->F2, ch->F3, ch->P1, ch->P2};
+    failed = sasa_modal_substeps(sasa_plant_substeps_t, &terms, &m, c->r, d->Minv_e_held, d->Bacc_held,
+                                 d->zero_held, d->L_held, bearing ? &mh : NULL, k,
+                                 hs <= SASA_ETD2_BELOW, hs, v->V, ramp ? v->V_rate : NULL,
+                                 v->bearing_coulomb, v->bearing_breakaway, inst->x.s.y);
     if (failed) {
         sasa_logf(inst, SASA_DISCARD, "doStep(t = %.17g, h = %.17g) failed: the plant state became "
                   "non-finite; state unchanged", t, h);
