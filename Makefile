@@ -58,8 +58,8 @@ ecos-deps:
 setup: $(VENV)/.installed
 
 ## build: write the pythonfmu FMUs into build/ and the native (C) ones into build/native/ (FMI 2.0)
-## and build/native/fmi3/ (FMI 3.0); `make all` passes BUILD_FLAGS=--if-stale, which skips the
-## build when build/ holds the FMUs of the current sources (sasa.fmi.stamp)
+## and build/native/fmi3/ (FMI 3.0); BUILD_FLAGS=--if-stale skips the build when build/ holds
+## the FMUs of the current sources (sasa.fmi.stamp; the main job's own build, `make all`, does)
 BUILD_FLAGS ?=
 build: setup
 	$(SASA) build $(BUILD_FLAGS)

@@ -75,11 +75,15 @@ def _tomls(directory: Path) -> list[Path]:
     return sorted(Path(directory).glob("*.toml"))
 
 
-def _horizon(path: Path) -> float:
-    """The simulated time of a scenario file [s] (0 if it does not say)."""
+def _simulation(path: Path) -> dict:
+    """The [simulation] table of a scenario file ({} if it has none)."""
     import tomllib
 
-    sim = tomllib.loads(Path(path).read_text()).get("simulation", {})
+    return tomllib.loads(Path(path).read_text()).get("simulation", {})
+
+
+def _horizon(sim: dict) -> float:
+    """The simulated time [s] of a [simulation] table (0 if it does not say)."""
     try:
         return float(sim["stop"]) - float(sim.get("start", 0.0))
     except (KeyError, TypeError, ValueError):
@@ -88,17 +92,11 @@ def _horizon(path: Path) -> float:
 
 def _steps(path: Path) -> float:
     """The co-simulation steps of a scenario file (0 if it does not say)."""
+    sim = _simulation(path)
     try:
-        return _horizon(path) / _step(path)
+        return _horizon(sim) / float(sim["step"])
     except (KeyError, TypeError, ValueError, ZeroDivisionError):
         return 0.0
-
-
-def _step(path: Path) -> float:
-    """The co-simulation step of a scenario file [s]."""
-    import tomllib
-
-    return float(tomllib.loads(Path(path).read_text())["simulation"]["step"])
 
 
 def run_cost(scenarios: list[Path]) -> float:
@@ -154,6 +152,8 @@ LINEAR_GROUPS = {"baseline-paper": ("baseline", "paper-zoh-d1", "paper-zoh-d0.5"
 """The linear table's rows, per process of the main job."""
 LINEAR_COST = {"baseline-paper": 5.0, "robust": 7.5}
 """Their expected CPU time [s] (the 2-core VM)."""
+BUILD_STAGE = "FMU build"
+"""The name and stage of the job's own FMU build task (``--build-command``)."""
 
 
 def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path], jobs: int,
@@ -183,7 +183,7 @@ def plan(out: Path, sasa: str, paper: Path, sets: dict[str, Path], gs: list[Path
                           me + ["reference", "--out", str(out / "reference")]
                           + (["--build", str(build)] if build is not None else [])
                           + [f"{p}@{grid[p.stem]:g}" for p in group],
-                          cost=sum(0.4 + 0.02 * _horizon(p) for p in group)))
+                          cost=sum(0.4 + 0.02 * _horizon(_simulation(p)) for p in group)))
     for i, group in enumerate(_chunks(papers, jobs)):
         tasks.append(Task(f"paper {i + 1}", f"paper scenarios ({paper})",
                           run + ["--no-plot", "--out", str(out / "paper")] + [str(p) for p in group],
@@ -496,7 +496,7 @@ def cmd_run(args) -> int:
 
     if args.build_command:
         # the tasks that need no FMUs run while they are built; the others are planned after
-        first = Task("FMU build", "FMU build", shlex.split(args.build_command), cost=16.0)
+        first = Task(BUILD_STAGE, BUILD_STAGE, shlex.split(args.build_command), cost=16.0)
 
         def then(ok: bool) -> list[Task]:
             if not ok:
