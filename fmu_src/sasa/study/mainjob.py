@@ -483,37 +483,38 @@ def cmd_run(args) -> int:
         else:
             print(f"set {name}: {d} absent or empty, skipped")
     set_builds = {k: Path(v) for k, v in (item.split("=", 1) for item in args.set_build)}
-    build = {"dir": args.build}
+    build_dir = args.build         # resolved (auto) once the FMUs are built
 
-    def planned(build_dir: str) -> list[Task]:
+    def planned(fmus: str) -> list[Task]:
         tasks = plan(out, args.sasa, Path(args.paper), sets, [Path(p) for p in args.gs], args.jobs,
-                     Path(build_dir), set_builds=set_builds, robustness=args.robustness)
+                     Path(fmus), set_builds=set_builds, robustness=args.robustness)
         for t in tasks:
             if t.name == "stability":
                 for s in args.stability_scheme:
                     t.cmd += ["--scheme", s]
-        return order_tasks(tasks, previous_costs(tasks, out / "job.json", build_dir))
+        return order_tasks(tasks, previous_costs(tasks, out / "job.json", fmus))
 
     if args.build_command:
         # the tasks that need no FMUs run while they are built; the others are planned after
         first = Task(BUILD_STAGE, BUILD_STAGE, shlex.split(args.build_command), cost=16.0)
 
         def then(ok: bool) -> list[Task]:
+            nonlocal build_dir
             if not ok:
                 print(f"main job: the FMU build failed (log {first.log}): the FMU tasks are not run",
                       file=sys.stderr, flush=True)
                 return []
-            build["dir"] = resolve_build_dir(args.build)
-            print(f"main job: the FMUs of {build['dir']}/", flush=True)
-            return [t for t in planned(build["dir"]) if t.needs_fmus]
+            build_dir = resolve_build_dir(args.build)
+            print(f"main job: the FMUs of {build_dir}/", flush=True)
+            return [t for t in planned(build_dir) if t.needs_fmus]
 
         todo = [t for t in planned(resolve_build_dir(args.build, built=False)) if not t.needs_fmus]
         print(f"main job: the FMU build and {len(todo)} tasks that need no FMUs on {args.jobs} "
               "processes", flush=True)
         tasks = execute(todo, args.jobs, out / "logs", first, then)
     else:
-        build["dir"] = resolve_build_dir(args.build)
-        todo = planned(build["dir"])
+        build_dir = resolve_build_dir(args.build)
+        todo = planned(build_dir)
         print(f"main job: {len(todo)} tasks on {args.jobs} processes", flush=True)
         tasks = execute(todo, args.jobs, out / "logs")
     t_end = time.time()
@@ -522,11 +523,11 @@ def cmd_run(args) -> int:
            "cpu_main": me.ru_utime + me.ru_stime,
            "loadavg_start": load_start, "loadavg_end": os.getloadavg(),
            "paper": str(args.paper), "sets": {k: str(v) for k, v in sets.items()},
-           "gs": [str(p) for p in args.gs], "build": str(build["dir"]),
+           "gs": [str(p) for p in args.gs], "build": str(build_dir),
            "tasks": [asdict(t) for t in tasks]}
     (out / "job.json").write_text(json.dumps(job, indent=1))
     from .mainreport import write_main_report
-    md, html_path = write_main_report(out, build["dir"])
+    md, html_path = write_main_report(out, build_dir)
     failed = [t for t in tasks if not t.ok]
     print(f"main job: {time.time() - t0:.1f} s since the start of make all; report: {md}, {html_path}")
     for t in failed:
