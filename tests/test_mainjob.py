@@ -121,7 +121,8 @@ def test_report_names_the_time_before_the_job_by_where_the_fmus_were_built():
     from sasa.study.mainreport import _stages
     task = {"name": "x", "stage": "s", "start": 1.0, "end": 2.0, "cpu": 0.5, "ok": True}
     outside = _stages({"t0": 100.0, "started": 105.0, "tasks": [task]})
-    inside = _stages({"t0": 100.0, "started": 100.2, "tasks": [task, {**task, "stage": BUILD_STAGE}]})
+    inside = _stages({"t0": 100.0, "started": 100.2, "built_fmus": True,
+                      "tasks": [task, {**task, "stage": BUILD_STAGE}]})
     assert outside[0][:3] == ["setup check and FMU build (make)", "-", "5.0"]
     assert inside[0][0] == "setup check (make)"
     assert [r[0] for r in inside[1:]] == ["s", BUILD_STAGE]

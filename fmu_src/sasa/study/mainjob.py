@@ -520,7 +520,7 @@ def cmd_run(args) -> int:
     t_end = time.time()
     me = resource.getrusage(resource.RUSAGE_SELF)
     job = {"started": t_start, "t0": t0, "finished": t_end, "jobs": args.jobs,
-           "cpu_main": me.ru_utime + me.ru_stime,
+           "cpu_main": me.ru_utime + me.ru_stime, "built_fmus": bool(args.build_command),
            "loadavg_start": load_start, "loadavg_end": os.getloadavg(),
            "paper": str(args.paper), "sets": {k: str(v) for k, v in sets.items()},
            "gs": [str(p) for p in args.gs], "build": str(build_dir),

@@ -186,9 +186,7 @@ def _undriven(summary: dict) -> list[str]:
 def _stages(job: dict) -> list[list[str]]:
     rows = []
     if job.get("t0") and job.get("started"):
-        from .mainjob import BUILD_STAGE
-        built_here = any(t.get("stage") == BUILD_STAGE for t in job.get("tasks", []))
-        rows.append(["setup check (make)" if built_here else "setup check and FMU build (make)",
+        rows.append(["setup check (make)" if job.get("built_fmus") else "setup check and FMU build (make)",
                      "-", _g(job["started"] - job["t0"], ".1f"), "-", "-"])
     if job.get("cpu_main") is not None:
         rows.append(["the job's own process (the imports its tasks share, the scheduling)", "-",
